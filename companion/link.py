@@ -1,0 +1,489 @@
+"""The companion's MAVLink 2 link to the autopilot (thin shell: sockets and threads, no control).
+
+One reader thread parses everything the autopilot sends and dispatches it:
+- a latest-state snapshot (`StateSample`), closed by each ATTITUDE (tick contract,
+  docs/architecture.md): waiting on `wait_sample()` gives one call per autopilot tick;
+- COMMAND_ACKs routed to the `command_long()` call waiting for them;
+- events (mode/arming changes seen in HEARTBEAT, STATUSTEXT) queued for the flight log.
+A second small thread sends the companion HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER) at 1 Hz.
+Setpoints are sent from the caller's thread (`send_actuator_controls`, `send_attitude_target`).
+
+`open_connection()` is the ONE place a pymavlink connection is created (MAVLink 2 forced,
+auto version detection off); MAVLink 2 signing would be set up there.
+"""
+from __future__ import annotations
+
+import math
+import select
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+from companion.mav import mavlink, mavutil
+
+# PX4 main modes (custom_mode = main << 16 | sub << 24), docs/architecture.md "Mode packing".
+PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
+                  7: "STABILIZED"}
+PX4_AUTO_SUB_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
+PX4_MAIN_OFFBOARD = 6
+
+MAV_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
+                    4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+
+# SET_ATTITUDE_TARGET type_mask: ignore the three body rates, use attitude + thrust.
+ATTITUDE_TARGET_IGNORE_RATES = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                                | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                                | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+
+STATUSTEXT_LEVELS = {0: "FATAL", 1: "FATAL", 2: "FATAL", 3: "ERROR", 4: "WARNING", 5: "INFO",
+                     6: "INFO", 7: "DEBUG"}
+
+
+class LinkError(Exception):
+    """A link problem the user can act on (bad connection string, no autopilot, ...)."""
+
+
+class CommandTimeout(LinkError):
+    """No COMMAND_ACK after all retries."""
+
+
+# --------------------------------------------------------------------------- connection strings
+@dataclass(frozen=True)
+class ConnectionSpec:
+    """A parsed connection string. kind: udpin | udpout | tcp | tcpin | serial."""
+    kind: str
+    host: str = ""
+    port: int = 0
+    device: str = ""
+    baud: int = 0
+
+    def pymavlink_device(self) -> str:
+        if self.kind == "serial":
+            return self.device
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+_NET_KINDS = ("udpin", "udpout", "tcp", "tcpin")
+
+
+def parse_connection(text: str) -> ConnectionSpec:
+    """Parse a connection string as users type it.
+
+    `udpin:0.0.0.0:14540`, `udpout:127.0.0.1:14540`, `tcp:host:port`, `tcpin:0.0.0.0:port`,
+    serial `/dev/ttyTHS1,921600` (or `/dev/ttyTHS1` at 921600). Raises LinkError naming the problem.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise LinkError(f"connection string must be a non-empty string, got {text!r}")
+    s = text.strip()
+    if s.startswith("/") or s.upper().startswith("COM"):
+        device, _, baud = s.partition(",")
+        if not device or any(c.isspace() for c in device):
+            raise LinkError(f"serial device in {text!r} is not a device path")
+        if baud == "":
+            return ConnectionSpec("serial", device=device, baud=921600)
+        if not baud.isdigit() or int(baud) <= 0:
+            raise LinkError(f"serial baud rate in {text!r} must be a positive integer, got {baud!r}")
+        return ConnectionSpec("serial", device=device, baud=int(baud))
+    kind, sep, rest = s.partition(":")
+    if not sep or kind not in _NET_KINDS:
+        raise LinkError(f"connection string {text!r}: expected one of "
+                        f"{', '.join(k + ':HOST:PORT' for k in _NET_KINDS)} or /dev/DEVICE,BAUD")
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or any(c.isspace() for c in host):
+        raise LinkError(f"connection string {text!r}: expected {kind}:HOST:PORT")
+    if not port.isdigit() or not 0 < int(port) < 65536:
+        raise LinkError(f"connection string {text!r}: port must be 1..65535, got {port!r}")
+    return ConnectionSpec(kind, host=host, port=int(port))
+
+
+def open_connection(spec: ConnectionSpec, system_id: int, component_id: int):
+    """Create the pymavlink connection: MAVLink 2 from the first packet, version kept.
+
+    pymavlink's `mavfile.auto_mavlink_version` would re-detect the version from the first
+    received bytes; clearing `first_byte` disables it, and the v2 dialect is already loaded
+    (companion.mav). MAVLink 2 signing (`conn.setup_signing(...)`) belongs here.
+    """
+    try:
+        if spec.kind == "serial":
+            conn = mavutil.mavlink_connection(spec.device, baud=spec.baud, source_system=system_id,
+                                              source_component=component_id)
+        else:
+            conn = mavutil.mavlink_connection(spec.pymavlink_device(), source_system=system_id,
+                                              source_component=component_id)
+    except Exception as exc:  # socket/serial errors: say which connection failed
+        raise LinkError(f"cannot open {spec.pymavlink_device()}: {exc}") from exc
+    conn.first_byte = False          # no auto version detection
+    conn.WIRE_PROTOCOL_VERSION = "2.0"
+    conn.mav.robust_parsing = True   # garbage becomes BAD_DATA, never an exception
+    return conn
+
+
+# --------------------------------------------------------------------------- state snapshot
+def quat_from_euler(roll: float, pitch: float, yaw: float) -> tuple:
+    """Quaternion [w, x, y, z] (body → NED, Hamilton) from ZYX Euler angles in rad."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+class StateSample:
+    """One autopilot state sample, closed by an ATTITUDE message (plain floats, SI units).
+
+    t_s: vehicle time since boot of the ATTITUDE (s); euler (roll, pitch, yaw) rad;
+    rates_frd (p, q, r) rad/s; quat_wxyz; pos_ned m / vel_ned m/s from the latest
+    LOCAL_POSITION_NED (pos_t_s its time); motors: latest ACTUATOR_OUTPUT_STATUS throttles;
+    armed, main_mode, sub_mode, system_status from the latest autopilot HEARTBEAT;
+    landed_state MAV_LANDED_STATE; rx_ns: monotonic arrival time of the ATTITUDE.
+    """
+    __slots__ = ("seq", "t_ms", "t_s", "euler", "rates_frd", "quat_wxyz", "pos_ned", "vel_ned",
+                 "pos_t_s", "motors", "armed", "main_mode", "sub_mode", "system_status",
+                 "landed_state", "rx_ns")
+
+    def __init__(self, **kw):
+        for k in self.__slots__:
+            setattr(self, k, kw[k])
+
+    @property
+    def offboard(self) -> bool:
+        return self.main_mode == PX4_MAIN_OFFBOARD
+
+    @property
+    def landed(self) -> bool:
+        return self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+
+
+@dataclass(frozen=True)
+class LinkEvent:
+    """Something to record in the flight log: level INFO/WARNING/ERROR/FATAL, text, vehicle time."""
+    t_s: float
+    level: str
+    text: str
+
+
+def mode_name(main_mode: int, sub_mode: int) -> str:
+    name = PX4_MAIN_MODES.get(main_mode, f"MODE{main_mode}")
+    if main_mode == 4:
+        name += "." + PX4_AUTO_SUB_MODES.get(sub_mode, str(sub_mode))
+    return name
+
+
+class _AckWaiter:
+    __slots__ = ("event", "result")
+
+    def __init__(self):
+        self.event = threading.Event()
+        self.result = None
+
+
+# --------------------------------------------------------------------------- the link
+class CompanionLink:
+    """MAVLink 2 link to one autopilot. `start()` the threads, `close()` when done."""
+
+    def __init__(self, connection: str | ConnectionSpec, system_id: int = 1, component_id: int = 191,
+                 target_system: int = 1, target_component: int = 1, heartbeat_hz: float = 1.0):
+        self.spec = connection if isinstance(connection, ConnectionSpec) else parse_connection(connection)
+        self.system_id = system_id
+        self.component_id = component_id
+        self.target_system = target_system
+        self.target_component = target_component
+        self.heartbeat_period_s = 1.0 / heartbeat_hz if heartbeat_hz > 0 else 0.0
+        self.conn = open_connection(self.spec, system_id, component_id)
+        self._send_lock = threading.Lock()
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._acks: dict[int, list[_AckWaiter]] = {}
+        self._events: deque[LinkEvent] = deque()
+        self._latest: StateSample | None = None
+        self._seq = 0
+        # latest values of the non-closing messages (reader thread only)
+        self._pos = (0.0, 0.0, 0.0)
+        self._vel = (0.0, 0.0, 0.0)
+        self._pos_t_s = -1.0
+        self._quat = None
+        self._quat_t_ms = -1
+        self._motors = (0.0, 0.0, 0.0, 0.0)
+        self._armed = False
+        self._main_mode = 0
+        self._sub_mode = 0
+        self._system_status = 0
+        self._landed_state = 0
+        self._t_s = 0.0
+        self._last_heartbeat_ns = None
+        self._heartbeat_seen = threading.Event()
+        self.counters = {"rx": 0, "bad_data": 0, "samples": 0, "tx_setpoints": 0, "tx_commands": 0,
+                         "ignored_source": 0}
+        self._dispatch = {
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self._on_attitude,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._on_attitude_quaternion,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._on_local_position,
+            mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: self._on_actuator_output,
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._on_extended_sys_state,
+            mavlink.MAVLINK_MSG_ID_STATUSTEXT: self._on_statustext,
+            mavlink.MAVLINK_MSG_ID_COMMAND_ACK: self._on_command_ack,
+        }
+
+    # ----------------------------------------------------------------- lifecycle
+    def start(self) -> "CompanionLink":
+        for name, target in (("mav-reader", self._reader), ("mav-heartbeat", self._heartbeat_loop)):
+            th = threading.Thread(target=target, name=name, daemon=True)
+            th.start()
+            self._threads.append(th)
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        for th in self._threads:
+            th.join(timeout=1.0)
+        self._threads.clear()
+        try:
+            self.conn.close()
+        except Exception:
+            pass
+        with self._cond:
+            self._cond.notify_all()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ----------------------------------------------------------------- reading
+    def _reader(self) -> None:
+        conn = self.conn
+        fd = conn.fd if getattr(conn, "fd", None) is not None else None
+        parse = conn.mav.parse_buffer
+        dispatch = self._dispatch
+        counters = self.counters
+        while not self._stop.is_set():
+            if fd is not None:
+                try:
+                    ready, _, _ = select.select([fd], [], [], 0.05)
+                except (OSError, ValueError):
+                    return
+                if not ready:
+                    continue
+            while True:  # drain every datagram that is ready, then go back to select
+                try:
+                    data = conn.recv(4096)
+                except OSError:
+                    if self._stop.is_set():
+                        return
+                    data = b""
+                if not data:
+                    break
+                msgs = parse(data)
+                if not msgs:
+                    continue
+                for m in msgs:
+                    mid = m.get_msgId()
+                    if mid < 0:
+                        counters["bad_data"] += 1
+                        continue
+                    counters["rx"] += 1
+                    handler = dispatch.get(mid)
+                    if handler is None:
+                        continue
+                    if (m.get_srcSystem() != self.target_system
+                            or m.get_srcComponent() != self.target_component):
+                        counters["ignored_source"] += 1
+                        continue
+                    handler(m)
+            if fd is None:
+                time.sleep(0.0005)
+
+    def _on_attitude(self, m) -> None:
+        t_ms = m.time_boot_ms
+        self._t_s = t_s = t_ms * 1e-3
+        if self._quat is not None and self._quat_t_ms == t_ms:
+            quat = self._quat
+        else:
+            quat = quat_from_euler(m.roll, m.pitch, m.yaw)
+        sample = StateSample(
+            seq=self._seq + 1, t_ms=t_ms, t_s=t_s, euler=(m.roll, m.pitch, m.yaw),
+            rates_frd=(m.rollspeed, m.pitchspeed, m.yawspeed), quat_wxyz=quat, pos_ned=self._pos,
+            vel_ned=self._vel, pos_t_s=self._pos_t_s, motors=self._motors, armed=self._armed,
+            main_mode=self._main_mode, sub_mode=self._sub_mode, system_status=self._system_status,
+            landed_state=self._landed_state, rx_ns=time.monotonic_ns())
+        with self._cond:
+            self._seq += 1
+            self._latest = sample
+            self.counters["samples"] += 1
+            self._cond.notify_all()
+
+    def _on_attitude_quaternion(self, m) -> None:
+        self._quat = (m.q1, m.q2, m.q3, m.q4)
+        self._quat_t_ms = m.time_boot_ms
+
+    def _on_local_position(self, m) -> None:
+        self._pos = (m.x, m.y, m.z)
+        self._vel = (m.vx, m.vy, m.vz)
+        self._pos_t_s = m.time_boot_ms * 1e-3
+
+    def _on_actuator_output(self, m) -> None:
+        self._motors = tuple(m.actuator[:4])
+
+    def _on_heartbeat(self, m) -> None:
+        if m.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
+            return
+        armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
+        first = self._last_heartbeat_ns is None
+        if first:
+            self._event("INFO", f"autopilot heartbeat: mode {mode_name(main, sub)}, "
+                                f"{'armed' if armed else 'disarmed'}")
+        else:
+            if (main, sub) != (self._main_mode, self._sub_mode):
+                self._event("INFO", f"mode {mode_name(self._main_mode, self._sub_mode)} -> "
+                                    f"{mode_name(main, sub)}")
+            if armed != self._armed:
+                self._event("INFO", "armed" if armed else "disarmed")
+            if (m.system_status != self._system_status
+                    and m.system_status == mavlink.MAV_STATE_CRITICAL):
+                self._event("ERROR", "autopilot system_status CRITICAL (failsafe)")
+        self._armed, self._main_mode, self._sub_mode = armed, main, sub
+        self._system_status = m.system_status
+        self._last_heartbeat_ns = time.monotonic_ns()
+        self._heartbeat_seen.set()
+
+    def _on_extended_sys_state(self, m) -> None:
+        self._landed_state = m.landed_state
+
+    def _on_statustext(self, m) -> None:
+        text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
+        self._event(STATUSTEXT_LEVELS.get(m.severity, "INFO"), "autopilot: " + text.rstrip("\x00"))
+
+    def _on_command_ack(self, m) -> None:
+        with self._cond:
+            waiters = self._acks.get(m.command)
+            if not waiters:
+                return
+            if m.result == mavlink.MAV_RESULT_IN_PROGRESS:
+                return
+            for w in waiters:
+                w.result = m.result
+                w.event.set()
+            del self._acks[m.command]
+
+    def _event(self, level: str, text: str) -> None:
+        self._events.append(LinkEvent(self._t_s, level, text))
+
+    # ----------------------------------------------------------------- snapshot API
+    def latest(self) -> StateSample | None:
+        """The most recent state sample (or None before the first ATTITUDE)."""
+        return self._latest
+
+    def wait_sample(self, after_seq: int, timeout_s: float) -> StateSample | None:
+        """Block until a sample newer than `after_seq` exists; None on timeout or close."""
+        with self._cond:
+            latest = self._latest
+            if latest is not None and latest.seq > after_seq:
+                return latest
+            self._cond.wait_for(lambda: self._stop.is_set() or (
+                self._latest is not None and self._latest.seq > after_seq), timeout_s)
+            latest = self._latest
+            return latest if latest is not None and latest.seq > after_seq else None
+
+    def wait_heartbeat(self, timeout_s: float) -> bool:
+        """Wait for the autopilot's first HEARTBEAT; True if one arrived."""
+        return self._heartbeat_seen.wait(timeout_s)
+
+    def heartbeat_age_s(self) -> float:
+        """Wall seconds since the last autopilot HEARTBEAT (inf if none yet)."""
+        last = self._last_heartbeat_ns
+        return math.inf if last is None else (time.monotonic_ns() - last) * 1e-9
+
+    def drain_events(self) -> list[LinkEvent]:
+        out = []
+        while self._events:
+            out.append(self._events.popleft())
+        return out
+
+    # ----------------------------------------------------------------- sending
+    def _send(self, msg) -> None:
+        with self._send_lock:
+            self.conn.mav.send(msg)
+
+    def _heartbeat_loop(self) -> None:
+        if self.heartbeat_period_s <= 0:
+            return
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            self.send_heartbeat()
+            next_t += self.heartbeat_period_s
+            self._stop.wait(max(0.0, next_t - time.monotonic()))
+
+    def send_heartbeat(self) -> None:
+        self._send(self.conn.mav.heartbeat_encode(
+            mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+            mavlink.MAV_STATE_ACTIVE))
+
+    def send_actuator_controls(self, t_usec: int, roll: float, pitch: float, yaw: float,
+                               thrust: float) -> None:
+        """SET_ACTUATOR_CONTROL_TARGET group 0: normalised roll, pitch, yaw [-1,1], thrust [0,1];
+        time_usec = the state sample's time (lockstep contract)."""
+        self._send(self.conn.mav.set_actuator_control_target_encode(
+            t_usec, 0, self.target_system, self.target_component,
+            (roll, pitch, yaw, thrust, 0.0, 0.0, 0.0, 0.0)))
+        self.counters["tx_setpoints"] += 1
+
+    def send_attitude_target(self, t_ms: int, quat_wxyz, thrust: float) -> None:
+        """SET_ATTITUDE_TARGET: attitude quaternion [w,x,y,z] + thrust [0,1], body rates ignored;
+        time_boot_ms = the state sample's time."""
+        self._send(self.conn.mav.set_attitude_target_encode(
+            t_ms, self.target_system, self.target_component, ATTITUDE_TARGET_IGNORE_RATES,
+            tuple(quat_wxyz), 0.0, 0.0, 0.0, thrust))
+        self.counters["tx_setpoints"] += 1
+
+    def command_long(self, command: int, params=(), timeout_s: float = 0.5, retries: int = 3) -> int:
+        """Send COMMAND_LONG and wait for its COMMAND_ACK; resend (confirmation + 1) on timeout.
+
+        Returns the MAV_RESULT. Raises CommandTimeout after `retries` resends without an ACK.
+        """
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        if len(p) != 7:
+            raise ValueError("COMMAND_LONG takes at most 7 params")
+        for attempt in range(retries + 1):
+            waiter = _AckWaiter()
+            with self._cond:
+                self._acks.setdefault(command, []).append(waiter)
+            self._send(self.conn.mav.command_long_encode(
+                self.target_system, self.target_component, command, attempt, *p))
+            self.counters["tx_commands"] += 1
+            if waiter.event.wait(timeout_s):
+                return waiter.result
+            with self._cond:
+                lst = self._acks.get(command)
+                if lst and waiter in lst:
+                    lst.remove(waiter)
+                    if not lst:
+                        del self._acks[command]
+            if self._stop.is_set():
+                break
+        raise CommandTimeout(f"no COMMAND_ACK for command {command} after {retries + 1} tries "
+                             f"({timeout_s} s each)")
+
+    def set_message_interval(self, msg_id: int, rate_hz: float, timeout_s: float = 0.5,
+                             retries: int = 3) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL (511): stream msg_id at rate_hz (0 → autopilot default)."""
+        interval_us = 0.0 if rate_hz == 0 else 1e6 / rate_hz
+        return self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
+                                 timeout_s, retries)
+
+    def set_mode_offboard(self, timeout_s: float = 0.5, retries: int = 3) -> int:
+        """DO_SET_MODE (176) to PX4 OFFBOARD: base mode CUSTOM, main mode 6."""
+        return self.command_long(mavlink.MAV_CMD_DO_SET_MODE,
+                                 (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_OFFBOARD, 0),
+                                 timeout_s, retries)
+
+    def arm(self, armed: bool = True, force: bool = False, timeout_s: float = 0.5,
+            retries: int = 3) -> int:
+        """MAV_CMD_COMPONENT_ARM_DISARM (400); force sends param2 = 21196 (PX4's magic)."""
+        return self.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                                 (1.0 if armed else 0.0, 21196.0 if force else 0.0),
+                                 timeout_s, retries)
