@@ -1,0 +1,339 @@
+"""Companion configuration: YAML, validated at load, every default in companion/default.yaml.
+
+`load_config(path, overrides)` reads the shipped default.yaml (the ONE place defaults live),
+overlays the user's YAML and dotted-key overrides (from the CLI), and validates:
+- structure and types against default.yaml itself (unknown keys rejected; a float key takes an
+  int; a fixed-length vector keeps its length; NaN/inf rejected);
+- ranges and choices of the shell's own sections (link, loop, output, controller, flight, log)
+  by the RULES table below;
+- the control core's sections (vehicle, attitude, network, position, mission) by building
+  C's dataclasses (companion/control/params.py), whose own checks name the key.
+Every problem is a ConfigError "key.path: problem".
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import yaml
+
+from companion.link import LinkError, parse_connection
+
+CONTROLLERS = ("frbfnn-adrc", "adrc", "nneso-adrc", "px4")
+LOOP_MODES = ("lockstep", "realtime")
+OUTPUT_MODES = ("torque", "attitude")
+MISSIONS = ("paper", "hover-step")
+CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
+
+
+class ConfigError(ValueError):
+    """Invalid configuration. `key` is the dotted key path, `problem` the reason."""
+
+    def __init__(self, key: str, problem: str):
+        self.key = key
+        self.problem = problem
+        super().__init__(f"{key}: {problem}" if key else problem)
+
+
+# ----------------------------------------------------------------------------- defaults
+def default_text() -> str:
+    """The shipped default.yaml, verbatim."""
+    return resources.files("companion").joinpath("default.yaml").read_text(encoding="utf-8")
+
+
+def defaults() -> dict:
+    """default.yaml parsed (a fresh copy each call)."""
+    return yaml.safe_load(default_text())
+
+
+# ----------------------------------------------------------------------------- structure/type checks
+def _join(path: str, key) -> str:
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    return f"{path}.{key}" if path else str(key)
+
+
+def _type_name(v) -> str:
+    return "null" if v is None else type(v).__name__
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _coerce(value, default, path: str):
+    """Check `value` against the default's type/shape; return the (coerced) value."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(path, f"must be true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if not (isinstance(value, int) and not isinstance(value, bool)):
+            raise ConfigError(path, f"must be an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if not _is_number(value):
+            raise ConfigError(path, f"must be a number, got {_type_name(value)} {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(path, f"must be finite, got {value!r}")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(path, f"must be a string, got {_type_name(value)} {value!r}")
+        return value
+    if default is None:  # optional path/name: null or a string
+        if value is not None and not isinstance(value, str):
+            raise ConfigError(path, f"must be a string or null, got {_type_name(value)} {value!r}")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, list):
+            raise ConfigError(path, f"must be a list, got {_type_name(value)} {value!r}")
+        if default and all(_is_number(d) for d in default):  # fixed-length numeric vector
+            if len(value) != len(default):
+                raise ConfigError(path, f"must be a list of {len(default)} numbers, got {len(value)}")
+            return [_coerce(v, default[i], _join(path, i)) for i, v in enumerate(value)]
+        if not value:
+            raise ConfigError(path, "must not be empty")
+        proto = default[0] if default else value[0]
+        return [_coerce(v, proto, _join(path, i)) for i, v in enumerate(value)]
+    if isinstance(default, dict):
+        if not isinstance(value, Mapping):
+            raise ConfigError(path, f"must be a mapping, got {_type_name(value)} {value!r}")
+        out = {}
+        for k, v in value.items():
+            if k not in default:
+                known = ", ".join(map(str, default))
+                raise ConfigError(_join(path, k), f"unknown key (known here: {known})")
+            out[k] = _coerce(v, default[k], _join(path, k))
+        for k, d in default.items():
+            if k not in out:
+                out[k] = copy.deepcopy(d)
+        return out
+    raise ConfigError(path, f"unsupported default type {type(default).__name__}")  # pragma: no cover
+
+
+# ----------------------------------------------------------------------------- value rules (shell sections)
+def _gt0(v):
+    return None if v > 0 else f"must be > 0, got {v!r}"
+
+
+def _ge0(v):
+    return None if v >= 0 else f"must be >= 0, got {v!r}"
+
+
+def _one_of(choices):
+    def check(v):
+        return None if v in choices else f"must be one of {', '.join(choices)}, got {v!r}"
+    return check
+
+
+def _between(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"must be in [{lo}, {hi}], got {v!r}"
+    return check
+
+
+def _connection(v):
+    try:
+        parse_connection(v)
+    except LinkError as exc:
+        return str(exc)
+    return None
+
+
+def _nonempty(v):
+    return None if v.strip() else "must not be empty"
+
+
+RULES: dict[str, Callable[[Any], str | None]] = {
+    "link.connection": _connection,
+    "link.system_id": _between(1, 255),
+    "link.component_id": _between(1, 255),
+    "link.target_system": _between(1, 255),
+    "link.target_component": _between(0, 255),
+    "link.heartbeat_hz": _gt0,
+    "link.command_timeout_s": _gt0,
+    "link.command_retries": _between(0, 100),
+    "link.connect_timeout_s": _gt0,
+    "link.sample_timeout_s": _gt0,
+    "link.link_loss_s": _gt0,
+    "link.offboard_prestream_s": _ge0,
+    "link.stream_rate_hz": _ge0,
+    "loop.rate_hz": _between(1.0, 10000.0),
+    "loop.mode": _one_of(LOOP_MODES),
+    "loop.spin_s": _between(0.0, 0.01),
+    "loop.deadline_fraction": _gt0,
+    "output.mode": _one_of(OUTPUT_MODES),
+    "controller.name": _one_of(CONTROLLERS),
+    "flight.mission": _one_of(MISSIONS),
+    "flight.duration_s": _ge0,
+    "flight.disarm_timeout_s": _gt0,
+    "log.dir": _nonempty,
+    "log.flush_interval_s": _gt0,
+}
+
+
+def _get(data: Mapping, dotted: str):
+    node = data
+    for part in dotted.split("."):
+        node = node[part]
+    return node
+
+
+def _apply_rules(data: Mapping) -> None:
+    for key, check in RULES.items():
+        problem = check(_get(data, key))
+        if problem:
+            raise ConfigError(key, problem)
+
+
+# ----------------------------------------------------------------------------- the config object
+@dataclass(frozen=True)
+class CompanionConfig:
+    """Validated configuration: `data` is the merged nested dict, `source` the user file or None."""
+    data: dict
+    source: str | None = None
+    user_text: str = ""
+    overrides: dict = field(default_factory=dict)
+
+    def get(self, dotted: str):
+        """A value by dotted key, e.g. cfg.get('loop.rate_hz')."""
+        try:
+            return _get(self.data, dotted)
+        except (KeyError, TypeError):
+            raise KeyError(dotted) from None
+
+    def section(self, name: str) -> dict:
+        return self.data[name]
+
+    def to_yaml(self) -> str:
+        """The effective (merged) configuration as YAML, for the flight log's metadata."""
+        return yaml.safe_dump(self.data, sort_keys=False, default_flow_style=None)
+
+    @property
+    def controller(self) -> str:
+        return self.data["controller"]["name"]
+
+    @property
+    def output_mode(self) -> str:
+        return self.data["output"]["mode"]
+
+
+def _set_dotted(tree: dict, dotted: str, value) -> None:
+    parts = dotted.split(".")
+    node = tree
+    for p in parts[:-1]:
+        nxt = node.get(p)
+        if not isinstance(nxt, dict):
+            nxt = node[p] = {}
+        node = nxt
+    node[parts[-1]] = value
+
+
+def _merge(base: dict, top: Mapping) -> dict:
+    out = dict(base)
+    for k, v in top.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def parse_config(user: Mapping | None, overrides: Mapping[str, Any] | None = None,
+                 source: str | None = None, user_text: str = "") -> CompanionConfig:
+    """Validate a user mapping (+ dotted overrides) over the defaults. Raises ConfigError."""
+    if user is None:
+        user = {}
+    if not isinstance(user, Mapping):
+        raise ConfigError("<root>", f"config must be a mapping of sections, got {_type_name(user)}")
+    for k in user:
+        if not isinstance(k, str):
+            raise ConfigError(str(k), "keys must be strings")
+    tree = dict(user)
+    over_tree: dict = {}
+    for dotted, value in (overrides or {}).items():
+        _set_dotted(over_tree, dotted, value)
+    merged_user = _merge(tree, over_tree)
+    data = _coerce(merged_user, defaults(), "")
+    # px4 means the autopilot's own attitude loop: attitude output only.
+    user_output = _merge(dict(user.get("output") or {}) if isinstance(user.get("output"), Mapping)
+                         else {}, over_tree.get("output", {}))
+    if data["controller"]["name"] == "px4":
+        if user_output.get("mode") == "torque":
+            raise ConfigError("output.mode", "controller px4 has no torque output; use attitude")
+        data["output"]["mode"] = "attitude"
+    _apply_rules(data)
+    cfg = CompanionConfig(data=data, source=source, user_text=user_text,
+                          overrides=dict(overrides or {}))
+    build_control_params(cfg)  # the core's own range checks, as ConfigError
+    return cfg
+
+
+def load_config(path: str | Path | None = None,
+                overrides: Mapping[str, Any] | None = None) -> CompanionConfig:
+    """Load default.yaml, overlay the YAML file at `path` (optional) and dotted `overrides`."""
+    user, text, source = {}, "", None
+    if path is not None:
+        p = Path(path)
+        source = str(p)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError("", f"cannot read config file {p}: {exc.strerror or exc}") from None
+        try:
+            user = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ConfigError("", f"{p} is not valid YAML: {exc}") from None
+    return parse_config(user, overrides, source=source, user_text=text)
+
+
+# ----------------------------------------------------------------------------- control-core dataclasses
+def _tuplify(v):
+    if isinstance(v, list):
+        return tuple(_tuplify(x) for x in v)
+    return v
+
+
+def build_control_params(cfg: CompanionConfig):
+    """C's ControlParams (companion/control/params.py) from the core sections of `cfg`."""
+    from companion.control import params as P
+
+    d = cfg.data
+
+    def make(cls, section: Mapping, key: str):
+        kwargs = {k: (_tuplify(v) if not isinstance(v, Mapping) else v) for k, v in section.items()}
+        try:
+            return cls(**kwargs)
+        except ValueError as exc:
+            raise _as_config_error(exc, key) from None
+        except TypeError as exc:  # a key default.yaml has that the dataclass does not (or vice versa)
+            raise ConfigError(key, f"does not match the control core's parameters: {exc}") from None
+
+    att = d["attitude"]
+    attitude = make(P.AttitudeParams, {
+        "law": att["law"],
+        "ladrc": make(P.LadrcParams, att["ladrc"], "attitude.ladrc"),
+        "backstepping": make(P.BacksteppingParams, att["backstepping"], "attitude.backstepping"),
+    }, "attitude")
+    return P.ControlParams(
+        vehicle=make(P.VehicleParams, d["vehicle"], "vehicle"),
+        attitude=attitude,
+        network=make(P.NetworkParams, d["network"], "network"),
+        position=make(P.PositionParams, d["position"], "position"),
+        mission=make(P.MissionParams, d["mission"], "mission"),
+    )
+
+
+def _as_config_error(exc: ValueError, fallback_key: str) -> ConfigError:
+    """C's ValueError "config key 'a.b': problem" → ConfigError('a.b', 'problem')."""
+    msg = str(exc)
+    prefix = "config key '"
+    if msg.startswith(prefix) and "': " in msg:
+        key, _, problem = msg[len(prefix):].partition("': ")
+        return ConfigError(key, problem)
+    return ConfigError(fallback_key, msg)

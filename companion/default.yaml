@@ -1,0 +1,99 @@
+# Companion service defaults: the ONE place every default value lives.
+# A user YAML (--config FILE) overlays this file key by key; unknown keys and bad values are
+# rejected at load (companion/config.py names the key path). SI units; NED world, FRD body.
+
+link:
+  connection: "udpin:0.0.0.0:14540"   # pymavlink-style: udpin:HOST:PORT, udpout:HOST:PORT, /dev/ttyTHS1,921600
+  system_id: 1                        # our MAVLink system id (same vehicle as the autopilot)
+  component_id: 191                   # MAV_COMP_ID_ONBOARD_COMPUTER
+  target_system: 1                    # the autopilot
+  target_component: 1                 # MAV_COMP_ID_AUTOPILOT1
+  heartbeat_hz: 1.0                   # companion HEARTBEAT rate (MAV_TYPE_ONBOARD_CONTROLLER)
+  command_timeout_s: 0.5              # wait for COMMAND_ACK before resending
+  command_retries: 3                  # resends after the first try
+  connect_timeout_s: 10.0             # wait this long for the autopilot's first HEARTBEAT / sample
+  sample_timeout_s: 0.5               # no state sample for this long (wall s) -> "link stalled" event
+  link_loss_s: 3.0                    # no autopilot HEARTBEAT for this long -> link lost: stop the flight
+  offboard_prestream_s: 0.5           # stream setpoints this long (vehicle time) before DO_SET_MODE OFFBOARD (PX4 needs >= 2 Hz)
+  stream_rate_hz: 0.0                 # ATTITUDE / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
+
+loop:
+  rate_hz: 1000.0                     # control rate; the plant's --rate-hz in SITL
+  mode: lockstep                      # lockstep: one step per state sample | realtime: monotonic clock at rate_hz
+  spin_s: 0.0001                      # realtime pacer: busy-wait the last 100 us before a deadline
+  deadline_fraction: 1.0              # a step whose compute time exceeds this fraction of the period is a missed deadline
+
+output:
+  mode: torque                        # torque: SET_ACTUATOR_CONTROL_TARGET | attitude: SET_ATTITUDE_TARGET (autopilot's own attitude loop)
+
+controller:
+  name: frbfnn-adrc                   # frbfnn-adrc | adrc | nneso-adrc | px4 (px4 implies output.mode attitude)
+
+flight:
+  mission: paper                      # paper (design notes §8, ~90 s) | hover-step (short test flight)
+  duration_s: 0.0                     # stop after this much vehicle time since arming; 0 = when the mission is done
+  disarm_timeout_s: 10.0              # after the mission, wait this long (vehicle s) for the autopilot's "landed"
+
+# ---- control core (companion/control/params.py: one YAML section per dataclass, same key names)
+vehicle:                              # the airframe as the companion knows it (docs/architecture.md, Table 1)
+  mass_kg: 26.8                       # airframe + empty tank (Table 1)
+  payload_kg: 0.0                     # expected payload at take-off; the thrust integrator absorbs the rest
+  gravity_mps2: 9.8                   # Table 1
+  inertia_kgm2: [2.280, 2.280, 3.857] # Jxx, Jyy, Jzz (Table 1); g0 = 1/J per axis
+  torque_max_nm: [125.6, 125.6, 4.0]  # normalised 1.0 of roll, pitch (2*l*F_max) and yaw (k_y) torque
+  thrust_max_n: 480.0                 # normalised thrust 1.0 (4 x 120 N)
+
+attitude:
+  law: ladrc                          # ladrc (Eq. 30) | backstepping (Eq. 60 as written) | backstepping-sound
+  ladrc:
+    settle_time_s: [0.5, 0.5, 1.5]    # T_settle per axis (roll, pitch, yaw); s_CL = -6/T_settle (Eq. 26-27)
+    k_eso: 5.0                        # s_ESO = k_eso * s_CL (paper: 3..10)
+  backstepping:
+    k1: [6.0, 6.0, 3.0]
+    k2: [0.1, 0.1, 0.2]
+    k3: [0.5, 0.5, 0.5]
+
+network:                              # RBF network in the observer (Eqs. 31-42, design notes §6)
+  neurons: 10                         # m
+  kernel: gaussian                    # gaussian (Eq. 32) | cosine (Eq. 33)
+  width: 1.0                          # Gaussian sigma, normalised input units
+  kappa: 0.001                        # cosine kernel kappa
+  input_scale: [0.5, 2.0, 20.0]       # normalisation of angle rad, rate rad/s, z3 rad/s^2 (u by torque_max)
+  q: 0.5                              # classical (q) / fractional (1-q) gradient mix of frbfnn-adrc
+  nu: 0.9                             # fractional order (0, 1]
+  step: 0.01                          # hbar, classical step of frbfnn-adrc (paper: 0.01)
+  step_frac: 0.01                     # hbar_nu, fractional step (Gamma(2-nu) folded in)
+  classical_step: 0.01                # hbar of nneso-adrc (q = 1)
+  negative_weights: abs               # real-part | abs | sign: w^(1-nu) for w < 0
+  weight_floor: 0.001                 # |w| floor inside w^(1-nu)
+  fusion: residual                    # residual (f = z3 + gamma) | blend | off
+  blend_lambda: 0.5                   # blend: f = lambda z3 + (1-lambda) gamma
+  online: true                        # adapt every control step
+  deriv_cutoff_hz: 20.0               # low-pass of the rate derivative that builds the target f
+  gamma_limit: 20.0                   # |gamma| bound, rad/s^2
+  model_file: null                    # trained model JSON (companion/control/model_file.py) or null
+
+position:                             # NED position P -> velocity PI -> thrust vector (per (horizontal, vertical))
+  kp_pos: [1.0, 1.0]                  # 1/s
+  kp_vel: [2.0, 3.0]                  # 1/s
+  ki_vel: [0.4, 1.0]                  # 1/s^2
+  vel_max_xy_mps: 2.0
+  vel_max_z_mps: 1.0
+  accel_max_xy_mps2: 3.0
+  integ_max_xy_mps2: 2.0
+  integ_max_z_mps2: 4.0               # absorbs the liquid mass / drain
+  tilt_max_rad: 0.436                 # 25 deg
+  thrust_min_n: 20.0
+  thrust_max_n: 460.0
+
+mission:                              # paper path (design notes §8): take off to waypoints[0], fly, land
+  waypoints_ned: [[0.0, 0.0, -2.0], [4.0, 0.0, -2.0], [4.0, 4.0, -2.0], [0.0, 4.0, -2.0], [0.0, 0.0, -2.0]]
+  takeoff_speed_mps: 0.5
+  cruise_speed_mps: 0.5
+  land_speed_mps: 0.5
+  hold_s: 5.0
+  yaw_rad: 0.0
+
+log:
+  dir: logs                           # MCAP flight logs go here
+  flush_interval_s: 1.0               # close an MCAP chunk at least this often (crash loses <= this)
