@@ -1,0 +1,220 @@
+"""Per-vehicle attitude controller: three axes, each an ESO + a law + an optional network.
+
+Axis model (Eq. 18): x1 = Euler angle (roll, pitch, yaw; rad), x2 = body rate (p, q, r; rad/s)
+read as x1', u = body torque (N m), g0 = 1/J_axis. The yaw error is wrapped to +-pi.
+Controller names: 'adrc' (ESO only), 'nneso-adrc' (network, classical gradient q = 1),
+'frbfnn-adrc' (network, mixed fractional gradient), 'px4' (None: the autopilot's own loops).
+
+Fusion of the network output gamma into the disturbance estimate (design notes §6):
+    'residual'  f^ = z3 + gamma        network learns f - z3
+    'blend'     f^ = l z3 + (1-l) gamma network learns f
+    'off'       f^ = z3
+Online target: f_meas = LPF(dr/dt - g0 u_applied) with the configured cutoff; the update at step k
+uses the activations of step k-1's forward pass (the period the target describes). |gamma| is
+clamped to gamma_limit so a diverging network can never inject more than that into f^.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Optional
+
+from .backstepping import check_eq60_gains, eq60_law, sound_law
+from .eso import DiscreteEso, wrap_pi
+from .frbfnn import RbfNetwork, default_centres
+from .ladrc import bandwidth_tuning, ladrc_law
+from .output import TorqueOutput
+from .params import ControlParams, NetworkParams
+
+AXES = ("roll", "pitch", "yaw")
+CONTROLLERS = ("adrc", "nneso-adrc", "frbfnn-adrc", "px4")
+
+
+class AxisState3(NamedTuple):
+    """Measured attitude: Euler angles (rad) and body rates FRD (rad/s)."""
+    roll: float
+    pitch: float
+    yaw: float
+    p: float
+    q: float
+    r: float
+
+
+class AttitudeSetpoint(NamedTuple):
+    roll_d: float
+    pitch_d: float
+    yaw_d: float
+
+
+class AxisDiag(NamedTuple):
+    z1: float       # angle estimate, rad
+    z2: float       # rate estimate, rad/s
+    z3: float       # ESO disturbance estimate, rad/s^2
+    nn: float       # network output gamma (clamped), rad/s^2 (0 without network)
+    f_hat: float    # disturbance estimate used by the law, rad/s^2
+    u_unsat: float  # law output before saturation, N m
+
+
+class AttitudeCommand(NamedTuple):
+    torque_nm: tuple    # saturated (roll, pitch, yaw) torque, N m
+    diag: tuple         # AxisDiag per axis
+
+
+class AxisController:
+    """One axis: discrete ESO + law (+ network). Plain floats."""
+
+    def __init__(self, g0: float, settle_time_s: float, k_eso: float, torque_max_nm: float,
+                 law: str = "ladrc", bs_gains: tuple = (1.0, 1.0, 1.0),
+                 network: Optional[RbfNetwork] = None, fusion: str = "off", blend_lambda: float = 0.5,
+                 online: bool = False, deriv_cutoff_hz: float = 20.0, gamma_limit: float = 1.0,
+                 wrap: bool = False, period_s: float = 0.004):
+        # Keyword defaults are conveniences for tests/bench only; make_attitude_controller passes all.
+        self.g0 = g0
+        self.tuning = bandwidth_tuning(settle_time_s, k_eso)
+        self.eso = DiscreteEso(g0, self.tuning.s_eso, period_s, wrap=wrap)
+        self.torque_max_nm = torque_max_nm
+        if law not in ("ladrc", "backstepping", "backstepping-sound"):
+            raise ValueError(f"unknown law {law!r}")
+        if law == "backstepping":
+            check_eq60_gains(*bs_gains)
+        self.law = law
+        self.k1, self.k2, self.k3 = bs_gains
+        self.network = network if fusion != "off" else None
+        self.fusion = fusion
+        self.blend_lambda = blend_lambda
+        self.online = online and self.network is not None
+        self.cutoff_hz = deriv_cutoff_hz
+        self.gamma_limit = gamma_limit
+        self.wrap = wrap
+        self.reset()
+
+    def reset(self) -> None:
+        self.eso.reset()
+        self.u_applied = 0.0
+        self._started = False
+        self._rate_prev = 0.0
+        self._f_filt = 0.0
+        self._z3_prev = 0.0
+        self._gamma_raw = 0.0
+
+    def step(self, angle: float, rate: float, angle_d: float, dt: float) -> tuple[float, AxisDiag]:
+        """One control period: returns (saturated torque N m, diagnostics)."""
+        eso = self.eso
+        if dt != eso.period_s:
+            eso.set_period(dt)
+        if not self._started:
+            eso.reset(angle, rate, 0.0)
+            self._rate_prev = rate
+            self._started = True
+        else:
+            eso.update(angle, self.u_applied)
+        z1, z2, z3 = eso.z1, eso.z2, eso.z3
+        u_prev = self.u_applied
+        gamma = 0.0
+        net = self.network
+        if net is not None:
+            if self.online:
+                a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
+                f_raw = (rate - self._rate_prev) / dt - self.g0 * u_prev
+                self._f_filt += a * (f_raw - self._f_filt)
+                target = self._f_filt - self._z3_prev if self.fusion == "residual" else self._f_filt
+                net.update(target - self._gamma_raw)
+            g = net.forward((angle, rate, z3, u_prev))
+            if g != g:
+                g = 0.0
+            self._gamma_raw = g
+            lim = self.gamma_limit
+            gamma = lim if g > lim else -lim if g < -lim else g
+            f_hat = z3 + gamma if self.fusion == "residual" else \
+                self.blend_lambda * z3 + (1.0 - self.blend_lambda) * gamma
+        else:
+            f_hat = z3
+        self._rate_prev = rate
+        self._z3_prev = z3
+        err = angle_d - z1                          # x_d - z1
+        if self.wrap:
+            err = (err + math.pi) % (2.0 * math.pi) - math.pi
+        if self.law == "ladrc":
+            t = self.tuning
+            u = (t.kp * err - t.kd * z2 - f_hat) / self.g0          # Eq. 30
+        elif self.law == "backstepping":
+            u = eq60_law(self.k1, self.k2, self.k3, self.g0, -err, z2, f_hat)
+        else:
+            u = sound_law(self.k1, self.k2, self.g0, -err, z2, f_hat)
+        m = self.torque_max_nm
+        if u != u:
+            u = 0.0
+        u_sat = m if u > m else -m if u < -m else u
+        self.u_applied = u_sat                      # the observer sees the saturated u
+        return u_sat, AxisDiag(z1, z2, z3, gamma, f_hat, u)
+
+
+class AttitudeController:
+    """Three AxisControllers (roll, pitch, yaw). `step` returns an AttitudeCommand."""
+
+    def __init__(self, name: str, axes: tuple, torque_output: TorqueOutput):
+        self.name = name
+        self.axes = axes
+        self.output = torque_output
+
+    def reset(self) -> None:
+        for a in self.axes:
+            a.reset()
+
+    def step(self, att: AxisState3, sp: AttitudeSetpoint, dt: float) -> AttitudeCommand:
+        r, p, y = self.axes
+        ur, dr = r.step(att[0], att[3], sp[0], dt)
+        up, dp = p.step(att[1], att[4], sp[1], dt)
+        uy, dy = y.step(att[2], att[5], sp[2], dt)
+        return AttitudeCommand((ur, up, uy), (dr, dp, dy))
+
+    def normalised(self, cmd: AttitudeCommand) -> tuple[float, float, float]:
+        """Normalised roll, pitch, yaw controls in [-1, 1] for SET_ACTUATOR_CONTROL_TARGET."""
+        return self.output.normalise(cmd.torque_nm)
+
+
+def _network_for(name: str, axis: int, cfg: ControlParams, model=None) -> RbfNetwork:
+    n: NetworkParams = cfg.network
+    if name == "nneso-adrc":
+        upd = dict(q=1.0, step=n.classical_step, step_frac=0.0, nu=1.0)
+    else:
+        upd = dict(q=n.q, step=n.step, step_frac=n.step_frac, nu=n.nu)
+    upd.update(negative_weights=n.negative_weights, weight_floor=n.weight_floor)
+    if model is not None:
+        return model.network(AXES[axis], **upd)
+    scale = (n.input_scale[0], n.input_scale[1], n.input_scale[2], cfg.vehicle.torque_max_nm[axis])
+    return RbfNetwork(default_centres(n.neurons, 4), scale, n.width, kernel=n.kernel, kappa=n.kappa, **upd)
+
+
+def make_attitude_controller(name: str, cfg: ControlParams,
+                             period_s: float = 0.004) -> Optional[AttitudeController]:
+    """Build the named controller from config. 'px4' -> None (the autopilot's own attitude loop).
+
+    period_s is only the initial ESO period; the gains follow the dt passed to step().
+    """
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown attitude controller {name!r}; choose one of {list(CONTROLLERS)}")
+    if name == "px4":
+        return None
+    v, a, n = cfg.vehicle, cfg.attitude, cfg.network
+    use_net = name != "adrc"
+    if use_net and n.fusion == "off":
+        raise ValueError(f"controller {name!r} needs network.fusion 'residual' or 'blend', got 'off'")
+    model = None
+    if use_net and n.model_file:
+        from .model_file import load_model
+        model = load_model(n.model_file)
+    axes = []
+    for i in range(3):
+        bs = (a.backstepping.k1[i], a.backstepping.k2[i], a.backstepping.k3[i])
+        try:
+            ax = AxisController(
+                g0=1.0 / v.inertia_kgm2[i], settle_time_s=a.ladrc.settle_time_s[i], k_eso=a.ladrc.k_eso,
+                torque_max_nm=v.torque_max_nm[i], law=a.law, bs_gains=bs,
+                network=_network_for(name, i, cfg, model) if use_net else None,
+                fusion=n.fusion if use_net else "off", blend_lambda=n.blend_lambda, online=n.online,
+                deriv_cutoff_hz=n.deriv_cutoff_hz, gamma_limit=n.gamma_limit, wrap=(i == 2),
+                period_s=period_s)
+        except ValueError as e:
+            raise ValueError(f"{AXES[i]} axis: {e}") from None
+        axes.append(ax)
+    return AttitudeController(name, tuple(axes), TorqueOutput(v.torque_max_nm))

@@ -1,0 +1,95 @@
+"""Time-parametrised mission reference: take-off, waypoint path, landing (design notes §8).
+
+Each segment is a minimum-jerk move s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (tau = t/T), whose peak
+speed is 1.875 d/T; T is chosen so the peak equals the configured speed. A hold of hold_s follows the
+take-off and every waypoint. The landing segment ends at the ground (down = 0) below the last waypoint.
+reference(t) -> Reference(pos_ned, vel_ned, yaw, phase), phase in {takeoff, path, land, done}.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Sequence
+
+from .params import MissionParams
+
+PHASES = ("takeoff", "path", "land", "done")
+_PEAK = 1.875      # peak / mean speed of a minimum-jerk move
+
+
+class Reference(NamedTuple):
+    pos_ned: tuple      # m
+    vel_ned: tuple      # m/s (feed-forward)
+    yaw: float          # rad
+    phase: str
+
+
+class _Segment(NamedTuple):
+    t0: float
+    duration: float     # move time (s); hold follows
+    hold: float
+    start: tuple
+    end: tuple
+    phase: str
+
+
+class Mission:
+    """cfg: MissionParams (or ControlParams, whose .mission is used)."""
+
+    def __init__(self, cfg, home_ned: Sequence[float] = (0.0, 0.0, 0.0)):
+        m: MissionParams = getattr(cfg, "mission", cfg)
+        self.cfg = m
+        self.yaw = m.yaw_rad
+        wps = [tuple(float(v) for v in w) for w in m.waypoints_ned]
+        home = tuple(float(v) for v in home_ned)
+        first = wps[0]
+        segs = []
+        t = 0.0
+
+        def add(a, b, speed, hold, phase):
+            nonlocal t
+            d = math.dist(a, b)
+            dur = _PEAK * d / speed if d > 0 else 0.0
+            segs.append(_Segment(t, dur, hold, a, b, phase))
+            t += dur + hold
+
+        add((first[0], first[1], home[2]), first, m.takeoff_speed_mps, m.hold_s, "takeoff")
+        for a, b in zip(wps, wps[1:]):
+            add(a, b, m.cruise_speed_mps, m.hold_s, "path")
+        last = wps[-1]
+        add(last, (last[0], last[1], home[2]), m.land_speed_mps, 0.0, "land")
+        self.segments = tuple(segs)
+        self.duration_s = t
+
+    @classmethod
+    def hover_step(cls, altitude_m: float = 2.0, step_ned: Sequence[float] = (1.0, 0.0, 0.0),
+                   hold_s: float = 3.0, speed_mps: float = 1.0, yaw_rad: float = 0.0) -> "Mission":
+        """Short test flight (~15 s with the defaults): take off to altitude, hover, move by step_ned, land."""
+        a = (0.0, 0.0, -altitude_m)
+        b = (step_ned[0], step_ned[1], -altitude_m + step_ned[2])
+        return cls(MissionParams(waypoints_ned=(a, b), takeoff_speed_mps=speed_mps, cruise_speed_mps=speed_mps,
+                                 land_speed_mps=speed_mps, hold_s=hold_s, yaw_rad=yaw_rad))
+
+    def reference(self, t: float) -> Reference:
+        """Reference at mission time t (s, 0 = start of take-off)."""
+        if t < 0.0:
+            t = 0.0
+        for s in self.segments:
+            if t < s.t0 + s.duration + s.hold:
+                tau = (t - s.t0) / s.duration if s.duration > 0 else 1.0
+                if tau >= 1.0:
+                    return Reference(s.end, (0.0, 0.0, 0.0), self.yaw, s.phase)
+                pos = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+                vel = (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / s.duration
+                a, b = s.start, s.end
+                return Reference(tuple(a[i] + (b[i] - a[i]) * pos for i in range(3)),
+                                 tuple((b[i] - a[i]) * vel for i in range(3)), self.yaw, s.phase)
+        end = self.segments[-1].end
+        return Reference(end, (0.0, 0.0, 0.0), self.yaw, "done")
+
+    def phase_times(self) -> dict:
+        """Start time (s) of each phase: takeoff, path, land, done."""
+        out = {}
+        for s in self.segments:
+            out.setdefault(s.phase, s.t0)
+        out["done"] = self.duration_s
+        return out

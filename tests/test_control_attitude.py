@@ -1,0 +1,107 @@
+"""Three-axis attitude controller in closed loop with a simulated rigid body (decoupled axes)."""
+import dataclasses
+import math
+
+import pytest
+
+from companion.control import AttitudeSetpoint, AxisState3, make_attitude_controller
+from companion.control.eso import wrap_pi
+from test_control_params import example_params
+
+J = (2.28, 2.28, 3.857)
+
+
+def fly(ctl, sp, dist_nm=(0.0, 0.0, 0.0), T=0.004, seconds=3.0, start=(0.0, 0.0, 0.0), gain=(1, 1, 1)):
+    """Per-axis rigid body J w' = gain*tau + dist, exact integration over each held period."""
+    ang, rate = list(start), [0.0, 0.0, 0.0]
+    hist = []
+    for k in range(int(seconds / T)):
+        att = AxisState3(wrap_pi(ang[0]), wrap_pi(ang[1]), wrap_pi(ang[2]), *rate)
+        cmd = ctl.step(att, sp, T)
+        for i in range(3):
+            a = (gain[i] * cmd.torque_nm[i] + dist_nm[i]) / J[i]
+            ang[i] += rate[i] * T + 0.5 * a * T * T
+            rate[i] += a * T
+        hist.append((k * T, list(ang), cmd))
+    return hist
+
+
+@pytest.mark.parametrize("name", ["adrc", "nneso-adrc", "frbfnn-adrc"])
+def test_tracks_step_under_constant_disturbance(name):
+    ctl = make_attitude_controller(name, example_params())
+    sp = AttitudeSetpoint(0.2, -0.1, 0.5)
+    hist = fly(ctl, sp, dist_nm=(20.0, -15.0, 1.0), seconds=6.0)
+    t, ang, cmd = hist[-1]
+    assert ang[0] == pytest.approx(0.2, abs=2e-3)
+    assert ang[1] == pytest.approx(-0.1, abs=2e-3)
+    assert ang[2] == pytest.approx(0.5, abs=5e-3)
+    # the observer's f estimate equals the disturbance acceleration d/J
+    assert cmd.diag[0].f_hat == pytest.approx(20.0 / 2.28, rel=0.02)
+    assert abs(cmd.torque_nm[0] + 20.0) < 0.5
+
+
+def test_adrc_settles_near_configured_time():
+    ctl = make_attitude_controller("adrc", example_params())       # T_settle 0.5 s roll
+    hist = fly(ctl, AttitudeSetpoint(0.1, 0.0, 0.0), seconds=1.5)
+    at = {round(t, 3): a for t, a, _ in hist}
+    assert abs(at[0.3][0] - 0.1) > 0.005          # still moving well before T_settle
+    assert abs(at[0.8][0] - 0.1) < 0.002          # settled after it
+
+
+def test_observer_sees_saturated_torque():
+    ctl = make_attitude_controller("adrc", example_params())
+    hist = fly(ctl, AttitudeSetpoint(0.0, 0.0, 2.5), seconds=8.0)     # large yaw step: 4 N m limit
+    assert any(abs(c.diag[2].u_unsat) > 4.0 for _, _, c in hist)
+    assert all(abs(c.torque_nm[2]) <= 4.0 for _, _, c in hist)
+    # anti-windup: no disturbance, so z3 stays small even while saturated
+    assert max(abs(c.diag[2].z3) for _, _, c in hist) < 0.2
+    assert wrap_pi(hist[-1][1][2] - 2.5) == pytest.approx(0.0, abs=0.01)
+
+
+def test_yaw_takes_short_way_through_pi():
+    ctl = make_attitude_controller("adrc", example_params())
+    hist = fly(ctl, AttitudeSetpoint(0.0, 0.0, -3.0), start=(0.0, 0.0, 3.0), seconds=6.0)
+    # short way from +3.0 to -3.0 is +0.28 rad through pi: yaw never goes below 3.0 - small overshoot
+    assert min(a[2] for _, a, _ in hist) > 2.95
+    assert wrap_pi(hist[-1][1][2] + 3.0) == pytest.approx(0.0, abs=0.01)
+
+
+@pytest.mark.parametrize("law", ["backstepping", "backstepping-sound"])
+def test_backstepping_laws_stabilise(law):
+    p = example_params()
+    p = dataclasses.replace(p, attitude=dataclasses.replace(p.attitude, law=law))
+    ctl = make_attitude_controller("adrc", p)
+    hist = fly(ctl, AttitudeSetpoint(0.1, 0.0, 0.0), dist_nm=(5.0, 0.0, 0.0), seconds=8.0)
+    final = hist[-1][1][0]
+    if law == "backstepping-sound":
+        assert final == pytest.approx(0.1, abs=2e-3)
+    else:
+        # Eq. 60 leaves -(k3/k2) f uncancelled: steady offset e1 = (k3/k2) f / c, c = 2 k1^2 - k1 k3/k2
+        k1, k2, k3 = 8.0, 8.0, 1.0
+        f = 5.0 / 2.28
+        offset = -(k3 / k2) * f / (2 * k1 * k1 - k1 * k3 / k2)
+        assert final - 0.1 == pytest.approx(offset, abs=5e-4)
+
+
+def test_unstable_backstepping_gains_refused():
+    p = example_params()
+    bs = dataclasses.replace(p.attitude.backstepping, k3=(40.0, 40.0, 40.0))
+    p = dataclasses.replace(p, attitude=dataclasses.replace(p.attitude, law="backstepping", backstepping=bs))
+    with pytest.raises(ValueError, match="unstable"):
+        make_attitude_controller("adrc", p)
+
+
+def test_names():
+    assert make_attitude_controller("px4", example_params()) is None
+    with pytest.raises(ValueError, match="unknown attitude controller"):
+        make_attitude_controller("pid", example_params())
+    with pytest.raises(ValueError, match="fusion"):
+        make_attitude_controller("frbfnn-adrc", example_params(fusion="off"))
+
+
+def test_normalised_output():
+    ctl = make_attitude_controller("adrc", example_params())
+    cmd = ctl.step(AxisState3(0.5, 0.0, 0.0, 0.0, 0.0, 0.0), AttitudeSetpoint(-0.5, 0.0, 1.0), 0.004)
+    n = ctl.normalised(cmd)
+    assert n[0] == pytest.approx(cmd.torque_nm[0] / 125.6)
+    assert n[2] == 1.0 and cmd.torque_nm[2] == 4.0

@@ -1,0 +1,96 @@
+"""Discrete ESO (design notes §5) and LADRC law (Eq. 30)."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from companion.control.eso import DiscreteEso, continuous_gains, discrete_gains, wrap_pi
+from companion.control.ladrc import bandwidth_tuning, ladrc_law
+
+
+@pytest.mark.parametrize("s_eso,T", [(-60.0, 0.004), (-30.0, 0.001), (-150.0, 0.01)])
+def test_discrete_error_dynamics_eigenvalues_are_beta(s_eso, T):
+    l1, l2, l3 = discrete_gains(s_eso, T)
+    phi = np.array([[1, T, T * T / 2], [0, 1, T], [0, 0, 1]])
+    L = np.array([[l1], [l2], [l3]])
+    C = np.array([[1.0, 0.0, 0.0]])
+    A_err = (np.eye(3) - L @ C) @ phi
+    beta = math.exp(s_eso * T)
+    # characteristic polynomial equals (z - beta)^3 (a triple root is numerically ill-conditioned,
+    # so compare coefficients, then the roots loosely)
+    np.testing.assert_allclose(np.poly(A_err), np.poly([beta] * 3), atol=1e-9)
+    assert np.max(np.abs(np.linalg.eigvals(A_err) - beta)) < 1e-4
+
+
+def test_continuous_gains_place_poles_at_s_eso():
+    s = -40.0
+    d1, d2, d3 = continuous_gains(s)
+    A = np.array([[-d1, 1, 0], [-d2, 0, 1], [-d3, 0, 0]])      # A - D C
+    np.testing.assert_allclose(np.poly(A), np.poly([s] * 3), rtol=1e-12)
+
+
+def test_bandwidth_tuning_hand_numbers():
+    t = bandwidth_tuning(0.5, 5.0)
+    assert t.s_cl == -12.0 and t.s_eso == -60.0 and t.kp == 144.0 and t.kd == 24.0
+
+
+def test_ladrc_law_hand_computed():
+    # u = (144*(0.1) - 24*0.5 - 3.0) / (1/2.28) = (14.4 - 12 - 3) * 2.28 = -1.368
+    assert ladrc_law(144.0, 24.0, 1 / 2.28, 0.1, 0.5, 3.0) == pytest.approx(-1.368, rel=1e-12)
+
+
+def _simulate_double_integrator(d, g0=1 / 2.28, T=0.002, steps=3000, u_of=lambda k: 0.0, sub=20):
+    """Exact double integrator x'' = d + g0 u with u held over each period; ESO sees y = x."""
+    eso = DiscreteEso(g0, -60.0, T)
+    x, v = 0.0, 0.0
+    u = 0.0
+    for k in range(steps):
+        h = T / sub
+        for _ in range(sub):
+            a = d(k * T) + g0 * u
+            x += v * h + 0.5 * a * h * h
+            v += a * h
+        eso.update(x, u)
+        u = u_of(k)
+    return eso, x, v
+
+
+def test_z3_converges_to_constant_disturbance():
+    eso, x, v = _simulate_double_integrator(lambda t: 2.5, u_of=lambda k: math.sin(0.01 * k))
+    assert eso.z3 == pytest.approx(2.5, abs=1e-6)
+    assert eso.z1 == pytest.approx(x, abs=1e-9)
+    assert eso.z2 == pytest.approx(v, abs=1e-6)
+
+
+def test_z3_tracks_slow_disturbance_with_bounded_lag():
+    eso, _, _ = _simulate_double_integrator(lambda t: 3.0 * math.sin(2 * math.pi * 0.2 * t))
+    # a triple pole at s_ESO = -60 delays a slow signal by ~3/60 s (the held input adds T/2)
+    t_lagged = 3000 * 0.002 - 3 / 60 - 0.001
+    assert eso.z3 == pytest.approx(3.0 * math.sin(2 * math.pi * 0.2 * t_lagged), abs=0.01)
+
+
+def test_wrapped_observer_follows_through_pi():
+    eso = DiscreteEso(1 / 3.857, -30.0, 0.004, wrap=True)
+    eso.reset(3.0, 0.5, 0.0)
+    ang = 3.0
+    for _ in range(2000):
+        ang += 0.5 * 0.004
+        eso.update(wrap_pi(ang), 0.0)
+    assert -math.pi <= eso.z1 < math.pi
+    assert wrap_pi(eso.z1 - ang) == pytest.approx(0.0, abs=1e-6)
+    assert eso.z2 == pytest.approx(0.5, abs=1e-6)
+
+
+@given(st.floats(-50, 50), st.floats(-1e3, 1e3))
+def test_wrap_pi_range(a, _):
+    w = wrap_pi(a)
+    assert -math.pi <= w < math.pi
+    assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-9)
+
+
+def test_bad_gains_rejected():
+    with pytest.raises(ValueError):
+        discrete_gains(10.0, 0.004)
+    with pytest.raises(ValueError):
+        bandwidth_tuning(0.0, 5.0)
