@@ -251,4 +251,6 @@ def open_log(path) -> FlightLog:
                 raise FlightLogError(f"{path}: corrupt message at byte {pos}: {e!r}") from None
             add_message(msg, pos)
         pos = end
+    if not saw_header:
+        raise FlightLogError(f"{path}: truncated: file ends inside the MCAP header ({size} bytes)")
     return FlightLog(path, metadata, attachments, channels, raw, complete, problem)

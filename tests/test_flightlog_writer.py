@@ -1,0 +1,214 @@
+"""Flight-log writer: round trip through the reader, schemas, metadata, drop policy, log_path."""
+import datetime as dt
+import json
+import math
+
+import pytest
+
+from companion.flightlog import FlightLogError, FlightLogWriter, log_path, open_log, run_metadata
+from companion.flightlog.schemas import LOG_LEVELS, TOPICS
+
+AXES = {a: {"z1": 0.1, "z2": 0.2, "z3": 0.3, "nn": 0.4, "u": 0.5, "u_sat": 0.45, "x_d": 0.05}
+        for a in ("roll", "pitch", "yaw")}
+
+
+def write_flight(path, n=50, dt_s=0.004, **kw):
+    """n ticks of every telemetry kind with known values; returns the writer (closed)."""
+    w = FlightLogWriter(path, run_metadata("scenario1", "frbfnn-adrc", "a: 1\n"),
+                        {"config.yaml": b"a: 1\n", "network.json": b"{}"}, **kw)
+    for i in range(n):
+        t = 10.0 + i * dt_s
+        w.vehicle_state(t, (1.0, 0.0, 0.0, 0.0), (0.1, 0.2, 0.3), (1.0, 2.0, -3.0),
+                        (0.4, 0.5, 0.6), (0.01 * i, -0.02, 0.5))
+        w.setpoint(t, 0.03, -0.04, 0.5, 98.1, (1.0, 2.0, -3.5), (0.0, 0.0, 0.0), "path")
+        w.control_axes(t, AXES)
+        w.command(t, (0.5, -0.5, 0.1), 98.1, (0.01, -0.01, 0.02, 0.2), "actuator")
+        w.motors(t, (0.2, 0.21, 0.22, 0.23))
+        w.timing(t, dt_s, 0.0007, i % 2)
+    w.event(10.0, "INFO", "armed")
+    w.event(10.1, "warn", "fault reported: motor 2")
+    w.close()
+    return w
+
+
+def _check(value, schema, where):
+    """Minimal JSON-Schema check (type, properties, items) -- enough to catch drift between
+    the schemas and what the writer emits."""
+    types = schema.get("type")
+    types = [types] if isinstance(types, str) else types
+    py = {"object": dict, "array": list, "string": str, "integer": int, "null": type(None)}
+    if types:
+        ok = any(
+            (isinstance(value, (int, float)) and not isinstance(value, bool)) if t == "number"
+            else isinstance(value, py[t]) and not isinstance(value, bool)
+            for t in types)
+        assert ok, f"{where}: {value!r} is not {types}"
+    if isinstance(value, dict):
+        props = schema.get("properties", {})
+        for k, v in value.items():
+            assert k in props, f"{where}: field {k!r} not in schema"
+            _check(v, props[k], f"{where}.{k}")
+    if isinstance(value, list) and "items" in schema:
+        for i, v in enumerate(value):
+            _check(v, schema["items"], f"{where}[{i}]")
+
+
+def test_round_trip_values_and_times(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = write_flight(p)
+    assert w.dropped == 0 and w.encode_errors == 0
+    log = open_log(p)
+    assert log.complete and log.problem is None
+    assert set(log.topics()) == set(TOPICS)
+    st = log.arrays("/vehicle/state", ["euler.roll", "euler_deg.roll", "pos_ned.z", "rates_frd.q"])
+    assert len(st["t"]) == 50
+    assert st["t"][0] == pytest.approx(10.0) and st["t"][-1] == pytest.approx(10.0 + 49 * 0.004)
+    assert st["euler.roll"][7] == pytest.approx(0.07)
+    assert st["euler_deg.roll"][7] == pytest.approx(math.degrees(0.07))
+    assert st["pos_ned.z"][0] == -3.0 and st["rates_frd.q"][0] == 0.2
+    sp = log.arrays("/setpoint", ["pitch_d", "pos_ned_d.z", "phase", "thrust_n"])
+    assert sp["pitch_d"][0] == -0.04 and sp["pos_ned_d.z"][0] == -3.5
+    assert sp["phase"][0] == "path" and sp["thrust_n"][0] == 98.1
+    ax = log.arrays("/control/axes", ["pitch.u_sat", "yaw.nn"])
+    assert ax["pitch.u_sat"][0] == 0.45 and ax["yaw.nn"][0] == 0.4
+    cmd = log.arrays("/command", ["normalized.thrust", "torque_nm.roll", "mode"])
+    assert cmd["normalized.thrust"][0] == 0.2 and cmd["torque_nm.roll"][0] == 0.5
+    assert cmd["mode"][0] == "actuator"
+    assert log.arrays("/motors", ["outputs"])["outputs"][3].tolist() == [0.2, 0.21, 0.22, 0.23]
+    assert log.arrays("/timing", ["missed"])["missed"].sum() == 25
+    ev = list(log.messages("/events"))
+    assert [(m["level"], m["message"]) for _, m in ev] == [
+        (LOG_LEVELS["INFO"], "armed"), (LOG_LEVELS["WARNING"], "fault reported: motor 2")]
+    assert ev[1][1]["timestamp"] == {"sec": 10, "nsec": 100000000}
+
+
+def test_metadata_and_attachments(tmp_path):
+    p = tmp_path / "f.mcap"
+    write_flight(p, n=2)
+    log = open_log(p)
+    assert log.metadata["run"]["scenario"] == "scenario1"
+    assert log.metadata["run"]["controller"] == "frbfnn-adrc"
+    assert "mcap_version" in log.metadata["run"] and "start_time" in log.metadata["run"]
+    assert log.metadata["config"]["yaml"] == "a: 1\n"
+    assert int(log.metadata["wall_time"]["start_unix_ns"]) > 0
+    assert log.attachments == {"config.yaml": b"a: 1\n", "network.json": b"{}"}
+
+
+def test_every_message_matches_its_schema(tmp_path):
+    p = tmp_path / "f.mcap"
+    write_flight(p, n=3)
+    log = open_log(p)
+    for topic, (name, schema) in TOPICS.items():
+        msgs = list(log.messages(topic))
+        assert msgs, topic
+        for t, m in msgs:
+            _check(m, schema, f"{topic}@{t}")
+            ts = m["timestamp"]
+            assert ts["sec"] + ts["nsec"] * 1e-9 == pytest.approx(t, abs=1e-9)
+
+
+def test_foxglove_pose_and_tf(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    q = (math.cos(0.25), 0.0, 0.0, math.sin(0.25))  # yaw 0.5 rad
+    w.vehicle_state(1.0, q, (0, 0, 0), (1.0, 2.0, -3.0), (0, 0, 0), (0, 0, 0.5))
+    w.vehicle_state(1.5, q, (0, 0, 0), (1.0, 2.0, -3.0), (0, 0, 0), (0, 0, 0.5))
+    w.vehicle_state(2.0, q, (0, 0, 0), (1.0, 2.0, -3.0), (0, 0, 0), (0, 0, 0.5))
+    w.close()
+    log = open_log(p)
+    _, pose = next(log.messages("/vehicle/pose"))
+    assert pose["frame_id"] == "ned"
+    assert pose["pose"]["position"] == {"x": 1.0, "y": 2.0, "z": -3.0}
+    assert pose["pose"]["orientation"] == pytest.approx(
+        {"x": 0.0, "y": 0.0, "z": math.sin(0.25), "w": math.cos(0.25)})
+    tfs = [m for _, m in log.messages("/tf")]
+    body = [m for m in tfs if m["child_frame_id"] == "base_link"]
+    enu = [m for m in tfs if m["parent_frame_id"] == "enu"]
+    assert len(body) == 3 and all(m["parent_frame_id"] == "ned" for m in body)
+    assert len(enu) == 2  # at t = 1.0 and again at 2.0 (repeated each vehicle second)
+    # enu->ned rotation maps NED (1,0,0) north to ENU (0,1,0): check via q v q*
+    r = enu[0]["rotation"]
+    x, y, z, w_ = r["x"], r["y"], r["z"], r["w"]
+    north_in_enu = (1 - 2 * (y * y + z * z), 2 * (x * y + w_ * z), 2 * (x * z - w_ * y))
+    assert north_in_enu == pytest.approx((0.0, 1.0, 0.0))
+
+
+def test_non_finite_values_become_null(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.setpoint(1.0, float("nan"), 0.0, float("inf"), 1.0, None, None, "takeoff")
+    w.close()
+    log = open_log(p)
+    (_, m), = log.messages("/setpoint")
+    assert m["roll_d"] is None and m["yaw_d"] is None and m["pos_ned_d"] is None
+    a = log.arrays("/setpoint", ["roll_d", "pos_ned_d.x"])
+    assert math.isnan(a["roll_d"][0]) and math.isnan(a["pos_ned_d.x"][0])
+
+
+def test_bad_sample_is_reported_not_fatal(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.motors(1.0, None)           # not a sequence
+    w.motors(1.1, (0.1, 0.2, 0.3, 0.4))
+    w.close()
+    assert w.encode_errors == 1
+    log = open_log(p)
+    assert log.count("/motors") == 1
+    (_, e), = log.messages("/events")
+    assert e["level"] == LOG_LEVELS["ERROR"] and "motors" in e["message"]
+
+
+def test_full_queue_drops_oldest_telemetry_counts_and_keeps_events(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {}, queue_size=1)
+    n = 20000
+    for i in range(n):
+        w.timing(i * 1e-3, 1e-3, 1e-4, 0)
+        if i % 1000 == 0:
+            w.event(i * 1e-3, "INFO", f"e{i}")
+    w.close()
+    log = open_log(p)
+    kept = log.count("/timing")
+    assert w.dropped > 0                      # a writer cannot encode 20k items that fast
+    assert kept + w.dropped == n              # every item is either written or counted
+    assert log.arrays("/timing", [])["t"][-1] == pytest.approx((n - 1) * 1e-3)  # newest kept
+    texts = [m["message"] for _, m in log.messages("/events")]
+    assert [t for t in texts if t.startswith("e")] == [f"e{i}" for i in range(0, n, 1000)]
+    drops = [t for t in texts if "dropped" in t]
+    assert drops and sum(int(t.split("dropped ")[1].split()[0]) for t in drops) == w.dropped
+
+
+def test_close_is_idempotent_and_context_manager(tmp_path):
+    p = tmp_path / "f.mcap"
+    with FlightLogWriter(p, {}) as w:
+        w.event(0.0, 3, "x")
+    w.close()
+    assert open_log(p).complete
+
+
+def test_cannot_create_raises_naming_file(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(FlightLogError, match="file/sub/x.mcap"):
+        FlightLogWriter(blocker / "sub" / "x.mcap", {})
+
+
+def test_invalid_arguments(tmp_path):
+    with pytest.raises(ValueError, match="flush_interval_s"):
+        FlightLogWriter(tmp_path / "a.mcap", {}, flush_interval_s=0)
+
+
+def test_log_path_format_and_no_overwrite(tmp_path):
+    now = dt.datetime(2024, 5, 6, 7, 8, 9)
+    p = log_path(tmp_path, "scenario 3", "frbfnn-adrc", now=now)
+    assert p == tmp_path / "20240506-070809_scenario-3_frbfnn-adrc.mcap"
+    p.write_bytes(b"")
+    p2 = log_path(tmp_path, "scenario 3", "frbfnn-adrc", now=now)
+    assert p2 == tmp_path / "20240506-070809_scenario-3_frbfnn-adrc-1.mcap"
+
+
+def test_run_metadata_is_all_strings():
+    md = run_metadata("s", "c", "x: 1", extra={"seed": 3}, now=dt.datetime(2024, 1, 1))
+    assert md["run"]["seed"] == "3" and md["config"] == {"yaml": "x: 1"}
+    assert all(isinstance(v, str) for rec in md.values() for v in rec.values())
+    json.dumps(md)
