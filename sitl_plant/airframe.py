@@ -1,0 +1,137 @@
+"""Airframe parameters (paper Table 1) and the numbers derived from them.
+
+Loaded from ``airframe.yaml`` (the one place for the defaults). Derived values are computed here:
+c_T = K/(C_R+omega_b)^2, k = C_m/c_T, l = d/sqrt(2), omega_max = C_R + omega_b, F_max = K.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .config_errors import ConfigError, as_number, as_vector, check_keys, require_mapping
+
+DEFAULT_AIRFRAME_PATH = Path(__file__).with_name("airframe.yaml")
+
+# PX4 quad X == paper Eq. 1: (sign of x, sign of y, spin) per motor 1..4; spin +1 = CCW seen from
+# above (its drag torque yaws the body positive in FRD), -1 = CW.
+MOTOR_LAYOUT = ((+1, +1, +1), (-1, -1, +1), (+1, -1, -1), (-1, +1, -1))
+
+_KEYS = {
+    "mass_kg": dict(lo=0.0, lo_open=True),
+    "gravity_m_s2": dict(lo=0.0, lo_open=True),
+    "arm_length_m": dict(lo=0.0, lo_open=True),
+    "drag_torque_coeff": dict(lo=0.0),
+    "motor_gain_rad_s": dict(lo=0.0, lo_open=True),
+    "motor_idle_rad_s": dict(lo=0.0),
+    "motor_time_constant_s": dict(lo=0.0, lo_open=True),
+    "rotor_inertia_kg_m2": dict(lo=0.0),
+    "yaw_torque_limit_nm": dict(lo=0.0, lo_open=True),
+    "max_thrust_n": dict(lo=0.0, lo_open=True),
+    "max_step_s": dict(lo=0.0, lo_open=True, hi=0.01),
+}
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """Table 1 parameters (SI). See airframe.yaml for meaning and source of each."""
+
+    mass_kg: float
+    gravity_m_s2: float
+    inertia_kg_m2: tuple          # (Jxx, Jyy, Jzz), kg m^2
+    arm_length_m: float           # d, m
+    drag_torque_coeff: float      # C_m, N m/(rad/s)^2
+    motor_gain_rad_s: float       # C_R, rad/s
+    motor_idle_rad_s: float       # omega_b, rad/s
+    motor_time_constant_s: float  # T_m, s
+    rotor_inertia_kg_m2: float    # J_m, kg m^2
+    yaw_torque_limit_nm: float    # k_y, N m
+    max_thrust_n: float           # K, N (one motor, full throttle)
+    max_step_s: float             # RK4 substep limit, s
+
+    # ---- derived (computed, never typed) ----
+    @property
+    def omega_max_rad_s(self) -> float:
+        """Steady speed at full throttle C_R + omega_b, rad/s; the motor's speed ceiling."""
+        return self.motor_gain_rad_s + self.motor_idle_rad_s
+
+    @property
+    def thrust_coeff(self) -> float:
+        """c_T = K/(C_R+omega_b)^2, N/(rad/s)^2."""
+        return self.max_thrust_n / self.omega_max_rad_s ** 2
+
+    @property
+    def yaw_moment_per_thrust_m(self) -> float:
+        """k = C_m/c_T: rotor drag torque per newton of thrust, m (Eq. 1 u4 = k(F1+F2-F3-F4))."""
+        return self.drag_torque_coeff / self.thrust_coeff
+
+    @property
+    def moment_arm_m(self) -> float:
+        """l = d/sqrt(2): roll/pitch arm of each motor in an X frame, m."""
+        return self.arm_length_m / math.sqrt(2.0)
+
+    @property
+    def idle_thrust_n(self) -> float:
+        """Thrust of an armed motor at sigma = 0, N."""
+        return self.thrust_coeff * self.motor_idle_rad_s ** 2
+
+    @property
+    def roll_pitch_torque_max_nm(self) -> float:
+        """2 l F_max: two motors full, two off, N m."""
+        return 2.0 * self.moment_arm_m * self.max_thrust_n
+
+    @property
+    def yaw_torque_physical_max_nm(self) -> float:
+        """2 k F_max: what the rotors can physically produce in yaw, N m."""
+        return 2.0 * self.yaw_moment_per_thrust_m * self.max_thrust_n
+
+    def motor_position_frd(self, i: int) -> tuple:
+        """Motor i (1..4) position (x, y, 0) in FRD, m."""
+        sx, sy, _ = MOTOR_LAYOUT[i - 1]
+        l = self.moment_arm_m
+        return (sx * l, sy * l, 0.0)
+
+    def hover_speed_rad_s(self, total_mass_kg: float) -> float:
+        """Motor speed for balanced hover of total_mass_kg, rad/s."""
+        return math.sqrt(total_mass_kg * self.gravity_m_s2 / 4.0 / self.thrust_coeff)
+
+    def hover_throttle(self, total_mass_kg: float) -> float:
+        """Throttle sigma for balanced hover (inverse of the steady-state curve), may exceed 1."""
+        return (self.hover_speed_rad_s(total_mass_kg) - self.motor_idle_rad_s) / self.motor_gain_rad_s
+
+    def thrust_to_weight(self, total_mass_kg: float) -> float:
+        return 4.0 * self.max_thrust_n / (total_mass_kg * self.gravity_m_s2)
+
+
+def airframe_from_mapping(data: Any, path: str = "airframe") -> Airframe:
+    """Validate a mapping (all keys required, see airframe.yaml) and build an Airframe."""
+    data = require_mapping(data, path)
+    keys = list(_KEYS) + ["inertia_kg_m2"]
+    check_keys(data, keys, path, required=keys)
+    vals = {k: as_number(data[k], f"{path}.{k}", **rng) for k, rng in _KEYS.items()}
+    vals["inertia_kg_m2"] = as_vector(data["inertia_kg_m2"], f"{path}.inertia_kg_m2", 3, lo=1e-9)
+    return Airframe(**vals)
+
+
+def load_airframe(path: str | Path | None = None, overrides: Mapping | None = None) -> Airframe:
+    """Load airframe.yaml (or ``path``); ``overrides`` replaces individual keys (validated too)."""
+    p = Path(path) if path is not None else DEFAULT_AIRFRAME_PATH
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(str(p), f"not valid YAML: {e}") from None
+    data = dict(require_mapping(data, str(p)))
+    if overrides:
+        for k in overrides:
+            if k not in data:
+                raise ConfigError(f"airframe.{k}", "unknown key")
+        data.update(overrides)
+    return airframe_from_mapping(data)
+
+
+def with_changes(af: Airframe, **changes) -> Airframe:
+    """A copy with some fields changed (for tests and what-if reports)."""
+    return replace(af, **changes)

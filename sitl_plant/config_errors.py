@@ -1,0 +1,88 @@
+"""ConfigError and small validators for YAML config: every error names the key path.
+
+Shared by the plant's config loaders (airframe, scenarios, sensors). A message always reads
+``"<key.path>: <problem>"`` so a user can find the bad line in the file.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping
+
+
+class ConfigError(ValueError):
+    """A config file or mapping is invalid. ``key`` is the dotted key path, ``problem`` the reason."""
+
+    def __init__(self, key: str, problem: str):
+        self.key = key
+        self.problem = problem
+        super().__init__(f"{key}: {problem}" if key else problem)
+
+
+def join(path: str, key: Any) -> str:
+    """Dotted key path: join('faults', 0) -> 'faults[0]', join('a', 'b') -> 'a.b'."""
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    return f"{path}.{key}" if path else str(key)
+
+
+def require_mapping(obj: Any, path: str) -> Mapping:
+    if not isinstance(obj, Mapping):
+        raise ConfigError(path or "<root>", f"expected a mapping, got {type(obj).__name__}")
+    return obj
+
+
+def check_keys(mapping: Mapping, allowed: Iterable[str], path: str,
+               required: Iterable[str] = ()) -> None:
+    """Reject unknown keys and report missing required ones."""
+    allowed = set(allowed)
+    for k in mapping:
+        if not isinstance(k, str):
+            raise ConfigError(join(path, str(k)), "keys must be strings")
+        if k not in allowed:
+            raise ConfigError(join(path, k), f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    for k in required:
+        if k not in mapping:
+            raise ConfigError(join(path, k), "required key is missing")
+
+
+def as_number(value: Any, path: str, lo: float | None = None, hi: float | None = None,
+              lo_open: bool = False, hi_open: bool = False) -> float:
+    """A finite real number (bool rejected) inside [lo, hi] (open ends on request)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(path, f"expected a number, got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(path, f"must be finite, got {v!r}")
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise ConfigError(path, f"{v!r} out of range: must be {'>' if lo_open else '>='} {lo!r}")
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise ConfigError(path, f"{v!r} out of range: must be {'<' if hi_open else '<='} {hi!r}")
+    return v
+
+
+def as_vector(value: Any, path: str, n: int, lo: float | None = None,
+              hi: float | None = None) -> tuple:
+    """A list of exactly n finite numbers."""
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(path, f"expected a list of {n} numbers, got {type(value).__name__}")
+    if len(value) != n:
+        raise ConfigError(path, f"expected {n} numbers, got {len(value)}")
+    return tuple(as_number(v, join(path, i), lo, hi) for i, v in enumerate(value))
+
+
+def as_str(value: Any, path: str, choices: Iterable[str] | None = None) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(path, f"expected a string, got {type(value).__name__}")
+    if choices is not None:
+        choices = tuple(choices)
+        if value not in choices:
+            raise ConfigError(path, f"{value!r} is not one of {', '.join(choices)}")
+    return value
+
+
+def as_int(value: Any, path: str, lo: int | None = None, hi: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(path, f"expected an integer, got {type(value).__name__} {value!r}")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(path, f"{value} out of range [{lo}, {hi}]")
+    return value

@@ -1,0 +1,134 @@
+"""Scenario files (scenarios/*.yaml): initial state, liquid payload, fault schedule, sensors.
+
+``DEFAULTS`` below is the ONE place for scenario defaults. A bad file raises ConfigError naming
+the key path and the problem (unknown key, wrong type, out of range).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, List, Mapping
+
+import yaml
+
+from .config_errors import (ConfigError, as_number, as_str, as_vector, check_keys, join,
+                            require_mapping)
+from .faults import FaultEvent, parse_schedule
+from .sensors import SensorConfig, sensor_config_from_mapping
+
+SCENARIO_DIR = Path(__file__).with_name("scenarios")
+
+DEFAULTS = {
+    "name": "unnamed",
+    "description": "",
+    "duration_s": 20.0,
+    "initial": {"pos_ned": [0.0, 0.0, 0.0], "yaw_deg": 0.0},   # landed at the origin, yaw 0
+    "payload": {
+        "liquid_kg": 0.0,
+        "spray_rate_kg_s": 0.0,
+        "spray_start_s": 0.0,
+        "tank": {
+            "lx_m": 0.25, "ly_m": 0.25,          # footprint, m (decided: 10 L-class tank)
+            "offset_frd_m": [0.0, 0.0, 0.15],    # tank centre below the CG, m (decided)
+            "damping_ratio": 0.05,               # first-mode slosh damping (decided: water, no baffles)
+        },
+    },
+    "faults": [],
+    "sensors": {"seed": 0, "noise": {}, "bias": {}},    # ideal sensors unless the scenario says
+}
+
+
+@dataclass(frozen=True)
+class Tank:
+    lx_m: float
+    ly_m: float
+    offset_frd_m: tuple
+    damping_ratio: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    duration_s: float
+    initial_pos_ned: tuple
+    initial_yaw_deg: float
+    liquid_kg: float
+    spray_rate_kg_s: float
+    spray_start_s: float
+    tank: Tank
+    faults: List[FaultEvent] = field(default_factory=list)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    source: str = ""
+
+    def liquid_at(self, t: float) -> float:
+        """Liquid mass (kg) at time t with spraying (decreases linearly to 0)."""
+        sprayed = self.spray_rate_kg_s * max(t - self.spray_start_s, 0.0)
+        return max(self.liquid_kg - sprayed, 0.0)
+
+
+def _merge(defaults: Mapping, data: Mapping, path: str) -> dict:
+    """Defaults overlaid by data, recursively for mappings; unknown keys rejected."""
+    data = require_mapping(data, path)
+    check_keys(data, defaults.keys(), path)
+    out = copy.deepcopy(dict(defaults))
+    for k, v in data.items():
+        if isinstance(defaults[k], dict) and k not in ("sensors",):
+            out[k] = _merge(defaults[k], v if v is not None else {}, join(path, k))
+        else:
+            out[k] = v
+    return out
+
+
+def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
+    d = _merge(DEFAULTS, data if data is not None else {}, "")
+    name = as_str(d["name"], "name")
+    desc = as_str(d["description"], "description")
+    duration = as_number(d["duration_s"], "duration_s", 0.0, 1e6, lo_open=True)
+    init, pay, tank = d["initial"], d["payload"], d["payload"]["tank"]
+    pos = as_vector(init["pos_ned"], "initial.pos_ned", 3, -1e6, 1e6)
+    if pos[2] > 0.0:
+        raise ConfigError("initial.pos_ned", f"z = {pos[2]} is below the ground (NED, ground z = 0)")
+    yaw = as_number(init["yaw_deg"], "initial.yaw_deg", -360.0, 360.0)
+    t = Tank(as_number(tank["lx_m"], "payload.tank.lx_m", 0.01, 5.0),
+             as_number(tank["ly_m"], "payload.tank.ly_m", 0.01, 5.0),
+             as_vector(tank["offset_frd_m"], "payload.tank.offset_frd_m", 3, -2.0, 2.0),
+             as_number(tank["damping_ratio"], "payload.tank.damping_ratio", 0.0, 1.0, lo_open=True))
+    faults = parse_schedule(d["faults"], "faults")
+    return Scenario(
+        name=name, description=desc, duration_s=duration, initial_pos_ned=pos,
+        initial_yaw_deg=yaw,
+        liquid_kg=as_number(pay["liquid_kg"], "payload.liquid_kg", 0.0, 1000.0),
+        spray_rate_kg_s=as_number(pay["spray_rate_kg_s"], "payload.spray_rate_kg_s", 0.0, 100.0),
+        spray_start_s=as_number(pay["spray_start_s"], "payload.spray_start_s", 0.0),
+        tank=t, faults=faults, sensors=sensor_config_from_mapping(d["sensors"], "sensors"),
+        source=source)
+
+
+def default_scenario() -> Scenario:
+    """No load, no faults, landed at the origin (all DEFAULTS)."""
+    return scenario_from_mapping({})
+
+
+def scenario_names() -> List[str]:
+    """Names of the shipped scenarios (file stems in sitl_plant/scenarios/)."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name ('scenario1') or any YAML file path."""
+    p = Path(name_or_path)
+    if not p.suffix and not p.exists():
+        p = SCENARIO_DIR / f"{name_or_path}.yaml"
+    if not p.is_file():
+        raise ConfigError(str(name_or_path),
+                          f"no such scenario file (shipped: {', '.join(scenario_names())})")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(str(p), f"not valid YAML: {e}") from None
+    try:
+        return scenario_from_mapping(data, source=str(p))
+    except ConfigError as e:
+        raise ConfigError(f"{p.name}: {e.key}", e.problem) from None
