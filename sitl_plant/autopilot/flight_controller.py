@@ -1,0 +1,189 @@
+"""The plant's autopilot core: mode/arming state, offboard signal and failsafe, built-in controllers,
+mixer. Pure: no I/O and no clock; the sim loop passes simulated time and the vehicle state.
+
+step() order per tick: failsafe checks -> pick the behaviour of the mode -> normalised
+(roll, pitch, yaw, thrust) -> QuadXMixer -> 4 throttles (all zero when disarmed).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from . import modes
+from .attitude_control import AttitudeController, AttitudeGains
+from .failsafe import LevelDescent, OffboardSignal
+from .mixer import QuadXMixer
+from .position_control import PositionHold
+from .quaternion import from_euler, to_euler
+from .setpoints import ActuatorSetpoint, AttitudeSetpoint
+
+SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6   # MAV_SEVERITY
+
+
+@dataclass(frozen=True)
+class AutopilotParams:
+    """The autopilot's parameters, PX4 names; the ONE place for their defaults (SI units)."""
+
+    COM_OF_LOSS_T: float = 1.0       # offboard loss timeout, s
+    COM_DISARM_LAND: float = 2.0     # auto-disarm this long after landing, s
+    MPC_LAND_SPEED: float = 0.7      # failsafe / AUTO.LAND descent speed, m/s
+    MPC_TILTMAX_AIR: float = 20.0    # loiter tilt limit, deg
+    gains: AttitudeGains = field(default_factory=AttitudeGains)
+
+    def param_table(self) -> list[tuple[str, float]]:
+        """(name, value) pairs reported by PARAM_VALUE (all REAL32)."""
+        g = self.gains
+        return [("COM_OF_LOSS_T", self.COM_OF_LOSS_T), ("COM_DISARM_LAND", self.COM_DISARM_LAND),
+                ("MPC_LAND_SPEED", self.MPC_LAND_SPEED), ("MPC_TILTMAX_AIR", self.MPC_TILTMAX_AIR),
+                ("MC_ROLL_P", g.att_p[0]), ("MC_PITCH_P", g.att_p[1]), ("MC_YAW_P", g.att_p[2]),
+                ("MC_YAW_WEIGHT", g.yaw_weight),
+                ("MC_ROLLRATE_P", g.rate_p[0]), ("MC_ROLLRATE_I", g.rate_i[0]), ("MC_ROLLRATE_D", g.rate_d[0]),
+                ("MC_PITCHRATE_P", g.rate_p[1]), ("MC_PITCHRATE_I", g.rate_i[1]),
+                ("MC_PITCHRATE_D", g.rate_d[1]),
+                ("MC_YAWRATE_P", g.rate_p[2]), ("MC_YAWRATE_I", g.rate_i[2]),
+                ("MC_ROLLRATE_MAX", math.degrees(g.rate_max[0])), ("MC_PITCHRATE_MAX", math.degrees(g.rate_max[1])),
+                ("MC_YAWRATE_MAX", math.degrees(g.rate_max[2]))]
+
+
+class FlightController:
+    def __init__(self, airframe, params: AutopilotParams | None = None):
+        self.params = params or AutopilotParams()
+        self.mixer = QuadXMixer(airframe)
+        self.sm = modes.ModeStateMachine()
+        self.signal = OffboardSignal(self.params.COM_OF_LOSS_T)
+        self.att = AttitudeController(self.params.gains)
+        self.descent = LevelDescent(self.params.MPC_LAND_SPEED)
+        self.hold = PositionHold(tilt_max_rad=math.radians(self.params.MPC_TILTMAX_AIR))
+        self.g = float(airframe.gravity_m_s2)
+        self.f_max = float(airframe.max_thrust_n)
+        self.events: list[tuple[int, str]] = []       # STATUSTEXT queue (severity, text), drained by the endpoint
+        self.sp_actuator: ActuatorSetpoint | None = None
+        self.sp_attitude: AttitudeSetpoint | None = None
+        self.last_offboard_kind = None                # 'actuator' | 'attitude'
+        self._att_thrust = 0.0
+        self._rate_hold_q = None
+        self._landed_since = None
+        self._t = 0.0
+        self._q = (1.0, 0.0, 0.0, 0.0)
+        self._pos = (0.0, 0.0, 0.0)
+        # what the controller did on the last step (for ATTITUDE_TARGET / ACTUATOR_OUTPUT_STATUS)
+        self.out_q_sp = None
+        self.out_rate_sp = (0.0, 0.0, 0.0)
+        self.out_controls = (0.0, 0.0, 0.0, 0.0)
+        self.out_throttle = [0.0, 0.0, 0.0, 0.0]
+
+    # ---- inputs from the link -------------------------------------------------------------
+    def on_actuator_setpoint(self, t: float, sp: ActuatorSetpoint) -> None:
+        self.sp_actuator, self.last_offboard_kind = sp, "actuator"
+        self.signal.received(t)
+
+    def on_attitude_setpoint(self, t: float, sp: AttitudeSetpoint) -> None:
+        self.sp_attitude, self.last_offboard_kind = sp, "attitude"
+        if sp.thrust is not None:
+            self._att_thrust = sp.thrust
+        self._rate_hold_q = None
+        self.signal.received(t)
+
+    def request_mode(self, mode: modes.FlightMode) -> tuple[int, str]:
+        before = self.sm.mode
+        res, text = self.sm.request_mode(mode, self.signal.streaming(self._t))
+        if res == modes.RESULT_ACCEPTED and mode != before:
+            self._enter_behaviour()
+        return res, text
+
+    def request_arm(self, arm: bool, force: bool, landed: bool) -> tuple[int, str]:
+        res, text = self.sm.request_arm(arm, force, landed, self.signal.streaming(self._t))
+        if res == modes.RESULT_ACCEPTED and arm:
+            self.att.reset()
+            self._enter_behaviour()
+            self._landed_since = None
+        return res, text
+
+    # ---- derived status --------------------------------------------------------------------
+    @property
+    def mode(self) -> modes.FlightMode:
+        return self.sm.mode
+
+    @property
+    def armed(self) -> bool:
+        return self.sm.armed
+
+    @property
+    def failsafe(self) -> bool:
+        return self.sm.failsafe
+
+    def offboard_attitude(self) -> bool:
+        return self.sm.mode.main == modes.MAIN_OFFBOARD and self.last_offboard_kind == "attitude"
+
+    def hover_thrust(self, total_mass_kg: float) -> float:
+        return total_mass_kg * self.g / (4.0 * self.f_max)
+
+    # ---- the control step -------------------------------------------------------------------
+    def step(self, t: float, dt: float, q, rates, pos_ned, vel_ned, landed: bool, total_mass_kg: float):
+        """One control tick -> 4 throttles sigma in [0, 1]."""
+        self._t, self._q, self._pos = t, q, pos_ned
+        sm = self.sm
+        if sm.armed:
+            if landed:
+                self._landed_since = t if self._landed_since is None else self._landed_since
+            else:
+                self._landed_since = None
+                sm.airborne_since_arming = True
+            if (sm.mode.behaviour() == "offboard" and not sm.failsafe and self.signal.lost(t)):
+                sm.enter_failsafe()
+                self.descent.reset(to_euler(q)[2])
+                self.att.reset()
+                self.events.append((SEV_CRITICAL, "Failsafe: offboard signal lost, descending to land"))
+            landed_for = 0.0 if self._landed_since is None else t - self._landed_since
+            must_disarm = landed_for >= self.params.COM_DISARM_LAND and (
+                sm.airborne_since_arming or sm.mode.behaviour() == "land")
+            if must_disarm:
+                was_failsafe = sm.failsafe
+                sm.disarm()
+                self.events.append((SEV_CRITICAL if was_failsafe else SEV_INFO, "Landing detected, disarmed"))
+        if not sm.armed:
+            self.out_q_sp, self.out_rate_sp = None, (0.0, 0.0, 0.0)
+            self.out_controls = (0.0, 0.0, 0.0, 0.0)
+            self.out_throttle = [0.0, 0.0, 0.0, 0.0]
+            return self.out_throttle
+        ht = self.hover_thrust(total_mass_kg)
+        behaviour = sm.mode.behaviour()
+        if behaviour == "offboard" and self.last_offboard_kind == "actuator" and self.sp_actuator is not None:
+            sp = self.sp_actuator
+            roll, pitch, yaw, thrust = sp.roll, sp.pitch, sp.yaw, sp.thrust
+            self.out_q_sp, self.out_rate_sp = None, (0.0, 0.0, 0.0)
+        else:
+            if behaviour == "offboard" and self.sp_attitude is not None:
+                sp = self.sp_attitude
+                thrust = self._att_thrust
+                if sp.q is not None:
+                    yaw_ff = sp.rates[2] if sp.rates is not None and sp.rates[2] is not None else 0.0
+                    roll, pitch, yaw = self.att.step_attitude(q, rates, sp.q, dt, yaw_ff)
+                    self.out_q_sp = sp.q
+                else:
+                    rate_sp = tuple(0.0 if r is None else r for r in sp.rates) if sp.rates else (0.0, 0.0, 0.0)
+                    roll, pitch, yaw = self.att.step_rates(rates, rate_sp, dt)
+                    self.out_q_sp = None
+            else:
+                if behaviour == "land" or behaviour == "offboard":   # offboard with no setpoint yet: descend
+                    q_sp, thrust = self.descent.step(q, vel_ned, ht, dt)
+                elif behaviour == "loiter":
+                    q_sp, thrust = self.hold.step(q, pos_ned, vel_ned, ht, dt)
+                else:   # "level": no RC, so hold level at the held yaw and hover thrust
+                    q_sp, thrust = self.descent_level_q(), ht
+                roll, pitch, yaw = self.att.step_attitude(q, rates, q_sp, dt)
+                self.out_q_sp = q_sp
+            self.out_rate_sp = self.att.last_rate_sp
+        self.out_controls = (roll, pitch, yaw, thrust)
+        self.out_throttle = self.mixer.mix(roll, pitch, yaw, thrust)
+        return self.out_throttle
+
+    def descent_level_q(self):
+        if self.descent.yaw_hold is None:
+            self.descent.yaw_hold = to_euler(self._q)[2]
+        return from_euler(0.0, 0.0, self.descent.yaw_hold)
+
+    def _enter_behaviour(self) -> None:
+        yaw = to_euler(self._q)[2]
+        self.descent.reset(yaw)
+        self.hold.reset(self._pos, yaw)

@@ -1,0 +1,51 @@
+import math
+
+import pytest
+
+from sitl_plant.autopilot.attitude_control import AttitudeController, AttitudeGains, attitude_rate_setpoint
+from sitl_plant.autopilot.failsafe import OffboardSignal
+from sitl_plant.autopilot.quaternion import from_euler, to_euler
+
+LEVEL = (1.0, 0.0, 0.0, 0.0)
+
+
+def test_positive_roll_error_gives_positive_roll_torque():
+    ctl = AttitudeController()
+    out = ctl.step_attitude(LEVEL, (0, 0, 0), from_euler(math.radians(10), 0, 0), 0.001)
+    assert out[0] > 0 and abs(out[1]) < 1e-9 and abs(out[2]) < 1e-9
+
+
+def test_positive_pitch_and_yaw_errors_give_positive_torques():
+    ctl = AttitudeController()
+    assert ctl.step_attitude(LEVEL, (0, 0, 0), from_euler(0, math.radians(5), 0), 0.001)[1] > 0
+    ctl = AttitudeController()
+    assert ctl.step_attitude(LEVEL, (0, 0, 0), from_euler(0, 0, math.radians(5)), 0.001)[2] > 0
+
+
+def test_small_error_rate_setpoint_is_gain_times_angle():
+    g = AttitudeGains()
+    r = attitude_rate_setpoint(LEVEL, from_euler(0.1, 0, 0), g)
+    assert r[0] == pytest.approx(min(g.att_p[0] * 2 * math.sin(0.05), g.rate_max[0]))
+
+
+def test_integral_anti_windup_stays_within_limit():
+    ctl = AttitudeController()
+    for _ in range(20000):
+        ctl.step_rates((0, 0, 0), (1.5, -1.5, 0.8), 0.001)
+    assert all(abs(i) <= lim + 1e-12 for i, lim in zip(ctl.rate.integral, ctl.gains.int_lim))
+
+
+def test_euler_round_trip():
+    assert to_euler(from_euler(0.1, -0.2, 0.3)) == pytest.approx((0.1, -0.2, 0.3))
+
+
+def test_offboard_signal_timer():
+    s = OffboardSignal(1.0)
+    assert s.lost(0.0) and not s.streaming(0.0)
+    s.received(0.0)
+    assert not s.streaming(0.1)            # one setpoint is not a stream
+    s.received(0.3)
+    assert s.streaming(0.5) and not s.lost(1.3)
+    assert s.lost(1.31) and not s.streaming(1.31)
+    s.received(3.0)
+    assert not s.streaming(3.0)             # 2.7 s gap: not >= 2 Hz yet
