@@ -1,0 +1,180 @@
+"""RBF network forward pass and the Eqs. 41-42 update; model file round trip and errors."""
+import json
+import math
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from companion.control.frbfnn import RbfNetwork, default_centres, fractional_power
+from companion.control.model_file import ModelFileError, load_model, save_model
+
+SCALE = (0.5, 2.0, 20.0, 125.6)
+
+
+def net(**kw):
+    args = dict(centres=default_centres(10, 4), input_scale=SCALE, width=1.0)
+    args.update(kw)
+    return RbfNetwork(**args)
+
+
+def test_default_centres_deterministic_in_box():
+    c = default_centres(10, 4)
+    assert c == default_centres(10, 4) and len(c) == 10
+    assert all(-1.0 <= v <= 1.0 for row in c for v in row)
+    assert len({tuple(r) for r in c}) == 10
+    assert c[0] == pytest.approx([0.0, -1 / 3, -3 / 5, -5 / 7])     # Halton point 1 in bases 2,3,5,7
+
+
+def test_gaussian_forward_hand_computed():
+    n = RbfNetwork([[0, 0, 0, 0], [1, 0, 0, 0]], (1, 1, 1, 1), width=2.0, weights=[2.0, -1.0], bias=0.5)
+    x = (1.0, 1.0, 0.0, 0.0)
+    # |x-c0|^2 = 2, |x-c1|^2 = 1, sigma^2 = 4
+    assert n.forward(x) == pytest.approx(2 * math.exp(-0.5) - math.exp(-0.25) + 0.5, rel=1e-12)
+
+
+def test_cosine_forward_hand_computed():
+    n = RbfNetwork([[1, 0, 0, 0], [0, 2, 0, 0]], (1, 1, 1, 1), width=1.0, kernel="cosine", kappa=0.1,
+                   weights=[1.0, 1.0])
+    # x = (3, 4, 0, 0): |x| = 5; phi0 = 3/(5*1+0.1), phi1 = 8/(5*2+0.1)
+    assert n.forward((3.0, 4.0, 0.0, 0.0)) == pytest.approx(3 / 5.1 + 8 / 10.1, rel=1e-12)
+
+
+def test_input_normalisation():
+    n = RbfNetwork([[1, 1, 1, 1]], SCALE, width=1.0, weights=[1.0])
+    assert n.forward(SCALE) == pytest.approx(1.0)   # input == scale lands on the centre
+
+
+@pytest.mark.parametrize("kernel", ["gaussian", "cosine"])
+def test_classical_update_is_gradient_step(kernel):
+    """q = 1: w <- w - h d(eps)/dw with eps = (d - gamma)^2 / 2; check dw against a finite difference."""
+    h = 0.03
+    n = net(kernel=kernel, kappa=1e-3, q=1.0, step=h, weights=[0.1 * i - 0.4 for i in range(10)], bias=0.2)
+    x, d = (0.2, -0.5, 3.0, 40.0), 1.7
+    w0, b0 = list(n.weights), n.bias
+
+    def eps(weights, bias):
+        m = net(kernel=kernel, kappa=1e-3, weights=weights, bias=bias)
+        return 0.5 * (d - m.forward(x)) ** 2
+
+    e = d - n.forward(x)
+    n.update(e)
+    dx = 1e-6
+    for i in range(10):
+        wp, wm = list(w0), list(w0)
+        wp[i] += dx
+        wm[i] -= dx
+        grad = (eps(wp, b0) - eps(wm, b0)) / (2 * dx)
+        assert n.weights[i] - w0[i] == pytest.approx(-h * grad, rel=1e-5, abs=1e-12)
+    grad_b = (eps(w0, b0 + dx) - eps(w0, b0 - dx)) / (2 * dx)
+    assert n.bias - b0 == pytest.approx(-h * grad_b, rel=1e-5)
+
+
+@pytest.mark.parametrize("mode,w,expected_p", [
+    # nu = 0.75 -> 1 - nu = 0.25; |w| = 0.0625 -> |w|^0.25 = 0.5; cos(pi/4) = 0.70711
+    ("abs", 0.0625, 0.5), ("abs", -0.0625, 0.5),
+    ("sign", 0.0625, 0.5), ("sign", -0.0625, -0.5),
+    ("real-part", 0.0625, 0.5), ("real-part", -0.0625, math.cos(math.pi / 4) * 0.5),
+])
+def test_fractional_update_matches_eq41(mode, w, expected_p):
+    assert fractional_power(w, 0.25, mode, 0.0) == pytest.approx(expected_p, rel=1e-12)
+    q, h, hf = 0.3, 0.02, 0.05
+    n = RbfNetwork([[0, 0, 0, 0]], (1, 1, 1, 1), width=1.0, weights=[w], bias=w, q=q, step=h,
+                   step_frac=hf, nu=0.75, negative_weights=mode)
+    phi = math.exp(-1.0)                      # x = (1, 0, 0, 0), sigma = 1
+    e = 2.0 - n.forward((1.0, 0.0, 0.0, 0.0))
+    n.update(e)
+    # Eq. 41 / 42 by hand
+    assert n.weights[0] == pytest.approx(w + e * (q * h + (1 - q) * hf * expected_p) * phi, rel=1e-12)
+    assert n.bias == pytest.approx(w + e * (q * h + (1 - q) * hf * expected_p), rel=1e-12)
+
+
+def test_real_part_vanishes_at_nu_half():
+    assert fractional_power(-0.3, 0.5, "real-part", 0.0) == pytest.approx(0.0, abs=1e-16)
+
+
+def test_zero_weight_needs_floor_for_pure_fractional_step():
+    args = dict(centres=[[0, 0, 0, 0]], input_scale=(1, 1, 1, 1), width=1.0, q=0.0, step_frac=0.1, nu=0.9)
+    stuck = RbfNetwork(weight_floor=0.0, **args)
+    stuck.forward((0, 0, 0, 0))
+    stuck.update(1.0)
+    assert stuck.weights == [0.0] and stuck.bias == 0.0
+    free = RbfNetwork(weight_floor=1e-3, **args)
+    free.forward((0, 0, 0, 0))
+    free.update(1.0)
+    assert free.weights[0] == pytest.approx(0.1 * 1e-3 ** 0.1)
+
+
+def test_online_learning_reduces_error():
+    n = net(q=0.5, step=0.05, step_frac=0.05, nu=0.9, weight_floor=1e-3)
+    target = lambda x: 3.0 * math.tanh(x[0] / 0.5) + 0.02 * x[3]
+    xs = [(0.5 * math.sin(0.1 * k), math.cos(0.07 * k), 0.0, 50 * math.sin(0.03 * k)) for k in range(3000)]
+
+    def mse():
+        return sum((target(x) - n.forward(x)) ** 2 for x in xs[:300]) / 300
+
+    before = mse()
+    for x in xs:
+        n.update(target(x) - n.forward(x))
+    assert mse() < 0.3 * before
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6), min_size=4, max_size=4), st.floats(-1e6, 1e6),
+       st.sampled_from(["abs", "sign", "real-part"]), st.sampled_from(["gaussian", "cosine"]),
+       st.floats(0.05, 1.0), st.floats(0.0, 1.0))
+def test_never_nan(x, target, mode, kernel, nu, q):
+    n = net(kernel=kernel, negative_weights=mode, nu=nu, q=q, step=0.01, step_frac=0.01, weight_floor=1e-3,
+            weights=[(-1) ** i * 0.5 for i in range(10)])
+    for _ in range(3):
+        g = n.forward(x)
+        assert math.isfinite(g)
+        n.update(target - g)
+    assert all(math.isfinite(w) for w in n.weights) and math.isfinite(n.bias)
+
+
+# ---- model file
+
+def _saved(tmp_path):
+    nets = {a: net(weights=[0.1 * i for i in range(10)], bias=0.3, q=0.5, step_frac=0.02, nu=0.9)
+            for a in ("roll", "pitch", "yaw")}
+    p = tmp_path / "model.json"
+    save_model(str(p), nets, {"source_logs": ["a.mcap"], "dates": ["2026-12-12"], "sample_count": 19405})
+    return p, nets
+
+
+def test_model_round_trip(tmp_path):
+    p, nets = _saved(tmp_path)
+    m = load_model(str(p))
+    assert m.provenance["sample_count"] == 19405
+    x = (0.1, 0.2, 3.0, 10.0)
+    for a in ("roll", "pitch", "yaw"):
+        assert m.network(a).forward(x) == pytest.approx(nets[a].forward(x), rel=1e-12)
+    assert m.network("roll", q=1.0).q == 1.0 and m.update["nu"] == 0.9
+
+
+@pytest.mark.parametrize("mutate,key", [
+    (lambda d: d.update(format_version=2), "format_version"),
+    (lambda d: d.pop("kernel"), "kernel"),
+    (lambda d: d["axes"]["roll"].update(weights=[1.0]), "axes.roll.weights"),
+    (lambda d: d["axes"]["pitch"]["centres"][3].append(1.0), "axes.pitch.centres[3]"),
+    (lambda d: d["axes"]["yaw"].update(width=-1), "axes.yaw.width"),
+    (lambda d: d["axes"].update(thrust=d["axes"]["roll"]), "axes.thrust"),
+    (lambda d: d["provenance"].pop("dates"), "provenance.dates"),
+    (lambda d: d["update"].update(negative_weights="complex"), "update.negative_weights"),
+])
+def test_bad_model_file_names_key(tmp_path, mutate, key):
+    p, _ = _saved(tmp_path)
+    doc = json.loads(p.read_text())
+    mutate(doc)
+    p.write_text(json.dumps(doc))
+    with pytest.raises(ModelFileError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        load_model(str(p))
+
+
+def test_unreadable_model_file(tmp_path):
+    with pytest.raises(ModelFileError, match="cannot read"):
+        load_model(str(tmp_path / "missing.json"))
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(ModelFileError, match="not valid JSON"):
+        load_model(str(bad))

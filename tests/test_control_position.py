@@ -1,0 +1,102 @@
+"""Position loop and mission reference."""
+import dataclasses
+import math
+
+import pytest
+
+from companion.control import Mission, PositionController
+from companion.control.params import MissionParams
+from test_control_params import example_params
+
+G = 9.8
+
+
+def test_hover_thrust_is_weight():
+    p = example_params()
+    pc = PositionController(p)
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0, 0, 0), 0.0, "path"), 0.004)
+    assert thrust == pytest.approx(26.8 * G, rel=1e-12)
+    assert sp.roll_d == 0.0 and sp.pitch_d == 0.0
+
+
+def test_tilt_compensation_and_direction_hand_computed():
+    p = example_params()
+    pc = PositionController(p)
+    # 0.5 m north error, yaw 90 deg (facing east): kp 1 -> v_sp 0.5; kp_vel 2 -> a_x = 1 m/s^2 north
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), math.pi / 2, ((0.5, 0, -2), (0, 0, 0), math.pi / 2, "path"), 0.004)
+    assert thrust == pytest.approx(26.8 * math.hypot(1.0, G), rel=1e-9)
+    # facing east, north is to the left: roll left (negative), no pitch
+    assert sp.roll_d == pytest.approx(-math.atan2(1.0, G), abs=1e-9)
+    assert sp.pitch_d == pytest.approx(0.0, abs=1e-9)
+
+
+def test_limits_speed_and_tilt():
+    p = example_params()
+    pc = PositionController(p)
+    for _ in range(100):
+        sp, thrust = pc.step((0, 0, -2), (0, 0, 0), 0.0, ((100, 50, -2), (0, 0, 0), 0.0, "path"), 0.01)
+        assert math.hypot(*pc.diag.vel_sp_ned[:2]) <= 2.0 + 1e-9
+        tilt = math.acos(math.cos(sp.roll_d) * math.cos(sp.pitch_d))
+        assert tilt <= math.radians(25.0) + 1e-9
+    sp, thrust = pc.step((0, 0, 0), (0, 0, 0), 0.0, ((0, 0, -50), (0, 0, 0), 0.0, "takeoff"), 0.01)
+    assert pc.diag.vel_sp_ned[2] == -1.0
+
+
+def test_integrator_absorbs_unknown_payload():
+    """Point mass with 8 kg more than the controller assumes: hovers at the reference, integrator ~ m_extra g / m."""
+    p = example_params()
+    pc = PositionController(p)
+    m_true, dt = 26.8 + 8.0, 0.01
+    z, vz = -2.0, 0.0
+    for _ in range(4000):
+        sp, thrust = pc.step((0, 0, z), (0, 0, vz), 0.0, ((0, 0, -2), (0, 0, 0), 0.0, "path"), dt)
+        az = G - thrust / m_true
+        z += vz * dt
+        vz += az * dt
+    assert z == pytest.approx(-2.0, abs=1e-3)
+    assert -pc.diag.integ_ned[2] == pytest.approx(8.0 * G / 26.8, rel=0.01)
+
+
+def test_mission_paper_path_shape_and_timing():
+    m = Mission(example_params())
+    t = m.phase_times()
+    assert 80.0 < m.duration_s < 100.0
+    assert t["path"] < 35.0 < t["land"] and t["path"] < 60.0 < t["land"]
+    for tf in (35.0, 60.0):               # the paper's fault times fall while moving along the square
+        ref = m.reference(tf)
+        assert ref.phase == "path" and math.hypot(*ref.vel_ned[:2]) > 0.1
+    assert m.reference(0.0).pos_ned == (0.0, 0.0, 0.0) and m.reference(0.0).phase == "takeoff"
+    assert m.reference(t["path"]).pos_ned == pytest.approx((0, 0, -2))
+    corners = [(4, 0, -2), (4, 4, -2), (0, 4, -2), (0, 0, -2)]
+    for seg, c in zip([s for s in m.segments if s.phase == "path"], corners):
+        assert m.reference(seg.t0 + seg.duration + 0.01).pos_ned == pytest.approx(c)
+    end = m.reference(m.duration_s + 1.0)
+    assert end.phase == "done" and end.pos_ned == pytest.approx((0, 0, 0))
+
+
+def test_mission_reference_is_smooth_and_velocity_consistent():
+    m = Mission(example_params())
+    h = 1e-4
+    peak = 0.0
+    for k in range(1, 900):
+        t = 0.1 * k
+        r0, r1 = m.reference(t - h), m.reference(t + h)
+        for i in range(3):
+            fd = (r1.pos_ned[i] - r0.pos_ned[i]) / (2 * h)
+            assert m.reference(t).vel_ned[i] == pytest.approx(fd, abs=1e-5)
+        peak = max(peak, math.hypot(*m.reference(t).vel_ned[:2]))
+    assert peak == pytest.approx(0.5, rel=0.01)      # peak equals the configured cruise speed
+
+
+def test_hover_step_is_short():
+    m = Mission.hover_step()
+    assert 10.0 < m.duration_s < 20.0
+    assert m.reference(m.phase_times()["path"] + 0.5).phase == "path"
+    assert m.reference(m.phase_times()["land"] - 0.1).pos_ned == pytest.approx((1.0, 0.0, -2.0))
+
+
+def test_mission_accepts_mission_params():
+    mp = dataclasses.replace(example_params().mission, waypoints_ned=((0, 0, -3),))
+    m = Mission(mp)
+    assert [s.phase for s in m.segments] == ["takeoff", "land"]
+    assert isinstance(mp, MissionParams)
