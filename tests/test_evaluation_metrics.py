@@ -1,0 +1,195 @@
+"""flight_metrics on small logs written by the real writer, against hand-computed numbers."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from companion.evaluation import flight_metrics
+from companion.evaluation.metrics import (
+    nearest_indices,
+    tilt_deg,
+    touchdown_speed,
+    wrap_angle,
+)
+from companion.flightlog import FlightLogWriter, open_log, run_metadata
+
+D = math.radians
+
+
+def quat_roll(phi):
+    return (math.cos(phi / 2), math.sin(phi / 2), 0.0, 0.0)
+
+
+def make_log(path, samples, events=(), timing=()):
+    """samples: list of dicts with t, roll, pitch, sp_roll, sp_pitch, pos, pos_d, phase,
+    optional z/vz/tilt_roll (roll used for the quaternion)."""
+    w = FlightLogWriter(path, run_metadata("scen", "ctl"))
+    for s in samples:
+        pos = s.get("pos", (0.0, 0.0, -2.0))
+        w.vehicle_state(s["t"], quat_roll(s.get("q_roll", s["roll"])), (0, 0, 0), pos,
+                        (0.0, 0.0, s.get("vz", 0.0)), (s["roll"], s["pitch"], 0.0))
+        if "sp_roll" in s:
+            w.setpoint(s.get("t_sp", s["t"]), s["sp_roll"], s["sp_pitch"], 0.0, 260.0,
+                       s.get("pos_d", pos), (0, 0, 0), s.get("phase", "path"))
+    for t, level, text in events:
+        w.event(t, level, text)
+    for t, period, compute, missed in timing:
+        w.timing(t, period, compute, missed)
+    w.close()
+    return open_log(path)
+
+
+def test_constant_roll_error_two_degrees(tmp_path):
+    samples = [dict(t=i * 0.01, roll=-D(2.0), pitch=0.0, sp_roll=0.0, sp_pitch=0.0)
+               for i in range(100)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["rms_roll_err_deg"] == pytest.approx(2.0)
+    assert m["max_roll_err_deg"] == pytest.approx(2.0)
+    assert m["rms_pitch_err_deg"] == pytest.approx(0.0)
+    assert m["max_tilt_deg"] == pytest.approx(2.0)
+    assert m["in_control"] and m["failed"] == []
+    assert m["scenario"] == "scen" and m["controller"] == "ctl" and m["complete"]
+    assert m["duration_s"] == pytest.approx(0.99)
+
+
+def test_alternating_pitch_error_rms_and_max(tmp_path):
+    # errors +1 deg, -3 deg alternating: RMS = sqrt((1 + 9) / 2) = sqrt(5), max 3
+    samples = [dict(t=i * 0.01, roll=0.0, pitch=D(-1.0 if i % 2 == 0 else 3.0),
+                    sp_roll=0.0, sp_pitch=0.0) for i in range(40)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["rms_pitch_err_deg"] == pytest.approx(math.sqrt(5.0))
+    assert m["max_pitch_err_deg"] == pytest.approx(3.0)
+
+
+def test_setpoints_are_matched_to_the_nearest_state_sample(tmp_path):
+    # state roll alternates 0 / 10 deg every 10 ms; setpoints (always 0) are stamped 3 ms after
+    # each state sample: nearest = the same sample, so the errors are 0, -10, 0, -10...
+    samples = [dict(t=i * 0.01, t_sp=i * 0.01 + 0.003, roll=D(10.0 * (i % 2)), pitch=0.0,
+                    sp_roll=0.0, sp_pitch=0.0) for i in range(20)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["rms_roll_err_deg"] == pytest.approx(math.sqrt(50.0))   # sqrt((0 + 100) / 2)
+    assert m["max_roll_err_deg"] == pytest.approx(10.0)
+
+
+def test_angle_error_wraps(tmp_path):
+    samples = [dict(t=i * 0.01, roll=-math.pi + 0.01, pitch=0.0, sp_roll=math.pi - 0.01,
+                    sp_pitch=0.0, q_roll=0.0) for i in range(5)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["rms_roll_err_deg"] == pytest.approx(math.degrees(0.02))
+
+
+def test_position_rms_only_in_path_phase(tmp_path):
+    # takeoff: 1.0 m error (excluded from the RMS); path: 0.5 m (0.3, 0.4, 0); done: 2 m excluded
+    samples = (
+        [dict(t=i * 0.01, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0, phase="takeoff",
+              pos=(0.0, 0.0, -1.0), pos_d=(0.0, 0.0, -2.0)) for i in range(10)]
+        + [dict(t=0.1 + i * 0.01, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0, phase="path",
+                pos=(1.3, 2.4, -2.0), pos_d=(1.0, 2.0, -2.0)) for i in range(30)]
+        + [dict(t=0.4 + i * 0.01, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0, phase="done",
+                pos=(0.0, 0.0, -2.0), pos_d=(0.0, 0.0, 0.0)) for i in range(5)]
+    )
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["pos_rms_err_m"] == pytest.approx(0.5)
+    assert m["max_pos_err_m"] == pytest.approx(0.5)
+    assert m["in_control"]
+
+
+def test_large_position_error_fails_and_says_where(tmp_path):
+    samples = [dict(t=i * 0.01, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0,
+                    pos=(0.0, 0.0, -2.0), pos_d=(3.5 if i >= 7 else 0.0, 0.0, -2.0))
+               for i in range(10)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert not m["in_control"]
+    assert m["failed"] == ["position error 3.50 m >= 3 m at t=0.07 s (path)"]
+
+
+def test_tilt_over_60_fails(tmp_path):
+    samples = [dict(t=i * 0.01, roll=D(70.0 if i == 5 else 0.0), pitch=0.0) for i in range(10)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["max_tilt_deg"] == pytest.approx(70.0)
+    assert not m["in_control"] and m["failed"] == ["tilt 70.0 deg >= 60 deg at t=0.05 s"]
+
+
+def test_hard_ground_impact_fails_soft_landing_passes(tmp_path):
+    def descent(v):
+        # from 0.5 m down at v m/s, sampled every 0.05 s, then on the ground (v = 0)
+        out, z, t = [], -0.5, 0.0
+        while z < 0.0:
+            out.append(dict(t=t, roll=0.0, pitch=0.0, pos=(0.0, 0.0, z), vz=v))
+            z += v * 0.05
+            t += 0.05
+        out += [dict(t=t + k * 0.05, roll=0.0, pitch=0.0, pos=(0.0, 0.0, 0.0), vz=0.0)
+                for k in range(3)]
+        return out
+    hard = flight_metrics(make_log(tmp_path / "h.mcap", descent(2.5)))
+    assert hard["touchdown_speed_mps"] == pytest.approx(2.5)
+    assert not hard["in_control"] and hard["failed"][0].startswith("ground impact at 2.50 m/s")
+    soft = flight_metrics(make_log(tmp_path / "s.mcap", descent(0.4)))
+    assert soft["touchdown_speed_mps"] == pytest.approx(0.4) and soft["in_control"]
+
+
+def test_fault_events_and_timing(tmp_path):
+    samples = [dict(t=i * 0.01, roll=0.0, pitch=0.0) for i in range(3)]
+    events = [(1.0, "INFO", "armed"), (35.0, "WARNING", "motor 2 gain fault 0.8"),
+              (61.0, "ERROR", "offboard lost: failsafe land")]
+    # compute times 1..100 ms: median 50.5 ms; p99 (linear) = 99 + 0.01 = 99.01 ms
+    timing = [(i * 0.004, 0.004, (i + 1) * 1e-3, 1 if i in (3, 50) else 0) for i in range(100)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples, events, timing))
+    assert m["events"] == 3
+    assert m["fault_events"] == [(35.0, "motor 2 gain fault 0.8"),
+                                 (61.0, "offboard lost: failsafe land")]
+    assert m["compute_median_ms"] == pytest.approx(50.5)
+    assert m["compute_p99_ms"] == pytest.approx(99.01)
+    assert m["period_median_ms"] == pytest.approx(4.0)
+    assert m["missed_deadlines"] == 2 and m["timing_samples"] == 100
+
+
+def test_empty_log_is_not_in_control(tmp_path):
+    m = flight_metrics(make_log(tmp_path / "a.mcap", []))
+    assert not m["in_control"] and m["failed"] == ["no vehicle state in the log"]
+    assert math.isnan(m["rms_roll_err_deg"]) and m["missed_deadlines"] == 0
+
+
+# ---- pure helpers ----------------------------------------------------------------------
+def test_nearest_indices_hand_cases():
+    t = np.array([0.0, 1.0, 2.0])
+    q = np.array([-5.0, 0.4, 0.6, 1.5, 1.9, 7.0])
+    assert nearest_indices(t, q).tolist() == [0, 0, 1, 1, 2, 2]
+    assert nearest_indices(np.array([3.0]), q).tolist() == [0] * 6
+
+
+@given(st.lists(st.floats(-100, 100), min_size=1, max_size=30, unique=True),
+       st.lists(st.floats(-200, 200), min_size=1, max_size=30))
+def test_nearest_indices_is_nearest(ref, query):
+    ref = np.sort(np.array(ref))
+    query = np.array(query)
+    k = nearest_indices(ref, query)
+    best = np.min(np.abs(ref[None, :] - query[:, None]), axis=1)
+    assert np.allclose(np.abs(ref[k] - query), best)
+
+
+@given(st.floats(-50, 50))
+def test_wrap_angle_range_and_equivalence(a):
+    w = float(wrap_angle(a))
+    assert -math.pi <= w < math.pi
+    assert math.isclose(math.sin(w), math.sin(a), abs_tol=1e-9)
+    assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-9)
+
+
+def test_tilt_from_quaternion():
+    # 30 deg roll then any yaw: tilt stays 30 deg; pure yaw: 0
+    phi, psi = D(30.0), D(75.0)
+    # q = q_yaw * q_roll  ->  x = cos(psi/2) sin(phi/2), y = sin(psi/2) sin(phi/2)
+    qx = math.cos(psi / 2) * math.sin(phi / 2)
+    qy = math.sin(psi / 2) * math.sin(phi / 2)
+    assert float(tilt_deg(qx, qy)) == pytest.approx(30.0)
+    assert float(tilt_deg(0.0, 0.0)) == 0.0
+
+
+def test_touchdown_speed_sample_before_entry():
+    z = np.array([-1.0, -0.5, -0.2, 0.0, 0.0])
+    vz = np.array([1.5, 1.5, 1.7, 0.0, 0.0])  # the sample at -0.2 (before the band) counts
+    assert touchdown_speed(z, vz) == (1.7, 2)
+    assert touchdown_speed(np.array([-2.0, -2.0]), np.array([3.0, 3.0])) == (0.0, None)
