@@ -1,0 +1,425 @@
+"""The companion's control loop (thin shell around the pure control core).
+
+One step (`FlightLoop.step(sample)`): snapshot → mission reference → position loop → attitude
+controller (or the autopilot's attitude loop in attitude-output mode) → send → log. The step takes
+the state sample's vehicle time as its clock, so it runs identically in lockstep SITL and on the
+aircraft. Pacing is separate (`LockstepPacer`: once per new state sample; `MonotonicPacer`: a
+fixed rate on the monotonic clock). `OffboardSequencer` runs the PX4 offboard sequence in its own
+thread so acknowledged commands never stall the setpoint stream: setpoints stream first
+(≥ offboard_prestream_s), then DO_SET_MODE OFFBOARD (ACK checked, retried), then arm (ACK checked);
+after the mission and the autopilot's "landed", disarm.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from companion.link import CommandTimeout, LinkError, StateSample
+from companion.mav import mavlink
+
+_RAD2DEG = 180.0 / math.pi
+LOST_CONTROL_TILT_RAD = math.radians(60.0)   # |roll| or |pitch| beyond this while flying: lost control
+MAV_RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+
+
+# ----------------------------------------------------------------------------- pacers
+class LockstepPacer:
+    """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE)."""
+    kind = "lockstep"
+
+    def __init__(self, link, timeout_s: float):
+        self.link = link
+        self.timeout_s = timeout_s
+        self.missed = 0   # lockstep never misses a deadline: the plant waits for us
+
+    def wait(self, last_seq: int) -> StateSample | None:
+        """The next sample after last_seq, or None after timeout_s wall seconds."""
+        return self.link.wait_sample(last_seq, self.timeout_s)
+
+
+class MonotonicPacer:
+    """Fixed-rate pacing on a monotonic clock: sleep until ~spin_s before each deadline, then spin.
+
+    `wait_deadline()` returns once the next deadline has passed. Deadlines that passed before the
+    call (the previous step overran) count as `missed`; only the latest of them is run, at once,
+    instead of bursting to catch up. `clock_ns` and
+    `sleep` are injectable for tests (defaults: time.perf_counter_ns, time.sleep).
+    """
+    kind = "realtime"
+
+    def __init__(self, rate_hz: float, spin_s: float = 1e-4, clock_ns=time.perf_counter_ns,
+                 sleep=time.sleep):
+        self.period_ns = int(round(1e9 / rate_hz))
+        self.spin_ns = int(spin_s * 1e9)
+        self.clock_ns = clock_ns
+        self.sleep = sleep
+        self.next_ns = None
+        self.missed = 0
+
+    def wait_deadline(self) -> int:
+        """Block until the next deadline; returns the deadline (ns on clock_ns)."""
+        now = self.clock_ns()
+        if self.next_ns is None:
+            self.next_ns = now + self.period_ns
+        elif now > self.next_ns:   # the step overran: those deadlines are missed; run the last now
+            late = (now - self.next_ns) // self.period_ns + 1
+            self.missed += late
+            self.next_ns += (late - 1) * self.period_ns
+        deadline = self.next_ns
+        remaining = deadline - now
+        if remaining > self.spin_ns:
+            self.sleep((remaining - self.spin_ns) * 1e-9)
+        while self.clock_ns() < deadline:
+            pass
+        self.next_ns = deadline + self.period_ns
+        return deadline
+
+
+class RealtimeSampler:
+    """Realtime pacing with a link: at each deadline, the newest sample (None if none is newer)."""
+    kind = "realtime"
+
+    def __init__(self, link, pacer: MonotonicPacer):
+        self.link = link
+        self.pacer = pacer
+
+    @property
+    def missed(self) -> int:
+        return self.pacer.missed
+
+    def wait(self, last_seq: int) -> StateSample | None:
+        self.pacer.wait_deadline()
+        s = self.link.latest()
+        return s if s is not None and s.seq > last_seq else None
+
+
+# ----------------------------------------------------------------------------- the loop
+class FlightLoop:
+    """Runs one flight. link: CompanionLink; controller: AttitudeController or None (px4);
+    position: PositionController; mission: Mission; writer: FlightLogWriter (or None);
+    cfg: CompanionConfig. `run(pacer)` blocks until the flight ends; `stop()` ends it."""
+
+    def __init__(self, link, controller, position, mission, writer, cfg, vehicle=None):
+        from companion.control import AttitudeSetpoint, AxisState3, TorqueOutput, attitude_target
+        self._AxisState3, self._AttitudeSetpoint = AxisState3, AttitudeSetpoint
+        self._attitude_target = attitude_target
+        self.link, self.controller, self.position, self.mission = link, controller, position, mission
+        self.writer = writer
+        self.cfg = cfg
+        v = vehicle if vehicle is not None else cfg.data["vehicle"]
+        get = (lambda k: getattr(v, k)) if not isinstance(v, dict) else v.__getitem__
+        self.thrust_max_n = float(get("thrust_max_n"))
+        self.torque_output = TorqueOutput(get("torque_max_nm"))
+        self.output_mode = cfg.output_mode
+        if self.output_mode == "torque" and controller is None:
+            raise ValueError("torque output needs an attitude controller (px4 flies attitude output)")
+        self.rate_hz = float(cfg.get("loop.rate_hz"))
+        self.nominal_dt = 1.0 / self.rate_hz
+        self.deadline_s = cfg.get("loop.deadline_fraction") * self.nominal_dt
+        self.duration_s = float(cfg.get("flight.duration_s"))
+        # state shared with the sequencer thread (simple flags; GIL-atomic assignments)
+        self.stop_requested = threading.Event()
+        self.mission_done = threading.Event()
+        self._start_mission = False
+        self.t0 = None                 # vehicle time the mission started (s)
+        self.first_t = None            # vehicle time of the first step (s)
+        self.last_sample: StateSample | None = None
+        self.lost_control = False
+        self.end_reason = ""
+        self.steps = 0
+        self.missed = 0
+        self.max_tilt_rad = 0.0
+        self._last_t = None
+        self._last_step_ns = None
+        self._last_setpoint = None
+        self.compute_s = []            # per-step compute times (bench/report), bounded below
+        self._keep_compute = 200_000
+
+    # --------------------------------------------------------------- control from other threads
+    def start_mission(self) -> None:
+        """Called once armed in OFFBOARD: the mission clock starts at the next sample."""
+        self._start_mission = True
+
+    def stop(self, reason: str = "stop requested") -> None:
+        if not self.end_reason:
+            self.end_reason = reason
+        self.stop_requested.set()
+
+    @property
+    def streamed_s(self) -> float:
+        """Vehicle seconds of setpoints streamed so far."""
+        if self.first_t is None or self.last_sample is None:
+            return 0.0
+        return self.last_sample.t_s - self.first_t
+
+    @property
+    def active(self) -> bool:
+        return self.t0 is not None
+
+    # --------------------------------------------------------------- one step
+    def step(self, s: StateSample) -> None:
+        """One control step for state sample s (its t_s is the step's clock)."""
+        t0_ns = time.perf_counter_ns()
+        t = s.t_s
+        dt = t - self._last_t if self._last_t is not None else self.nominal_dt
+        if not dt > 0.0:
+            dt = self.nominal_dt
+        self._last_t = t
+        if self.first_t is None:
+            self.first_t = t
+        self.last_sample = s
+        roll, pitch, yaw = s.euler
+        if self._start_mission and self.t0 is None:
+            self.t0 = t
+            self.position.reset()
+            if self.controller is not None:
+                self.controller.reset()
+        w = self.writer
+
+        if self.t0 is None:  # pre-flight stream: level, zero thrust, nothing integrates
+            ref_pos, ref_vel, phase = s.pos_ned, (0.0, 0.0, 0.0), "idle"
+            att_sp = self._AttitudeSetpoint(0.0, 0.0, yaw)
+            thrust_n = 0.0
+            torque = (0.0, 0.0, 0.0)
+            diag = None
+        else:
+            tm = t - self.t0
+            ref = self.mission.reference(tm)
+            ref_pos, ref_vel, phase = ref[0], ref[1], ref[3]
+            if phase == "done":
+                att_sp = self._AttitudeSetpoint(0.0, 0.0, ref[2])
+                thrust_n, torque, diag = 0.0, (0.0, 0.0, 0.0), None
+                if not self.mission_done.is_set():
+                    self.mission_done.set()
+                    self._event(t, "INFO", f"mission complete at mission time {tm:.2f} s")
+            else:
+                att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt)
+                if self.controller is not None:
+                    p, q, r = s.rates_frd
+                    cmd = self.controller.step(self._AxisState3(roll, pitch, yaw, p, q, r), att_sp, dt)
+                    torque, diag = cmd.torque_nm, cmd.diag
+                else:
+                    torque, diag = (0.0, 0.0, 0.0), None
+            tilt = abs(roll) if abs(roll) > abs(pitch) else abs(pitch)
+            if tilt > self.max_tilt_rad:
+                self.max_tilt_rad = tilt
+            if tilt > LOST_CONTROL_TILT_RAD and not self.lost_control:
+                self.lost_control = True
+                self._event(t, "ERROR", f"lost control: tilt {tilt * _RAD2DEG:.1f} deg")
+            if self.duration_s > 0 and tm >= self.duration_s and not self.stop_requested.is_set():
+                self._event(t, "INFO", f"flight duration {self.duration_s} s reached")
+                self.stop("duration reached")
+
+        # send (the sample's own time stamps the setpoint: lockstep contract)
+        thrust_norm = thrust_n / self.thrust_max_n
+        thrust_norm = 0.0 if thrust_norm < 0.0 else 1.0 if thrust_norm > 1.0 else thrust_norm
+        if self.output_mode == "torque":
+            nr, np_, ny = self.torque_output.normalise(torque)
+            self.link.send_actuator_controls(s.t_ms * 1000, nr, np_, ny, thrust_norm)
+            normalized = (nr, np_, ny, thrust_norm)
+            self._last_setpoint = ("torque", normalized)
+        else:
+            quat, _ = self._attitude_target(att_sp[0], att_sp[1], att_sp[2], thrust_n, self.thrust_max_n)
+            self.link.send_attitude_target(s.t_ms, quat, thrust_norm)
+            normalized = (quat[1], quat[2], quat[3], thrust_norm)
+            self._last_setpoint = ("attitude", (quat, thrust_norm))
+        compute_s = (time.perf_counter_ns() - t0_ns) * 1e-9
+
+        # log (O(1) calls onto the writer's queue)
+        if w is not None:
+            w.vehicle_state(t, s.quat_wxyz, s.rates_frd, s.pos_ned, s.vel_ned, s.euler)
+            w.setpoint(t, att_sp[0], att_sp[1], att_sp[2], thrust_n, ref_pos, ref_vel, phase)
+            if diag is not None:
+                sp = att_sp
+                w.control_axes(t, {
+                    name: {"z1": d.z1, "z2": d.z2, "z3": d.z3, "nn": d.nn, "u": d.u_unsat,
+                           "u_sat": torque[i], "x_d": sp[i]}
+                    for i, (name, d) in enumerate(zip(("roll", "pitch", "yaw"), diag))})
+            w.command(t, torque, thrust_n, normalized, self.output_mode)
+            w.motors(t, s.motors)
+        period_s = (t0_ns - self._last_step_ns) * 1e-9 if self._last_step_ns is not None else 0.0
+        self._last_step_ns = t0_ns
+        if compute_s > self.deadline_s:
+            self.missed += 1
+        if w is not None:
+            w.timing(t, period_s, compute_s, self.missed)
+        self.steps += 1
+        if len(self.compute_s) < self._keep_compute:
+            self.compute_s.append(compute_s)
+
+    def resend_last(self) -> None:
+        """Repeat the last setpoint (realtime pacing with no new sample) to keep the stream alive."""
+        s = self.last_sample
+        if self._last_setpoint is None or s is None:
+            return
+        kind, val = self._last_setpoint
+        if kind == "torque":
+            self.link.send_actuator_controls(s.t_ms * 1000, *val)
+        else:
+            self.link.send_attitude_target(s.t_ms, val[0], val[1])
+
+    def _event(self, t: float, level: str, text: str) -> None:
+        if self.writer is not None:
+            self.writer.event(t, level, text)
+
+    def _forward_link_events(self) -> None:
+        for e in self.link.drain_events():
+            self._event(self.last_sample.t_s if self.last_sample else e.t_s, e.level, e.text)
+
+    # --------------------------------------------------------------- the run loop
+    def run(self, pacer) -> str:
+        """Step until stop(); returns the end reason. Link events are forwarded to the log."""
+        last_seq = 0
+        link_loss_s = self.cfg.get("link.link_loss_s")
+        stalled = False
+        n = 0
+        while not self.stop_requested.is_set():
+            s = pacer.wait(last_seq)
+            if s is None:
+                if pacer.kind == "realtime":
+                    self.resend_last()
+                elif not stalled:
+                    stalled = True
+                    self._event(self._last_t or 0.0, "WARNING",
+                                f"no state sample for {pacer.timeout_s} s (link stalled)")
+            else:
+                if stalled:
+                    stalled = False
+                    self._event(s.t_s, "INFO", "state samples resumed")
+                last_seq = s.seq
+                self.step(s)
+            n += 1
+            if n % 64 == 0 or s is None:
+                self._forward_link_events()
+                if self.link.heartbeat_age_s() > link_loss_s:
+                    self._event(self._last_t or 0.0, "ERROR",
+                                f"link lost: no autopilot HEARTBEAT for {link_loss_s} s")
+                    self.stop("link lost")
+        self.missed += getattr(pacer, "missed", 0)
+        self._forward_link_events()
+        return self.end_reason
+
+
+# ----------------------------------------------------------------------------- PX4 offboard sequence
+class OffboardSequencer:
+    """The PX4 offboard sequence in its own thread (commands block on their ACKs; the loop does not).
+
+    stream ≥ prestream_s of setpoints → DO_SET_MODE OFFBOARD (retried while rejected) → arm →
+    loop.start_mission() → wait for the mission's end → wait for "landed" → disarm → loop.stop().
+    Any failure is logged and stops the flight (`failed` set, `error` says why).
+    """
+
+    def __init__(self, link, loop: FlightLoop, cfg):
+        self.link, self.loop = link, loop
+        self.prestream_s = cfg.get("link.offboard_prestream_s")
+        self.timeout_s = cfg.get("link.command_timeout_s")
+        self.retries = cfg.get("link.command_retries")
+        self.disarm_timeout_s = cfg.get("flight.disarm_timeout_s")
+        self.error = ""
+        self.armed = False
+        self._thread = None
+
+    def start(self) -> "OffboardSequencer":
+        self._thread = threading.Thread(target=self._run, name="offboard-sequencer", daemon=True)
+        self._thread.start()
+        return self
+
+    def join(self, timeout_s: float | None = None) -> None:
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
+    def _log(self, level: str, text: str) -> None:
+        s = self.loop.last_sample
+        self.loop._event(s.t_s if s else 0.0, level, text)
+
+    def _fail(self, text: str) -> None:
+        self.error = text
+        self._log("ERROR", text)
+        self.loop.stop(text)
+
+    def _wait_vehicle_time(self, cond, max_vehicle_s: float, wall_cap_s: float) -> bool:
+        """Wait until cond() or max_vehicle_s of vehicle time (wall-capped) has passed."""
+        start = self.loop.last_sample.t_s if self.loop.last_sample else 0.0
+        wall_end = time.monotonic() + wall_cap_s
+        while not self.loop.stop_requested.is_set():
+            if cond():
+                return True
+            s = self.loop.last_sample
+            if (s is not None and s.t_s - start >= max_vehicle_s) or time.monotonic() > wall_end:
+                return False
+            time.sleep(0.002)
+        return False
+
+    def _run(self) -> None:
+        loop, link = self.loop, self.link
+        try:
+            if not self._wait_vehicle_time(lambda: loop.streamed_s >= self.prestream_s, 1e9, 60.0):
+                if not loop.stop_requested.is_set():
+                    self._fail("no state samples: could not stream setpoints before OFFBOARD")
+                return
+            for attempt in range(self.retries + 1):
+                r = link.set_mode_offboard(self.timeout_s, self.retries)
+                if r == MAV_RESULT_ACCEPTED:
+                    break
+                self._log("WARNING", f"OFFBOARD rejected (result {r}), retrying")
+                self._wait_vehicle_time(lambda: False, 0.5, 2.0)
+            else:
+                return self._fail(f"autopilot refused OFFBOARD (result {r})")
+            self._log("INFO", "OFFBOARD accepted")
+            r = link.arm(True, timeout_s=self.timeout_s, retries=self.retries)
+            if r != MAV_RESULT_ACCEPTED:
+                return self._fail(f"autopilot refused to arm (result {r})")
+            self.armed = True
+            self._log("INFO", "arm accepted; mission starts")
+            loop.start_mission()
+            while not loop.stop_requested.is_set() and not loop.mission_done.wait(0.05):
+                pass
+            if loop.stop_requested.is_set():
+                return
+            landed = self._wait_vehicle_time(
+                lambda: loop.last_sample is not None and loop.last_sample.landed,
+                self.disarm_timeout_s, self.disarm_timeout_s * 5 + 5)
+            if not landed:
+                self._log("ERROR", "mission done but the autopilot does not report landed; disarming")
+            self.disarm(force=not landed)
+            loop.stop("mission complete" if landed else "mission done, not landed")
+        except CommandTimeout as exc:
+            self._fail(str(exc))
+        except LinkError as exc:
+            self._fail(f"link error: {exc}")
+
+    def disarm(self, force: bool = False) -> bool:
+        try:
+            r = self.link.arm(False, force=force, timeout_s=self.timeout_s, retries=self.retries)
+        except LinkError as exc:
+            self._log("ERROR", f"disarm: {exc}")
+            return False
+        ok = r == MAV_RESULT_ACCEPTED
+        self._log("INFO" if ok else "ERROR", "disarmed" if ok else f"disarm refused (result {r})")
+        if ok:
+            self.armed = False
+        return ok
+
+    def land_and_disarm(self, wall_timeout_s: float = 30.0) -> None:
+        """Ctrl-C while flying: ask the autopilot for AUTO.LAND, then disarm once landed."""
+        s = self.loop.last_sample
+        if s is None or not s.armed and not self.armed:
+            return
+        if s.landed:
+            self.disarm()
+            return
+        try:
+            r = self.link.command_long(mavlink.MAV_CMD_DO_SET_MODE,
+                                       (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 6),
+                                       self.timeout_s, self.retries)
+            self._log("WARNING", f"interrupted: AUTO.LAND requested (result {r})")
+        except LinkError as exc:
+            self._log("ERROR", f"interrupted: AUTO.LAND failed: {exc}")
+        end = time.monotonic() + wall_timeout_s
+        while time.monotonic() < end:
+            s = self.link.latest()
+            if s is not None and s.landed:
+                break
+            time.sleep(0.05)
+        self.disarm(force=not (s is not None and s.landed))

@@ -1,0 +1,206 @@
+"""The control loop's step and pacing, with small local fakes (unit tests; the e2e tests use real processes)."""
+import math
+
+import pytest
+
+from companion.config import build_control_params, parse_config
+from companion.control import Mission, PositionController, make_attitude_controller
+from companion.link import StateSample, quat_from_euler
+from companion.loop import FlightLoop, LockstepPacer, MonotonicPacer, RealtimeSampler
+
+
+class FakeClock:
+    def __init__(self):
+        self.ns = 1_000_000_000
+        self.sleeps = []
+
+    def clock(self):
+        self.ns += 1_000  # every read costs 1 us
+        return self.ns
+
+    def sleep(self, s):
+        self.sleeps.append(s)
+        self.ns += int(s * 1e9)
+
+
+class FakeLink:
+    """Records what the loop sends; serves samples from a list."""
+
+    def __init__(self, samples=()):
+        self.samples = list(samples)
+        self.sent = []
+
+    def send_actuator_controls(self, t_usec, roll, pitch, yaw, thrust):
+        self.sent.append(("act", t_usec, (roll, pitch, yaw, thrust)))
+
+    def send_attitude_target(self, t_ms, q, thrust):
+        self.sent.append(("att", t_ms, (tuple(q), thrust)))
+
+    def drain_events(self):
+        return []
+
+    def heartbeat_age_s(self):
+        return 0.0
+
+    def latest(self):
+        return self.samples[-1] if self.samples else None
+
+    def wait_sample(self, after_seq, timeout_s):
+        for s in self.samples:
+            if s.seq > after_seq:
+                return s
+        return None
+
+
+class RecordingWriter:
+    def __init__(self):
+        self.calls = []
+
+    def __getattr__(self, name):
+        return lambda *a: self.calls.append((name, a))
+
+
+def sample(seq, t_ms, euler=(0.0, 0.0, 0.0), pos=(0.0, 0.0, 0.0), landed=True):
+    return StateSample(seq=seq, t_ms=t_ms, t_s=t_ms / 1000, euler=euler, rates_frd=(0.0, 0.0, 0.0),
+                       quat_wxyz=quat_from_euler(*euler), pos_ned=pos, vel_ned=(0.0, 0.0, 0.0), pos_t_s=t_ms / 1000,
+                       motors=(0.0,) * 4, armed=False, main_mode=0, sub_mode=0, system_status=3,
+                       landed_state=1 if landed else 2, rx_ns=0)
+
+
+def make_loop(controller="adrc", link=None, **over):
+    cfg = parse_config({}, {"controller.name": controller, "loop.rate_hz": 250, **over})
+    p = build_control_params(cfg)
+    ctl = make_attitude_controller(controller, p)
+    writer = RecordingWriter()
+    loop = FlightLoop(link or FakeLink(), ctl, PositionController(p), Mission.hover_step(), writer, cfg)
+    return loop, writer
+
+
+# ----------------------------------------------------------------- MonotonicPacer
+def test_monotonic_pacer_sleeps_to_spin_margin_then_hits_each_deadline():
+    fc = FakeClock()
+    pacer = MonotonicPacer(1000.0, spin_s=1e-4, clock_ns=fc.clock, sleep=fc.sleep)
+    d1 = pacer.wait_deadline()
+    d2 = pacer.wait_deadline()
+    d3 = pacer.wait_deadline()
+    assert d2 - d1 == 1_000_000 and d3 - d2 == 1_000_000
+    assert fc.ns >= d3 and fc.ns - d3 <= 2_000            # spun to the deadline, not slept past it
+    assert all(s == pytest.approx(s) and 0 < s < 1e-3 for s in fc.sleeps)
+    assert fc.sleeps[0] == pytest.approx(1e-3 - 1e-4 - 1e-6, abs=2e-6)   # slept to ~100 us before
+    assert pacer.missed == 0
+
+
+def test_monotonic_pacer_skips_and_counts_missed_periods_after_an_overrun():
+    fc = FakeClock()
+    pacer = MonotonicPacer(1000.0, spin_s=1e-4, clock_ns=fc.clock, sleep=fc.sleep)
+    d1 = pacer.wait_deadline()
+    fc.ns += 3_500_000                                    # the step overran by 3.5 periods
+    d2 = pacer.wait_deadline()
+    assert pacer.missed == 3
+    assert (d2 - d1) % 1_000_000 == 0 and d2 >= fc.ns - 1_000_000
+    d3 = pacer.wait_deadline()
+    assert d3 - d2 == 1_000_000
+
+
+def test_realtime_sampler_returns_only_newer_samples():
+    fc = FakeClock()
+    link = FakeLink([sample(1, 10)])
+    rs = RealtimeSampler(link, MonotonicPacer(500.0, clock_ns=fc.clock, sleep=fc.sleep))
+    assert rs.wait(0).seq == 1
+    assert rs.wait(1) is None
+
+
+def test_lockstep_pacer_waits_for_the_next_sample():
+    link = FakeLink([sample(1, 0), sample(2, 4)])
+    pacer = LockstepPacer(link, 0.1)
+    assert pacer.wait(0).seq == 1 and pacer.wait(1).seq == 2 and pacer.wait(2) is None
+
+
+# ----------------------------------------------------------------- FlightLoop.step
+def test_prestream_steps_send_zero_thrust_stamped_with_the_sample_time():
+    loop, writer = make_loop()
+    loop.step(sample(1, 1000))
+    loop.step(sample(2, 1004))
+    kind, t_usec, controls = loop.link.sent[-1]
+    assert kind == "act" and t_usec == 1_004_000 and controls == (0.0, 0.0, 0.0, 0.0)
+    assert loop.streamed_s == pytest.approx(0.004) and not loop.active
+    names = [c[0] for c in writer.calls]
+    assert {"vehicle_state", "setpoint", "command", "motors", "timing"} <= set(names)
+    assert "control_axes" not in names                    # controllers do not run before the mission
+    assert [c for c in writer.calls if c[0] == "setpoint"][-1][1][-1] == "idle"
+
+
+def test_mission_clock_starts_at_the_first_sample_after_start_mission():
+    loop, writer = make_loop()
+    loop.step(sample(1, 2000))
+    loop.start_mission()
+    loop.step(sample(2, 2004))
+    assert loop.t0 == pytest.approx(2.004)
+    for k in range(3, 60):
+        loop.step(sample(k, 2004 + 4 * (k - 2)))
+    _, _, (roll, pitch, yaw, thrust) = loop.link.sent[-1]
+    assert thrust > 0.3                                   # take-off: thrust towards hover (~0.55)
+    axes = [c for c in writer.calls if c[0] == "control_axes"][-1][1][1]
+    assert set(axes) == {"roll", "pitch", "yaw"} and set(axes["roll"]) == {"z1", "z2", "z3", "nn", "u", "u_sat", "x_d"}
+    sp = [c for c in writer.calls if c[0] == "setpoint"][-1][1]
+    assert sp[-1] == "takeoff" and sp[6][2] < 0.0         # climbing reference velocity (NED down < 0)
+
+
+def test_roll_error_gives_opposite_normalised_roll_command():
+    loop, _ = make_loop()
+    loop.start_mission()
+    for k in range(1, 30):
+        loop.step(sample(k, 4 * k, euler=(0.1, 0.0, 0.0), pos=(0.0, 0.0, -2.0), landed=False))
+    _, _, (roll, pitch, yaw, thrust) = loop.link.sent[-1]
+    assert roll < 0.0 and abs(roll) <= 1.0
+
+
+def test_px4_controller_sends_attitude_targets():
+    cfg = parse_config({}, {"controller.name": "px4", "loop.rate_hz": 250})
+    p = build_control_params(cfg)
+    loop = FlightLoop(FakeLink(), None, PositionController(p), Mission.hover_step(), None, cfg)
+    loop.start_mission()
+    for k in range(1, 10):
+        loop.step(sample(k, 4 * k))
+    kind, t_ms, (q, thrust) = loop.link.sent[-1]
+    assert kind == "att" and t_ms == 36
+    assert math.isclose(sum(c * c for c in q), 1.0, rel_tol=1e-9) and 0.0 < thrust <= 1.0
+
+
+def test_mission_end_and_lost_control_are_flagged_and_logged():
+    loop, writer = make_loop()
+    loop.start_mission()
+    loop.step(sample(1, 0))
+    loop.step(sample(2, int(loop.mission.duration_s * 1000) + 100))
+    assert loop.mission_done.is_set()
+    assert loop.link.sent[-1][2][3] == 0.0               # done: zero thrust
+    loop2, writer2 = make_loop()
+    loop2.start_mission()
+    loop2.step(sample(1, 0, euler=(math.radians(70), 0.0, 0.0)))
+    assert loop2.lost_control
+    assert any(c[0] == "event" and "lost control" in c[1][2] for c in writer2.calls)
+
+
+def test_duration_limit_stops_the_loop():
+    loop, _ = make_loop(**{"flight.duration_s": 1.0})
+    loop.start_mission()
+    loop.step(sample(1, 0))
+    loop.step(sample(2, 500))
+    assert not loop.stop_requested.is_set()
+    loop.step(sample(3, 1000))
+    assert loop.stop_requested.is_set() and loop.end_reason == "duration reached"
+
+
+def test_run_steps_each_sample_once_and_returns_the_end_reason():
+    link = FakeLink([sample(k, 4 * k) for k in range(1, 6)])
+    loop, _ = make_loop(link=link)
+
+    class StopAfter(LockstepPacer):
+        def wait(self, last_seq):
+            s = super().wait(last_seq)
+            if s is None:
+                loop.stop("samples exhausted")
+            return s
+
+    assert loop.run(StopAfter(link, 0.01)) == "samples exhausted"
+    assert loop.steps == 5 and [m[1] for m in link.sent] == [4000 * k for k in range(1, 6)]
