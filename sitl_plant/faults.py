@@ -50,6 +50,12 @@ class MotorFault:
             w = self.gain * gain_rad_s * sigma + idle_rad_s + self.bias_rad_s
         return 0.0 if w < 0.0 else (omega_max if w > omega_max else w)
 
+    def max_thrust(self, gain_rad_s: float, idle_rad_s: float, omega_max: float,
+                   thrust_coeff: float, max_n: float) -> float:
+        """Largest thrust this motor can give with its faults (at sigma = 1), N."""
+        w = self.steady_speed(1.0, gain_rad_s, idle_rad_s, omega_max)
+        return self.thrust(thrust_coeff * w * w, max_n)
+
     def thrust(self, nominal_n: float, max_n: float) -> float:
         """Eq. 14 on one motor's thrust: alpha·F + tau, limited to [0, F_max], N."""
         f = self.loe_alpha * nominal_n + self.loe_offset_n

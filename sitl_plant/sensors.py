@@ -2,14 +2,16 @@
 
 Channels: attitude (Euler angles, rad; the quaternion is rebuilt from the noisy angles), gyro
 (rad/s), accel (specific force, m/s^2), pos (NED, m), vel (NED, m/s). Each has a white-noise
-standard deviation and a constant bias, both 0 by default. Noise comes from a ``random.Random``
-seeded per vehicle (cheaper than numpy for 3-vectors; see bench/bench_plant.py).
+standard deviation and a constant bias, both 0 by default. Noise comes from a seeded numpy
+Generator drawn in blocks of 4096 standard normals (measured: 3 draws 0.2 us, vs 2.0 us with
+random.gauss and 1.3 us with Generator.normal(size=3); see bench/bench_plant.py).
 """
 from __future__ import annotations
 
-import random
 from dataclasses import dataclass, field
 from typing import Any, Mapping
+
+import numpy as np
 
 from .config_errors import ConfigError, as_int, as_number, check_keys, join, require_mapping
 from .dynamics import VehicleState, euler_from_quat, quat_from_euler
@@ -58,17 +60,32 @@ class Measurement:
     vel_ned: tuple
 
 
+class NormalBlocks:
+    """Standard normal draws from a seeded numpy Generator, produced BLOCK at a time."""
+
+    BLOCK = 4096
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+        self._buf: list = []
+
+    def draw(self) -> float:
+        if not self._buf:
+            self._buf = self.rng.standard_normal(self.BLOCK).tolist()
+        return self._buf.pop()
+
+
 class Sensors:
     def __init__(self, config: SensorConfig, seed: int | None = None):
         self.config = config
-        self.rng = random.Random(config.seed if seed is None else seed)
+        self.noise = NormalBlocks(config.seed if seed is None else seed)
 
     def _ch(self, name: str, values) -> tuple:
         s, b = self.config.noise[name], self.config.bias[name]
         if s == 0.0 and b == 0.0:
             return tuple(values)
-        g = self.rng.gauss
-        return tuple(v + b + (g(0.0, s) if s else 0.0) for v in values)
+        d = self.noise.draw
+        return tuple(v + b + (s * d() if s else 0.0) for v in values)
 
     def measure(self, state: VehicleState) -> Measurement:
         roll, pitch, yaw = self._ch("attitude_rad", euler_from_quat(*state.quat))
