@@ -105,3 +105,32 @@ def test_normalised_output():
     n = ctl.normalised(cmd)
     assert n[0] == pytest.approx(cmd.torque_nm[0] / 125.6)
     assert n[2] == 1.0 and cmd.torque_nm[2] == 4.0
+
+
+def test_gamma_limit_bounds_a_diverging_network():
+    p = example_params(gamma_limit=3.0, online=False)
+    ctl = make_attitude_controller("frbfnn-adrc", p)
+    for ax in ctl.axes:
+        ax.network.weights = [1e6] * len(ax.network.weights)
+    cmd = ctl.step(AxisState3(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), AttitudeSetpoint(0.0, 0.0, 0.0), 0.004)
+    for d in cmd.diag:
+        assert d.nn == 3.0 and d.f_hat == pytest.approx(d.z3 + 3.0)
+
+
+def test_online_residual_network_learns_periodic_disturbance():
+    """1.7 Hz disturbance: the online residual network lowers the tracking error of plain adrc."""
+    def rms(name):
+        ctl = make_attitude_controller(name, example_params(step=0.1, step_frac=0.1))
+        ang, rate, T, se, n = 0.0, 0.0, 0.001, 0.0, 0
+        for k in range(8000):
+            att = AxisState3(ang, 0.0, 0.0, rate, 0.0, 0.0)
+            u = ctl.step(att, AttitudeSetpoint(0.0, 0.0, 0.0), T).torque_nm[0]
+            for j in range(5):
+                a = (u + 40.0 * math.sin(2 * math.pi * 1.7 * (k * T + j * T / 5))) / 2.28
+                ang += rate * T / 5 + 0.5 * a * (T / 5) ** 2
+                rate += a * T / 5
+            if k > 4000:
+                se += ang * ang
+                n += 1
+        return math.sqrt(se / n)
+    assert rms("frbfnn-adrc") < 0.8 * rms("adrc")

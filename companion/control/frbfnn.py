@@ -108,7 +108,16 @@ class RbfNetwork:
         phi = self._phi
         w = self.weights
         out = self.bias
-        if self.kernel == "gaussian":
+        if self.kernel == "gaussian" and len(xs) == 4:    # unrolled hot path for the paper's 4 inputs
+            k = self._inv_w2
+            x0, x1, x2, x3 = xs
+            exp = math.exp
+            for i, c in enumerate(self.centres):
+                d0, d1, d2, d3 = x0 - c[0], x1 - c[1], x2 - c[2], x3 - c[3]
+                p = exp(-(d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * k)
+                phi[i] = p
+                out += w[i] * p
+        elif self.kernel == "gaussian":
             k = self._inv_w2
             for i, c in enumerate(self.centres):
                 d2 = 0.0

@@ -1,0 +1,99 @@
+"""Per-step cost of the control core (prints figures; no assertions).
+
+Run: /work/venv/bin/python bench/bench_control.py [--steps 20000] [--repeats 3]
+Figures: median over repeats of microseconds per step.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import time
+
+import yaml
+
+from companion.control.attitude import AttitudeSetpoint, AxisState3, make_attitude_controller
+from companion.control.eso import DiscreteEso
+from companion.control.ladrc import bandwidth_tuning, ladrc_law
+from companion.control.mission import Mission
+from companion.control.params import (AttitudeParams, BacksteppingParams, ControlParams, LadrcParams,
+                                      MissionParams, NetworkParams, PositionParams, VehicleParams)
+from companion.control.position import PositionController
+
+
+def load_params() -> ControlParams:
+    here = os.path.dirname(os.path.abspath(__file__))
+    with open(os.path.join(here, "..", "companion", "default.yaml")) as f:
+        c = yaml.safe_load(f)
+    t = lambda v: tuple(tuple(x) if isinstance(x, list) else x for x in v)
+    a = c["attitude"]
+    return ControlParams(
+        vehicle=VehicleParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["vehicle"].items()}),
+        attitude=AttitudeParams(law=a["law"], ladrc=LadrcParams(t(a["ladrc"]["settle_time_s"]), a["ladrc"]["k_eso"]),
+                                backstepping=BacksteppingParams(**{k: t(v) for k, v in a["backstepping"].items()})),
+        network=NetworkParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["network"].items()}),
+        position=PositionParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["position"].items()}),
+        mission=MissionParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["mission"].items()}))
+
+
+def timeit(fn, steps: int, repeats: int) -> float:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(steps)
+        out.append((time.perf_counter() - t0) / steps * 1e6)
+    return statistics.median(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args(argv)
+    p = load_params()
+    T = 0.001
+
+    def eso_ladrc(n):
+        tun = bandwidth_tuning(0.5, 5.0)
+        eso = DiscreteEso(1 / 2.28, tun.s_eso, T)
+        u = 0.0
+        for k in range(n):
+            eso.update(0.01 * math.sin(k * 1e-3), u)
+            u = ladrc_law(tun.kp, tun.kd, eso.g0, 0.1 - eso.z1, eso.z2, eso.z3)
+
+    def attitude(name):
+        ctl = make_attitude_controller(name, p)
+        sp = AttitudeSetpoint(0.1, -0.05, 0.2)
+
+        def run(n):
+            for k in range(n):
+                s = math.sin(k * 1e-3)
+                ctl.step(AxisState3(0.01 * s, -0.01 * s, 0.2, 0.1 * s, 0.05, 0.0), sp, T)
+        return run
+
+    def position(n):
+        pc = PositionController(p)
+        m = Mission(p)
+        refs = [m.reference(0.01 * k) for k in range(1000)]
+        for k in range(n):
+            pc.step((0.1, 0.2, -1.9), (0.0, 0.1, 0.0), 0.01, refs[k % 1000], T)
+
+    def mission(n):
+        m = Mission(p)
+        for k in range(n):
+            m.reference(0.0045 * k)
+
+    print(f"python {sys.version.split()[0]}, {a.steps} steps, median of {a.repeats}; network online="
+          f"{p.network.online}, fusion={p.network.fusion}, neurons={p.network.neurons}")
+    print(f"{'ESO + LADRC law, one axis':45s} {timeit(eso_ladrc, a.steps, a.repeats):8.2f} us/step")
+    for name in ("adrc", "nneso-adrc", "frbfnn-adrc"):
+        print(f"{'3-axis attitude step ' + name:45s} {timeit(attitude(name), a.steps, a.repeats):8.2f} us/step")
+    print(f"{'position step':45s} {timeit(position, a.steps, a.repeats):8.2f} us/step")
+    print(f"{'mission reference(t)':45s} {timeit(mission, a.steps, a.repeats):8.2f} us/call")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
