@@ -172,6 +172,9 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "flight.mission": _one_of(MISSIONS),
     "flight.duration_s": _ge0,
     "flight.disarm_timeout_s": _gt0,
+    "flight.hover_step.altitude_m": _gt0,
+    "flight.hover_step.hold_s": _ge0,
+    "flight.hover_step.speed_mps": _gt0,
     "log.dir": _nonempty,
     "log.flush_interval_s": _gt0,
 }

@@ -33,6 +33,11 @@ flight:
   mission: paper                      # paper (design notes §8, ~90 s) | hover-step (short test flight)
   duration_s: 0.0                     # stop after this much vehicle time since arming; 0 = when the mission is done
   disarm_timeout_s: 10.0              # after the mission, wait this long (vehicle s) for the autopilot's "landed"
+  hover_step:                         # the short test mission (companion/control/mission.py Mission.hover_step)
+    altitude_m: 2.0                   # take-off height above home
+    step_ned: [1.0, 0.0, 0.0]         # position step flown after the first hover, m
+    hold_s: 3.0                       # hover after take-off and after the step
+    speed_mps: 1.0                    # peak speed of each segment
 
 # ---- control core (companion/control/params.py: one YAML section per dataclass, same key names)
 vehicle:                              # the airframe as the companion knows it (docs/architecture.md, Table 1)

@@ -1,0 +1,385 @@
+"""`companion` command line: sitl (plant as a separate process + a whole flight), fly, review.
+
+    companion sitl [--scenario scenario3] [--controller frbfnn-adrc] [--output torque|attitude]
+                   [--config FILE] [--log-dir DIR] [--duration S] [--mission paper|hover-step]
+                   [--rate-hz R]
+    companion fly  --connect udpin:0.0.0.0:14540 [same flight options] [--lockstep]
+    companion review LOG
+
+Exit codes: 0 flight flown and in control; 1 lost control, flight aborted or plant died;
+2 bad input (message, no traceback).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class UsageError(Exception):
+    """Bad user input: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own errors: exit 2 with our prefix
+        self.print_usage(sys.stderr)
+        print(f"companion: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0 or v != v or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from companion.config import CONTROLLERS, MISSIONS, OUTPUT_MODES
+    p = _Parser(prog="companion", description="FRBFNN-ADRC companion flight service")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def flight_options(sp):
+        sp.add_argument("--controller", choices=CONTROLLERS, help="attitude controller (default: config)")
+        sp.add_argument("--output", choices=OUTPUT_MODES, help="torque or attitude setpoints")
+        sp.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
+        sp.add_argument("--log-dir", metavar="DIR", help="where the MCAP flight log goes")
+        sp.add_argument("--duration", type=_positive_float, metavar="S",
+                        help="stop after S vehicle seconds of mission")
+        sp.add_argument("--mission", choices=MISSIONS, help="paper (~90 s) or hover-step (~15 s)")
+        sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+
+    s = sub.add_parser("sitl", help="start the SITL plant as a separate process and fly a mission")
+    s.add_argument("--scenario", default="scenario3", help="plant scenario (default scenario3)")
+    s.add_argument("--plant-timeout", type=_positive_float, default=30.0, metavar="S",
+                   help="wall seconds to wait for the plant's first heartbeat")
+    flight_options(s)
+
+    f = sub.add_parser("fly", help="fly against an external autopilot (realtime pacing)")
+    f.add_argument("--connect", metavar="CONN", help="e.g. udpin:0.0.0.0:14540 or /dev/ttyTHS1,921600")
+    f.add_argument("--lockstep", action="store_true", help="step once per state sample (SITL lockstep)")
+    f.add_argument("--scenario", default="external", help="name recorded in the log")
+    flight_options(f)
+
+    r = sub.add_parser("review", help="print a text review of a flight log")
+    r.add_argument("log", help="MCAP flight log")
+    return p
+
+
+def _overrides(args) -> dict:
+    o = {}
+    if args.controller:
+        o["controller.name"] = args.controller
+    if args.output:
+        o["output.mode"] = args.output
+    if args.log_dir:
+        o["log.dir"] = args.log_dir
+    if args.duration:
+        o["flight.duration_s"] = args.duration
+    if args.mission:
+        o["flight.mission"] = args.mission
+    if args.rate_hz:
+        o["loop.rate_hz"] = args.rate_hz
+    return o
+
+
+def network_status(cfg) -> str:
+    """What the network starts from and whether it adapts (printed and logged)."""
+    name = cfg.controller
+    if name in ("adrc", "px4"):
+        return f"no network ({name})"
+    n = cfg.data["network"]
+    kind = "classical RBFNN" if name == "nneso-adrc" else "fractional-gradient RBFNN"
+    if n["model_file"]:
+        start = f"{kind} loaded from model file {n['model_file']}"
+    else:
+        start = f"{kind} untrained (default centres, zero weights)"
+    return start + (", online-adapted" if n["online"] else ", not adapted (fixed)")
+
+
+def make_mission(cfg, params):
+    from companion.control import Mission
+    if cfg.get("flight.mission") == "hover-step":
+        h = cfg.get("flight.hover_step")
+        return Mission.hover_step(altitude_m=h["altitude_m"], step_ned=tuple(h["step_ned"]),
+                                  hold_s=h["hold_s"], speed_mps=h["speed_mps"],
+                                  yaw_rad=params.mission.yaw_rad)
+    return Mission(params)
+
+
+# ----------------------------------------------------------------------------- one flight
+class Flight:
+    """Everything one flight needs, built from the config; `fly()` returns an exit code."""
+
+    def __init__(self, cfg, scenario: str, link, plant: subprocess.Popen | None = None,
+                 plant_log: Path | None = None, connect_timeout_s: float | None = None):
+        from companion.config import build_control_params
+        from companion.control import PositionController, make_attitude_controller
+        self.cfg, self.scenario, self.link = cfg, scenario, link
+        self.plant, self.plant_log = plant, plant_log
+        self.connect_timeout_s = connect_timeout_s or cfg.get("link.connect_timeout_s")
+        self.params = build_control_params(cfg)
+        rate = cfg.get("loop.rate_hz")
+        try:
+            self.controller = make_attitude_controller(cfg.controller, self.params, period_s=1.0 / rate)
+        except (ValueError, OSError) as exc:
+            raise UsageError(f"controller {cfg.controller}: {exc}") from None
+        self.position = PositionController(self.params)
+        self.mission = make_mission(cfg, self.params)
+        self.plant_died = False
+
+    def _open_writer(self):
+        from companion.flightlog import FlightLogWriter, log_path, run_metadata
+        cfg = self.cfg
+        path = log_path(cfg.get("log.dir"), self.scenario, cfg.controller)
+        extra = {"network": network_status(cfg), "output_mode": cfg.output_mode,
+                 "loop_mode": cfg.get("loop.mode"), "loop_rate_hz": cfg.get("loop.rate_hz"),
+                 "mission": cfg.get("flight.mission"), "connection": self.link.spec.pymavlink_device(),
+                 "config_source": cfg.source or "defaults",
+                 "mission_duration_s": f"{self.mission.duration_s:.3f}"}
+        if self.plant is not None:
+            extra["plant_command"] = " ".join(self.plant.args)
+        attachments = {"config.yaml": cfg.to_yaml().encode()}
+        mf = cfg.data["network"]["model_file"]
+        if mf and cfg.controller not in ("adrc", "px4"):
+            try:
+                attachments[Path(mf).name] = Path(mf).read_bytes()
+            except OSError:
+                pass
+        return FlightLogWriter(path, run_metadata(self.scenario, cfg.controller, cfg.to_yaml(), extra),
+                               attachments, flush_interval_s=cfg.get("log.flush_interval_s"))
+
+    def _plant_alive(self) -> bool:
+        return self.plant is None or self.plant.poll() is None
+
+    def _connect(self) -> None:
+        end = time.monotonic() + self.connect_timeout_s
+        while time.monotonic() < end:
+            if self.link.wait_heartbeat(0.1):
+                return
+            if not self._plant_alive():
+                self.plant_died = True
+                raise ConnectionError(f"the plant exited with code {self.plant.returncode} before "
+                                      f"its first heartbeat")
+        raise ConnectionError(f"no autopilot heartbeat on {self.link.spec.pymavlink_device()} "
+                              f"within {self.connect_timeout_s} s")
+
+    def _request_streams(self) -> None:
+        from companion.mav import mavlink
+        cfg = self.cfg
+        rate = cfg.get("link.stream_rate_hz") or cfg.get("loop.rate_hz")
+        to, n = cfg.get("link.command_timeout_s"), cfg.get("link.command_retries")
+        for mid, hz in ((mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, rate),
+                        (mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, rate),
+                        (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 10.0),
+                        (mavlink.MAVLINK_MSG_ID_ATTITUDE, rate)):
+            r = self.link.set_message_interval(mid, hz, to, n)
+            if r != mavlink.MAV_RESULT_ACCEPTED:
+                print(f"companion: warning: autopilot answered {r} to SET_MESSAGE_INTERVAL({mid})",
+                      file=sys.stderr)
+
+    def fly(self) -> int:
+        from companion.link import LinkError
+        from companion.loop import (FlightLoop, LockstepPacer, MonotonicPacer, OffboardSequencer,
+                                    RealtimeSampler)
+        cfg = self.cfg
+        try:
+            self._connect()
+            self._request_streams()
+        except (ConnectionError, LinkError) as exc:
+            print(f"companion: {exc}", file=sys.stderr)
+            self._show_plant_log()
+            return EXIT_FLIGHT_FAILED
+        writer = self._open_writer()
+        loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
+                          vehicle=self.params.vehicle)
+        if cfg.get("loop.mode") == "lockstep":
+            pacer = LockstepPacer(self.link, cfg.get("link.sample_timeout_s"))
+        else:
+            pacer = RealtimeSampler(self.link, MonotonicPacer(cfg.get("loop.rate_hz"),
+                                                              cfg.get("loop.spin_s")))
+        seq = OffboardSequencer(self.link, loop, cfg)
+        watchdog = threading.Thread(target=self._watch_plant, args=(loop,), daemon=True)
+        writer.event(0.0, "INFO", f"companion start: controller {cfg.controller}, output "
+                                  f"{cfg.output_mode}, {cfg.get('loop.mode')} {cfg.get('loop.rate_hz')} Hz, "
+                                  f"{network_status(cfg)}")
+        wall0 = time.monotonic()
+        interrupted = False
+        seq.start()
+        watchdog.start()
+        try:
+            loop.run(pacer)
+        except KeyboardInterrupt:
+            interrupted = True
+            loop.stop("interrupted (Ctrl-C)")
+            loop._event(loop._last_t or 0.0, "WARNING", "interrupted by the user (Ctrl-C)")
+            try:
+                seq.land_and_disarm()
+            except KeyboardInterrupt:
+                pass
+        wall = time.monotonic() - wall0
+        seq.join(2.0)
+        writer.close()
+        return self._report(loop, seq, writer.path, wall, interrupted)
+
+    def _watch_plant(self, loop) -> None:
+        while not loop.stop_requested.is_set():
+            if not self._plant_alive():
+                self.plant_died = True
+                loop._event(loop._last_t or 0.0, "ERROR",
+                            f"plant process exited (code {self.plant.returncode})")
+                loop.stop("plant died")
+                return
+            time.sleep(0.1)
+
+    def _show_plant_log(self) -> None:
+        if self.plant_log is not None and self.plant_log.exists():
+            tail = self.plant_log.read_text(errors="replace").strip().splitlines()[-15:]
+            if tail:
+                print("plant output (last lines):\n  " + "\n  ".join(tail), file=sys.stderr)
+
+    def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
+        from companion.evaluation import flight_metrics, results_table
+        from companion.flightlog import open_log
+        try:
+            metrics = flight_metrics(open_log(log_file))
+            print(results_table([metrics]))
+            if not metrics.get("in_control", False):
+                for f in metrics.get("failed", []):
+                    print(f"  lost control: {f}")
+        except Exception as exc:  # a broken log must still leave a report
+            metrics = {"in_control": False}
+            print(f"companion: could not evaluate the log: {exc}", file=sys.stderr)
+        print(f"flight log: {log_file}")
+        print(f"network: {network_status(self.cfg)}")
+        sim_s = loop.streamed_s
+        cs = sorted(loop.compute_s)
+        timing = ""
+        if cs:
+            timing = (f"; step compute median {statistics.median(cs) * 1e6:.0f} us, "
+                      f"p99 {cs[int(0.99 * (len(cs) - 1))] * 1e6:.0f} us, missed deadlines {loop.missed}")
+        print(f"end: {loop.end_reason or 'stopped'}; {loop.steps} steps, {sim_s:.2f} s vehicle time in "
+              f"{wall_s:.2f} s wall ({sim_s / wall_s if wall_s > 0 else 0:.2f}x){timing}")
+        ok = (metrics.get("in_control", False) and not loop.lost_control and not self.plant_died
+              and not seq.error and not interrupted
+              and loop.end_reason in ("mission complete", "duration reached"))
+        if self.plant_died:
+            print("companion: the plant process died", file=sys.stderr)
+            self._show_plant_log()
+        elif seq.error:
+            print(f"companion: flight aborted: {seq.error}", file=sys.stderr)
+        return EXIT_OK if ok else EXIT_FLIGHT_FAILED
+
+
+# ----------------------------------------------------------------------------- subcommands
+def _load(args, extra: dict):
+    from companion.config import load_config
+    return load_config(args.config, {**_overrides(args), **extra})
+
+
+def cmd_sitl(args) -> int:
+    from companion.link import CompanionLink, ConnectionSpec
+    cfg = _load(args, {"loop.mode": "lockstep"})
+    # bind first on a free port (port 0: the OS picks), then tell the plant where to send
+    link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0),
+                         cfg.get("link.system_id"), cfg.get("link.component_id"),
+                         cfg.get("link.target_system"), cfg.get("link.target_component"),
+                         cfg.get("link.heartbeat_hz"))
+    port = link.conn.port.getsockname()[1]
+    link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
+    rate = cfg.get("loop.rate_hz")
+    rate_arg = str(int(rate)) if float(rate).is_integer() else str(rate)
+    cmd = [sys.executable, "-m", "sitl_plant", "run", "--scenario", args.scenario, "--lockstep",
+           "--rate-hz", rate_arg, "--connect", f"udpout:127.0.0.1:{port}"]
+    log_dir = Path(cfg.get("log.dir"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    plant_out = tempfile.NamedTemporaryFile("w+b", prefix="plant-", suffix=".txt", dir=log_dir,
+                                            delete=False)
+    plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    plant_log = Path(plant_out.name)
+    code = EXIT_FLIGHT_FAILED
+    try:
+        link.start()
+        # a plant that rejects its arguments (bad scenario) exits at once with code 2
+        time.sleep(0.05)
+        flight = Flight(cfg, args.scenario, link, plant, plant_log, args.plant_timeout)
+        code = flight.fly()
+        if flight.plant_died and plant.returncode == EXIT_BAD_INPUT:
+            code = EXIT_BAD_INPUT
+    finally:
+        link.close()
+        if plant.poll() is None:
+            plant.send_signal(signal.SIGTERM)
+            try:
+                plant.wait(10.0)
+            except subprocess.TimeoutExpired:
+                plant.kill()
+                plant.wait()
+        plant_out.close()
+        if code == EXIT_OK:
+            try:
+                os.unlink(plant_log)
+            except OSError:
+                pass
+        else:
+            print(f"plant output: {plant_log}", file=sys.stderr)
+    return code
+
+
+def cmd_fly(args) -> int:
+    from companion.link import CompanionLink
+    extra = {}
+    if args.connect:
+        extra["link.connection"] = args.connect
+    extra["loop.mode"] = "lockstep" if args.lockstep else "realtime"
+    cfg = _load(args, extra)
+    link = CompanionLink(cfg.get("link.connection"), cfg.get("link.system_id"),
+                         cfg.get("link.component_id"), cfg.get("link.target_system"),
+                         cfg.get("link.target_component"), cfg.get("link.heartbeat_hz"))
+    try:
+        link.start()
+        return Flight(cfg, args.scenario, link).fly()
+    finally:
+        link.close()
+
+
+def cmd_review(args) -> int:
+    from companion.evaluation import review
+    from companion.flightlog import FlightLogError
+    try:
+        print(review(args.log))
+    except FlightLogError as exc:
+        raise UsageError(str(exc)) from None
+    except FileNotFoundError:
+        raise UsageError(f"{args.log}: no such file") from None
+    return EXIT_OK
+
+
+def main(argv=None) -> int:
+    from companion.config import ConfigError
+    from companion.link import LinkError
+    args = build_parser().parse_args(argv)
+    try:
+        return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review}[args.command](args)
+    except (ConfigError, LinkError, UsageError) as exc:
+        print(f"companion: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("companion: interrupted", file=sys.stderr)
+        return EXIT_FLIGHT_FAILED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
