@@ -1,0 +1,169 @@
+"""Rigid-body and motor physics against Eq. 1-3 and hand-computed numbers."""
+import math
+
+import pytest
+
+from sitl_plant.airframe import load_airframe
+from sitl_plant.dynamics import (DX, DVX, P, Q, R, QuadrotorModel, W1, euler_from_quat,
+                                 initial_state, quat_from_euler)
+from sitl_plant.motors import lag_exact, throttle_for_thrust
+from sitl_plant.scenario import load_scenario
+from sitl_plant.vehicle import Vehicle
+
+AF = load_airframe()
+CT = 120.0 / 360.07 ** 2          # c_T by hand
+L = 0.74 / math.sqrt(2.0)         # moment arm by hand
+
+
+def model(liquid=0.0):
+    return QuadrotorModel(AF, (0.0, 0.0, 0.15), (0.25, 0.25), 0.05, liquid)
+
+
+def deriv_at(w, rates=(0.0, 0.0, 0.0), liquid=0.0, euler=(0.0, 0.0, 0.0)):
+    m = model(liquid)
+    x = initial_state((0.0, 0.0, -10.0))
+    x[6:10] = quat_from_euler(*euler)
+    x[P], x[Q], x[R] = rates
+    x[W1:W1 + 4] = w
+    return m.derivative(x, w), m
+
+
+def test_roll_acceleration_equals_torque_over_inertia():
+    d, _ = deriv_at([250.0, 260.0, 260.0, 250.0])          # motors 2, 3 faster -> +roll
+    tau = L * CT * 2.0 * (260.0 ** 2 - 250.0 ** 2)          # l(F2+F3-F1-F4)
+    assert d[P] == pytest.approx(tau / 2.280, rel=1e-12)
+    assert d[P] > 0.0
+    assert d[Q] == pytest.approx(0.0, abs=1e-12) and d[R] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_pitch_acceleration_equals_torque_over_inertia():
+    d, _ = deriv_at([260.0, 250.0, 260.0, 250.0])          # front motors 1, 3 faster -> nose up
+    tau = L * CT * 2.0 * (260.0 ** 2 - 250.0 ** 2)          # l(F1+F3-F2-F4)
+    assert d[Q] == pytest.approx(tau / 2.280, rel=1e-12)
+    assert d[Q] > 0.0
+    assert d[P] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_yaw_from_rotor_drag_sign_and_magnitude():
+    # CCW rotors 1, 2 faster: their drag turns the body CW seen from above = +yaw in FRD
+    d, _ = deriv_at([270.0, 270.0, 250.0, 250.0])
+    tau = 4.162e-5 * 2.0 * (270.0 ** 2 - 250.0 ** 2)
+    assert d[R] == pytest.approx(tau / 3.857, rel=1e-12)
+    assert d[R] > 0.0
+    # same as Eq. 1 u4 = k(F1+F2-F3-F4) with k = C_m/c_T
+    k = AF.yaw_moment_per_thrust_m
+    assert tau == pytest.approx(k * CT * 2.0 * (270.0 ** 2 - 250.0 ** 2), rel=1e-12)
+
+
+def test_gyroscopic_and_coriolis_terms_match_eq2():
+    w = [250.0, 255.0, 270.0, 262.0]
+    p, q, r = 0.3, -0.2, 0.5
+    d, _ = deriv_at(w, (p, q, r))
+    F = [CT * x * x for x in w]
+    omega_g = -w[0] - w[1] + w[2] + w[3]
+    Jxx, Jyy, Jzz, Jrp = 2.280, 2.280, 3.857, 0.0212
+    u2, u3 = F[1] + F[2] - F[0] - F[3], F[0] + F[2] - F[1] - F[3]
+    u4 = 4.162e-5 * (w[0] ** 2 + w[1] ** 2 - w[2] ** 2 - w[3] ** 2)
+    # Eq. 2 at zero Euler angles (phi' = p, theta' = q, psi' = r), rotor terms as printed.
+    # The inertia-coupling terms are Newton-Euler's (J w' = -w x Jw: Jxx p' = (Jyy - Jzz) q r ...);
+    # the paper prints them with the opposite sign (Jzz - Jyy), a typo: see docs/plant.md.
+    phi_dd = q * r * (Jyy - Jzz) / Jxx - q * omega_g * Jrp / Jxx + L / Jxx * u2
+    theta_dd = p * r * (Jzz - Jxx) / Jyy + p * omega_g * Jrp / Jyy + L / Jyy * u3
+    psi_dd = p * q * (Jxx - Jyy) / Jzz + u4 / Jzz
+    assert d[P] == pytest.approx(phi_dd, rel=1e-12)
+    assert d[Q] == pytest.approx(theta_dd, rel=1e-12)
+    assert d[R] == pytest.approx(psi_dd, rel=1e-12)
+    # the rotor term alone has the sign of Eq. 2
+    d0, _ = deriv_at([260.0] * 4, (0.0, q, 0.0))
+    d1, _ = deriv_at([250.0, 250.0, 270.0, 270.0], (0.0, q, 0.0))
+    assert d1[P] - d0[P] == pytest.approx(-q * 40.0 * Jrp / Jxx, rel=1e-9)
+
+
+def test_translation_eq3_tilted_thrust():
+    roll, pitch, yaw = 0.1, -0.2, 0.7
+    w = [280.0] * 4
+    d, m = deriv_at(w, euler=(roll, pitch, yaw))
+    u1 = 4 * CT * 280.0 ** 2
+    mass = 26.8
+    ph, th, ps = roll, pitch, yaw
+    xdd = u1 * (-math.sin(th) * math.cos(ph) * math.cos(ps) - math.sin(ph) * math.sin(ps)) / mass
+    ydd = u1 * (math.sin(ph) * math.cos(ps) - math.sin(th) * math.cos(ph) * math.sin(ps)) / mass
+    zdd = -u1 * math.cos(th) * math.cos(ph) / mass + 9.8
+    assert d[3] == pytest.approx(xdd, rel=1e-9)
+    assert d[4] == pytest.approx(ydd, rel=1e-9)
+    assert d[5] == pytest.approx(zdd, rel=1e-9)
+
+
+def test_motor_step_response_63_percent_at_time_constant():
+    v = Vehicle(AF, load_scenario("hover"))
+    v.set_armed(True)
+    v.advance(0.5)                                   # idle: omega_b after 25 T_m
+    assert v.state.omega_motor[0] == pytest.approx(68.74, rel=1e-9)
+    v.set_throttle([0.5] * 4)
+    v.advance(0.02)                                  # one T_m
+    w_ss = 291.33 * 0.5 + 68.74
+    expected = 68.74 + (1 - math.exp(-1)) * (w_ss - 68.74)
+    assert v.state.omega_motor[0] == pytest.approx(expected, rel=1e-7)   # RK4 at h = T_m/20
+    assert v.state.omega_motor[0] == pytest.approx(lag_exact(68.74, w_ss, 0.02, 0.02), rel=1e-7)
+    assert (v.state.omega_motor[0] - 68.74) / (w_ss - 68.74) == pytest.approx(0.632, abs=1e-3)
+
+
+def test_throttle_nan_and_range_clipped():
+    v = Vehicle(AF, load_scenario("hover"))
+    v.set_armed(True)
+    v.set_throttle([float("nan"), -3.0, 7.0, 0.25])
+    assert v.throttle == (0.0, 0.0, 1.0, 0.25)
+    v.advance(1.0)
+    w = v.state.omega_motor
+    assert w[0] == pytest.approx(68.74) and w[2] == pytest.approx(360.07)
+    assert all(math.isfinite(a) for a in v.state.pos_ned)
+
+
+def test_throttle_for_thrust_inverts_curve():
+    s = throttle_for_thrust(65.66, CT, 291.33, 68.74)
+    assert s == pytest.approx(AF.hover_throttle(26.8), rel=1e-4)
+
+
+def test_differential_throttle_through_facade_gives_expected_rate():
+    """Roll rate after 0.1 s of a known speed differential, motors already at speed."""
+    v = Vehicle(AF, load_scenario("hover"))
+    v._x[2] = -20.0
+    v._on_ground = False
+    v.set_armed(True)
+    s_lo, s_hi = 0.6, 0.62
+    w_lo, w_hi = 291.33 * s_lo + 68.74, 291.33 * s_hi + 68.74
+    v._x[W1:W1 + 4] = [w_lo, w_hi, w_hi, w_lo]
+    v.set_throttle([s_lo, s_hi, s_hi, s_lo])
+    v.advance(0.1)
+    alpha = L * CT * 2.0 * (w_hi ** 2 - w_lo ** 2) / 2.280
+    assert v.state.rates_frd[0] == pytest.approx(alpha * 0.1, rel=1e-6)
+    roll = euler_from_quat(*v.state.quat)[0]
+    assert roll == pytest.approx(0.5 * alpha * 0.01, rel=1e-4)
+
+
+def _world_angular_momentum(x, m):
+    from sitl_plant.dynamics import QW
+    w, qx, qy, qz = x[QW:QW + 4]
+    J = m.J
+    p, q, r = x[P], x[Q], x[R]
+    h = (J[0] * p + J[1] * q + J[2] * r, J[3] * p + J[4] * q + J[5] * r,
+         J[6] * p + J[7] * q + J[8] * r)
+    Rm = ((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - w * qz), 2 * (qx * qz + w * qy)),
+          (2 * (qx * qy + w * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - w * qx)),
+          (2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)))
+    return [sum(Rm[i][j] * h[j] for j in range(3)) for i in range(3)]
+
+
+def test_torque_free_tumble_conserves_world_angular_momentum():
+    """Motors equal (no net torque, Omega_g = 0): world-frame J w is constant; catches w x Jw sign."""
+    m = model(0.0)
+    x = initial_state((0.0, 0.0, -100.0))
+    x[P], x[Q], x[R] = 1.0, -0.5, 2.0
+    w = [0.0] * 4
+    h0 = _world_angular_momentum(x, m)
+    for _ in range(1000):
+        x = m.rk4_step(x, 0.001, w)
+    h1 = _world_angular_momentum(x, m)
+    for a, b in zip(h0, h1):
+        assert a == pytest.approx(b, abs=1e-9)
+    assert abs(x[P] - 1.0) > 1e-3        # the rates did change (precession), so the test is not trivial

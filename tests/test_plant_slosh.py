@@ -1,0 +1,161 @@
+"""Liquid load: slosh mode numbers, static tilt tan = a/g, coupling, bounds, spraying."""
+import math
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from sitl_plant.airframe import load_airframe
+from sitl_plant.dynamics import DVX, DVY, DX, DY, P, VX, W1, QuadrotorModel, initial_state
+from sitl_plant.scenario import scenario_from_mapping
+from sitl_plant.slosh import (clamp_bounce, fill_height, pendulum_length, slosh_accel,
+                              slosh_params, static_displacement, surface_tilt)
+from sitl_plant.vehicle import Vehicle
+
+AF = load_airframe()
+G = 9.8
+
+
+def test_mode_numbers_for_8kg_in_25cm_tank():
+    h = 8.0 / (1000.0 * 0.25 * 0.25)
+    assert fill_height(8.0, 0.25, 0.25) == pytest.approx(0.128)
+    th = math.tanh(math.pi * h / 0.25)
+    sp = slosh_params(8.0, 0.25, 0.25, G, 0.05)
+    assert sp.x.omega_rad_s == pytest.approx(math.sqrt(math.pi * G / 0.25 * th))
+    assert sp.x.omega_rad_s == pytest.approx(10.66, abs=0.01)
+    assert sp.x.mass_kg == pytest.approx(8.0 * 8.0 * 0.25 / (math.pi ** 3 * h) * th)
+    assert sp.x.mass_kg == pytest.approx(3.72, abs=0.01)
+    assert sp.x.limit_m == 0.125
+    assert sp.y == sp.x
+
+
+@given(a=st.floats(-6.0, 6.0), kg=st.floats(0.5, 20.0))
+def test_static_displacement_gives_tilt_tan_a_over_g(a, kg):
+    sp = slosh_params(kg, 0.25, 0.25, G, 0.05)
+    w = sp.x.omega_rad_s
+    d = static_displacement(a, w)
+    assert abs(d) / pendulum_length(w, G) == pytest.approx(abs(a) / G, rel=1e-9, abs=1e-12)
+    assert math.tan(surface_tilt(d, w, G)) == pytest.approx(abs(a) / G, rel=1e-9, abs=1e-12)
+    assert slosh_accel(d, 0.0, w, 0.05, a) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_damped_slosh_settles_at_static_displacement():
+    sp = slosh_params(8.0, 0.25, 0.25, G, 0.05)
+    w, a = sp.x.omega_rad_s, 0.8          # steady specific force 0.8 m/s^2 along +x
+    d, v, h = 0.0, 0.0, 1e-3
+    for _ in range(30000):                # 30 s >> 1/(zeta w) = 1.9 s
+        f = lambda d_, v_: (v_, slosh_accel(d_, v_, w, 0.05, a))
+        k1 = f(d, v); k2 = f(d + h / 2 * k1[0], v + h / 2 * k1[1])
+        k3 = f(d + h / 2 * k2[0], v + h / 2 * k2[1]); k4 = f(d + h * k3[0], v + h * k3[1])
+        d += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        v += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    assert d == pytest.approx(-a / w ** 2, rel=1e-4)
+    assert math.tan(surface_tilt(d, w, G)) == pytest.approx(a / G, rel=1e-4)
+
+
+def test_empty_tank_has_no_slosh():
+    sp = slosh_params(0.0, 0.25, 0.25, G, 0.05)
+    assert not sp.active and sp.x.mass_kg == 0.0
+
+
+def test_clamp_bounce():
+    assert clamp_bounce(0.2, 1.0, 0.125) == (0.125, -0.3)
+    assert clamp_bounce(-0.2, -1.0, 0.125) == (-0.125, 0.3)
+    assert clamp_bounce(0.2, -1.0, 0.125) == (0.125, -1.0)   # already moving back in
+    assert clamp_bounce(0.05, 1.0, 0.125) == (0.05, 1.0)
+    assert clamp_bounce(float("nan"), 1.0, 0.125) == (0.0, 0.0)
+
+
+def loaded_airborne(liquid=8.0, spray=0.0):
+    sc = scenario_from_mapping({"payload": {"liquid_kg": liquid, "spray_rate_kg_s": spray}})
+    v = Vehicle(AF, sc)
+    v._x[2] = -10.0
+    v._on_ground = False
+    w = AF.hover_speed_rad_s(v.total_mass)
+    v._x[W1:W1 + 4] = [w] * 4
+    v.set_armed(True)
+    v.set_throttle([AF.hover_throttle(v.total_mass)] * 4)
+    return v
+
+
+def test_loaded_hover_at_loaded_throttle_stays_within_mm():
+    v = loaded_airborne()
+    assert v.total_mass == pytest.approx(34.8)
+    v.advance(2.0)
+    s = v.state
+    assert abs(s.pos_ned[2] + 10.0) < 1e-3 and abs(s.pos_ned[0]) < 1e-9
+    assert s.slosh == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_inertia_includes_liquid_as_point_mass_at_tank():
+    m = QuadrotorModel(AF, (0.0, 0.0, 0.15), (0.25, 0.25), 0.05, 8.0)
+    assert m.J[0] == pytest.approx(2.280 + 8.0 * 0.15 ** 2)
+    assert m.J[4] == pytest.approx(2.280 + 8.0 * 0.15 ** 2)
+    assert m.J[8] == pytest.approx(3.857)
+    assert m.mass == pytest.approx(34.8)
+
+
+def test_slosh_reaction_conserves_horizontal_momentum():
+    """Liquid released off-centre: M v_x + m1 delta_x' stays ~0 (the reaction is -m1 delta'')."""
+    v = loaded_airborne()
+    v._x[DX] = 0.05
+    v.advance(0.1)
+    m1 = v.model.slosh.x.mass_kg
+    s = v.state
+    assert abs(s.slosh[2]) > 0.2                       # the liquid is moving
+    assert v.total_mass * s.vel_ned[0] + m1 * s.slosh[2] == pytest.approx(0.0, abs=0.02 * m1 * abs(s.slosh[2]))
+
+
+def test_displaced_liquid_torque_equals_equivalent_pendulum():
+    """Liquid displaced forward by delta in a tank r_z below the CG: weight torque -m1 g delta plus the
+    spring reaction r_z m1 w^2 delta = m1 g delta (r_z - L_p)/L_p, i.e. a pendulum hung at r_z - L_p."""
+    m = QuadrotorModel(AF, (0.0, 0.0, 0.15), (0.25, 0.25), 0.05, 8.0)
+    x = initial_state((0.0, 0.0, -10.0))
+    wh = AF.hover_speed_rad_s(34.8)
+    x[W1:W1 + 4] = [wh] * 4
+    delta = 0.05
+    x[DX] = delta
+    d = m.derivative(x, [wh] * 4)
+    m1, w, Jyy = m.slosh.x.mass_kg, m.slosh.x.omega_rad_s, 2.280 + 8.0 * 0.15 ** 2
+    alpha0 = -m1 * G * delta / Jyy                     # weight torque alone
+    dd = -w * w * delta - alpha0 * 0.15                # slosh driven by the tank's acceleration
+    assert d[DVX] == pytest.approx(dd, rel=1e-12)
+    tau = -m1 * G * delta + 0.15 * (-m1 * dd)
+    assert d[P + 1] == pytest.approx(tau / Jyy, rel=1e-12)
+    lp = pendulum_length(w, G)
+    # = pendulum, up to the tank-rotation drive alpha0 x r_t of the slosh (about 5 % here)
+    assert tau == pytest.approx(m1 * G * delta * (0.15 - lp) / lp, rel=0.06)
+    assert tau > 0.0       # pivot below the CG: forward liquid pitches the nose UP
+    assert d[VX] == pytest.approx(-m1 * dd / 34.8, rel=1e-12)
+
+
+def test_roll_acceleration_sloshes_liquid_to_the_right_in_a_tank_below_cg():
+    v = loaded_airborne()
+    s = AF.hover_throttle(v.total_mass)
+    v.set_throttle([s - 0.02, s + 0.02, s + 0.02, s - 0.02])   # +roll torque
+    v.advance(0.05)
+    assert v.state.rates_frd[0] > 0.0
+    assert v.state.slosh[1] > 0.0          # tank swings left under the CG, liquid lags (+y)
+
+
+def test_violent_manoeuvre_keeps_slosh_bounded_and_finite():
+    v = loaded_airborne()
+    for k in range(400):
+        a = 1.0 if (k // 25) % 2 else 0.0
+        v.set_throttle([a, 1 - a, 1 - a, a])
+        v.advance(0.005)
+        sl = v.state.slosh
+        assert abs(sl[0]) <= 0.125 and abs(sl[1]) <= 0.125
+        assert all(math.isfinite(c) for c in v.state.pos_ned + v.state.quat + sl)
+
+
+def test_spray_drains_mass_to_zero():
+    v = loaded_airborne(liquid=8.0, spray=0.5)
+    v.advance(4.0)
+    assert v.liquid_mass == pytest.approx(6.0, abs=0.5 * 0.011)   # recomputed at 100 Hz
+    assert v.total_mass == pytest.approx(26.8 + v.liquid_mass)
+    w4 = v.model.slosh.x.omega_rad_s
+    assert w4 < slosh_params(8.0, 0.25, 0.25, G, 0.05).x.omega_rad_s   # shallower: slower mode
+    v.advance(14.0)
+    assert v.liquid_mass == 0.0
+    assert v.total_mass == pytest.approx(26.8)
+    assert not v.model.slosh.active
