@@ -1,0 +1,337 @@
+"""The plant's MAVLink endpoint (thin shell): HEARTBEAT and streams on a simulated-time scheduler,
+command handling (each COMMAND_LONG answered by COMMAND_ACK), offboard setpoints, params,
+TIMESYNC, and counters of bad input. No clock of its own: the sim loop passes simulated time t.
+
+Tick contract (docs/architecture.md): every message due at t carries time_boot_ms = round(t*1000)
+(time_usec = round(t*1e6)); ATTITUDE is sent LAST in a tick and so closes a state sample.
+"""
+from __future__ import annotations
+
+import math
+
+from . import modes
+from .flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
+from .mav import PLANT_COMPONENT_ID, PLANT_SYSTEM_ID, mavlink, mavutil
+from .setpoints import validate_actuator_controls, validate_attitude_target
+
+# message ids
+HEARTBEAT, SYS_STATUS, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 1, 30, 31, 32
+ATTITUDE_TARGET, HIGHRES_IMU, AUTOPILOT_VERSION, HOME_POSITION = 83, 105, 148, 242
+EXTENDED_SYS_STATE, ACTUATOR_OUTPUT_STATUS = 245, 375
+
+# default stream intervals, s (docs/architecture.md); order = send order, ATTITUDE last
+DEFAULT_INTERVALS_S = {
+    HEARTBEAT: 1.0, SYS_STATUS: 1.0, EXTENDED_SYS_STATE: 1.0, HOME_POSITION: 2.0,
+    HIGHRES_IMU: 0.02, LOCAL_POSITION_NED: 1.0 / 30.0, ATTITUDE_QUATERNION: 0.02,
+    ACTUATOR_OUTPUT_STATUS: 0.1, ATTITUDE_TARGET: 0.1, ATTITUDE: 0.02,
+}
+REQUESTABLE = set(DEFAULT_INTERVALS_S) | {AUTOPILOT_VERSION}
+
+FORCE_MAGIC = 21196                       # MAV_CMD_COMPONENT_ARM_DISARM param2: force
+BAD_INPUT_TEXT_PERIOD_S = 1.0             # STATUSTEXT about bad input at most this often (sim s)
+# MAV_CMD_INJECT_FAILURE (FAILURE_UNIT_SYSTEM_MOTOR) -> Vehicle fault (kind, magnitude); see docs/mavlink.md
+FAILURE_TYPE_TO_FAULT = {0: ("clear", None), 1: ("off", None), 2: ("stuck", None),
+                         4: ("bias", 0.10), 5: ("gain", 0.8)}
+HOME_LAT_E7, HOME_LON_E7, HOME_ALT_MM = 473977420, 85455940, 488000   # PX4 SITL default home
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
+COUNTER_NAMES = ("bad_data", "wrong_target", "setpoints_rejected", "setpoints_clamped", "setpoints_received",
+                 "commands_received", "commands_unsupported", "link_errors", "lockstep_timeouts")
+
+
+class MavlinkEndpoint:
+    def __init__(self, conn, fc: FlightController, inject_fault=None, tick_s: float = 0.001,
+                 home_ned=(0.0, 0.0, 0.0)):
+        self.conn = conn
+        self.mav = conn.mav
+        self.fc = fc
+        self.inject_fault = inject_fault          # callable(motor 1..4, kind, magnitude) or None
+        self.tick_s = float(tick_s)
+        self.home_ned = tuple(home_ned)
+        self.counters = {k: 0 for k in COUNTER_NAMES}
+        self.intervals = dict(DEFAULT_INTERVALS_S)   # msg id -> interval s, or None = off
+        self.next_due = {k: 0.0 for k in self.intervals}
+        self.latest_setpoint_ms = -1              # newest stamp of a valid setpoint (lockstep)
+        self.t = 0.0
+        self.landed = True
+        self.meas = None
+        self._last_bad_text_t = -math.inf
+        # UDP carries whole packets per datagram: a truncated frame at a datagram's end is dropped
+        # (counted as bad data) instead of swallowing the start of the next datagram.
+        self._datagram_link = isinstance(conn, (mavutil.mavudp, mavutil.mavmcast))
+
+    # ------------------------------------------------------------------ receive
+    def poll(self, t: float) -> int:
+        """Read everything waiting on the link (non-blocking) and handle it. -> messages handled."""
+        self.t = t
+        n = 0
+        conn = self.conn
+        while True:
+            try:
+                data = conn.recv()
+            except OSError:
+                self.counters["link_errors"] += 1
+                break
+            if not data:
+                break
+            try:
+                msgs = self.mav.parse_buffer(data)
+            except Exception:                 # pymavlink raising on hostile bytes: count, never crash
+                msgs = None
+                self._bad_input("bad_data", "link: unparsable bytes dropped")
+                self._reset_parser()
+            for m in msgs or ():
+                self.handle(m)
+                n += 1
+            if self._datagram_link and self.mav.buf_len() > 0:
+                self._bad_input("bad_data", "link: truncated packet dropped")
+                self._reset_parser()
+        return n
+
+    def _reset_parser(self) -> None:
+        mav = self.mav
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+
+    def handle(self, m) -> None:
+        mtype = m.get_type()
+        try:
+            if mtype == "BAD_DATA":
+                self._bad_input("bad_data", "link: garbage bytes / bad CRC dropped")
+            elif mtype == "SET_ACTUATOR_CONTROL_TARGET":
+                self._on_actuator_target(m)
+            elif mtype == "SET_ATTITUDE_TARGET":
+                self._on_attitude_target(m)
+            elif mtype == "COMMAND_LONG":
+                self._on_command_long(m)
+            elif mtype == "TIMESYNC":
+                if m.tc1 == 0:
+                    self.mav.timesync_send(int(round(self.t * 1e9)), m.ts1)
+            elif mtype == "PARAM_REQUEST_LIST":
+                if self._for_me(m):
+                    for i in range(len(self.fc.params.param_table())):
+                        self._send_param(i)
+            elif mtype == "PARAM_REQUEST_READ":
+                if self._for_me(m):
+                    self._send_param(self._param_index(m.param_id, m.param_index))
+            elif mtype == "PARAM_SET":
+                if self._for_me(m):   # parameters are read-only here: answer with the current value
+                    self._send_param(self._param_index(m.param_id, -1))
+        except Exception as e:  # a handler bug must never take the plant down
+            self.counters["link_errors"] += 1
+            self.statustext(SEV_WARNING, f"link: error handling {mtype}: {type(e).__name__}")
+
+    def _for_me(self, m) -> bool:
+        ok = (m.target_system in (0, PLANT_SYSTEM_ID)
+              and getattr(m, "target_component", 0) in (0, PLANT_COMPONENT_ID))
+        if not ok:
+            self.counters["wrong_target"] += 1
+        return ok
+
+    def _bad_input(self, counter: str, text: str) -> None:
+        self.counters[counter] += 1
+        if self.t - self._last_bad_text_t >= BAD_INPUT_TEXT_PERIOD_S:
+            self._last_bad_text_t = self.t
+            self.statustext(SEV_WARNING, f"{text} ({self.counters[counter]})")
+
+    def _accept_stamp(self, stamp_ms: int) -> None:
+        self.counters["setpoints_received"] += 1
+        if stamp_ms > self.latest_setpoint_ms:
+            self.latest_setpoint_ms = stamp_ms
+
+    def _on_actuator_target(self, m) -> None:
+        if not self._for_me(m):
+            return
+        if m.group_mlx != 0:
+            self._bad_input("setpoints_rejected", "offboard: actuator group != 0 ignored")
+            return
+        stamp_ms = int(m.time_usec // 1000)
+        sp, clamped = validate_actuator_controls(m.controls, stamp_ms)
+        if sp is None:
+            self._bad_input("setpoints_rejected", "offboard: NaN/inf actuator setpoint rejected")
+            return
+        if clamped:
+            self._bad_input("setpoints_clamped", "offboard: actuator setpoint out of range, clamped")
+        self.fc.on_actuator_setpoint(self.t, sp)
+        self._accept_stamp(stamp_ms)
+
+    def _on_attitude_target(self, m) -> None:
+        if not self._for_me(m):
+            return
+        sp, clamped = validate_attitude_target(
+            m.type_mask, m.q, (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate), m.thrust,
+            m.time_boot_ms, self.fc.params.gains.rate_max)
+        if sp is None:
+            self._bad_input("setpoints_rejected", "offboard: NaN/inf attitude setpoint rejected")
+            return
+        if clamped:
+            self._bad_input("setpoints_clamped", "offboard: attitude setpoint out of range, clamped")
+        self.fc.on_attitude_setpoint(self.t, sp)
+        self._accept_stamp(int(m.time_boot_ms))
+
+    # ------------------------------------------------------------------ commands
+    def _on_command_long(self, m) -> None:
+        if not self._for_me(m):
+            return
+        self.counters["commands_received"] += 1
+        cmd = m.command
+        p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+        text = ""
+        send_after = None
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if p[0] not in (0.0, 1.0):
+                result = modes.RESULT_DENIED
+            else:
+                result, text = self.fc.request_arm(p[0] == 1.0, p[1] == FORCE_MAGIC, self.landed)
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            mode = modes.mode_from_set_mode(p[0], p[1], p[2])
+            if mode is None:
+                result, text = modes.RESULT_DENIED, "Unknown mode"
+            else:
+                result, text = self.fc.request_mode(mode)
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_interval(p[0], p[1])
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+            if msg_id in REQUESTABLE:
+                result, send_after = modes.RESULT_ACCEPTED, msg_id
+            else:
+                result = modes.RESULT_UNSUPPORTED
+        elif cmd == mavlink.MAV_CMD_INJECT_FAILURE:
+            result, text = self._inject(p[0], p[1], p[2])
+        else:
+            result = modes.RESULT_UNSUPPORTED
+        if result == modes.RESULT_UNSUPPORTED:
+            self.counters["commands_unsupported"] += 1
+        self.mav.command_ack_send(cmd, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
+        if text:
+            sev = SEV_INFO if result == modes.RESULT_ACCEPTED else SEV_CRITICAL
+            self.statustext(sev, text)
+        if send_after is not None:
+            self._send(send_after, self.t)
+
+    def _set_interval(self, msg_id_f: float, interval_us: float) -> int:
+        if not (math.isfinite(msg_id_f) and math.isfinite(interval_us)):
+            return modes.RESULT_DENIED
+        msg_id = int(msg_id_f)
+        if msg_id not in DEFAULT_INTERVALS_S:
+            return modes.RESULT_UNSUPPORTED
+        if interval_us == -1:
+            self.intervals[msg_id] = None
+        elif interval_us == 0:
+            self.intervals[msg_id] = DEFAULT_INTERVALS_S[msg_id]
+        elif interval_us > 0:
+            self.intervals[msg_id] = interval_us * 1e-6
+        else:
+            return modes.RESULT_DENIED
+        self.next_due[msg_id] = self.t
+        return modes.RESULT_ACCEPTED
+
+    def _inject(self, unit: float, ftype: float, instance: float) -> tuple[int, str]:
+        if self.inject_fault is None or unit != mavlink.FAILURE_UNIT_SYSTEM_MOTOR:
+            return modes.RESULT_UNSUPPORTED, ""
+        if not math.isfinite(ftype) or int(ftype) not in FAILURE_TYPE_TO_FAULT:
+            return modes.RESULT_UNSUPPORTED, ""
+        if not math.isfinite(instance) or int(instance) not in range(5):
+            return modes.RESULT_DENIED, "Failure injection: instance must be 0 (all) or 1..4"
+        kind, magnitude = FAILURE_TYPE_TO_FAULT[int(ftype)]
+        motors = range(1, 5) if int(instance) == 0 else (int(instance),)
+        try:
+            for i in motors:
+                self.inject_fault(i, kind, magnitude)
+        except ValueError as e:
+            return modes.RESULT_FAILED, f"Failure injection failed: {e}"[:50]
+        return modes.RESULT_ACCEPTED, f"Failure injected: motor {int(instance) or 'all'} {kind}"
+
+    # ------------------------------------------------------------------ params
+    def _param_index(self, param_id, index: int) -> int:
+        table = self.fc.params.param_table()
+        name = param_id.decode(errors="replace") if isinstance(param_id, bytes) else str(param_id)
+        name = name.rstrip("\x00")
+        if index is not None and 0 <= index < len(table):
+            return index
+        for i, (n, _) in enumerate(table):
+            if n == name:
+                return i
+        return -1
+
+    def _send_param(self, i: int) -> None:
+        table = self.fc.params.param_table()
+        if not 0 <= i < len(table):
+            return
+        name, value = table[i]
+        self.mav.param_value_send(name.encode(), float(value), mavlink.MAV_PARAM_TYPE_REAL32, len(table), i)
+
+    # ------------------------------------------------------------------ send
+    def statustext(self, severity: int, text: str) -> None:
+        self.mav.statustext_send(severity, text.encode("ascii", "replace")[:50])
+
+    def emit(self, t: float, meas, landed: bool) -> bool:
+        """Send every stream due at simulated time t (ATTITUDE last). -> True if ATTITUDE was sent."""
+        self.t, self.meas, self.landed = t, meas, landed
+        while self.fc.events:
+            self.statustext(*self.fc.events.pop(0))
+        eps = 1e-9
+        sent_attitude = False
+        for msg_id, interval in self.intervals.items():
+            if interval is None or self.next_due[msg_id] > t + eps:
+                continue
+            self._send(msg_id, t)
+            nd = self.next_due[msg_id] + interval
+            self.next_due[msg_id] = nd if nd > t + eps else t + interval
+            if msg_id == ATTITUDE:
+                sent_attitude = True
+        return sent_attitude
+
+    def _send(self, msg_id: int, t: float) -> None:
+        mav, fc, m = self.mav, self.fc, self.meas
+        ms, us = int(round(t * 1000.0)), int(round(t * 1e6))
+        if msg_id == HEARTBEAT:
+            status = (mavlink.MAV_STATE_CRITICAL if fc.failsafe and fc.armed else
+                      mavlink.MAV_STATE_ACTIVE if fc.armed else mavlink.MAV_STATE_STANDBY)
+            mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                               modes.base_mode_flags(fc.mode, fc.armed, fc.offboard_attitude()),
+                               fc.mode.custom_mode, status)
+        elif msg_id == AUTOPILOT_VERSION:
+            mav.autopilot_version_send(CAPABILITIES, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 1)
+        elif m is None:
+            return
+        elif msg_id == ATTITUDE:
+            mav.attitude_send(ms, m.roll, m.pitch, m.yaw, *m.rates_frd)
+        elif msg_id == ATTITUDE_QUATERNION:
+            q = m.quat
+            mav.attitude_quaternion_send(ms, q[0], q[1], q[2], q[3], *m.rates_frd)
+        elif msg_id == LOCAL_POSITION_NED:
+            mav.local_position_ned_send(ms, *m.pos_ned, *m.vel_ned)
+        elif msg_id == HIGHRES_IMU:
+            a, g = m.accel_frd, m.rates_frd
+            mav.highres_imu_send(us, a[0], a[1], a[2], g[0], g[1], g[2], 0.0, 0.0, 0.0,
+                                 1013.25, 0.0, -m.pos_ned[2], 25.0, 0b111111)
+        elif msg_id == SYS_STATUS:
+            c = self.counters
+            sensors = 1 | 2 | 1024 | 2048 | 32768   # gyro, accel, rate ctrl, attitude ctrl, motor outputs
+            mav.sys_status_send(sensors, sensors, sensors, 0, 50000, -1, -1, 0,
+                                min(c["bad_data"], 65535), min(c["setpoints_rejected"], 65535),
+                                min(c["setpoints_clamped"], 65535), min(c["wrong_target"], 65535),
+                                min(c["commands_unsupported"], 65535))
+        elif msg_id == EXTENDED_SYS_STATE:
+            if self.landed:
+                state = mavlink.MAV_LANDED_STATE_ON_GROUND
+            elif fc.armed and fc.mode.behaviour() == "land":
+                state = mavlink.MAV_LANDED_STATE_LANDING
+            else:
+                state = mavlink.MAV_LANDED_STATE_IN_AIR
+            mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, state)
+        elif msg_id == HOME_POSITION:
+            h = self.home_ned
+            mav.home_position_send(HOME_LAT_E7, HOME_LON_E7, HOME_ALT_MM, h[0], h[1], h[2],
+                                   [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, us)
+        elif msg_id == ACTUATOR_OUTPUT_STATUS:
+            mav.actuator_output_status_send(us, 0b1111, list(fc.out_throttle) + [0.0] * 28)
+        elif msg_id == ATTITUDE_TARGET:
+            q_sp = fc.out_q_sp
+            mask = 0 if q_sp is not None else 128
+            r = fc.out_rate_sp
+            mav.attitude_target_send(ms, mask, list(q_sp or (1.0, 0.0, 0.0, 0.0)), r[0], r[1], r[2],
+                                     fc.out_controls[3])

@@ -1,0 +1,135 @@
+"""`sitl-plant` command line (thin shell).
+
+    sitl-plant run --scenario scenario3 [--lockstep|--realtime] [--rate-hz 1000]
+                   [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
+    sitl-plant params [--scenario S ...]
+
+Bad arguments or a bad scenario: a one-line message on stderr and exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+
+from .autopilot import mav  # noqa: F401  (first: forces MAVLink 2 before pymavlink loads)
+
+EXIT_USAGE = 2
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v
+
+
+def _non_negative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sitl-plant", description="PX4-compatible SITL quadrotor plant")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run the plant and its MAVLink endpoint")
+    r.add_argument("--scenario", default="hover", help="scenario name or YAML path (default hover)")
+    clock = r.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
+                       help="wait for the companion's setpoint at every state sample (default)")
+    clock.add_argument("--realtime", dest="lockstep", action="store_false", help="pace by the wall clock")
+    r.add_argument("--rate-hz", type=_positive, default=1000.0, help="ticks per simulated second (default 1000)")
+    r.add_argument("--connect", default=mav.DEFAULT_CONNECT, help="pymavlink connection string")
+    r.add_argument("--duration", type=_non_negative, default=None,
+                   help="simulated seconds to run (default: the scenario's duration_s; 0 = until stopped)")
+    r.add_argument("--seed", type=int, default=0, help="sensor noise seed")
+    r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
+                   help="wall s without a setpoint before lockstep free-runs (default 2)")
+    r.add_argument("--speed-report", action="store_true", help="print simulated s per wall s every 5 s")
+    pr = sub.add_parser("params", help="print airframe numbers and per-scenario thrust margins")
+    pr.add_argument("--scenario", action="append", default=[], help="scenario name or path (repeatable)")
+    return p
+
+
+def _fail(msg: str) -> int:
+    print(f"sitl-plant: error: {msg}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def cmd_params(args) -> int:
+    from .airframe import load_airframe
+    from .config_errors import ConfigError
+    from .report import params_report
+    from .scenario import load_scenario
+    try:
+        af = load_airframe()
+        scenarios = [load_scenario(s) for s in args.scenario]
+    except (ConfigError, OSError) as e:
+        return _fail(str(e))
+    print(params_report(af, scenarios))
+    return 0
+
+
+def cmd_run(args) -> int:
+    from .airframe import load_airframe
+    from .autopilot.endpoint import MavlinkEndpoint
+    from .autopilot.flight_controller import FlightController
+    from .config_errors import ConfigError
+    from .scenario import load_scenario
+    from .sim import SimLoop
+    from .vehicle import Vehicle
+    try:
+        af = load_airframe()
+        sc = load_scenario(args.scenario)
+    except (ConfigError, OSError) as e:
+        return _fail(str(e))
+    try:
+        conn = mav.open_link(args.connect)
+    except Exception as e:  # pymavlink raises many types for a bad connection string
+        return _fail(f"--connect {args.connect!r}: {e}")
+    vehicle = Vehicle(af, sc, seed=args.seed)
+    fc = FlightController(af)
+    ep = MavlinkEndpoint(conn, fc, inject_fault=vehicle.inject_fault, tick_s=1.0 / args.rate_hz,
+                         home_ned=sc.initial_pos_ned)
+    loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,
+                   lockstep_timeout_s=args.lockstep_timeout)
+    signal.signal(signal.SIGINT, loop.request_stop)
+    signal.signal(signal.SIGTERM, loop.request_stop)
+    duration = sc.duration_s if args.duration is None else args.duration
+    clock = "lockstep" if args.lockstep else "realtime"
+    until = f"for {duration:g} simulated s" if duration else "until stopped"
+    print(f"sitl-plant: scenario {sc.name}, {clock}, {args.rate_hz:g} Hz, {args.connect}, {until}", flush=True)
+    report = None
+    if args.speed_report:
+        def report(st):
+            print(f"sitl-plant: t = {st.sim_s:.1f} s, speed {st.speed:.2f} sim s/wall s", flush=True)
+    stats = loop.run(duration or None, report=report)
+    try:
+        conn.close()
+    except Exception:
+        pass
+    print(f"sitl-plant: simulated {stats.sim_s:.3f} s in {stats.wall_s:.3f} s wall "
+          f"(speed {stats.speed:.2f} sim s/wall s, {stats.exchanges} lockstep exchanges)")
+    print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)   # argparse exits with code 2 on bad arguments
+    if args.command == "params":
+        return cmd_params(args)
+    return cmd_run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

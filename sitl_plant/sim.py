@@ -1,0 +1,133 @@
+"""The clocked sim loop (thin shell): owns the Vehicle, the autopilot and the MAVLink endpoint.
+
+Per tick at simulated time t (dt = 1/rate_hz):
+  read the link -> emit the streams due at t (ATTITUDE last) -> [lockstep: if that closed a state
+  sample, wait for a setpoint stamped >= t] -> autopilot step -> Vehicle.advance(dt).
+Lockstep waits with select() on the link (non-blocking reads + parse_buffer, never blocking
+recv_match), keeps handling commands while waiting, and after lockstep_timeout_s wall seconds
+without an answer reports it (STATUSTEXT) and runs free at real-time pace until setpoints return.
+Lockstep waits only at ticks that closed a sample: with ATTITUDE at 250 Hz and rate_hz 1000 the
+physics makes 4 steps per exchange (set ATTITUDE's interval to the tick for a 1:1 lockstep).
+Realtime: ticks paced by the wall clock, the latest setpoint is used.
+"""
+from __future__ import annotations
+
+import select
+import time
+from dataclasses import dataclass
+
+from .autopilot.endpoint import MavlinkEndpoint
+from .autopilot.flight_controller import SEV_INFO, SEV_WARNING, FlightController
+
+MAX_REALTIME_LAG_S = 0.5   # realtime pacing: if this far behind the wall clock, stop trying to catch up
+
+
+@dataclass
+class RunStats:
+    sim_s: float = 0.0
+    wall_s: float = 0.0
+    ticks: int = 0
+    exchanges: int = 0
+
+    @property
+    def speed(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.sim_s / self.wall_s if self.wall_s > 0 else 0.0
+
+
+class SimLoop:
+    def __init__(self, vehicle, fc: FlightController, endpoint: MavlinkEndpoint, rate_hz: float = 1000.0,
+                 lockstep: bool = True, lockstep_timeout_s: float = 2.0, clock=time.monotonic):
+        self.vehicle, self.fc, self.ep = vehicle, fc, endpoint
+        self.rate_hz = float(rate_hz)
+        self.dt = 1.0 / self.rate_hz
+        self.lockstep = lockstep
+        self.lockstep_timeout_s = float(lockstep_timeout_s)
+        self.clock = clock
+        self.stop_requested = False
+        self.free_running = not lockstep
+        self.stats = RunStats()
+        self._fd = getattr(endpoint.conn, "fd", None)
+
+    def request_stop(self, *_args) -> None:
+        self.stop_requested = True
+
+    def _wait_io(self, timeout_s: float) -> None:
+        if timeout_s <= 0.0:
+            return
+        if self._fd is None:
+            time.sleep(min(timeout_s, 0.001))
+            return
+        try:
+            select.select([self._fd], [], [], timeout_s)
+        except (OSError, ValueError):
+            time.sleep(min(timeout_s, 0.001))
+
+    def _wait_for_setpoint(self, t: float) -> bool:
+        """Lockstep: block (handling all traffic) until a setpoint stamped >= t ms. False on timeout."""
+        ep = self.ep
+        t_ms = int(round(t * 1000.0))
+        start = self.clock()
+        while not self.stop_requested:
+            if ep.latest_setpoint_ms >= t_ms:
+                return True
+            left = self.lockstep_timeout_s - (self.clock() - start)
+            if left <= 0.0:
+                return False
+            self._wait_io(min(left, 0.05))
+            ep.poll(t)
+        return True
+
+    def run(self, duration_s: float | None = None, report=None, report_period_s: float = 5.0) -> RunStats:
+        """Run until duration_s simulated seconds pass (None = until stopped). report(stats) is
+        called about every report_period_s wall seconds."""
+        v, fc, ep, dt = self.vehicle, self.fc, self.ep, self.dt
+        wall0 = self.clock()
+        pace_wall0, pace_t0 = wall0, v.t
+        t_end = None if not duration_s else v.t + duration_s
+        stats = self.stats
+        resume_mark = ep.counters["setpoints_received"]
+        next_report = wall0 + report_period_s
+        while not self.stop_requested:
+            t = v.t
+            if t_end is not None and t >= t_end - 1e-9:
+                break
+            ep.poll(t)
+            meas = v.measure()
+            landed = v.landed
+            closed = ep.emit(t, meas, landed)
+            if self.lockstep and self.free_running and ep.counters["setpoints_received"] > resume_mark:
+                self.free_running = False
+                ep.statustext(SEV_INFO, "lockstep: setpoints back, lockstep resumed")
+            if not self.free_running:
+                if closed:
+                    stats.exchanges += 1
+                    if not self._wait_for_setpoint(t):
+                        self.free_running = True
+                        ep.counters["lockstep_timeouts"] += 1
+                        resume_mark = ep.counters["setpoints_received"]
+                        pace_wall0, pace_t0 = self.clock(), t
+                        ep.statustext(SEV_WARNING, f"lockstep: no setpoint {self.lockstep_timeout_s:g} s, free-running")
+            else:
+                # real-time pacing (realtime mode, or lockstep that lost its partner)
+                while not self.stop_requested:
+                    lag = (pace_wall0 + (t - pace_t0)) - self.clock()
+                    if lag <= 0.0:
+                        if lag < -MAX_REALTIME_LAG_S:
+                            pace_wall0, pace_t0 = self.clock(), t
+                        break
+                    self._wait_io(lag)
+                    ep.poll(t)
+            throttle = fc.step(t, dt, meas.quat, meas.rates_frd, meas.pos_ned, meas.vel_ned, landed,
+                               v.total_mass)
+            v.set_armed(fc.armed)
+            v.set_throttle(throttle)
+            v.advance(dt)
+            stats.ticks += 1
+            if report is not None and stats.ticks % 1024 == 0 and self.clock() >= next_report:
+                next_report += report_period_s
+                stats.wall_s, stats.sim_s = self.clock() - wall0, v.t
+                report(stats)
+        stats.wall_s = self.clock() - wall0
+        stats.sim_s = v.t
+        return stats
