@@ -1,0 +1,63 @@
+"""params report: derived numbers and per-phase hover margins against hand computation."""
+import math
+
+import pytest
+
+from sitl_plant.airframe import load_airframe
+from sitl_plant.report import balanced_limits, params_report, phase_table
+from sitl_plant.scenario import load_scenario, scenario_from_mapping, scenario_names
+
+AF = load_airframe()
+CT = 120.0 / 360.07 ** 2
+
+
+def test_report_prints_derived_and_hover_numbers():
+    txt = params_report(AF, [])
+    assert "9.2557e-04" in txt                    # c_T
+    assert f"{4.162e-5 / CT:.5f}" in txt          # k
+    assert "0.52326" in txt                       # l = 0.74/sqrt(2)
+    assert "0.6783" in txt and "0.8058" in txt    # hover throttle empty / 8 kg
+    assert "1.828" in txt and "1.407" in txt      # thrust-to-weight
+    assert "125.58" in txt                        # 2 l F_max
+    assert "10.79" in txt                         # 2 k F_max
+
+
+def test_scenario3_phases_with_and_without_spray():
+    rows = phase_table(AF, load_scenario("scenario3"))
+    assert [(r["t0"], r["t1"]) for r in rows] == [(0.0, 35.0), (35.0, 60.0), (60.0, 95.0)]
+    f_gain = CT * (0.8 * 291.33 + 68.74) ** 2                       # 84.31 N
+    r = rows[1]
+    assert r["liquid_kg"] == pytest.approx(8.0 - 0.04 * 35.0)
+    assert r["fmax_n"][1] == pytest.approx(f_gain) and r["fmax_n"][0] == pytest.approx(120.0)
+    w = (26.8 + 6.6) * 9.8
+    assert r["balanced_margin_n"] == pytest.approx(4 * f_gain - w)
+    assert r["balanced_margin_n"] > 0
+    # without spraying the same phase is ~1 % short: no controller can hold hover
+    dry = scenario_from_mapping({"duration_s": 95, "payload": {"liquid_kg": 8.0},
+                                 "faults": [{"t": 35, "motors": [2, 3], "kind": "gain",
+                                             "magnitude": 0.8}]})
+    d = phase_table(AF, dry)[1]
+    assert d["balanced_margin_n"] == pytest.approx(4 * f_gain - 34.8 * 9.8)
+    assert -0.02 < d["balanced_margin_n"] / d["weight_n"] < -0.005
+    assert "NO CONTROLLER CAN HOLD HOVER" in params_report(AF, ["scenario3"])
+
+
+def test_negative_bias_shows_negative_margin():
+    rows = phase_table(AF, load_scenario("scenario3_negative_bias"))
+    f = CT * (0.8 * 291.33 + 68.74 - 0.1 * 291.33) ** 2
+    assert rows[2]["fmax_n"][2] == pytest.approx(f)
+    assert rows[2]["margin_n"][2] == pytest.approx(f - (26.8 + 8 - 0.04 * 60) * 9.8 / 4)
+    assert rows[2]["balanced_margin_n"] < 0
+
+
+def test_balanced_limits_roll_pitch_forces_pairs():
+    full, rp, yaw = balanced_limits([120.0, 100.0, 90.0, 120.0], 0.045)
+    assert full == 360.0                  # 4 * min
+    assert rp == 2 * 100.0 + 2 * 90.0     # F1 = F2 <= 100, F3 = F4 <= 90
+    assert yaw == pytest.approx(2 * 0.045 * 10.0)
+
+
+def test_report_covers_every_shipped_scenario():
+    txt = params_report(AF, scenario_names())
+    for n in scenario_names():
+        assert f"Scenario {n}:" in txt
