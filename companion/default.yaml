@@ -51,24 +51,24 @@ vehicle:                              # the airframe as the companion knows it (
 attitude:
   law: ladrc                          # ladrc (Eq. 30) | backstepping (Eq. 60 as written) | backstepping-sound
   ladrc:
-    settle_time_s: [0.5, 0.5, 1.5]    # T_settle per axis (roll, pitch, yaw); s_CL = -6/T_settle (Eq. 26-27)
+    settle_time_s: [0.5, 0.5, 2.0]    # T_settle per axis (roll, pitch, yaw); s_CL = -6/T_settle (Eq. 26-27)
     k_eso: 5.0                        # s_ESO = k_eso * s_CL (paper: 3..10)
   backstepping:
-    k1: [6.0, 6.0, 3.0]
-    k2: [0.1, 0.1, 0.2]
-    k3: [0.5, 0.5, 0.5]
+    k1: [8.0, 8.0, 3.0]               # Eq. 60 gains; stable iff k1*k2 > k3 - 1 and k3 < 2*k1*k2 (docs/control.md)
+    k2: [8.0, 8.0, 3.0]
+    k3: [1.0, 1.0, 1.0]               # unused by backstepping-sound
 
 network:                              # RBF network in the observer (Eqs. 31-42, design notes §6)
   neurons: 10                         # m
   kernel: gaussian                    # gaussian (Eq. 32) | cosine (Eq. 33)
   width: 1.0                          # Gaussian sigma, normalised input units
-  kappa: 0.001                        # cosine kernel kappa
+  kappa: 1.0e-6                       # cosine kernel kappa
   input_scale: [0.5, 2.0, 20.0]       # normalisation of angle rad, rate rad/s, z3 rad/s^2 (u by torque_max)
   q: 0.5                              # classical (q) / fractional (1-q) gradient mix of frbfnn-adrc
   nu: 0.9                             # fractional order (0, 1]
-  step: 0.01                          # hbar, classical step of frbfnn-adrc (paper: 0.01)
-  step_frac: 0.01                     # hbar_nu, fractional step (Gamma(2-nu) folded in)
-  classical_step: 0.01                # hbar of nneso-adrc (q = 1)
+  step: 0.1                           # hbar of frbfnn-adrc (paper 0.01; x10 measured better, docs/control.md)
+  step_frac: 0.1                      # hbar_nu, fractional step (Gamma(2-nu) folded in)
+  classical_step: 0.1                 # hbar of nneso-adrc (q = 1), same tuned step for a fair comparison
   negative_weights: abs               # real-part | abs | sign: w^(1-nu) for w < 0
   weight_floor: 0.001                 # |w| floor inside w^(1-nu)
   fusion: residual                    # residual (f = z3 + gamma) | blend | off
@@ -84,7 +84,7 @@ position:                             # NED position P -> velocity PI -> thrust 
   ki_vel: [0.4, 1.0]                  # 1/s^2
   vel_max_xy_mps: 2.0
   vel_max_z_mps: 1.0
-  accel_max_xy_mps2: 3.0
+  accel_max_xy_mps2: 4.0
   integ_max_xy_mps2: 2.0
   integ_max_z_mps2: 4.0               # absorbs the liquid mass / drain
   tilt_max_rad: 0.436                 # 25 deg
@@ -93,10 +93,10 @@ position:                             # NED position P -> velocity PI -> thrust 
 
 mission:                              # paper path (design notes §8): take off to waypoints[0], fly, land
   waypoints_ned: [[0.0, 0.0, -2.0], [4.0, 0.0, -2.0], [4.0, 4.0, -2.0], [0.0, 4.0, -2.0], [0.0, 0.0, -2.0]]
-  takeoff_speed_mps: 0.5
-  cruise_speed_mps: 0.5
+  takeoff_speed_mps: 0.4              # with these speeds/holds the flight lasts 91.9 s; the faults at
+  cruise_speed_mps: 0.5               # 35 s and 60 s fall mid-leg (docs/control.md "Mission")
   land_speed_mps: 0.5
-  hold_s: 5.0
+  hold_s: 3.0
   yaw_rad: 0.0
 
 log:

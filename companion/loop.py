@@ -264,8 +264,8 @@ class FlightLoop:
             self.writer.event(t, level, text)
 
     def _forward_link_events(self) -> None:
-        for e in self.link.drain_events():
-            self._event(self.last_sample.t_s if self.last_sample else e.t_s, e.level, e.text)
+        for e in self.link.drain_events():   # stamped by the link with the vehicle time it arrived at
+            self._event(e.t_s, e.level, e.text)
 
     # --------------------------------------------------------------- the run loop
     def run(self, pacer) -> str:
