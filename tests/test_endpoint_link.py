@@ -1,0 +1,187 @@
+"""MavlinkEndpoint in-process over real UDP on 127.0.0.1 (a pymavlink GCS socket on the other end)."""
+import math
+import select
+import struct
+
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from sitl_plant.airframe import load_airframe
+from sitl_plant.autopilot import modes
+from sitl_plant.autopilot.endpoint import MavlinkEndpoint
+from sitl_plant.autopilot.flight_controller import FlightController
+from sitl_plant.autopilot.mav import force_mavlink2, mavlink, mavutil, open_link
+from sitl_plant.scenario import load_scenario
+from sitl_plant.vehicle import Vehicle
+
+
+class Link:
+    def __init__(self):
+        self.gcs = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255, source_component=190)
+        force_mavlink2(self.gcs)
+        port = self.gcs.port.getsockname()[1]
+        self.af = load_airframe()
+        self.vehicle = Vehicle(self.af, load_scenario("hover"))
+        self.fc = FlightController(self.af)
+        self.ep = MavlinkEndpoint(open_link(f"udpout:127.0.0.1:{port}"), self.fc,
+                                  inject_fault=self.vehicle.inject_fault)
+        self.t = 0.0
+
+    def tick(self, t=None):
+        self.t = self.t if t is None else t
+        self.ep.poll(self.t)
+        return self.ep.emit(self.t, self.vehicle.measure(), self.vehicle.landed)
+
+    def recv_all(self, wait_s=0.2):
+        out = []
+        while True:
+            r, _, _ = select.select([self.gcs.port], [], [], wait_s)
+            if not r:
+                return out
+            data = self.gcs.recv()
+            out.extend(self.gcs.mav.parse_buffer(data) or ())
+            wait_s = 0.02
+
+    def command(self, cmd, *params, target=(1, 1)):
+        params = list(params) + [0.0] * (7 - len(params))
+        self.gcs.mav.command_long_send(target[0], target[1], cmd, 0, *params)
+        select.select([self.ep.conn.port], [], [], 0.5)
+        self.ep.poll(self.t)
+        acks = [m for m in self.recv_all(0.2) if m.get_type() == "COMMAND_ACK"]
+        return acks[-1].result if acks else None
+
+
+@pytest.fixture
+def link():
+    lk = Link()
+    lk.tick(0.0)
+    lk.recv_all()
+    yield lk
+    lk.gcs.close()
+    lk.ep.conn.close()
+
+
+def test_tick_is_closed_by_attitude_and_stamped_with_sim_time():
+    lk = Link()
+    assert lk.tick(0.25) is True                  # everything is due at the first tick
+    msgs = lk.recv_all()
+    types = [m.get_type() for m in msgs]
+    assert types[-1] == "ATTITUDE" and "HEARTBEAT" in types and "LOCAL_POSITION_NED" in types
+    for m in msgs:
+        if hasattr(m, "time_boot_ms"):
+            assert m.time_boot_ms == 250
+        elif hasattr(m, "time_usec"):
+            assert m.time_usec == 250000
+    assert all(m.get_msgbuf()[0] == 253 for m in msgs)   # MAVLink 2 only
+
+
+def test_default_rates_in_simulated_time(link):
+    counts = {}
+    for k in range(1, 2001):                       # 2 simulated seconds at 1 kHz
+        link.tick(k / 1000.0)
+        if k % 100 == 0:
+            for m in link.recv_all(0.0):
+                counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+    for m in link.recv_all(0.05):
+        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+    assert counts["ATTITUDE"] == 100 and counts["ATTITUDE_QUATERNION"] == 100
+    assert counts["LOCAL_POSITION_NED"] in (59, 60, 61) and counts["HIGHRES_IMU"] == 100
+    assert counts["HEARTBEAT"] == 2 and counts["SYS_STATUS"] == 2 and counts["EXTENDED_SYS_STATE"] == 2
+    assert counts["ACTUATOR_OUTPUT_STATUS"] == 20 and counts["ATTITUDE_TARGET"] == 20
+    assert counts["HOME_POSITION"] == 1
+
+
+def test_set_message_interval_off_default_and_custom(link):
+    ok = mavlink.MAV_RESULT_ACCEPTED
+    assert link.command(511, 30, -1) == ok
+    assert link.command(511, 32, 2000) == ok
+    n_att = n_lp = 0
+    for k in range(1, 1001):
+        link.tick(k / 1000.0)
+        if k % 100 == 0:
+            for m in link.recv_all(0.0):
+                n_att += m.get_type() == "ATTITUDE"
+                n_lp += m.get_type() == "LOCAL_POSITION_NED"
+    assert n_att == 0 and n_lp == 501        # sent at once when set (t = 1 ms), then every 2 ms
+    assert link.command(511, 30, 0) == ok
+    assert link.ep.intervals[30] == pytest.approx(0.02)
+
+
+def test_request_message_autopilot_version(link):
+    assert link.command(512, 148) == mavlink.MAV_RESULT_ACCEPTED
+    link.gcs.mav.command_long_send(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0)
+    select.select([link.ep.conn.port], [], [], 0.5)
+    link.ep.poll(0.0)
+    av = [m for m in link.recv_all() if m.get_type() == "AUTOPILOT_VERSION"]
+    assert av and av[0].capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert av[0].capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+
+
+def test_unknown_command_and_other_target(link):
+    assert link.command(31000) == mavlink.MAV_RESULT_UNSUPPORTED
+    assert link.command(400, 1, target=(7, 1)) is None           # not for us: ignored, counted
+    assert link.ep.counters["wrong_target"] == 1 and not link.fc.armed
+
+
+def test_arm_and_offboard_rules(link):
+    assert link.command(176, 1, 6, 0) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    for k in range(3):   # a >= 2 Hz stream
+        link.gcs.mav.set_actuator_control_target_send(k * 100000, 0, 1, 1, [0, 0, 0, 0.1] + [0] * 4)
+        link.tick(k * 0.1)
+    assert link.command(176, 1, 6, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert link.fc.mode == modes.OFFBOARD
+    assert link.command(400, 1) == mavlink.MAV_RESULT_ACCEPTED and link.fc.armed
+    assert link.command(400, 0) == mavlink.MAV_RESULT_ACCEPTED and not link.fc.armed   # landed
+
+
+@pytest.mark.parametrize("ftype,instance,result,check", [
+    (5, 2, 0, lambda v: v.faults[2].gain == 0.8 and v.faults[1].healthy),
+    (1, 0, 0, lambda v: all(v.faults[i].off for i in range(1, 5))),
+    (4, 3, 0, lambda v: v.faults[3].bias_rad_s == pytest.approx(0.1 * 291.33)),
+    (2, 1, 0, lambda v: v.faults[1].stuck_rad_s is not None),
+    (3, 1, 3, lambda v: v.faults[1].healthy),        # GARBAGE: unsupported
+    (7, 1, 3, lambda v: v.faults[1].healthy),        # INTERMITTENT: unsupported
+    (5, 9, 2, lambda v: all(v.faults[i].healthy for i in range(1, 5))),
+])
+def test_inject_failure_mapping(link, ftype, instance, result, check):
+    assert link.command(420, 101, ftype, instance) == result
+    assert check(link.vehicle)
+
+
+def test_inject_failure_ok_clears_and_other_unit_unsupported(link):
+    assert link.command(420, 101, 5, 0) == 0
+    assert link.command(420, 101, 0, 0) == 0
+    assert all(link.vehicle.faults[i].healthy for i in range(1, 5))
+    assert link.command(420, 100, 1, 0) == mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def test_params_and_timesync(link):
+    link.gcs.mav.param_request_list_send(1, 1)
+    link.gcs.mav.timesync_send(0, 42)
+    link.gcs.mav.timesync_send(5, 43)                # a reply, not a request: ignored
+    select.select([link.ep.conn.port], [], [], 0.5)
+    link.ep.poll(1.5)
+    msgs = link.recv_all()
+    params = {m.param_id: m.param_value for m in msgs if m.get_type() == "PARAM_VALUE"}
+    assert params["COM_OF_LOSS_T"] == pytest.approx(1.0) and len(params) == msgs[0].param_count
+    ts = [m for m in msgs if m.get_type() == "TIMESYNC"]
+    assert len(ts) == 1 and ts[0].ts1 == 42 and ts[0].tc1 == 1_500_000_000
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.integers(0, 255), st.lists(st.floats(width=32), min_size=4, max_size=4),
+       st.lists(st.floats(width=32), min_size=3, max_size=3), st.floats(width=32),
+       st.lists(st.floats(width=32), min_size=8, max_size=8), st.binary(max_size=300))
+def test_hostile_input_never_crashes_nor_reaches_motors(link, mask, q, rates, thrust, controls, junk):
+    g = link.gcs.mav
+    g.set_attitude_target_send(0, 1, 1, mask, q, rates[0], rates[1], rates[2], thrust)
+    g.set_actuator_control_target_send(0, 0, 1, 1, controls)
+    if junk:
+        link.gcs.write(junk)
+    select.select([link.ep.conn.port], [], [], 0.2)
+    link.ep.poll(link.t)
+    fc = link.fc
+    link.fc.sm.armed, link.fc.sm.mode = True, modes.OFFBOARD
+    thr = fc.step(link.t, 0.001, (1, 0, 0, 0), (0, 0, 0), (0, 0, -2), (0, 0, 0), False, 26.8)
+    assert all(math.isfinite(x) and 0.0 <= x <= 1.0 for x in thr)
+    fc.sm.armed = False
