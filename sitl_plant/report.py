@@ -16,9 +16,9 @@ from typing import Iterable, List, Union
 from .airframe import MOTOR_LAYOUT, Airframe
 from .faults import MotorFault, apply_fault, phases
 from .scenario import Scenario, load_scenario, scenario_names
+from .slosh import pendulum_length, slosh_params
 
 __all__ = ["params_report", "phase_table", "balanced_limits", "load_scenario", "scenario_names"]
-from .slosh import pendulum_length, slosh_params
 
 LOADED_KG = 8.0   # the paper's liquid load (scenarios 1 and 3), kg
 
