@@ -41,9 +41,11 @@ from .schemas import (
 # Defaults for the writer (the one place they live; config may override flush_interval_s).
 DEFAULT_FLUSH_INTERVAL_S = 1.0
 DEFAULT_QUEUE_SIZE = 20_000  # telemetry items (~10 s at a 250 Hz loop with 8 calls per tick)
-CHUNK_SIZE_BYTES = 512 * 1024
+CHUNK_SIZE_BYTES = 128 * 1024  # small chunks: closing one holds the GIL ~1 ms, not ~3-4 ms
 _IDLE_SLEEP_S = 0.005
-_BATCH = 256  # messages written between flush-deadline checks
+_BATCH = 256  # items written between flush-deadline checks
+_YIELD_EVERY_S = 0.0005  # while busy the writer thread sleeps _YIELD_SLEEP_S this often
+_YIELD_SLEEP_S = 0.00005  # a real sleep, so a waiting control loop does get the GIL
 
 _RAD2DEG = 180.0 / math.pi
 _S2 = math.sqrt(0.5)
@@ -311,6 +313,7 @@ class FlightLogWriter:
                               f"flight log queue full: dropped {new} telemetry messages "
                               f"(total {self._dropped_reported})")
         q = self._telemetry
+        last_yield = time.perf_counter()
         while q and n < _BATCH:
             item = q.popleft()
             try:
@@ -322,7 +325,11 @@ class FlightLogWriter:
                                       f"flight log: cannot encode {_KIND_NAMES[item[0]]} "
                                       f"sample: {e!r}")
             n += 1
-            time.sleep(0)  # release the GIL so the control loop never waits a switch interval
+            now = time.perf_counter()
+            if now - last_yield > _YIELD_EVERY_S:
+                # hand the GIL over now rather than hold it for a whole switch interval (5 ms)
+                time.sleep(_YIELD_SLEEP_S)
+                last_yield = time.perf_counter()
         return n
 
     def _add(self, topic: str, t_ns: int, obj) -> None:
