@@ -14,7 +14,7 @@ the speed. The speed is always limited to [0, omega_max] and thrust to [0, F_max
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Iterable, List, Optional, Sequence
 
 from .config_errors import (ConfigError, as_int, as_number, as_str, check_keys, join,

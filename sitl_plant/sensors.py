@@ -13,7 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .config_errors import ConfigError, as_int, as_number, check_keys, join, require_mapping
+from .config_errors import as_int, as_number, check_keys, join, require_mapping
 from .dynamics import VehicleState, euler_from_quat, quat_from_euler
 
 CHANNELS = ("attitude_rad", "gyro_rad_s", "accel_m_s2", "pos_m", "vel_m_s")

@@ -13,7 +13,7 @@ import math
 from typing import Optional, Sequence
 
 from .airframe import Airframe
-from .dynamics import (PZ, QW, QX, QY, QZ, VZ, W1, DX, DY, DVX, DVY, QuadrotorModel,
+from .dynamics import (PZ, QW, QX, QY, QZ, W1, DX, DY, DVX, DVY, QuadrotorModel,
                        VehicleState, initial_state, rest_on_ground)
 from .faults import KINDS, FaultSet, apply_fault, validate_event
 from .motors import clean_throttle

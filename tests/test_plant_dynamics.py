@@ -4,7 +4,7 @@ import math
 import pytest
 
 from sitl_plant.airframe import load_airframe
-from sitl_plant.dynamics import (DX, DVX, P, Q, R, QuadrotorModel, W1, euler_from_quat,
+from sitl_plant.dynamics import (P, Q, R, QuadrotorModel, W1, euler_from_quat,
                                  initial_state, quat_from_euler)
 from sitl_plant.motors import lag_exact, throttle_for_thrust
 from sitl_plant.scenario import load_scenario

@@ -1,5 +1,4 @@
 """params report: derived numbers and per-phase hover margins against hand computation."""
-import math
 
 import pytest
 

@@ -2,10 +2,10 @@
 import math
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
 
 from sitl_plant.airframe import load_airframe
-from sitl_plant.dynamics import DVX, DVY, DX, DY, P, VX, W1, QuadrotorModel, initial_state
+from sitl_plant.dynamics import DVX, DX, P, VX, W1, QuadrotorModel, initial_state
 from sitl_plant.scenario import scenario_from_mapping
 from sitl_plant.slosh import (clamp_bounce, fill_height, pendulum_length, slosh_accel,
                               slosh_params, static_displacement, surface_tilt)
