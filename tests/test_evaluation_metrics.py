@@ -135,7 +135,8 @@ def test_fault_events_and_timing(tmp_path):
     events = [(1.0, "INFO", "armed"), (35.0, "WARNING", "motor 2 gain fault 0.8"),
               (61.0, "ERROR", "offboard lost: failsafe land")]
     # compute times 1..100 ms: median 50.5 ms; p99 (linear) = 99 + 0.01 = 99.01 ms
-    timing = [(i * 0.004, 0.004, (i + 1) * 1e-3, 1 if i in (3, 50) else 0) for i in range(100)]
+    # missed is cumulative: one miss at i = 3, another at i = 50 -> 0,0,0,1,...,1,2,...,2
+    timing = [(i * 0.004, 0.004, (i + 1) * 1e-3, (i >= 3) + (i >= 50)) for i in range(100)]
     m = flight_metrics(make_log(tmp_path / "a.mcap", samples, events, timing))
     assert m["events"] == 3
     assert m["fault_events"] == [(35.0, "motor 2 gain fault 0.8"),

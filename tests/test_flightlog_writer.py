@@ -2,6 +2,7 @@
 import datetime as dt
 import json
 import math
+import re
 
 import pytest
 
@@ -24,7 +25,7 @@ def write_flight(path, n=50, dt_s=0.004, **kw):
         w.control_axes(t, AXES)
         w.command(t, (0.5, -0.5, 0.1), 98.1, (0.01, -0.01, 0.02, 0.2), "actuator")
         w.motors(t, (0.2, 0.21, 0.22, 0.23))
-        w.timing(t, dt_s, 0.0007, i % 2)
+        w.timing(t, dt_s, 0.0007, i // 2)
     w.event(10.0, "INFO", "armed")
     w.event(10.1, "warn", "fault reported: motor 2")
     w.close()
@@ -75,7 +76,7 @@ def test_round_trip_values_and_times(tmp_path):
     assert cmd["normalized.thrust"][0] == 0.2 and cmd["torque_nm.roll"][0] == 0.5
     assert cmd["mode"][0] == "actuator"
     assert log.arrays("/motors", ["outputs"])["outputs"][3].tolist() == [0.2, 0.21, 0.22, 0.23]
-    assert log.arrays("/timing", ["missed"])["missed"].sum() == 25
+    assert log.arrays("/timing", ["missed"])["missed"][-1] == 24
     ev = list(log.messages("/events"))
     assert [(m["level"], m["message"]) for _, m in ev] == [
         (LOG_LEVELS["INFO"], "armed"), (LOG_LEVELS["WARNING"], "fault reported: motor 2")]
@@ -212,3 +213,36 @@ def test_run_metadata_is_all_strings():
     assert md["run"]["seed"] == "3" and md["config"] == {"yaml": "x: 1"}
     assert all(isinstance(v, str) for rec in md.values() for v in rec.values())
     json.dumps(md)
+
+
+# ---- property tests --------------------------------------------------------------------
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=30, deadline=None)
+@given(vals=st.lists(_any_float, min_size=7, max_size=7),
+       t=st.floats(0.0, 1e6, allow_nan=False), phase=st.text(max_size=20))
+def test_any_floats_round_trip(tmp_path_factory, vals, t, phase):
+    p = tmp_path_factory.mktemp("rt") / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.setpoint(t, vals[0], vals[1], vals[2], vals[3], vals[4:7], None, phase)
+    w.close()
+    log = open_log(p)
+    a = log.arrays("/setpoint", ["roll_d", "pitch_d", "yaw_d", "thrust_n",
+                                 "pos_ned_d.x", "pos_ned_d.y", "pos_ned_d.z", "phase"])
+    assert a["t"][0] == pytest.approx(t, abs=1e-9)
+    got = [a[k][0] for k in ("roll_d", "pitch_d", "yaw_d", "thrust_n",
+                             "pos_ned_d.x", "pos_ned_d.y", "pos_ned_d.z")]
+    for v, g in zip(vals, got):
+        assert (math.isnan(g) if not math.isfinite(v) else g == v)
+    assert a["phase"][0] == phase
+
+
+@given(st.text(max_size=30), st.text(max_size=30))
+def test_log_path_names_are_file_safe(scenario, controller):
+    p = log_path("/nonexistent-dir", scenario, controller, now=dt.datetime(2024, 1, 2, 3, 4, 5))
+    assert p.parent.as_posix() == "/nonexistent-dir"
+    assert re.fullmatch(r"20240102-030405_[A-Za-z0-9.\-]+_[A-Za-z0-9.\-]+\.mcap", p.name)

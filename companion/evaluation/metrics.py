@@ -160,6 +160,6 @@ def flight_metrics(log) -> dict:
     m["compute_median_ms"] = percentile(tm["compute_s"], 50) * 1e3
     m["compute_p99_ms"] = percentile(tm["compute_s"], 99) * 1e3
     m["period_median_ms"] = percentile(tm["period_s"], 50) * 1e3
-    missed = tm["missed"]
-    m["missed_deadlines"] = int(np.nansum(missed)) if len(missed) else 0
+    missed = tm["missed"]   # cumulative count: the last (largest) value is the total
+    m["missed_deadlines"] = int(np.nanmax(missed)) if np.any(np.isfinite(missed)) else 0
     return m

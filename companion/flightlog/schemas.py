@@ -171,7 +171,7 @@ TIMING = _schema(
     {
         "period_s": _opt_num(),
         "compute_s": _opt_num(),
-        "missed": {"type": "integer", "description": "deadlines missed since the previous sample"},
+        "missed": {"type": "integer", "description": "deadlines missed since the start (cumulative)"},
     },
     "Control loop timing",
 )

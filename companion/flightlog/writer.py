@@ -243,8 +243,8 @@ class FlightLogWriter:
         self._put((_MOTORS, t, outputs))
 
     def timing(self, t, period_s, compute_s, missed: int) -> None:
-        """Loop timing: measured period (s), compute time (s), deadlines missed since the
-        previous timing sample."""
+        """Loop timing: measured period (s), compute time (s), deadlines missed so far
+        (cumulative count since the start of the loop)."""
         self._put((_TIMING, t, period_s, compute_s, missed))
 
     def event(self, t, level, text: str) -> None:
