@@ -222,13 +222,19 @@ class Flight:
         try:
             loop.run(pacer)
         except KeyboardInterrupt:
+            # Ctrl-C / SIGTERM: hand over to the autopilot's AUTO.LAND, keep ticking until it is
+            # down and disarmed (a second Ctrl-C stops at once), then close the log.
             interrupted = True
-            loop.stop("interrupted (Ctrl-C)")
-            loop._event(loop._last_t or 0.0, "WARNING", "interrupted by the user (Ctrl-C)")
+            loop.abort("interrupted (Ctrl-C)")
+            loop._event(loop._last_t or 0.0, "WARNING", "interrupted by the user: landing")
+            print("companion: interrupted; landing (Ctrl-C again to stop at once)", file=sys.stderr)
+            lander = threading.Thread(target=seq.land_and_disarm, name="lander", daemon=True)
+            lander.start()
             try:
-                seq.land_and_disarm()
+                loop.run(pacer)
             except KeyboardInterrupt:
-                pass
+                loop.stop("interrupted twice")
+            lander.join(2.0)
         wall = time.monotonic() - wall0
         seq.join(2.0)
         writer.close()
@@ -269,7 +275,7 @@ class Flight:
         timing = ""
         if cs:
             timing = (f"; step compute median {statistics.median(cs) * 1e6:.0f} us, "
-                      f"p99 {cs[int(0.99 * (len(cs) - 1))] * 1e6:.0f} us, missed deadlines {loop.missed}")
+                      f"p99 {cs[int(0.99 * (len(cs) - 1))] * 1e6:.0f} us, missed deadlines {loop.missed + loop.pacer_missed}")
         print(f"end: {loop.end_reason or 'stopped'}; {loop.steps} steps, {sim_s:.2f} s vehicle time in "
               f"{wall_s:.2f} s wall ({sim_s / wall_s if wall_s > 0 else 0:.2f}x){timing}")
         ok = (metrics.get("in_control", False) and not loop.lost_control and not self.plant_died
@@ -307,7 +313,9 @@ def cmd_sitl(args) -> int:
     log_dir.mkdir(parents=True, exist_ok=True)
     plant_out = tempfile.NamedTemporaryFile("w+b", prefix="plant-", suffix=".txt", dir=log_dir,
                                             delete=False)
-    plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    # own session: a terminal's Ctrl-C reaches only the companion, which lands and then stops the plant
+    plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                             start_new_session=True)
     plant_log = Path(plant_out.name)
     code = EXIT_FLIGHT_FAILED
     try:
@@ -367,10 +375,16 @@ def cmd_review(args) -> int:
     return EXIT_OK
 
 
+def _sigterm_as_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     from companion.config import ConfigError
     from companion.link import LinkError
     args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review}[args.command](args)
     except (ConfigError, LinkError, UsageError) as exc:

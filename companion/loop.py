@@ -55,7 +55,9 @@ class MonotonicPacer:
         self.clock_ns = clock_ns
         self.sleep = sleep
         self.next_ns = None
-        self.missed = 0
+        self.missed = 0                # steps whose compute time exceeded the deadline
+        self.pacer_missed = 0          # realtime deadlines that passed before the loop got there
+        self._last_seq = 0
 
     def wait_deadline(self) -> int:
         """Block until the next deadline; returns the deadline (ns on clock_ns)."""
@@ -120,6 +122,7 @@ class FlightLoop:
         self.duration_s = float(cfg.get("flight.duration_s"))
         # state shared with the sequencer thread (simple flags; GIL-atomic assignments)
         self.stop_requested = threading.Event()
+        self.abort_requested = threading.Event()   # Ctrl-C: the sequencer lands, the loop keeps ticking
         self.mission_done = threading.Event()
         self._start_mission = False
         self.t0 = None                 # vehicle time the mission started (s)
@@ -128,7 +131,9 @@ class FlightLoop:
         self.lost_control = False
         self.end_reason = ""
         self.steps = 0
-        self.missed = 0
+        self.missed = 0                # steps whose compute time exceeded the deadline
+        self.pacer_missed = 0          # realtime deadlines that passed before the loop got there
+        self._last_seq = 0
         self.max_tilt_rad = 0.0
         self._last_t = None
         self._last_step_ns = None
@@ -140,6 +145,12 @@ class FlightLoop:
     def start_mission(self) -> None:
         """Called once armed in OFFBOARD: the mission clock starts at the next sample."""
         self._start_mission = True
+
+    def abort(self, reason: str) -> None:
+        """Interrupt the mission: the sequencer hands over to AUTO.LAND; the loop keeps streaming."""
+        if not self.end_reason:
+            self.end_reason = reason
+        self.abort_requested.set()
 
     def stop(self, reason: str = "stop requested") -> None:
         if not self.end_reason:
@@ -270,7 +281,7 @@ class FlightLoop:
     # --------------------------------------------------------------- the run loop
     def run(self, pacer) -> str:
         """Step until stop(); returns the end reason. Link events are forwarded to the log."""
-        last_seq = 0
+        last_seq = self._last_seq
         link_loss_s = self.cfg.get("link.link_loss_s")
         stalled = False
         n = 0
@@ -287,7 +298,7 @@ class FlightLoop:
                 if stalled:
                     stalled = False
                     self._event(s.t_s, "INFO", "state samples resumed")
-                last_seq = s.seq
+                last_seq = self._last_seq = s.seq
                 self.step(s)
             n += 1
             if n % 64 == 0 or s is None:
@@ -296,7 +307,7 @@ class FlightLoop:
                     self._event(self._last_t or 0.0, "ERROR",
                                 f"link lost: no autopilot HEARTBEAT for {link_loss_s} s")
                     self.stop("link lost")
-        self.missed += getattr(pacer, "missed", 0)
+        self.pacer_missed = getattr(pacer, "missed", 0)
         self._forward_link_events()
         return self.end_reason
 
@@ -338,11 +349,14 @@ class OffboardSequencer:
         self._log("ERROR", text)
         self.loop.stop(text)
 
+    def _halted(self) -> bool:
+        return self.loop.stop_requested.is_set() or self.loop.abort_requested.is_set()
+
     def _wait_vehicle_time(self, cond, max_vehicle_s: float, wall_cap_s: float) -> bool:
         """Wait until cond() or max_vehicle_s of vehicle time (wall-capped) has passed."""
         start = self.loop.last_sample.t_s if self.loop.last_sample else 0.0
         wall_end = time.monotonic() + wall_cap_s
-        while not self.loop.stop_requested.is_set():
+        while not self._halted():
             if cond():
                 return True
             s = self.loop.last_sample
@@ -355,10 +369,12 @@ class OffboardSequencer:
         loop, link = self.loop, self.link
         try:
             if not self._wait_vehicle_time(lambda: loop.streamed_s >= self.prestream_s, 1e9, 60.0):
-                if not loop.stop_requested.is_set():
+                if not self._halted():
                     self._fail("no state samples: could not stream setpoints before OFFBOARD")
                 return
             for attempt in range(self.retries + 1):
+                if self._halted():
+                    return
                 r = link.set_mode_offboard(self.timeout_s, self.retries)
                 if r == MAV_RESULT_ACCEPTED:
                     break
@@ -367,15 +383,17 @@ class OffboardSequencer:
             else:
                 return self._fail(f"autopilot refused OFFBOARD (result {r})")
             self._log("INFO", "OFFBOARD accepted")
+            if self._halted():
+                return
             r = link.arm(True, timeout_s=self.timeout_s, retries=self.retries)
             if r != MAV_RESULT_ACCEPTED:
                 return self._fail(f"autopilot refused to arm (result {r})")
             self.armed = True
             self._log("INFO", "arm accepted; mission starts")
             loop.start_mission()
-            while not loop.stop_requested.is_set() and not loop.mission_done.wait(0.05):
+            while not self._halted() and not loop.mission_done.wait(0.05):
                 pass
-            if loop.stop_requested.is_set():
+            if self._halted():
                 return
             landed = self._wait_vehicle_time(
                 lambda: loop.last_sample is not None and loop.last_sample.landed,
@@ -401,25 +419,40 @@ class OffboardSequencer:
             self.armed = False
         return ok
 
-    def land_and_disarm(self, wall_timeout_s: float = 30.0) -> None:
-        """Ctrl-C while flying: ask the autopilot for AUTO.LAND, then disarm once landed."""
-        s = self.loop.last_sample
-        if s is None or not s.armed and not self.armed:
-            return
-        if s.landed:
-            self.disarm()
-            return
+    def land_and_disarm(self, wall_timeout_s: float = 60.0) -> None:
+        """After an interrupt: AUTO.LAND (the autopilot lands itself), disarm once landed, stop the loop.
+
+        The loop keeps ticking meanwhile (lockstep needs setpoints; in AUTO.LAND the autopilot ignores
+        them). If AUTO.LAND is refused, the loop stops streaming and the autopilot's offboard-loss
+        failsafe lands the vehicle instead.
+        """
+        loop = self.loop
         try:
-            r = self.link.command_long(mavlink.MAV_CMD_DO_SET_MODE,
-                                       (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 6),
-                                       self.timeout_s, self.retries)
-            self._log("WARNING", f"interrupted: AUTO.LAND requested (result {r})")
-        except LinkError as exc:
-            self._log("ERROR", f"interrupted: AUTO.LAND failed: {exc}")
-        end = time.monotonic() + wall_timeout_s
-        while time.monotonic() < end:
-            s = self.link.latest()
-            if s is not None and s.landed:
-                break
-            time.sleep(0.05)
-        self.disarm(force=not (s is not None and s.landed))
+            self.join(5.0)   # the sequencer's own thread leaves its waits on abort
+            s = loop.last_sample
+            if s is None or (not s.armed and not self.armed):
+                return
+            if s.landed:
+                self.disarm()
+                return
+            try:
+                r = self.link.command_long(mavlink.MAV_CMD_DO_SET_MODE,
+                                           (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 6),
+                                           self.timeout_s, self.retries)
+            except LinkError as exc:
+                r = f"no answer: {exc}"
+            if r != MAV_RESULT_ACCEPTED:
+                self._log("ERROR", f"interrupted: AUTO.LAND refused ({r}); stopping setpoints so the "
+                                   f"autopilot's offboard-loss failsafe lands")
+                return
+            self._log("WARNING", "interrupted: AUTO.LAND accepted, waiting for touchdown")
+            end = time.monotonic() + wall_timeout_s
+            while time.monotonic() < end and not loop.stop_requested.is_set():
+                s = loop.last_sample
+                if s is not None and s.landed:
+                    break
+                time.sleep(0.02)
+            s = loop.last_sample
+            self.disarm(force=not (s is not None and s.landed))
+        finally:
+            loop.stop(loop.end_reason or "interrupted")
