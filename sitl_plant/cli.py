@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0, help="sensor noise seed")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
+    r.add_argument("--autopilot-params", default=None, metavar="YAML",
+                   help="YAML mapping overriding autopilot parameters (COM_OF_LOSS_T, MC_ROLL_P, ...)")
     r.add_argument("--speed-report", action="store_true", help="print simulated s per wall s every 5 s")
     pr = sub.add_parser("params", help="print airframe numbers and per-scenario thrust margins")
     pr.add_argument("--scenario", action="append", default=[], help="scenario name or path (repeatable)")
@@ -83,6 +85,7 @@ def cmd_run(args) -> int:
     from .airframe import load_airframe
     from .autopilot.endpoint import MavlinkEndpoint
     from .autopilot.flight_controller import FlightController
+    from .autopilot.params import load_autopilot_params
     from .config_errors import ConfigError
     from .scenario import load_scenario
     from .sim import SimLoop
@@ -90,6 +93,7 @@ def cmd_run(args) -> int:
     try:
         af = load_airframe()
         sc = load_scenario(args.scenario)
+        ap_params = load_autopilot_params(args.autopilot_params)
     except (ConfigError, OSError) as e:
         return _fail(str(e))
     try:
@@ -97,7 +101,7 @@ def cmd_run(args) -> int:
     except Exception as e:  # pymavlink raises many types for a bad connection string
         return _fail(f"--connect {args.connect!r}: {e}")
     vehicle = Vehicle(af, sc, seed=args.seed)
-    fc = FlightController(af)
+    fc = FlightController(af, ap_params)
     ep = MavlinkEndpoint(conn, fc, inject_fault=vehicle.inject_fault, tick_s=1.0 / args.rate_hz,
                          home_ned=sc.initial_pos_ned)
     loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,

@@ -7,42 +7,16 @@ step() order per tick: failsafe checks -> pick the behaviour of the mode -> norm
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-
 from . import modes
-from .attitude_control import AttitudeController, AttitudeGains
+from .attitude_control import AttitudeController
 from .failsafe import LevelDescent, OffboardSignal
 from .mixer import QuadXMixer
+from .params import AutopilotParams
 from .position_control import PositionHold
 from .quaternion import from_euler, to_euler
 from .setpoints import ActuatorSetpoint, AttitudeSetpoint
 
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6   # MAV_SEVERITY
-
-
-@dataclass(frozen=True)
-class AutopilotParams:
-    """The autopilot's parameters, PX4 names; the ONE place for their defaults (SI units)."""
-
-    COM_OF_LOSS_T: float = 1.0       # offboard loss timeout, s
-    COM_DISARM_LAND: float = 2.0     # auto-disarm this long after landing, s
-    MPC_LAND_SPEED: float = 0.7      # failsafe / AUTO.LAND descent speed, m/s
-    MPC_TILTMAX_AIR: float = 20.0    # loiter tilt limit, deg
-    gains: AttitudeGains = field(default_factory=AttitudeGains)
-
-    def param_table(self) -> list[tuple[str, float]]:
-        """(name, value) pairs reported by PARAM_VALUE (all REAL32)."""
-        g = self.gains
-        return [("COM_OF_LOSS_T", self.COM_OF_LOSS_T), ("COM_DISARM_LAND", self.COM_DISARM_LAND),
-                ("MPC_LAND_SPEED", self.MPC_LAND_SPEED), ("MPC_TILTMAX_AIR", self.MPC_TILTMAX_AIR),
-                ("MC_ROLL_P", g.att_p[0]), ("MC_PITCH_P", g.att_p[1]), ("MC_YAW_P", g.att_p[2]),
-                ("MC_YAW_WEIGHT", g.yaw_weight),
-                ("MC_ROLLRATE_P", g.rate_p[0]), ("MC_ROLLRATE_I", g.rate_i[0]), ("MC_ROLLRATE_D", g.rate_d[0]),
-                ("MC_PITCHRATE_P", g.rate_p[1]), ("MC_PITCHRATE_I", g.rate_i[1]),
-                ("MC_PITCHRATE_D", g.rate_d[1]),
-                ("MC_YAWRATE_P", g.rate_p[2]), ("MC_YAWRATE_I", g.rate_i[2]),
-                ("MC_ROLLRATE_MAX", math.degrees(g.rate_max[0])), ("MC_PITCHRATE_MAX", math.degrees(g.rate_max[1])),
-                ("MC_YAWRATE_MAX", math.degrees(g.rate_max[2]))]
 
 
 class FlightController:
@@ -61,7 +35,6 @@ class FlightController:
         self.sp_attitude: AttitudeSetpoint | None = None
         self.last_offboard_kind = None                # 'actuator' | 'attitude'
         self._att_thrust = 0.0
-        self._rate_hold_q = None
         self._landed_since = None
         self._t = 0.0
         self._q = (1.0, 0.0, 0.0, 0.0)
@@ -81,7 +54,6 @@ class FlightController:
         self.sp_attitude, self.last_offboard_kind = sp, "attitude"
         if sp.thrust is not None:
             self._att_thrust = sp.thrust
-        self._rate_hold_q = None
         self.signal.received(t)
 
     def request_mode(self, mode: modes.FlightMode) -> tuple[int, str]:
