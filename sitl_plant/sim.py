@@ -8,6 +8,7 @@ recv_match), keeps handling commands while waiting, and after lockstep_timeout_s
 without an answer reports it (STATUSTEXT) and runs free at real-time pace until setpoints return.
 Lockstep waits only at ticks that closed a sample: with ATTITUDE at 250 Hz and rate_hz 1000 the
 physics makes 4 steps per exchange (set ATTITUDE's interval to the tick for a 1:1 lockstep).
+With the ATTITUDE stream switched off there is no sample to wait on: lockstep paces in real time.
 Realtime: ticks paced by the wall clock, the latest setpoint is used.
 """
 from __future__ import annotations
@@ -16,7 +17,7 @@ import select
 import time
 from dataclasses import dataclass
 
-from .autopilot.endpoint import MavlinkEndpoint
+from .autopilot.endpoint import ATTITUDE, MavlinkEndpoint
 from .autopilot.flight_controller import SEV_INFO, SEV_WARNING, FlightController
 
 MAX_REALTIME_LAG_S = 0.5   # realtime pacing: if this far behind the wall clock, stop trying to catch up
@@ -99,7 +100,7 @@ class SimLoop:
             if self.lockstep and self.free_running and ep.counters["setpoints_received"] > resume_mark:
                 self.free_running = False
                 ep.statustext(SEV_INFO, "lockstep: setpoints back, lockstep resumed")
-            if not self.free_running:
+            if not self.free_running and ep.intervals[ATTITUDE] is not None:
                 if closed:
                     stats.exchanges += 1
                     if not self._wait_for_setpoint(t):
@@ -109,7 +110,7 @@ class SimLoop:
                         pace_wall0, pace_t0 = self.clock(), t
                         ep.statustext(SEV_WARNING, f"lockstep: no setpoint {self.lockstep_timeout_s:g} s, free-running")
             else:
-                # real-time pacing (realtime mode, or lockstep that lost its partner)
+                # real-time pacing (realtime mode, lockstep that lost its partner, or ATTITUDE off)
                 while not self.stop_requested:
                     lag = (pace_wall0 + (t - pace_t0)) - self.clock()
                     if lag <= 0.0:

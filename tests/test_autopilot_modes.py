@@ -1,5 +1,3 @@
-import pytest
-
 from sitl_plant.autopilot import modes
 
 

@@ -1,7 +1,6 @@
 """MavlinkEndpoint in-process over real UDP on 127.0.0.1 (a pymavlink GCS socket on the other end)."""
 import math
 import select
-import struct
 
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
