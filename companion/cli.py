@@ -228,7 +228,7 @@ class Flight:
             loop.abort("interrupted (Ctrl-C)")
             loop._event(loop._last_t or 0.0, "WARNING", "interrupted by the user: landing")
             print("companion: interrupted; landing (Ctrl-C again to stop at once)", file=sys.stderr)
-            lander = threading.Thread(target=seq.land_and_disarm, name="lander", daemon=True)
+            lander = threading.Thread(target=seq.finish_after_abort, name="lander", daemon=True)
             lander.start()
             try:
                 loop.run(pacer)

@@ -220,7 +220,7 @@ class FlightLoop:
                 self._event(t, "ERROR", f"lost control: tilt {tilt * _RAD2DEG:.1f} deg")
             if self.duration_s > 0 and tm >= self.duration_s and not self.stop_requested.is_set():
                 self._event(t, "INFO", f"flight duration {self.duration_s} s reached")
-                self.stop("duration reached")
+                self.abort("duration reached")   # the sequencer lands and disarms
 
         # send (the sample's own time stamps the setpoint: lockstep contract)
         thrust_norm = thrust_n / self.thrust_max_n
@@ -318,7 +318,8 @@ class OffboardSequencer:
 
     stream ≥ prestream_s of setpoints → DO_SET_MODE OFFBOARD (retried while rejected) → arm →
     loop.start_mission() → wait for the mission's end → wait for "landed" → disarm → loop.stop().
-    Any failure is logged and stops the flight (`failed` set, `error` says why).
+    On loop.abort() (Ctrl-C, duration reached) it hands over to AUTO.LAND and disarms on touchdown.
+    Any failure is logged and stops the flight (`error` says why).
     """
 
     def __init__(self, link, loop: FlightLoop, cfg):
@@ -330,6 +331,8 @@ class OffboardSequencer:
         self.error = ""
         self.armed = False
         self._thread = None
+        self._landing_lock = threading.Lock()
+        self._landing_started = False
 
     def start(self) -> "OffboardSequencer":
         self._thread = threading.Thread(target=self._run, name="offboard-sequencer", daemon=True)
@@ -406,6 +409,9 @@ class OffboardSequencer:
             self._fail(str(exc))
         except LinkError as exc:
             self._fail(f"link error: {exc}")
+        finally:
+            if loop.abort_requested.is_set():
+                self.land_and_disarm()
 
     def disarm(self, force: bool = False) -> bool:
         try:
@@ -419,16 +425,24 @@ class OffboardSequencer:
             self.armed = False
         return ok
 
+    def finish_after_abort(self) -> None:
+        """For the interrupt path: wait for the sequence thread to leave, then make sure we land."""
+        self.join()
+        self.land_and_disarm()
+
     def land_and_disarm(self, wall_timeout_s: float = 60.0) -> None:
-        """After an interrupt: AUTO.LAND (the autopilot lands itself), disarm once landed, stop the loop.
+        """After an abort (Ctrl-C, duration reached): AUTO.LAND (the autopilot lands itself), disarm once landed, stop the loop.
 
         The loop keeps ticking meanwhile (lockstep needs setpoints; in AUTO.LAND the autopilot ignores
         them). If AUTO.LAND is refused, the loop stops streaming and the autopilot's offboard-loss
         failsafe lands the vehicle instead.
         """
         loop = self.loop
+        with self._landing_lock:      # runs once, whoever calls it first
+            if self._landing_started:
+                return
+            self._landing_started = True
         try:
-            self.join(5.0)   # the sequencer's own thread leaves its waits on abort
             s = loop.last_sample
             if s is None or (not s.armed and not self.armed):
                 return

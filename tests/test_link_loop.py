@@ -186,9 +186,10 @@ def test_duration_limit_stops_the_loop():
     loop.start_mission()
     loop.step(sample(1, 0))
     loop.step(sample(2, 500))
-    assert not loop.stop_requested.is_set()
+    assert not loop.abort_requested.is_set()
     loop.step(sample(3, 1000))
-    assert loop.stop_requested.is_set() and loop.end_reason == "duration reached"
+    assert loop.abort_requested.is_set() and loop.end_reason == "duration reached"
+    assert not loop.stop_requested.is_set()   # the loop keeps ticking while the autopilot lands
 
 
 def test_run_steps_each_sample_once_and_returns_the_end_reason():
