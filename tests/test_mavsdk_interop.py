@@ -1,0 +1,158 @@
+"""MAVSDK, a MAVLink client written by others, flies the plant unchanged (docs/interop.md).
+
+The plant runs as a separate process in --realtime mode on a free UDP port; MAVSDK's own
+``mavsdk_server`` (bundled in the ``mavsdk<4`` wheel, spawned by ``System.connect``) listens on
+that port. Only the public MAVSDK API is used: discover, read attitude and position telemetry,
+arm, stream offboard attitude setpoints (level, thrust above hover), start offboard, check the
+climb and the attitude, stop offboard (MAVSDK switches to HOLD: position hold), then end both
+processes.
+
+Every wait has a timeout only so that a broken link fails the test instead of hanging it; no
+assertion is about speed.
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import warnings
+
+import pytest
+
+with warnings.catch_warnings():
+    # mavsdk 3.17.4 announces its rename to 'mavsdk-grpc' on import; we pin mavsdk<4 on purpose.
+    warnings.simplefilter("ignore", FutureWarning)
+    from mavsdk import System
+    from mavsdk.offboard import Attitude
+    from mavsdk.telemetry import FlightMode
+
+from sitl_plant.airframe import load_airframe
+
+pytestmark = [
+    pytest.mark.interop,
+    # mavsdk 3.17.4's System.connect uses importlib.resources.path to find mavsdk_server
+    pytest.mark.filterwarnings("ignore:path is deprecated:DeprecationWarning"),
+]
+
+STEP_TIMEOUT_S = 10.0        # guard per step against a hung link (wall s), not a speed check
+CLIMB_TARGET_DOWN_M = -0.5   # NED down: the vehicle must rise above 0.5 m
+MAX_TILT_DEG = 5.0           # |roll|, |pitch| while climbing on a level setpoint
+THRUST_OVER_HOVER = 1.15     # offboard thrust = 1.15 x hover thrust (0.15 g upward)
+PRE_STREAM_S = 1.0           # setpoints streamed before offboard.start (PX4 wants a stream first)
+
+
+def hover_thrust_normalised() -> float:
+    """Collective thrust that holds the empty vehicle, on the 0..1 scale of SET_ATTITUDE_TARGET:
+    1.0 = 4 motors at full thrust (docs/architecture.md). 26.8 kg * 9.8 / 480 N = 0.547."""
+    af = load_airframe()
+    return af.mass_kg * af.gravity_m_s2 / (4.0 * af.max_thrust_n)
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def first(stream, predicate=lambda _x: True, timeout_s: float = STEP_TIMEOUT_S):
+    """First item of an async telemetry stream that satisfies predicate (fails on timeout)."""
+    async def scan():
+        async for item in stream:
+            if predicate(item):
+                return item
+    try:
+        return await asyncio.wait_for(scan(), timeout_s)
+    except asyncio.TimeoutError:
+        pytest.fail(f"no matching telemetry within {timeout_s:g} s")
+
+
+async def collect(stream, into: list) -> None:
+    async for item in stream:
+        into.append(item)
+
+
+def parse_counters(out: str) -> dict:
+    line = [ln for ln in out.splitlines() if "counters " in ln][-1]
+    return {k: int(v) for k, v in (kv.split("=") for kv in line.split("counters ")[1].split())}
+
+
+async def fly_with_mavsdk(mav_port: int, grpc_port: int) -> dict:
+    drone = System(port=grpc_port)
+    seen = {}
+    try:
+        # mavsdk_server opens its gRPC port only once it has discovered a system
+        await asyncio.wait_for(drone.connect(system_address=f"udpin://127.0.0.1:{mav_port}"), 20.0)
+        await first(drone.core.connection_state(), lambda s: s.is_connected)
+
+        # telemetry on the ground
+        seen["euler0"] = await first(drone.telemetry.attitude_euler())
+        seen["quat0"] = await first(drone.telemetry.attitude_quaternion())
+        seen["pv0"] = await first(drone.telemetry.position_velocity_ned())
+        seen["health"] = await first(drone.telemetry.health(), lambda h: h.is_home_position_ok)
+        seen["mode0"] = await first(drone.telemetry.flight_mode())
+
+        await drone.action.arm()
+        await first(drone.telemetry.armed(), lambda a: a)
+
+        thrust = THRUST_OVER_HOVER * hover_thrust_normalised()
+        await drone.offboard.set_attitude(Attitude(0.0, 0.0, seen["euler0"].yaw_deg, thrust))
+        await asyncio.sleep(PRE_STREAM_S)   # MAVSDK re-sends the setpoint at 20 Hz meanwhile
+        attitudes: list = []
+        recorder = asyncio.ensure_future(collect(drone.telemetry.attitude_euler(), attitudes))
+        await drone.offboard.start()
+        seen["mode_offboard"] = await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.OFFBOARD)
+        seen["pv_climb"] = await first(drone.telemetry.position_velocity_ned(),
+                                       lambda pv: pv.position.down_m < CLIMB_TARGET_DOWN_M)
+        recorder.cancel()
+        seen["attitudes"] = attitudes
+
+        await drone.offboard.stop()   # MAVSDK: stop streaming, DO_SET_MODE AUTO.LOITER (HOLD)
+        seen["mode_hold"] = await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.HOLD)
+    finally:
+        drone._stop_mavsdk_server()   # the only way mavsdk 3.x offers to end the server it spawned
+    return seen
+
+
+def test_mavsdk_flies_the_plant_in_offboard_attitude(tmp_path):
+    mav_port, grpc_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
+    plant_out = tmp_path / "plant.out"
+    with open(plant_out, "w") as out:
+        plant = subprocess.Popen(
+            [sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover", "--realtime",
+             "--connect", f"udpout:127.0.0.1:{mav_port}", "--duration", "0"],
+            stdout=out, stderr=subprocess.STDOUT, cwd=tmp_path, env=dict(os.environ))
+        try:
+            seen = asyncio.run(fly_with_mavsdk(mav_port, grpc_port))
+        finally:
+            if plant.poll() is None:
+                plant.send_signal(signal.SIGTERM)
+                try:
+                    plant.wait(10.0)
+                except subprocess.TimeoutExpired:
+                    plant.kill()
+                    plant.wait()
+    text = plant_out.read_text()
+
+    # on the ground: level, at the origin, quaternion normalised
+    e0, q0, pv0 = seen["euler0"], seen["quat0"], seen["pv0"]
+    assert abs(e0.roll_deg) < 1.0 and abs(e0.pitch_deg) < 1.0
+    assert math.isclose(math.sqrt(q0.w ** 2 + q0.x ** 2 + q0.y ** 2 + q0.z ** 2), 1.0, abs_tol=1e-3)
+    assert abs(pv0.position.down_m) < 0.05 and abs(pv0.position.north_m) < 0.05
+    assert seen["mode0"] != FlightMode.OFFBOARD
+
+    # climbed on the offboard attitude setpoint, staying level
+    assert seen["pv_climb"].position.down_m < CLIMB_TARGET_DOWN_M
+    assert seen["pv_climb"].velocity.down_m_s < 0.0
+    assert len(seen["attitudes"]) >= 10, "attitude telemetry stopped during offboard"
+    worst = max(max(abs(a.roll_deg), abs(a.pitch_deg)) for a in seen["attitudes"])
+    assert worst < MAX_TILT_DEG, f"tilted {worst:.2f} deg on a level setpoint"
+
+    # MAVSDK's traffic was all well-formed, addressed to us, and within range
+    counters = parse_counters(text)
+    assert counters["bad_data"] == 0 and counters["wrong_target"] == 0, text
+    assert counters["setpoints_rejected"] == 0 and counters["setpoints_clamped"] == 0, text
+    assert counters["setpoints_received"] > 0, text
