@@ -278,6 +278,9 @@ class Flight:
                       f"p99 {cs[int(0.99 * (len(cs) - 1))] * 1e6:.0f} us, missed deadlines {loop.missed + loop.pacer_missed}")
         print(f"end: {loop.end_reason or 'stopped'}; {loop.steps} steps, {sim_s:.2f} s vehicle time in "
               f"{wall_s:.2f} s wall ({sim_s / wall_s if wall_s > 0 else 0:.2f}x){timing}")
+        c = self.link.counters
+        print(f"link: {c['rx']} messages received ({c['bad_data']} bad, {c['ignored_source']} from other "
+              f"systems), {c['tx_setpoints']} setpoints and {c['tx_commands']} commands sent")
         ok = (metrics.get("in_control", False) and not loop.lost_control and not self.plant_died
               and not seq.error and not interrupted
               and loop.end_reason in ("mission complete", "duration reached"))
@@ -320,8 +323,6 @@ def cmd_sitl(args) -> int:
     code = EXIT_FLIGHT_FAILED
     try:
         link.start()
-        # a plant that rejects its arguments (bad scenario) exits at once with code 2
-        time.sleep(0.05)
         flight = Flight(cfg, args.scenario, link, plant, plant_log, args.plant_timeout)
         code = flight.fly()
         if flight.plant_died and plant.returncode == EXIT_BAD_INPUT:

@@ -13,7 +13,7 @@ link:
   command_retries: 3                  # resends after the first try
   connect_timeout_s: 10.0             # wait this long for the autopilot's first HEARTBEAT / sample
   sample_timeout_s: 0.5               # no state sample for this long (wall s) -> "link stalled" event
-  link_loss_s: 3.0                    # no autopilot HEARTBEAT for this long -> link lost: stop the flight
+  link_loss_s: 3.0                    # nothing from the autopilot for this long (wall s) -> link lost: stop the flight
   offboard_prestream_s: 0.5           # stream setpoints this long (vehicle time) before DO_SET_MODE OFFBOARD (PX4 needs >= 2 Hz)
   stream_rate_hz: 0.0                 # ATTITUDE / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
 

@@ -213,6 +213,7 @@ class CompanionLink:
         self._landed_state = 0
         self._t_s = 0.0
         self._last_heartbeat_ns = None
+        self._last_rx_ns = None
         self._heartbeat_seen = threading.Event()
         self.counters = {"rx": 0, "bad_data": 0, "samples": 0, "tx_setpoints": 0, "tx_commands": 0,
                          "ignored_source": 0}
@@ -268,6 +269,7 @@ class CompanionLink:
                     return
                 if not ready:
                     continue
+            got = False
             while True:  # drain every datagram that is ready, then go back to select
                 try:
                     data = conn.recv(4096)
@@ -293,6 +295,9 @@ class CompanionLink:
                             or m.get_srcComponent() != self.target_component):
                         counters["ignored_source"] += 1
                         continue
+                    if not got:   # first message of this batch: the link is alive
+                        got = True
+                        self._last_rx_ns = time.monotonic_ns()
                     handler(m)
             if fd is None:
                 time.sleep(0.0005)
@@ -396,6 +401,11 @@ class CompanionLink:
     def heartbeat_age_s(self) -> float:
         """Wall seconds since the last autopilot HEARTBEAT (inf if none yet)."""
         last = self._last_heartbeat_ns
+        return math.inf if last is None else (time.monotonic_ns() - last) * 1e-9
+
+    def rx_age_s(self) -> float:
+        """Wall seconds since the last handled message from the autopilot (inf if none yet)."""
+        last = self._last_rx_ns
         return math.inf if last is None else (time.monotonic_ns() - last) * 1e-9
 
     def drain_events(self) -> list[LinkEvent]:

@@ -303,9 +303,11 @@ class FlightLoop:
             n += 1
             if n % 64 == 0 or s is None:
                 self._forward_link_events()
-                if self.link.heartbeat_age_s() > link_loss_s:
+                # lost = nothing at all from the autopilot (a slow lockstep plant sends its 1 Hz
+                # sim-time HEARTBEAT rarely in wall time, but its samples keep coming)
+                if self.link.rx_age_s() > link_loss_s:
                     self._event(self._last_t or 0.0, "ERROR",
-                                f"link lost: no autopilot HEARTBEAT for {link_loss_s} s")
+                                f"link lost: nothing from the autopilot for {link_loss_s} s")
                     self.stop("link lost")
         self.pacer_missed = getattr(pacer, "missed", 0)
         self._forward_link_events()

@@ -1,4 +1,5 @@
 """CompanionLink against a small fake autopilot on a real UDP socket (unit tests of the link only)."""
+import math
 import socket
 import time
 
@@ -214,3 +215,17 @@ def test_mode_and_arming_changes_and_statustext_become_events(pair):
     assert ("FATAL", "autopilot: Failsafe: offboard lost") in texts
     assert any(lvl == "ERROR" and "CRITICAL" in t for lvl, t in texts)
     assert link.drain_events() == []
+
+
+def test_rx_age_is_infinite_until_the_autopilot_speaks():
+    port = free_udp_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}").start()
+    try:
+        assert math.isinf(link.rx_age_s()) and math.isinf(link.heartbeat_age_s())
+        ap = FakeAutopilot(port)
+        ap.heartbeat()
+        assert link.wait_heartbeat(2.0)
+        assert math.isfinite(link.rx_age_s()) and math.isfinite(link.heartbeat_age_s())
+        ap.close()
+    finally:
+        link.close()

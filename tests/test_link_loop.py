@@ -42,6 +42,9 @@ class FakeLink:
     def heartbeat_age_s(self):
         return 0.0
 
+    def rx_age_s(self):
+        return 0.0
+
     def latest(self):
         return self.samples[-1] if self.samples else None
 
