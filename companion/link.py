@@ -258,7 +258,9 @@ class CompanionLink:
     def _reader(self) -> None:
         conn = self.conn
         fd = conn.fd if getattr(conn, "fd", None) is not None else None
-        parse = conn.mav.parse_buffer
+        mav = conn.mav
+        parse = mav.parse_buffer
+        datagrams = self.spec.kind in ("udpin", "udpout")
         dispatch = self._dispatch
         counters = self.counters
         while not self._stop.is_set():
@@ -280,6 +282,13 @@ class CompanionLink:
                 if not data:
                     break
                 msgs = parse(data)
+                if datagrams and mav.buf_len():
+                    # a MAVLink packet never spans UDP datagrams: a partial one left over is
+                    # garbage and must not swallow the next datagram's packets
+                    counters["bad_data"] += 1
+                    mav.buf = bytearray()
+                    mav.buf_index = 0
+                    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
                 if not msgs:
                     continue
                 for m in msgs:

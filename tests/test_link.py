@@ -4,7 +4,7 @@ import socket
 import time
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from companion.link import (ATTITUDE_TARGET_IGNORE_RATES, CommandTimeout, CompanionLink,
                             ConnectionSpec, LinkError, parse_connection, quat_from_euler)
@@ -233,6 +233,7 @@ def test_rx_age_is_infinite_until_the_autopilot_speaks():
 
 @given(st.lists(st.binary(min_size=1, max_size=300), min_size=1, max_size=5))
 @settings(max_examples=40, deadline=None)
+@example([b"\xfd"])   # a lone magic byte: the parser would wait for a 265-byte packet
 def test_garbage_datagrams_never_stop_the_reader(garbage):
     port = free_udp_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0).start()
@@ -240,12 +241,11 @@ def test_garbage_datagrams_never_stop_the_reader(garbage):
     try:
         for g in garbage:
             ap.sock.sendto(g, ap.dest)
-        # a garbage "header" may swallow up to ~280 following bytes before the CRC check fails and
-        # the parser resynchronises; 10 valid ATTITUDEs (~400 bytes) are more than that
-        for k in range(10):
-            ap.send(ap.mav.attitude_encode(700 + k, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))
+        # over UDP a packet never spans datagrams: a garbage datagram (even a lone 0xFD that
+        # looks like the start of a 265-byte packet) must not swallow the next valid one
+        ap.send(ap.mav.attitude_encode(777, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))
         s = link.wait_sample(0, 2.0)
-        assert s is not None and 700 <= s.t_ms <= 709
+        assert s is not None and s.t_ms == 777
         assert all(th.is_alive() for th in link._threads if th.name == "mav-reader")
     finally:
         ap.close()
