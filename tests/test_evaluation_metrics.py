@@ -194,3 +194,18 @@ def test_touchdown_speed_sample_before_entry():
     vz = np.array([1.5, 1.5, 1.7, 0.0, 0.0])  # the sample at -0.2 (before the band) counts
     assert touchdown_speed(z, vz) == (1.7, 2)
     assert touchdown_speed(np.array([-2.0, -2.0]), np.array([3.0, 3.0])) == (0.0, None)
+
+
+def test_pre_arm_idle_and_done_phases_do_not_count_in_angle_errors(tmp_path):
+    # idle (pre-arm stream on the ground) and done carry a 5 deg error; the flown part 1 deg.
+    samples = (
+        [dict(t=i * 0.01, roll=D(5.0), pitch=0.0, sp_roll=0.0, sp_pitch=0.0, phase="idle")
+         for i in range(10)]
+        + [dict(t=0.1 + i * 0.01, roll=D(1.0), pitch=0.0, sp_roll=0.0, sp_pitch=0.0,
+                phase="path") for i in range(10)]
+        + [dict(t=0.2 + i * 0.01, roll=D(5.0), pitch=0.0, sp_roll=0.0, sp_pitch=0.0,
+                phase="done") for i in range(10)]
+    )
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["rms_roll_err_deg"] == pytest.approx(1.0)
+    assert m["max_roll_err_deg"] == pytest.approx(1.0)

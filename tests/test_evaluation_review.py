@@ -29,13 +29,14 @@ def test_results_table_fixed_width_rows(tmp_path):
     text = results_table([m, bad])
     lines = text.splitlines()
     head, rule, good_row, bad_row = lines
-    assert head.split() == ["scenario", "controller", "rms_roll", "rms_pitch", "max_roll",
-                            "max_pitch", "pos_rms", "max_tilt", "in_control"]
+    assert head.split() == ["scenario", "controller", "rms_roll_deg", "rms_pitch_deg",
+                            "max_roll_deg", "max_pitch_deg", "pos_rms_m", "max_tilt_deg",
+                            "in_control"]
     cols = good_row.split()
     assert cols[:2] == ["scenario3", "frbfnn-adrc"]
     assert cols[2] == "2.000" and cols[4] == "2.00" and cols[-1] == "yes"
     # columns line up: every numeric field ends where its header ends
-    end = head.index("rms_roll") + len("rms_roll")
+    end = head.index("rms_roll_deg") + len("rms_roll_deg")
     assert good_row[:end].endswith("2.000") and bad_row[:end].endswith("-")
     assert bad_row.endswith("NO (tilt)") and "a-very-long~" in bad_row
     assert len(good_row[: head.index("in_control")]) == len(bad_row[: head.index("in_control")])

@@ -5,7 +5,7 @@ Pure functions on numpy arrays (angles rad in, degrees out where a name says ``_
 thin ``flight_metrics(log)`` that pulls the arrays out of a ``FlightLog``.
 
 Definitions (docs/flightlog.md):
-- Angle errors: for each setpoint sample (phases other than ``done``) the nearest state sample in
+- Angle errors: for each setpoint sample (phases other than ``idle`` and ``done``) the nearest state sample in
   time; error = wrap(setpoint - state). RMS and max |error|, degrees.
 - Position error: |pos_ned_d - pos_ned| (3-D, m) over setpoint samples in the ``path`` phase.
 - Tilt: angle between body z and world z, cos(tilt) = 1 - 2(qx^2 + qy^2).
@@ -28,7 +28,7 @@ MAX_POS_ERROR_M = 3.0
 GROUND_BAND_M = 0.10
 PATH_PHASES = ("path",)
 POS_CHECK_PHASES = ("takeoff", "path")
-IGNORED_PHASES = ("done",)
+IGNORED_PHASES = ("idle", "done")  # idle: the pre-arm setpoint stream on the ground
 FAULT_WORDS = ("fault", "failsafe", "failure")  # an event mentioning one is a fault event
 
 

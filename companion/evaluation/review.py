@@ -15,12 +15,12 @@ _LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
 _COLUMNS = (
     ("scenario", "scenario", 14, "s"),
     ("controller", "controller", 12, "s"),
-    ("rms_roll", "rms_roll_err_deg", 9, ".3f"),
-    ("rms_pitch", "rms_pitch_err_deg", 9, ".3f"),
-    ("max_roll", "max_roll_err_deg", 9, ".2f"),
-    ("max_pitch", "max_pitch_err_deg", 9, ".2f"),
-    ("pos_rms", "pos_rms_err_m", 8, ".3f"),
-    ("max_tilt", "max_tilt_deg", 8, ".1f"),
+    ("rms_roll_deg", "rms_roll_err_deg", 12, ".3f"),
+    ("rms_pitch_deg", "rms_pitch_err_deg", 13, ".3f"),
+    ("max_roll_deg", "max_roll_err_deg", 12, ".2f"),
+    ("max_pitch_deg", "max_pitch_err_deg", 13, ".2f"),
+    ("pos_rms_m", "pos_rms_err_m", 9, ".3f"),
+    ("max_tilt_deg", "max_tilt_deg", 12, ".1f"),
 )
 
 
