@@ -21,6 +21,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from companion.mav import mavlink, mavutil
+from companion.control.output import euler_to_quat as quat_from_euler
 
 # PX4 main modes (custom_mode = main << 16 | sub << 24), docs/architecture.md "Mode packing".
 PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
@@ -120,15 +121,6 @@ def open_connection(spec: ConnectionSpec, system_id: int, component_id: int):
 
 
 # --------------------------------------------------------------------------- state snapshot
-def quat_from_euler(roll: float, pitch: float, yaw: float) -> tuple:
-    """Quaternion [w, x, y, z] (body → NED, Hamilton) from ZYX Euler angles in rad."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
 class StateSample:
     """One autopilot state sample, closed by an ATTITUDE message (plain floats, SI units).
 
