@@ -49,6 +49,16 @@ class SimLoop:
         self.free_running = not lockstep
         self.stats = RunStats()
         self._fd = getattr(endpoint.conn, "fd", None)
+        self._faults_seen = len(vehicle.faults.history)
+
+    def _announce_faults(self) -> None:
+        """Scenario faults are physics, not something PX4 would detect: the simulator announces
+        each one (STATUSTEXT "SIM: ...") so that flight logs carry the ground truth."""
+        history = self.vehicle.faults.history
+        for t, motor, kind, magnitude in history[self._faults_seen:]:
+            size = "" if magnitude is None else f" {magnitude:g}"
+            self.ep.statustext(SEV_WARNING, f"SIM: motor {motor} fault {kind}{size} at {t:.2f} s")
+        self._faults_seen = len(history)
 
     def request_stop(self, *_args) -> None:
         self.stop_requested = True
@@ -124,6 +134,8 @@ class SimLoop:
             v.set_armed(fc.armed)
             v.set_throttle(throttle)
             v.advance(dt)
+            if len(v.faults.history) > self._faults_seen:
+                self._announce_faults()
             stats.ticks += 1
             if report is not None and stats.ticks % 1024 == 0 and self.clock() >= next_report:
                 next_report += report_period_s

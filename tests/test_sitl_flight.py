@@ -226,6 +226,9 @@ def test_offboard_flight_bad_input_and_failsafe(plant):
     comp.answer = True
     comp.run_until(lambda: False, 1.5)
     assert comp.heartbeat().custom_mode == AUTO_LAND_CUSTOM
+    # failure injection (420, motor unit, OFF, motor 2): ACK, and the simulator announces the fault
+    assert comp.command(420, mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_OFF, 2) == ok
+    assert comp.run_until(lambda: any("SIM: motor 2 fault off" in t for _, t in comp.texts), 3.0)
     code, out, err = stop(proc)
     assert code == 0, err
     counters = dict(kv.split("=") for kv in out.split("counters ")[1].split())

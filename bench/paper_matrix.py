@@ -1,0 +1,68 @@
+"""Fly the paper's mission for every scenario x controller with `companion sitl` and print one
+results table (the table in the issue notes and README comes from this script).
+
+    python bench/paper_matrix.py [--scenarios scenario1 scenario2 scenario3]
+                                 [--controllers px4 adrc nneso-adrc frbfnn-adrc]
+                                 [--log-dir logs/matrix] [--rate-hz 1000] [--jobs 1]
+
+Each flight is a separate `companion sitl` process (which starts its own plant process), so the
+figures are exactly what a user gets from the main job.
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from companion.evaluation import flight_metrics, results_table
+from companion.flightlog import open_log
+
+
+def fly(scenario: str, controller: str, log_dir: Path, rate_hz: float | None) -> tuple:
+    out_dir = log_dir / f"{scenario}_{controller}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "companion", "sitl", "--scenario", scenario,
+           "--controller", controller, "--log-dir", str(out_dir)]
+    if rate_hz:
+        cmd += ["--rate-hz", str(rate_hz)]
+    t0 = time.monotonic()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.monotonic() - t0
+    logs = sorted(out_dir.glob("*.mcap"))
+    return scenario, controller, proc.returncode, wall, (logs[-1] if logs else None), proc
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenarios", nargs="+", default=["scenario1", "scenario2", "scenario3"])
+    ap.add_argument("--controllers", nargs="+",
+                    default=["px4", "adrc", "nneso-adrc", "frbfnn-adrc"])
+    ap.add_argument("--log-dir", type=Path, default=Path("logs/matrix"))
+    ap.add_argument("--rate-hz", type=float, default=None, help="default: the config's loop rate")
+    ap.add_argument("--jobs", type=int, default=1, help="flights in parallel (each is 2 processes)")
+    args = ap.parse_args(argv)
+
+    combos = [(s, c) for s in args.scenarios for c in args.controllers]
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        results = list(pool.map(lambda sc: fly(*sc, args.log_dir, args.rate_hz), combos))
+
+    rows, failures = [], 0
+    for scenario, controller, rc, wall, log, proc in results:
+        print(f"{scenario:10s} {controller:12s} exit {rc}  {wall:6.1f} s wall  {log}")
+        if log is None:
+            failures += 1
+            print(proc.stdout[-2000:], proc.stderr[-2000:], sep="\n")
+            continue
+        m = flight_metrics(open_log(log))
+        rows.append(dict(m, scenario=scenario, controller=controller))
+        failures += rc != 0
+    print()
+    print(results_table(rows))
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
