@@ -19,7 +19,7 @@ import math
 from typing import NamedTuple, Optional
 
 from .backstepping import check_eq60_gains, eq60_law, sound_law
-from .eso import DiscreteEso, wrap_pi
+from .eso import DiscreteEso
 from .frbfnn import RbfNetwork, default_centres
 from .ladrc import bandwidth_tuning, ladrc_law
 from .output import TorqueOutput
@@ -134,8 +134,7 @@ class AxisController:
         if self.wrap:
             err = (err + math.pi) % (2.0 * math.pi) - math.pi
         if self.law == "ladrc":
-            t = self.tuning
-            u = (t.kp * err - t.kd * z2 - f_hat) / self.g0          # Eq. 30
+            u = ladrc_law(self.tuning.kp, self.tuning.kd, self.g0, err, z2, f_hat)   # Eq. 30
         elif self.law == "backstepping":
             u = eq60_law(self.k1, self.k2, self.k3, self.g0, -err, z2, f_hat)
         else:
