@@ -60,7 +60,7 @@ def test_integrator_absorbs_unknown_payload():
 def test_mission_paper_path_shape_and_timing():
     m = Mission(example_params())
     t = m.phase_times()
-    assert 80.0 < m.duration_s < 100.0
+    assert m.duration_s == pytest.approx(90.0, abs=10.0)
     assert t["path"] < 35.0 < t["land"] and t["path"] < 60.0 < t["land"]
     for tf in (35.0, 60.0):               # the paper's fault times fall while moving along the square
         ref = m.reference(tf)

@@ -5,23 +5,17 @@ its aircraft mode (monotonic-clock pacing, udpin). A --duration limit ends the m
 the companion hands over to AUTO.LAND and disarms on touchdown.
 """
 import re
-import socket
 import subprocess
 import sys
 
 from companion.flightlog import open_log
+from netutil import free_port
 
 
-def free_udp_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def test_fly_realtime_against_an_external_plant_lands_after_duration(tmp_path):
-    port = free_udp_port()
+    port = free_port()
     plant = subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover", "--realtime",
                               "--rate-hz", "500", "--connect", f"udpout:127.0.0.1:{port}"],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

@@ -9,6 +9,7 @@ from hypothesis import example, given, settings, strategies as st
 from companion.link import (ATTITUDE_TARGET_IGNORE_RATES, CommandTimeout, CompanionLink,
                             ConnectionSpec, LinkError, parse_connection, quat_from_euler)
 from companion.mav import mavlink
+from netutil import free_port
 
 
 class FakeAutopilot:
@@ -48,17 +49,11 @@ class FakeAutopilot:
         self.sock.close()
 
 
-def free_udp_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @pytest.fixture
 def pair():
-    port = free_udp_port()
+    port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=20.0).start()
     ap = FakeAutopilot(port)
     ap.heartbeat()  # the udpin side learns the autopilot's address from its first packet
@@ -218,7 +213,7 @@ def test_mode_and_arming_changes_and_statustext_become_events(pair):
 
 
 def test_rx_age_is_infinite_until_the_autopilot_speaks():
-    port = free_udp_port()
+    port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}").start()
     try:
         assert math.isinf(link.rx_age_s()) and math.isinf(link.heartbeat_age_s())
@@ -235,7 +230,7 @@ def test_rx_age_is_infinite_until_the_autopilot_speaks():
 @settings(max_examples=40, deadline=None)
 @example([b"\xfd"])   # a lone magic byte: the parser would wait for a 265-byte packet
 def test_garbage_datagrams_never_stop_the_reader(garbage):
-    port = free_udp_port()
+    port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0).start()
     ap = FakeAutopilot(port)
     try:

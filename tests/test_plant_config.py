@@ -24,7 +24,7 @@ def test_shipped_scenarios_load():
     h = load_scenario("hover")
     assert h.duration_s == 20.0 and h.liquid_kg == 0.0 and not h.faults and h.sensors.ideal
     for s in (s1, s2, s3):
-        assert 90.0 <= s.duration_s <= 100.0 and s.sensors.ideal
+        assert s.duration_s == pytest.approx(95.0, abs=5.0) and s.sensors.ideal
         assert s.initial_pos_ned == (0.0, 0.0, 0.0)
 
 
@@ -112,6 +112,6 @@ def test_loader_either_loads_or_raises_config_error(data):
     except ConfigError as e:
         assert e.key is not None and e.problem
         return
-    assert math.isfinite(s.duration_s) and s.duration_s > 0
+    assert math.isfinite(s.duration_s) and not s.duration_s <= 0
     assert s.liquid_kg >= 0.0 and all(0.0 <= e.t_s for e in s.faults)
     assert [e.t_s for e in s.faults] == sorted(e.t_s for e in s.faults)

@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from netutil import stop_process
 from sitl_plant.autopilot.mav import force_mavlink2, mavlink, mavutil
 
 MAX_WALL_S = 25.0
@@ -130,12 +131,7 @@ def plant():
         assert comp.run_until(lambda: comp.heartbeats, 10.0), "no HEARTBEAT from the plant"
         yield comp, proc
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        stop_process(proc)
         comp.close()
 
 
