@@ -190,6 +190,8 @@ class MavlinkEndpoint:
                 result, text = modes.RESULT_DENIED, "Unknown mode"
             else:
                 result, text = self.fc.request_mode(mode)
+        elif cmd == mavlink.MAV_CMD_NAV_LAND:   # MAVSDK action.land(); PX4 commander: NAV_LAND -> AUTO.LAND
+            result, text = self.fc.request_mode(modes.AUTO_LAND)
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._set_interval(p[0], p[1])
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
