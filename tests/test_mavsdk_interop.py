@@ -4,8 +4,7 @@ The plant runs as a separate process in --realtime mode on a free UDP port; MAVS
 ``mavsdk_server`` (bundled in the ``mavsdk<4`` wheel, spawned by ``System.connect``) listens on
 that port. Only the public MAVSDK API is used: discover, read attitude and position telemetry,
 arm, stream offboard attitude setpoints (level, thrust above hover), start offboard, check the
-climb and the attitude, stop offboard (MAVSDK switches to HOLD: position hold), then end both
-processes.
+climb and the attitude, stop offboard (MAVSDK switches to HOLD), land, wait for the disarm.
 
 Every wait has a timeout only so that a broken link fails the test instead of hanging it; no
 assertion is about speed.
@@ -112,6 +111,10 @@ async def fly_with_mavsdk(mav_port: int, grpc_port: int) -> dict:
 
         await drone.offboard.stop()   # MAVSDK: stop streaming, DO_SET_MODE AUTO.LOITER (HOLD)
         seen["mode_hold"] = await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.HOLD)
+        await drone.action.land()     # MAV_CMD_NAV_LAND -> AUTO.LAND
+        seen["mode_land"] = await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.LAND)
+        await first(drone.telemetry.armed(), lambda a: not a, timeout_s=20.0)   # touchdown + COM_DISARM_LAND
+        seen["pv_end"] = await first(drone.telemetry.position_velocity_ned())
     finally:
         drone._stop_mavsdk_server()   # the only way mavsdk 3.x offers to end the server it spawned
     return seen
@@ -150,6 +153,9 @@ def test_mavsdk_flies_the_plant_in_offboard_attitude(tmp_path):
     assert len(seen["attitudes"]) >= 10, "attitude telemetry stopped during offboard"
     worst = max(max(abs(a.roll_deg), abs(a.pitch_deg)) for a in seen["attitudes"])
     assert worst < MAX_TILT_DEG, f"tilted {worst:.2f} deg on a level setpoint"
+
+    # landed and disarmed at the end
+    assert seen["pv_end"].position.down_m > -0.05
 
     # MAVSDK's traffic was all well-formed, addressed to us, and within range
     counters = parse_counters(text)
