@@ -184,3 +184,21 @@ def test_hostile_input_never_crashes_nor_reaches_motors(link, mask, q, rates, th
     thr = fc.step(link.t, 0.001, (1, 0, 0, 0), (0, 0, 0), (0, 0, -2), (0, 0, 0), False, 26.8)
     assert all(math.isfinite(x) and 0.0 <= x <= 1.0 for x in thr)
     fc.sm.armed = False
+
+
+def test_sys_status_prearm_bit_follows_the_arming_checks(link):
+    prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+    def sys_status(t, landed):
+        link.t = t
+        link.ep.poll(t)
+        link.ep.emit(t, link.vehicle.measure(), landed)
+        return [m for m in link.recv_all() if m.get_type() == "SYS_STATUS"][-1]
+
+    s = sys_status(1.0, landed=True)                # on the ground, POSCTL: arming would pass
+    assert s.onboard_control_sensors_present & prearm and s.onboard_control_sensors_enabled & prearm
+    assert s.onboard_control_sensors_health & prearm
+    s = sys_status(2.0, landed=False)               # not landed: "Arming denied: vehicle not landed"
+    assert s.onboard_control_sensors_present & prearm
+    assert not s.onboard_control_sensors_health & prearm
+    assert link.fc.request_arm(True, False, False)[0] != modes.RESULT_ACCEPTED

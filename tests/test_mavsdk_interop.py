@@ -91,7 +91,8 @@ async def fly_with_mavsdk(mav_port: int, grpc_port: int) -> dict:
         seen["euler0"] = await first(drone.telemetry.attitude_euler())
         seen["quat0"] = await first(drone.telemetry.attitude_quaternion())
         seen["pv0"] = await first(drone.telemetry.position_velocity_ned())
-        seen["health"] = await first(drone.telemetry.health(), lambda h: h.is_home_position_ok)
+        seen["health"] = await first(drone.telemetry.health(),
+                                     lambda h: h.is_home_position_ok and h.is_armable)
         seen["mode0"] = await first(drone.telemetry.flight_mode())
 
         await drone.action.arm()

@@ -312,8 +312,14 @@ class MavlinkEndpoint:
                                  1013.25, 0.0, -m.pos_ned[2], 25.0, 0b111111)
         elif msg_id == SYS_STATUS:
             c = self.counters
-            sensors = 1 | 2 | 1024 | 2048 | 32768   # gyro, accel, rate ctrl, attitude ctrl, motor outputs
-            mav.sys_status_send(sensors, sensors, sensors, 0, 50000, -1, -1, 0,
+            # gyro, accel, rate ctrl, attitude ctrl, motor outputs, and PX4's pre-arm check bit:
+            # healthy when arming would be accepted (MAVSDK's health.is_armable reads it)
+            sensors = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                       | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                       | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+                       | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+            health = sensors if fc.prearm_ok(self.landed) else sensors & ~mavlink.MAV_SYS_STATUS_PREARM_CHECK
+            mav.sys_status_send(sensors, sensors, health, 0, 50000, -1, -1, 0,
                                 min(c["bad_data"], 65535), min(c["setpoints_rejected"], 65535),
                                 min(c["setpoints_clamped"], 65535), min(c["wrong_target"], 65535),
                                 min(c["commands_unsupported"], 65535))

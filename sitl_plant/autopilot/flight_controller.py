@@ -71,6 +71,10 @@ class FlightController:
             self._landed_since = None
         return res, text
 
+    def prearm_ok(self, landed: bool) -> bool:
+        """Pre-arm checks pass now (or already armed): SYS_STATUS PREARM_CHECK health."""
+        return self.sm.armed or not self.sm.arming_denied(landed, self.signal.streaming(self._t))
+
     # ---- derived status --------------------------------------------------------------------
     @property
     def mode(self) -> modes.FlightMode:

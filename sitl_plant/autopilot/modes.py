@@ -139,12 +139,9 @@ class ModeStateMachine:
             if self.armed:
                 return RESULT_ACCEPTED, ""
             if not force:
-                if not landed:
-                    return RESULT_TEMPORARILY_REJECTED, "Arming denied: vehicle not landed"
-                if self.mode.main == MAIN_OFFBOARD and not offboard_signal_ok:
-                    return RESULT_TEMPORARILY_REJECTED, "Arming denied: no offboard signal"
-                if self.failsafe:
-                    return RESULT_TEMPORARILY_REJECTED, "Arming denied: failsafe active"
+                reason = self.arming_denied(landed, offboard_signal_ok)
+                if reason:
+                    return RESULT_TEMPORARILY_REJECTED, reason
             self.armed = True
             self.airborne_since_arming = not landed
             return RESULT_ACCEPTED, "Armed"
@@ -154,6 +151,17 @@ class ModeStateMachine:
             return RESULT_TEMPORARILY_REJECTED, "Disarming denied: not landed"
         self.disarm()
         return RESULT_ACCEPTED, "Disarmed"
+
+    def arming_denied(self, landed: bool, offboard_signal_ok: bool) -> str:
+        """PX4's pre-arm checks as far as the plant has them: '' when arming would be accepted,
+        else the reason. Also drives SYS_STATUS's PREARM_CHECK health bit."""
+        if not landed:
+            return "Arming denied: vehicle not landed"
+        if self.mode.main == MAIN_OFFBOARD and not offboard_signal_ok:
+            return "Arming denied: no offboard signal"
+        if self.failsafe:
+            return "Arming denied: failsafe active"
+        return ""
 
     def disarm(self) -> None:
         self.armed = False
