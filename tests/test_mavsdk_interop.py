@@ -29,6 +29,7 @@ with warnings.catch_warnings():
     from mavsdk.offboard import Attitude
     from mavsdk.telemetry import FlightMode
 
+from netutil import free_port, stop_process
 from sitl_plant.airframe import load_airframe
 
 pytestmark = [
@@ -49,12 +50,6 @@ def hover_thrust_normalised() -> float:
     1.0 = 4 motors at full thrust (docs/architecture.md). 26.8 kg * 9.8 / 480 N = 0.547."""
     af = load_airframe()
     return af.mass_kg * af.gravity_m_s2 / (4.0 * af.max_thrust_n)
-
-
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 async def first(stream, predicate=lambda _x: True, timeout_s: float = STEP_TIMEOUT_S):
@@ -132,13 +127,7 @@ def test_mavsdk_flies_the_plant_in_offboard_attitude(tmp_path):
         try:
             seen = asyncio.run(fly_with_mavsdk(mav_port, grpc_port))
         finally:
-            if plant.poll() is None:
-                plant.send_signal(signal.SIGTERM)
-                try:
-                    plant.wait(10.0)
-                except subprocess.TimeoutExpired:
-                    plant.kill()
-                    plant.wait()
+            stop_process(plant, signal.SIGTERM, 10.0)
     text = plant_out.read_text()
 
     # on the ground: level, at the origin, quaternion normalised
