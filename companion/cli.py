@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+ADAPTED_NETWORK_ATTACHMENT = "network_adapted.json"   # model file of the networks at the end
 
 
 class UsageError(Exception):
@@ -237,8 +238,30 @@ class Flight:
             lander.join(2.0)
         wall = time.monotonic() - wall0
         seq.join(2.0)
+        self._attach_adapted_network(writer, loop)
         writer.close()
         return self._report(loop, seq, writer.path, wall, interrupted)
+
+    def _attach_adapted_network(self, writer, loop) -> None:
+        """Store the networks as online adaptation left them (model-file format) in the log, so
+        a flight's learning can seed the next one (`network.model_file`) or offline training."""
+        from companion.control.attitude import AXES
+        from companion.control.model_file import ModelFileError, model_bytes
+        ctl = self.controller
+        if ctl is None or not self.cfg.get("network.online"):
+            return
+        nets = {name: ax.network for name, ax in zip(AXES, ctl.axes) if ax.network is not None}
+        if not nets:
+            return
+        provenance = {"source_logs": [writer.path.name],
+                      "dates": [time.strftime("%Y-%m-%dT%H:%M:%S%z")],
+                      "sample_count": loop.steps,
+                      "origin": f"online adaptation during this flight, started from: "
+                                f"{network_status(self.cfg)}"}
+        try:
+            writer.attach_at_close(ADAPTED_NETWORK_ATTACHMENT, model_bytes(nets, provenance))
+        except ModelFileError as exc:
+            loop._event(loop._last_t or 0.0, "WARNING", f"adapted network not stored: {exc}")
 
     def _watch_plant(self, loop) -> None:
         while not loop.stop_requested.is_set():

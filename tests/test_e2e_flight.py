@@ -8,12 +8,14 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
 
+from companion.control.model_file import load_model
 from companion.evaluation import flight_metrics
 from companion.flightlog import open_log
 
@@ -50,7 +52,7 @@ def test_flight_exits_zero_and_prints_results(flights, controller):
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_log_channels_rates_and_metadata(flights, controller):
+def test_log_channels_rates_and_metadata(flights, controller, tmp_path):
     _, path = flights[controller]
     log = open_log(path)
     assert log.complete
@@ -71,6 +73,17 @@ def test_log_channels_rates_and_metadata(flights, controller):
     events = [m["message"] for _, m in log.messages("/events")]
     for needle in ("OFFBOARD accepted", "arm accepted", "mission complete", "disarmed"):
         assert any(needle in e for e in events), (needle, events)
+    # the networks as online adaptation left them, in model-file format, loadable as a model
+    adapted = log.attachments.get("network_adapted.json")
+    assert (adapted is not None) == (controller in ("nneso-adrc", "frbfnn-adrc"))
+    if adapted is not None:
+        p = tmp_path / "adapted.json"
+        p.write_bytes(adapted)
+        model = load_model(str(p))
+        assert set(model.axes) == {"roll", "pitch", "yaw"}
+        assert any(w != 0.0 for a in model.axes.values() for w in a.weights)   # it learned
+        assert model.provenance["sample_count"] > 1000
+        assert model.provenance["source_logs"] == [Path(path).name]
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)

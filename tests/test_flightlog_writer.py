@@ -95,6 +95,17 @@ def test_metadata_and_attachments(tmp_path):
     assert log.attachments == {"config.yaml": b"a: 1\n", "network.json": b"{}"}
 
 
+def test_attachment_added_at_close(tmp_path):
+    p = tmp_path / "late.mcap"
+    w = FlightLogWriter(p, run_metadata("s", "c"), {"config.yaml": b"a: 1\n"})
+    w.vehicle_state(1.0, (1, 0, 0, 0), (0, 0, 0), (0, 0, -2), (0, 0, 0), (0, 0, 0))
+    w.attach_at_close("network_adapted.json", b'{"w": [1]}')
+    w.close()
+    log = open_log(p)
+    assert log.complete
+    assert log.attachments == {"config.yaml": b"a: 1\n", "network_adapted.json": b'{"w": [1]}'}
+
+
 def test_every_message_matches_its_schema(tmp_path):
     p = tmp_path / "f.mcap"
     write_flight(p, n=3)

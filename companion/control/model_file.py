@@ -62,6 +62,13 @@ class NetworkModel:
 
 def save_model(path: str, networks: Mapping[str, RbfNetwork], provenance: Mapping[str, object]) -> None:
     """Write networks (axis name -> RbfNetwork, same kernel) and provenance to a JSON model file."""
+    data = model_bytes(networks, provenance)
+    with open(path, "wb") as f:
+        f.write(data)
+
+
+def model_bytes(networks: Mapping[str, RbfNetwork], provenance: Mapping[str, object]) -> bytes:
+    """The model file's content (UTF-8 JSON) for networks and provenance, e.g. to attach to a log."""
     if not networks:
         raise ModelFileError("no networks to save")
     nets = list(networks.values())
@@ -83,8 +90,10 @@ def save_model(path: str, networks: Mapping[str, RbfNetwork], provenance: Mappin
                    "negative_weights": first.negative_weights, "weight_floor": first.weight_floor},
         "provenance": dict(provenance),
     }
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(doc, f, indent=1, allow_nan=False)
+    try:
+        return json.dumps(doc, indent=1, allow_nan=False).encode("utf-8")
+    except ValueError as e:   # a diverged network (NaN/inf weight) must not produce a bad file
+        raise ModelFileError(f"network is not finite: {e}") from None
 
 
 def _num(path, key, v, positive=False):

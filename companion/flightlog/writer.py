@@ -198,6 +198,7 @@ class FlightLogWriter:
         self._telemetry: deque = deque(maxlen=queue_size)
         self._queue_size = queue_size
         self._events: deque = deque()
+        self._late_attachments: list[tuple[str, bytes]] = []
         self.dropped = 0          # telemetry items dropped because the queue was full
         self._dropped_reported = 0
         self.messages_written = 0
@@ -252,9 +253,14 @@ class FlightLogWriter:
         Never dropped."""
         self._events.append((t, level, text))
 
+    def attach_at_close(self, name: str, data: bytes) -> None:
+        """An attachment known only at the end of the flight (e.g. the online-adapted network):
+        written by close(), so a flight that dies before close() does not have it."""
+        self._late_attachments.append((str(name), bytes(data)))
+
     def close(self) -> None:
-        """Drain both queues, write the summary/index, close the file. Idempotent.
-        Raises FlightLogError if the writer thread failed."""
+        """Drain both queues, write the late attachments and the summary/index, close the
+        file. Idempotent. Raises FlightLogError if the writer thread failed."""
         if self._closed:
             return
         self._closed = True
@@ -262,6 +268,10 @@ class FlightLogWriter:
         self._thread.join()
         try:
             if self.error is None:
+                wall = time.time_ns()
+                for name, data in self._late_attachments:
+                    self._mcap.add_attachment(create_time=wall, log_time=self._t_ns(self._last_t),
+                                              name=name, media_type=_media_type(name), data=data)
                 self._mcap.finish()
         except Exception as e:  # disk full etc.
             self.error = e
