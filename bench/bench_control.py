@@ -31,7 +31,8 @@ def load_params() -> ControlParams:
     a = c["attitude"]
     return ControlParams(
         vehicle=VehicleParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["vehicle"].items()}),
-        attitude=AttitudeParams(law=a["law"], ladrc=LadrcParams(t(a["ladrc"]["settle_time_s"]), a["ladrc"]["k_eso"]),
+        attitude=AttitudeParams(law=a["law"], ladrc=LadrcParams(t(a["ladrc"]["settle_time_s"]), a["ladrc"]["k_eso"],
+                                                                   a["ladrc"]["observer"]),
                                 backstepping=BacksteppingParams(**{k: t(v) for k, v in a["backstepping"].items()})),
         network=NetworkParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["network"].items()}),
         position=PositionParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["position"].items()}),

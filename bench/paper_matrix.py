@@ -3,7 +3,7 @@ results table (the table in the issue notes and README comes from this script).
 
     python bench/paper_matrix.py [--scenarios scenario1 scenario2 scenario3]
                                  [--controllers px4 adrc nneso-adrc frbfnn-adrc]
-                                 [--log-dir logs/matrix] [--rate-hz 1000] [--jobs 1]
+                                 [--log-dir logs/matrix] [--rate-hz 1000] [--config FILE] [--jobs 1]
 
 Each flight is a separate `companion sitl` process (which starts its own plant process), so the
 figures are exactly what a user gets from the main job.
@@ -21,13 +21,16 @@ from companion.evaluation import flight_metrics, results_table
 from companion.flightlog import open_log
 
 
-def fly(scenario: str, controller: str, log_dir: Path, rate_hz: float | None) -> tuple:
+def fly(scenario: str, controller: str, log_dir: Path, rate_hz: float | None,
+        config: Path | None = None) -> tuple:
     out_dir = log_dir / f"{scenario}_{controller}"
     out_dir.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "companion", "sitl", "--scenario", scenario,
            "--controller", controller, "--log-dir", str(out_dir)]
     if rate_hz:
         cmd += ["--rate-hz", str(rate_hz)]
+    if config:
+        cmd += ["--config", str(config)]
     t0 = time.monotonic()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.monotonic() - t0
@@ -42,12 +45,13 @@ def main(argv=None) -> int:
                     default=["px4", "adrc", "nneso-adrc", "frbfnn-adrc"])
     ap.add_argument("--log-dir", type=Path, default=Path("logs/matrix"))
     ap.add_argument("--rate-hz", type=float, default=None, help="default: the config's loop rate")
+    ap.add_argument("--config", type=Path, default=None, help="YAML overlay for every flight")
     ap.add_argument("--jobs", type=int, default=1, help="flights in parallel (each is 2 processes)")
     args = ap.parse_args(argv)
 
     combos = [(s, c) for s in args.scenarios for c in args.controllers]
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = list(pool.map(lambda sc: fly(*sc, args.log_dir, args.rate_hz), combos))
+        results = list(pool.map(lambda sc: fly(*sc, args.log_dir, args.rate_hz, args.config), combos))
 
     rows, failures = [], 0
     for scenario, controller, rc, wall, log, proc in results:

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from companion.control.eso import DiscreteEso, continuous_gains, discrete_gains, wrap_pi
+from companion.control.eso import (DiscreteEso, RateEso, continuous_gains, discrete_gains,
+                                   rate_gains, wrap_pi)
 from companion.control.ladrc import bandwidth_tuning, ladrc_law
 
 
@@ -94,3 +95,61 @@ def test_bad_gains_rejected():
         discrete_gains(10.0, 0.004)
     with pytest.raises(ValueError):
         bandwidth_tuning(0.0, 5.0)
+
+
+# ---- gyro-aided option (attitude.ladrc.observer: rate) ------------------------------------
+@pytest.mark.parametrize("s_eso,T", [(-60.0, 0.001), (-30.0, 0.004), (-150.0, 0.01)])
+def test_rate_observer_error_dynamics_eigenvalues_are_beta(s_eso, T):
+    m1, m2 = rate_gains(s_eso, T)
+    phi = np.array([[1.0, T], [0.0, 1.0]])            # (x2, f): x2' = f + g0 u
+    M = np.array([[m1], [m2]])
+    C = np.array([[1.0, 0.0]])
+    A_err = (np.eye(2) - M @ C) @ phi
+    beta = math.exp(s_eso * T)
+    np.testing.assert_allclose(np.poly(A_err), np.poly([beta, beta]), atol=1e-12)
+
+
+def test_rate_observer_z3_converges_to_constant_disturbance():
+    g0, T, d = 1 / 2.28, 0.002, 2.5
+    eso = RateEso(g0, -60.0, T)
+    x, v, u = 0.0, 0.0, 0.0
+    for k in range(3000):
+        a = d + g0 * u                         # exact over a period with u held
+        x += v * T + 0.5 * a * T * T
+        v += a * T
+        eso.update(x, u, v)
+        u = math.sin(0.01 * k)
+    assert eso.z3 == pytest.approx(d, abs=1e-6)
+    assert eso.z2 == pytest.approx(v, abs=1e-9)
+    assert eso.z1 == x                         # the measured angle, not an estimate
+
+
+def test_rate_observer_ignores_attitude_noise_in_z3():
+    """The reason for the option: angle noise reaches the angle-only ESO's z3 through l3/T^2
+    gains, but never the rate observer's (its z3 only sees the rate)."""
+    rng = np.random.default_rng(1)
+    g0, T = 1 / 2.28, 0.001
+    angle_eso, rate_eso = DiscreteEso(g0, -60.0, T), RateEso(g0, -60.0, T)
+    z3a, z3r = [], []
+    for k in range(4000):
+        n = 0.0035 * rng.standard_normal()     # 0.2 deg of attitude noise, vehicle at rest
+        angle_eso.update(n, 0.0)
+        rate_eso.update(n, 0.0, 0.0)
+        if k > 1000:
+            z3a.append(angle_eso.z3)
+            z3r.append(rate_eso.z3)
+    assert np.std(z3a) > 1.0                   # rad/s^2: the chatter seen in the noisy scenario
+    assert np.std(z3r) == 0.0
+
+
+def test_controller_builds_with_the_rate_observer():
+    from dataclasses import replace
+    from companion.control import make_attitude_controller
+    from companion.control.attitude import AttitudeSetpoint, AxisState3
+    from test_control_params import example_params
+    cfg = example_params()
+    cfg = replace(cfg, attitude=replace(cfg.attitude, ladrc=replace(cfg.attitude.ladrc, observer="rate")))
+    ctl = make_attitude_controller("adrc", cfg, 0.001)
+    assert all(isinstance(ax.eso, RateEso) for ax in ctl.axes)
+    cmd = ctl.step(AxisState3(0.1, 0.0, 0.0, 0.0, 0.0, 0.0), AttitudeSetpoint(0.0, 0.0, 0.0), 0.001)
+    assert cmd.torque_nm[0] < 0.0              # roll right of the setpoint -> negative roll torque

@@ -19,7 +19,8 @@ def example_params(**network_overrides) -> ControlParams:
     return ControlParams(
         vehicle=VehicleParams(mass_kg=26.8, payload_kg=0.0, gravity_mps2=9.8, inertia_kgm2=(2.28, 2.28, 3.857),
                               torque_max_nm=(125.6, 125.6, 4.0), thrust_max_n=480.0),
-        attitude=AttitudeParams(law="ladrc", ladrc=LadrcParams(settle_time_s=(0.5, 0.5, 2.0), k_eso=5.0),
+        attitude=AttitudeParams(law="ladrc", ladrc=LadrcParams(settle_time_s=(0.5, 0.5, 2.0), k_eso=5.0,
+                                                                     observer="angle"),
                                 backstepping=BacksteppingParams(k1=(8.0, 8.0, 3.0), k2=(8.0, 8.0, 3.0),
                                                                 k3=(1.0, 1.0, 1.0))),
         network=NetworkParams(**net),

@@ -19,7 +19,7 @@ import math
 from typing import NamedTuple, Optional
 
 from .backstepping import check_eq60_gains, eq60_law, sound_law
-from .eso import DiscreteEso
+from .eso import DiscreteEso, RateEso
 from .frbfnn import RbfNetwork, default_centres
 from .ladrc import bandwidth_tuning, ladrc_law
 from .output import TorqueOutput
@@ -66,11 +66,13 @@ class AxisController:
                  law: str = "ladrc", bs_gains: tuple = (1.0, 1.0, 1.0),
                  network: Optional[RbfNetwork] = None, fusion: str = "off", blend_lambda: float = 0.5,
                  online: bool = False, deriv_cutoff_hz: float = 20.0, gamma_limit: float = 1.0,
-                 wrap: bool = False, period_s: float = 0.004):
+                 wrap: bool = False, period_s: float = 0.004, observer: str = "angle"):
         # Keyword defaults are conveniences for tests/bench only; make_attitude_controller passes all.
         self.g0 = g0
         self.tuning = bandwidth_tuning(settle_time_s, k_eso)
-        self.eso = DiscreteEso(g0, self.tuning.s_eso, period_s, wrap=wrap)
+        if observer not in ("angle", "rate"):
+            raise ValueError(f"unknown observer {observer!r}")
+        self.eso = (RateEso if observer == "rate" else DiscreteEso)(g0, self.tuning.s_eso, period_s, wrap=wrap)
         self.torque_max_nm = torque_max_nm
         if law not in ("ladrc", "backstepping", "backstepping-sound"):
             raise ValueError(f"unknown law {law!r}")
@@ -106,7 +108,7 @@ class AxisController:
             self._rate_prev = rate
             self._started = True
         else:
-            eso.update(angle, self.u_applied)
+            eso.update(angle, self.u_applied, rate)
         z1, z2, z3 = eso.z1, eso.z2, eso.z3
         u_prev = self.u_applied
         gamma = 0.0
@@ -212,7 +214,7 @@ def make_attitude_controller(name: str, cfg: ControlParams,
                 network=_network_for(name, i, cfg, model) if use_net else None,
                 fusion=n.fusion if use_net else "off", blend_lambda=n.blend_lambda, online=n.online,
                 deriv_cutoff_hz=n.deriv_cutoff_hz, gamma_limit=n.gamma_limit, wrap=(i == 2),
-                period_s=period_s)
+                period_s=period_s, observer=a.ladrc.observer)
         except ValueError as e:
             raise ValueError(f"{AXES[i]} axis: {e}") from None
         axes.append(ax)

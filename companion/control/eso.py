@@ -1,8 +1,10 @@
 """Third-order linear extended state observer (ESO) of one axis, Eqs. 17-21, 28-29.
 
 Plant per axis (Eq. 18): x1' = x2, x2' = f + g0*u, total disturbance f as x3.
-Only x1 (the angle) is measured, as in the paper. (Future option: also use the measured rate
-x2 as a second output, which lets the observer run at a lower bandwidth; not implemented.)
+`DiscreteEso`: only x1 (the angle) is measured, as in the paper (the default).
+`RateEso`: gyro-aided option: the measured body rate is x2, so a second-order observer estimates
+(x2, f) from it and x1 is the measured angle itself. It never differentiates the angle, so
+attitude noise no longer reaches z3 through the observer gains (docs/results.md, noisy scenario).
 
 Discrete form: the ZOH "current" observer of Miklosovic & Gao (2006), design notes §5:
     predict  zb = Phi z(k-1) + Gam u(k-1)       (ZOH of A, B over one period T)
@@ -63,8 +65,9 @@ class DiscreteEso:
     def reset(self, z1: float = 0.0, z2: float = 0.0, z3: float = 0.0) -> None:
         self.z1, self.z2, self.z3 = z1, z2, z3
 
-    def update(self, y: float, u_applied: float) -> None:
-        """One step: predict over the last period with the applied (saturated) u, correct with y(k)."""
+    def update(self, y: float, u_applied: float, rate: float = 0.0) -> None:
+        """One step: predict over the last period with the applied (saturated) u, correct with y(k).
+        (rate is unused: the paper's observer measures the angle only.)"""
         t = self.period_s
         a = self.z3 + self.g0 * u_applied            # x2' over the last period
         zb1 = self.z1 + t * self.z2 + 0.5 * t * t * a
@@ -77,3 +80,44 @@ class DiscreteEso:
         self.z3 = self.z3 + self.l3 * e
         if self.wrap:
             self.z1 = (self.z1 + math.pi) % TWO_PI - math.pi
+
+
+def rate_gains(s_eso: float, period_s: float) -> tuple[float, float]:
+    """Current-observer gains (m1, m2) of the rate-measured observer: both error-dynamics
+    eigenvalues at b = exp(s_ESO T). (I - M C) Phi has characteristic polynomial
+    lambda^2 - (2 - m1 - m2 T) lambda + (1 - m1), so m1 = 1 - b^2, m2 = (1 - b)^2 / T."""
+    if not (s_eso < 0.0 and period_s > 0.0):
+        raise ValueError(f"need s_eso < 0 and period_s > 0, got {s_eso}, {period_s}")
+    b = math.exp(s_eso * period_s)
+    return 1.0 - b * b, (1.0 - b) ** 2 / period_s
+
+
+class RateEso:
+    """Gyro-aided ESO of one axis: z2 rate (rad/s) and z3 total disturbance f (rad/s^2) observed
+    from the measured rate; z1 is the measured angle (rad). Same interface as DiscreteEso, with
+    the rate passed to update()."""
+
+    __slots__ = ("g0", "s_eso", "period_s", "wrap", "m1", "m2", "z1", "z2", "z3")
+
+    def __init__(self, g0: float, s_eso: float, period_s: float, wrap: bool = False):
+        self.g0 = g0
+        self.s_eso = s_eso
+        self.wrap = wrap
+        self.period_s = 0.0
+        self.set_period(period_s)
+        self.z1 = self.z2 = self.z3 = 0.0
+
+    def set_period(self, period_s: float) -> None:
+        self.m1, self.m2 = rate_gains(self.s_eso, period_s)
+        self.period_s = period_s
+
+    def reset(self, z1: float = 0.0, z2: float = 0.0, z3: float = 0.0) -> None:
+        self.z1, self.z2, self.z3 = z1, z2, z3
+
+    def update(self, y: float, u_applied: float, rate: float = 0.0) -> None:
+        """One step: predict the rate with the applied (saturated) u, correct with the measured rate."""
+        zb2 = self.z2 + self.period_s * (self.z3 + self.g0 * u_applied)
+        e = rate - zb2
+        self.z2 = zb2 + self.m1 * e
+        self.z3 = self.z3 + self.m2 * e
+        self.z1 = (y + math.pi) % TWO_PI - math.pi if self.wrap else y

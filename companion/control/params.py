@@ -15,6 +15,7 @@ from typing import Optional, Tuple
 Triple = Tuple[float, float, float]
 
 LAWS = ("ladrc", "backstepping", "backstepping-sound")
+OBSERVERS = ("angle", "rate")
 KERNELS = ("gaussian", "cosine")
 NEGATIVE_WEIGHTS = ("real-part", "abs", "sign")
 FUSIONS = ("residual", "blend", "off")
@@ -72,10 +73,12 @@ class LadrcParams:
     """YAML ``attitude.ladrc:``. Bandwidth tuning, Eqs. 26-27."""
     settle_time_s: Triple       # T_settle per axis; s_CL = -6/T_settle
     k_eso: float                # s_ESO = k_eso * s_CL (paper: 3..10)
+    observer: str               # 'angle' (paper: only x1 measured) | 'rate' (gyro-aided, eso.RateEso)
 
     def __post_init__(self):
         _triple_positive("attitude.ladrc.settle_time_s", self.settle_time_s)
         _positive("attitude.ladrc.k_eso", self.k_eso)
+        _choice("attitude.ladrc.observer", self.observer, OBSERVERS)
 
 
 @dataclass(frozen=True)
