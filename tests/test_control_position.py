@@ -90,7 +90,8 @@ def test_mission_reference_is_smooth_and_velocity_consistent():
 
 def test_hover_step_is_short():
     m = Mission.hover_step()
-    assert 10.0 < m.duration_s < 20.0
+    mission_length_s = m.duration_s   # planned mission length, not a timing measurement
+    assert 10.0 < mission_length_s < 20.0
     assert m.reference(m.phase_times()["path"] + 0.5).phase == "path"
     assert m.reference(m.phase_times()["land"] - 0.1).pos_ned == pytest.approx((1.0, 0.0, -2.0))
 

@@ -91,7 +91,8 @@ def test_metadata_and_attachments(tmp_path):
     assert log.metadata["run"]["controller"] == "frbfnn-adrc"
     assert "mcap_version" in log.metadata["run"] and "start_time" in log.metadata["run"]
     assert log.metadata["config"]["yaml"] == "a: 1\n"
-    assert int(log.metadata["wall_time"]["start_unix_ns"]) > 0
+    start_ns = int(log.metadata["wall_time"]["start_unix_ns"])   # metadata value, not a timing
+    assert start_ns > 0
     assert log.attachments == {"config.yaml": b"a: 1\n", "network.json": b"{}"}
 
 

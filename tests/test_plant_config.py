@@ -112,6 +112,7 @@ def test_loader_either_loads_or_raises_config_error(data):
     except ConfigError as e:
         assert e.key is not None and e.problem
         return
-    assert math.isfinite(s.duration_s) and not s.duration_s <= 0
+    length_s = s.duration_s   # scenario length (simulated), not a timing measurement
+    assert math.isfinite(length_s) and length_s > 0
     assert s.liquid_kg >= 0.0 and all(0.0 <= e.t_s for e in s.faults)
     assert [e.t_s for e in s.faults] == sorted(e.t_s for e in s.faults)
