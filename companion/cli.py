@@ -79,21 +79,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+# command-line option -> the config key it overrides (given options only)
+_OPTION_KEYS = (("controller", "controller.name"), ("output", "output.mode"), ("log_dir", "log.dir"),
+                ("duration", "flight.duration_s"), ("mission", "flight.mission"),
+                ("rate_hz", "loop.rate_hz"))
+
+
 def _overrides(args) -> dict:
-    o = {}
-    if args.controller:
-        o["controller.name"] = args.controller
-    if args.output:
-        o["output.mode"] = args.output
-    if args.log_dir:
-        o["log.dir"] = args.log_dir
-    if args.duration:
-        o["flight.duration_s"] = args.duration
-    if args.mission:
-        o["flight.mission"] = args.mission
-    if args.rate_hz:
-        o["loop.rate_hz"] = args.rate_hz
-    return o
+    return {key: getattr(args, opt) for opt, key in _OPTION_KEYS if getattr(args, opt)}
 
 
 def network_status(cfg) -> str:

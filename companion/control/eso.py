@@ -40,14 +40,12 @@ def discrete_gains(s_eso: float, period_s: float) -> tuple[float, float, float]:
     return 1.0 - b ** 3, 1.5 / t * (1.0 - b) ** 2 * (1.0 + b), (1.0 - b) ** 3 / (t * t)
 
 
-class DiscreteEso:
-    """One axis' discrete ESO. z1 angle (rad), z2 rate (rad/s), z3 total disturbance f (rad/s^2).
+class _AxisObserver:
+    """What both observers share: z1 angle (rad), z2 rate (rad/s), z3 total disturbance f
+    (rad/s^2); g0 input gain 1/J (1/(kg m^2)); s_eso observer pole (1/s, < 0); period_s sample
+    period T (s), gains recomputed by set_period(); wrap: the angle wraps at +-pi (yaw)."""
 
-    g0: input gain 1/J (1/(kg m^2)); s_eso: observer pole (1/s, < 0); period_s: sample period T.
-    wrap: the measured angle wraps at +-pi (yaw): the innovation is wrapped and z1 kept in [-pi, pi).
-    """
-
-    __slots__ = ("g0", "s_eso", "period_s", "wrap", "l1", "l2", "l3", "z1", "z2", "z3")
+    __slots__ = ("g0", "s_eso", "period_s", "wrap", "z1", "z2", "z3")
 
     def __init__(self, g0: float, s_eso: float, period_s: float, wrap: bool = False):
         self.g0 = g0
@@ -59,11 +57,24 @@ class DiscreteEso:
 
     def set_period(self, period_s: float) -> None:
         """Recompute the discrete gains for a new sample period T (s)."""
-        self.l1, self.l2, self.l3 = discrete_gains(self.s_eso, period_s)
+        self._set_gains(period_s)
         self.period_s = period_s
+
+    def _set_gains(self, period_s: float) -> None:
+        raise NotImplementedError
 
     def reset(self, z1: float = 0.0, z2: float = 0.0, z3: float = 0.0) -> None:
         self.z1, self.z2, self.z3 = z1, z2, z3
+
+
+class DiscreteEso(_AxisObserver):
+    """One axis' discrete third-order ESO measuring the angle only (the paper's).
+    wrap: the innovation is wrapped and z1 kept in [-pi, pi)."""
+
+    __slots__ = ("l1", "l2", "l3")
+
+    def _set_gains(self, period_s: float) -> None:
+        self.l1, self.l2, self.l3 = discrete_gains(self.s_eso, period_s)
 
     def update(self, y: float, u_applied: float, rate: float = 0.0) -> None:
         """One step: predict over the last period with the applied (saturated) u, correct with y(k).
@@ -92,27 +103,14 @@ def rate_gains(s_eso: float, period_s: float) -> tuple[float, float]:
     return 1.0 - b * b, (1.0 - b) ** 2 / period_s
 
 
-class RateEso:
-    """Gyro-aided ESO of one axis: z2 rate (rad/s) and z3 total disturbance f (rad/s^2) observed
-    from the measured rate; z1 is the measured angle (rad). Same interface as DiscreteEso, with
-    the rate passed to update()."""
+class RateEso(_AxisObserver):
+    """Gyro-aided ESO of one axis: z2 and z3 observed from the measured rate; z1 is the measured
+    angle. Same interface as DiscreteEso, with the rate passed to update()."""
 
-    __slots__ = ("g0", "s_eso", "period_s", "wrap", "m1", "m2", "z1", "z2", "z3")
+    __slots__ = ("m1", "m2")
 
-    def __init__(self, g0: float, s_eso: float, period_s: float, wrap: bool = False):
-        self.g0 = g0
-        self.s_eso = s_eso
-        self.wrap = wrap
-        self.period_s = 0.0
-        self.set_period(period_s)
-        self.z1 = self.z2 = self.z3 = 0.0
-
-    def set_period(self, period_s: float) -> None:
+    def _set_gains(self, period_s: float) -> None:
         self.m1, self.m2 = rate_gains(self.s_eso, period_s)
-        self.period_s = period_s
-
-    def reset(self, z1: float = 0.0, z2: float = 0.0, z3: float = 0.0) -> None:
-        self.z1, self.z2, self.z3 = z1, z2, z3
 
     def update(self, y: float, u_applied: float, rate: float = 0.0) -> None:
         """One step: predict the rate with the applied (saturated) u, correct with the measured rate."""
