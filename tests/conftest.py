@@ -1,0 +1,8 @@
+"""Suite-wide test settings."""
+from hypothesis import settings
+
+# The suite shares 2 cores with the separate plant/companion processes of the end-to-end tests:
+# Hypothesis's per-example deadline (200 ms) then fails pure-logic property tests at random.
+# Speed is measured in bench/, never asserted here, so no test has a deadline.
+settings.register_profile("suite", deadline=None)
+settings.load_profile("suite")
