@@ -49,3 +49,17 @@ def test_offboard_signal_timer():
     assert s.lost(1.31) and not s.streaming(1.31)
     s.received(3.0)
     assert not s.streaming(3.0)             # 2.7 s gap: not >= 2 Hz yet
+
+
+def test_rate_integrators_hold_while_landed_as_px4():
+    """PX4 RateControl::update integrates only when not landed: a vehicle standing on its legs
+    with a rate error (the ground stops it) must not wind the integrator up."""
+    ctl = AttitudeController(AttitudeGains())
+    for _ in range(2000):
+        ctl.step_rates((0.0, 0.0, 0.0), (0.5, -0.5, 0.2), 0.001, landed=True)
+    assert ctl.rate.integral == [0.0, 0.0, 0.0]
+    ctl.step_rates((0.0, 0.0, 0.0), (0.5, -0.5, 0.2), 0.001)
+    g = ctl.gains
+    # one airborne step: integral = rate_i * e * dt (attenuation 1 - (e/400 deg/s)^2)
+    f = 1.0 - (0.5 / math.radians(400.0)) ** 2
+    assert ctl.rate.integral[0] == pytest.approx(f * g.rate_i[0] * 0.5 * 0.001)

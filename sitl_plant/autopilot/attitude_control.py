@@ -70,8 +70,10 @@ class RateController:
         self._rate_prev = None
         self._accel_f = [0.0, 0.0, 0.0]
 
-    def step(self, rate, rate_sp, dt: float):
-        """rate, rate_sp: (p, q, r) rad/s -> normalised torque (roll, pitch, yaw) in [-1, 1]."""
+    def step(self, rate, rate_sp, dt: float, landed: bool = False):
+        """rate, rate_sp: (p, q, r) rad/s -> normalised torque (roll, pitch, yaw) in [-1, 1].
+        landed: the integrators hold (PX4 RateControl::update integrates only when not landed,
+        with MulticopterRateControl passing maybe_landed || landed)."""
         g = self.g
         if self._rate_prev is None or dt <= 0.0:
             accel = (0.0, 0.0, 0.0)
@@ -88,7 +90,7 @@ class RateController:
             u = g.rate_p[i] * e + self.integral[i] - g.rate_d[i] * accel[i] + g.rate_ff[i] * rate_sp[i]
             u_sat = 1.0 if u > 1.0 else -1.0 if u < -1.0 else u
             # anti-windup: stop integrating into saturation; attenuate for large errors (PX4)
-            if not ((u >= 1.0 and e > 0.0) or (u <= -1.0 and e < 0.0)):
+            if not landed and not ((u >= 1.0 and e > 0.0) or (u <= -1.0 and e < 0.0)):
                 f = e / math.radians(400.0)
                 f = max(0.0, 1.0 - f * f)
                 lim = g.int_lim[i]
@@ -110,10 +112,10 @@ class AttitudeController:
     def reset(self) -> None:
         self.rate.reset()
 
-    def step_attitude(self, q, rates, q_sp, dt: float, yaw_rate_ff: float = 0.0):
+    def step_attitude(self, q, rates, q_sp, dt: float, yaw_rate_ff: float = 0.0, landed: bool = False):
         self.last_rate_sp = attitude_rate_setpoint(q, q_sp, self.gains, yaw_rate_ff)
-        return self.rate.step(rates, self.last_rate_sp, dt)
+        return self.rate.step(rates, self.last_rate_sp, dt, landed)
 
-    def step_rates(self, rates, rate_sp, dt: float):
+    def step_rates(self, rates, rate_sp, dt: float, landed: bool = False):
         self.last_rate_sp = tuple(rate_sp)
-        return self.rate.step(rates, rate_sp, dt)
+        return self.rate.step(rates, rate_sp, dt, landed)

@@ -134,11 +134,11 @@ class FlightController:
                 thrust = self._att_thrust
                 if sp.q is not None:
                     yaw_ff = sp.rates[2] if sp.rates is not None and sp.rates[2] is not None else 0.0
-                    roll, pitch, yaw = self.att.step_attitude(q, rates, sp.q, dt, yaw_ff)
+                    roll, pitch, yaw = self.att.step_attitude(q, rates, sp.q, dt, yaw_ff, landed)
                     self.out_q_sp = sp.q
                 else:
                     rate_sp = tuple(0.0 if r is None else r for r in sp.rates) if sp.rates else (0.0, 0.0, 0.0)
-                    roll, pitch, yaw = self.att.step_rates(rates, rate_sp, dt)
+                    roll, pitch, yaw = self.att.step_rates(rates, rate_sp, dt, landed)
                     self.out_q_sp = None
             else:
                 if behaviour == "land" or behaviour == "offboard":   # offboard with no setpoint yet: descend
@@ -147,7 +147,7 @@ class FlightController:
                     q_sp, thrust = self.hold.step(q, pos_ned, vel_ned, ht, dt)
                 else:   # "level": no RC, so hold level at the held yaw and hover thrust
                     q_sp, thrust = self.descent_level_q(), ht
-                roll, pitch, yaw = self.att.step_attitude(q, rates, q_sp, dt)
+                roll, pitch, yaw = self.att.step_attitude(q, rates, q_sp, dt, landed=landed)
                 self.out_q_sp = q_sp
             self.out_rate_sp = self.att.last_rate_sp
         self.out_controls = (roll, pitch, yaw, thrust)
