@@ -146,6 +146,15 @@ class StateSample:
     def landed(self) -> bool:
         return self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
 
+    @property
+    def landed_flag(self):
+        """True on the ground, False in the air (taking off, flying, landing), None while the
+        autopilot has not said (MAV_LANDED_STATE_UNDEFINED or no EXTENDED_SYS_STATE yet)."""
+        ls = self.landed_state
+        if ls == mavlink.MAV_LANDED_STATE_UNDEFINED:
+            return None
+        return ls == mavlink.MAV_LANDED_STATE_ON_GROUND
+
 
 @dataclass(frozen=True)
 class LinkEvent:

@@ -103,8 +103,11 @@ class FlightLoop:
     cfg: CompanionConfig. `run(pacer)` blocks until the flight ends; `stop()` ends it."""
 
     def __init__(self, link, controller, position, mission, writer, cfg, vehicle=None):
-        from companion.control import AttitudeSetpoint, AxisState3, TorqueOutput, attitude_target
+        from companion.control import (AttitudeSetpoint, AxisState3, GroundContact, TorqueOutput,
+                                       attitude_target)
         self._AxisState3, self._AttitudeSetpoint = AxisState3, AttitudeSetpoint
+        self._GroundContact = GroundContact
+        self.ground = GroundContact()
         self._attitude_target = attitude_target
         self.link, self.controller, self.position, self.mission = link, controller, position, mission
         self.writer = writer
@@ -186,6 +189,12 @@ class FlightLoop:
             self.position.reset()
             if self.controller is not None:
                 self.controller.reset()
+            # take off from where the vehicle stands (control/mission.py)
+            self.mission = self.mission.from_home(s.pos_ned)
+            self.ground = self._GroundContact(s.pos_ned[2])
+            x, y, z = s.pos_ned
+            self._event(t, "INFO", f"mission starts from ({x:.2f}, {y:.2f}, {z:.2f}) m NED; "
+                                   f"mission time {self.mission.duration_s:.1f} s")
         w = self.writer
 
         if self.t0 is None:  # pre-flight stream: level, zero thrust, nothing integrates
@@ -205,10 +214,17 @@ class FlightLoop:
                     self.mission_done.set()
                     self._event(t, "INFO", f"mission complete at mission time {tm:.2f} s")
             else:
-                att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt)
+                g = self.ground
+                was_on_ground = g.on_ground
+                on_ground = g.update(s.landed_flag, s.pos_ned[2], s.vel_ned[2], phase == "land")
+                if on_ground != was_on_ground:
+                    self._event(t, "INFO", f"{'touchdown' if on_ground else 'lift-off'} at mission "
+                                           f"time {tm:.2f} s")
+                att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt, on_ground)
                 if self.controller is not None:
                     p, q, r = s.rates_frd
-                    cmd = self.controller.step(self._AxisState3(roll, pitch, yaw, p, q, r), att_sp, dt)
+                    cmd = self.controller.step(self._AxisState3(roll, pitch, yaw, p, q, r), att_sp, dt,
+                                               on_ground)
                     torque, diag = cmd.torque_nm, cmd.diag
                 else:
                     torque, diag = (0.0, 0.0, 0.0), None

@@ -98,22 +98,29 @@ class AxisController:
         self._z3_prev = 0.0
         self._gamma_raw = 0.0
 
-    def step(self, angle: float, rate: float, angle_d: float, dt: float) -> tuple[float, AxisDiag]:
-        """One control period: returns (saturated torque N m, diagnostics)."""
+    def step(self, angle: float, rate: float, angle_d: float, dt: float,
+             on_ground: bool = False) -> tuple[float, AxisDiag]:
+        """One control period: returns (saturated torque N m, diagnostics).
+
+        on_ground: the ground holds the vehicle (control/ground.py). The observer is held at the
+        measured state (z1 = angle, z2 = rate, z3 = 0) and the network neither adapts nor acts,
+        so nothing integrates an error the ground keeps; the law acts on the measured state
+        only (a bounded PD torque). The first step after it starts from the measured state."""
         eso = self.eso
         if dt != eso.period_s:
             eso.set_period(dt)
-        if not self._started:
+        if on_ground or not self._started:
             eso.reset(angle, rate, 0.0)
             self._rate_prev = rate
-            self._started = True
+            self._f_filt = self._z3_prev = self._gamma_raw = 0.0
+            self._started = not on_ground
         else:
             eso.update(angle, self.u_applied, rate)
         z1, z2, z3 = eso.z1, eso.z2, eso.z3
         u_prev = self.u_applied
         gamma = 0.0
         net = self.network
-        if net is not None:
+        if net is not None and self._started:
             if self.online:
                 a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
                 f_raw = (rate - self._rate_prev) / dt - self.g0 * u_prev
@@ -161,11 +168,13 @@ class AttitudeController:
         for a in self.axes:
             a.reset()
 
-    def step(self, att: AxisState3, sp: AttitudeSetpoint, dt: float) -> AttitudeCommand:
+    def step(self, att: AxisState3, sp: AttitudeSetpoint, dt: float,
+             on_ground: bool = False) -> AttitudeCommand:
+        """on_ground: hold every axis' observer and network at the measured state (AxisController.step)."""
         r, p, y = self.axes
-        ur, dr = r.step(att[0], att[3], sp[0], dt)
-        up, dp = p.step(att[1], att[4], sp[1], dt)
-        uy, dy = y.step(att[2], att[5], sp[2], dt)
+        ur, dr = r.step(att[0], att[3], sp[0], dt, on_ground)
+        up, dp = p.step(att[1], att[4], sp[1], dt, on_ground)
+        uy, dy = y.step(att[2], att[5], sp[2], dt, on_ground)
         return AttitudeCommand((ur, up, uy), (dr, dp, dy))
 
     def normalised(self, cmd: AttitudeCommand) -> tuple[float, float, float]:

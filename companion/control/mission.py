@@ -1,8 +1,10 @@
 """Time-parametrised mission reference: take-off, waypoint path, landing (design notes §8).
 
-Each segment is a minimum-jerk move s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (tau = t/T), whose peak
+The take-off climbs vertically from home (the vehicle's position when the mission starts:
+`from_home`) to the first waypoint's height, then flies to the first waypoint if home is not
+below it. Each segment is a minimum-jerk move s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (tau = t/T), whose peak
 speed is 1.875 d/T; T is chosen so the peak equals the configured speed. A hold of hold_s follows the
-take-off and every waypoint. The landing segment ends at the ground (down = 0) below the last waypoint.
+take-off and every waypoint. The landing segment ends at home's height below the last waypoint.
 reference(t) -> Reference(pos_ned, vel_ned, yaw, phase), phase in {takeoff, path, land, done}.
 """
 from __future__ import annotations
@@ -14,6 +16,7 @@ from .params import MissionParams
 
 PHASES = ("takeoff", "path", "land", "done")
 _PEAK = 1.875      # peak / mean speed of a minimum-jerk move
+START_TOLERANCE_M = 0.01   # a start this close (horizontally) to the first waypoint takes off onto it
 
 
 class Reference(NamedTuple):
@@ -52,13 +55,24 @@ class Mission:
             segs.append(_Segment(t, dur, hold, a, b, phase))
             t += dur + hold
 
-        add((first[0], first[1], home[2]), first, m.takeoff_speed_mps, m.hold_s, "takeoff")
+        # take off vertically from where the vehicle stands, then fly to the first waypoint at
+        # its height (both "takeoff"): a tilt demanded on the ground is a torque the legs resist
+        above = (home[0], home[1], first[2])
+        if math.dist(home[:2], first[:2]) > START_TOLERANCE_M:
+            add(home, above, m.takeoff_speed_mps, 0.0, "takeoff")
+            add(above, first, m.cruise_speed_mps, m.hold_s, "takeoff")
+        else:
+            add((first[0], first[1], home[2]), first, m.takeoff_speed_mps, m.hold_s, "takeoff")
         for a, b in zip(wps, wps[1:]):
             add(a, b, m.cruise_speed_mps, m.hold_s, "path")
         last = wps[-1]
         add(last, (last[0], last[1], home[2]), m.land_speed_mps, 0.0, "land")
         self.segments = tuple(segs)
         self.duration_s = t
+
+    def from_home(self, home_ned: Sequence[float]) -> "Mission":
+        """The same mission flown from home_ned (NED m): where the vehicle stands at the start."""
+        return Mission(self.cfg, home_ned)
 
     @classmethod
     def hover_step(cls, altitude_m: float = 2.0, step_ned: Sequence[float] = (1.0, 0.0, 0.0),

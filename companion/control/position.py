@@ -40,8 +40,12 @@ class PositionController:
         self.diag = PositionDiag((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
     def step(self, pos_ned: Sequence[float], vel_ned: Sequence[float], yaw: float, ref,
-             dt: float) -> tuple[AttitudeSetpoint, float]:
-        """ref: (pos_ned, vel_ned, yaw, phase) (mission.Reference). Returns (attitude setpoint, thrust N)."""
+             dt: float, on_ground: bool = False) -> tuple[AttitudeSetpoint, float]:
+        """ref: (pos_ned, vel_ned, yaw, phase) (mission.Reference). Returns (attitude setpoint, thrust N).
+
+        on_ground (control/ground.py): the horizontal integrators are held at zero, since the
+        ground stops any horizontal correction. The vertical one keeps integrating: it is what
+        lifts an unexpected payload off (bounded by integ_max_z, conditional anti-windup)."""
         p, g = self.p, self.v.gravity_mps2
         rp, rv, yaw_d = ref[0], ref[1], ref[2]
         kpx, kpz = p.kp_pos
@@ -76,7 +80,9 @@ class PositionController:
         sat_z = thrust > p.thrust_max_n or thrust < p.thrust_min_n
         thrust = min(max(thrust, p.thrust_min_n), p.thrust_max_n)
         # conditional integration (anti-windup): freeze when saturated and the error pushes further
-        if not (sat_xy and (ex * ax + ey * ay) > 0.0):
+        if on_ground:
+            self.ix = self.iy = 0.0
+        elif not (sat_xy and (ex * ax + ey * ay) > 0.0):
             self.ix = _lim(self.ix + kix * ex * dt, p.integ_max_xy_mps2)
             self.iy = _lim(self.iy + kix * ey * dt, p.integ_max_xy_mps2)
         if not (sat_z and ((thrust >= p.thrust_max_n and ez < 0.0) or (thrust <= p.thrust_min_n and ez > 0.0))):
