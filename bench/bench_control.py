@@ -1,42 +1,29 @@
 """Per-step cost of the control core (prints figures; no assertions).
 
-Run: /work/venv/bin/python bench/bench_control.py [--steps 20000] [--repeats 3]
+Run: python bench/bench_control.py [--steps 20000] [--repeats 3]
 Figures: median over repeats of microseconds per step.
 """
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import statistics
 import sys
 import time
 
-import yaml
 
 from companion.control.attitude import AttitudeSetpoint, AxisState3, make_attitude_controller
 from companion.control.eso import DiscreteEso
 from companion.control.ladrc import bandwidth_tuning, ladrc_law
 from companion.control.mission import Mission
-from companion.control.params import (AttitudeParams, BacksteppingParams, ControlParams, LadrcParams,
-                                      MissionParams, NetworkParams, PositionParams, VehicleParams)
+from companion.control.params import ControlParams
 from companion.control.position import PositionController
 
 
 def load_params() -> ControlParams:
-    here = os.path.dirname(os.path.abspath(__file__))
-    with open(os.path.join(here, "..", "companion", "default.yaml")) as f:
-        c = yaml.safe_load(f)
-    t = lambda v: tuple(tuple(x) if isinstance(x, list) else x for x in v)
-    a = c["attitude"]
-    return ControlParams(
-        vehicle=VehicleParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["vehicle"].items()}),
-        attitude=AttitudeParams(law=a["law"], ladrc=LadrcParams(t(a["ladrc"]["settle_time_s"]), a["ladrc"]["k_eso"],
-                                                                   a["ladrc"]["observer"]),
-                                backstepping=BacksteppingParams(**{k: t(v) for k, v in a["backstepping"].items()})),
-        network=NetworkParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["network"].items()}),
-        position=PositionParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["position"].items()}),
-        mission=MissionParams(**{k: t(v) if isinstance(v, list) else v for k, v in c["mission"].items()}))
+    """The control core's parameters from companion/default.yaml, built as the service builds them."""
+    from companion.config import build_control_params, load_config
+    return build_control_params(load_config(None))
 
 
 def timeit(fn, steps: int, repeats: int) -> float:

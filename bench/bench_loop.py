@@ -35,7 +35,7 @@ def hover_sample(k: int, dt_ms: int) -> StateSample:
     return StateSample(seq=k + 1, t_ms=t_ms, t_s=t_ms * 1e-3, euler=(roll, -roll, 0.0),
                        rates_frd=(0.01, -0.01, 0.0), quat_wxyz=quat_from_euler(roll, -roll, 0.0),
                        pos_ned=(0.0, 0.0, -2.0), vel_ned=(0.0, 0.0, 0.0), pos_t_s=t_ms * 1e-3,
-                       motors=(0.6,) * 4, armed=True, main_mode=6, sub_mode=0, system_status=4,
+                       motors=(0.6,) * 4, motors_t_s=t_ms * 1e-3, armed=True, main_mode=6, sub_mode=0, system_status=4,
                        landed_state=2, rx_ns=time.monotonic_ns())
 
 

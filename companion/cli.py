@@ -286,6 +286,10 @@ class Flight:
             print(f"companion: could not evaluate the log: {exc}", file=sys.stderr)
         print(f"flight log: {log_file}")
         print(f"network: {network_status(self.cfg)}")
+        n = loop.observer_input_counts
+        if n["motors"] or n["command"]:
+            print(f"observer input: torque rebuilt from the motor outputs in {n['motors']} steps, "
+                  f"own command in {n['command']} (outputs stale or missing)")
         sim_s = loop.streamed_s
         cs = sorted(loop.compute_s)
         timing = ""

@@ -319,12 +319,15 @@ def build_control_params(cfg: CompanionConfig):
 
     att = d["attitude"]
     attitude = make(P.AttitudeParams, {
-        "law": att["law"],
+        **att,
         "ladrc": make(P.LadrcParams, att["ladrc"], "attitude.ladrc"),
         "backstepping": make(P.BacksteppingParams, att["backstepping"], "attitude.backstepping"),
     }, "attitude")
+    veh = d["vehicle"]
+    vehicle = make(P.VehicleParams, {**veh, "mixer": make(P.MixerParams, veh["mixer"], "vehicle.mixer")},
+                   "vehicle")
     return P.ControlParams(
-        vehicle=make(P.VehicleParams, d["vehicle"], "vehicle"),
+        vehicle=vehicle,
         attitude=attitude,
         network=make(P.NetworkParams, d["network"], "network"),
         position=make(P.PositionParams, d["position"], "position"),

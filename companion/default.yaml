@@ -47,9 +47,15 @@ vehicle:                              # the airframe as the companion knows it (
   inertia_kgm2: [2.280, 2.280, 3.857] # Jxx, Jyy, Jzz (Table 1); g0 = 1/J per axis
   torque_max_nm: [125.6, 125.6, 4.0]  # normalised 1.0 of roll, pitch (2*l*F_max) and yaw (k_y) torque
   thrust_max_n: 480.0                 # normalised thrust 1.0 (4 x 120 N)
+  mixer:                              # the autopilot's quad-X mixer, to rebuild the applied torque from its motor outputs
+    arm_m: 0.523259                   # l = d/sqrt(2), d = 0.74 m (Table 1): roll/pitch arm of each motor
+    yaw_moment_per_thrust_m: 0.044967 # k = C_m/c_T = 4.162e-5/9.2557e-4 (Table 1; c_T = K/(C_R+w_b)^2)
+    idle_speed_fraction: 0.190907     # w_b/(C_R+w_b) = 68.74/360.07 (Table 1): thrust F_max((1-r)s + r)^2 at throttle s
+    output_range: [0.0, 1.0]          # ACTUATOR_OUTPUT_STATUS at throttle 0 and 1 ([1000, 2000] for PWM outputs)
 
 attitude:
   law: ladrc                          # ladrc (Eq. 30) | backstepping (Eq. 60 as written) | backstepping-sound
+  observer_input: motors              # motors: the torque the mixer applied, from ACTUATOR_OUTPUT_STATUS | command: the box-saturated command
   ladrc:
     settle_time_s: [0.5, 0.5, 2.0]    # T_settle per axis (roll, pitch, yaw); s_CL = -6/T_settle (Eq. 26-27)
     k_eso: 5.0                        # s_ESO = k_eso * s_CL (paper: 3..10)

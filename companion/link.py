@@ -126,12 +126,13 @@ class StateSample:
 
     t_s: vehicle time since boot of the ATTITUDE (s); euler (roll, pitch, yaw) rad;
     rates_frd (p, q, r) rad/s; quat_wxyz; pos_ned m / vel_ned m/s from the latest
-    LOCAL_POSITION_NED (pos_t_s its time); motors: latest ACTUATOR_OUTPUT_STATUS throttles;
+    LOCAL_POSITION_NED (pos_t_s its time); motors: latest ACTUATOR_OUTPUT_STATUS outputs
+    (motors_t_s its time, s; NaN before the first);
     armed, main_mode, sub_mode, system_status from the latest autopilot HEARTBEAT;
     landed_state MAV_LANDED_STATE; rx_ns: monotonic arrival time of the ATTITUDE.
     """
     __slots__ = ("seq", "t_ms", "t_s", "euler", "rates_frd", "quat_wxyz", "pos_ned", "vel_ned",
-                 "pos_t_s", "motors", "armed", "main_mode", "sub_mode", "system_status",
+                 "pos_t_s", "motors", "motors_t_s", "armed", "main_mode", "sub_mode", "system_status",
                  "landed_state", "rx_ns")
 
     def __init__(self, **kw):
@@ -207,6 +208,7 @@ class CompanionLink:
         self._quat = None
         self._quat_t_ms = -1
         self._motors = (0.0, 0.0, 0.0, 0.0)
+        self._motors_t_s = math.nan
         self._armed = False
         self._main_mode = 0
         self._sub_mode = 0
@@ -322,7 +324,8 @@ class CompanionLink:
         sample = StateSample(
             seq=self._seq + 1, t_ms=t_ms, t_s=t_s, euler=(m.roll, m.pitch, m.yaw),
             rates_frd=(m.rollspeed, m.pitchspeed, m.yawspeed), quat_wxyz=quat, pos_ned=self._pos,
-            vel_ned=self._vel, pos_t_s=self._pos_t_s, motors=self._motors, armed=self._armed,
+            vel_ned=self._vel, pos_t_s=self._pos_t_s, motors=self._motors,
+            motors_t_s=self._motors_t_s, armed=self._armed,
             main_mode=self._main_mode, sub_mode=self._sub_mode, system_status=self._system_status,
             landed_state=self._landed_state, rx_ns=time.monotonic_ns())
         with self._cond:
@@ -342,6 +345,7 @@ class CompanionLink:
 
     def _on_actuator_output(self, m) -> None:
         self._motors = tuple(m.actuator[:4])
+        self._motors_t_s = m.time_usec * 1e-6
 
     def _on_heartbeat(self, m) -> None:
         if m.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):

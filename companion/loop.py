@@ -117,6 +117,17 @@ class FlightLoop:
         self.thrust_max_n = float(get("thrust_max_n"))
         self.torque_output = TorqueOutput(get("torque_max_nm"))
         self.output_mode = cfg.output_mode
+        # the observer's input: the torque rebuilt from the autopilot's motor outputs, or our command
+        self.motor_model = None
+        if controller is not None and cfg.get("attitude.observer_input") == "motors":
+            from companion.control.applied_torque import MotorOutputModel, is_fresh
+            mixer = get("mixer")
+            if isinstance(mixer, dict):
+                from types import SimpleNamespace
+                mixer = SimpleNamespace(**mixer)
+            self.motor_model = MotorOutputModel(mixer, float(get("thrust_max_n")) / 4.0)
+            self._is_fresh = is_fresh
+        self.observer_input_counts = {"motors": 0, "command": 0}
         if self.output_mode == "torque" and controller is None:
             raise ValueError("torque output needs an attitude controller (px4 flies attitude output)")
         self.rate_hz = float(cfg.get("loop.rate_hz"))
@@ -222,6 +233,8 @@ class FlightLoop:
                                            f"time {tm:.2f} s")
                 att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt, on_ground)
                 if self.controller is not None:
+                    if self.motor_model is not None:
+                        self._feed_applied_torque(s)
                     p, q, r = s.rates_frd
                     cmd = self.controller.step(self._AxisState3(roll, pitch, yaw, p, q, r), att_sp, dt,
                                                on_ground)
@@ -261,7 +274,7 @@ class FlightLoop:
                 sp = att_sp
                 w.control_axes(t, {
                     name: {"z1": d.z1, "z2": d.z2, "z3": d.z3, "nn": d.nn, "u": d.u_unsat,
-                           "u_sat": torque[i], "x_d": sp[i]}
+                           "u_sat": torque[i], "u_obs": d.u_obs, "x_d": sp[i]}
                     for i, (name, d) in enumerate(zip(("roll", "pitch", "yaw"), diag))})
             w.command(t, torque, thrust_n, normalized, self.output_mode)
             w.motors(t, s.motors)
@@ -274,6 +287,19 @@ class FlightLoop:
         self.steps += 1
         if len(self.compute_s) < self._keep_compute:
             self.compute_s.append(compute_s)
+
+    def _feed_applied_torque(self, s: StateSample) -> None:
+        """Observer input (control/applied_torque.py): the torque the mixer applied over the last
+        period, from this tick's motor outputs; the controller's own command if they are stale
+        or not throttles."""
+        tau = None
+        if self._is_fresh(s.motors_t_s, s.t_s, self.nominal_dt):
+            tau = self.motor_model.torque(s.motors)
+        if tau is None:
+            self.observer_input_counts["command"] += 1
+        else:
+            self.controller.set_applied_torque(tau)
+            self.observer_input_counts["motors"] += 1
 
     def resend_last(self) -> None:
         """Repeat the last setpoint (realtime pacing with no new sample) to keep the stream alive."""
@@ -326,6 +352,10 @@ class FlightLoop:
                                 f"link lost: nothing from the autopilot for {link_loss_s} s")
                     self.stop("link lost")
         self.pacer_missed = getattr(pacer, "missed", 0)
+        n = self.observer_input_counts
+        if n["motors"] or n["command"]:
+            self._event(self._last_t or 0.0, "INFO",
+                        f"observer input: motor outputs {n['motors']} steps, own command {n['command']}")
         self._forward_link_events()
         return self.end_reason
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 from companion.control.params import (AttitudeParams, BacksteppingParams, ControlParams, LadrcParams,
-                                      MissionParams, NetworkParams, PositionParams, VehicleParams)
+                                      MissionParams, MixerParams, NetworkParams, PositionParams, VehicleParams)
 
 
 def example_params(**network_overrides) -> ControlParams:
@@ -18,11 +18,14 @@ def example_params(**network_overrides) -> ControlParams:
     net.update(network_overrides)
     return ControlParams(
         vehicle=VehicleParams(mass_kg=26.8, payload_kg=0.0, gravity_mps2=9.8, inertia_kgm2=(2.28, 2.28, 3.857),
-                              torque_max_nm=(125.6, 125.6, 4.0), thrust_max_n=480.0),
+                              torque_max_nm=(125.6, 125.6, 4.0), thrust_max_n=480.0,
+                              mixer=MixerParams(arm_m=0.523259, yaw_moment_per_thrust_m=0.044967,
+                                                idle_speed_fraction=0.190907, output_range=(0.0, 1.0))),
         attitude=AttitudeParams(law="ladrc", ladrc=LadrcParams(settle_time_s=(0.5, 0.5, 2.0), k_eso=5.0,
                                                                      observer="angle"),
                                 backstepping=BacksteppingParams(k1=(8.0, 8.0, 3.0), k2=(8.0, 8.0, 3.0),
-                                                                k3=(1.0, 1.0, 1.0))),
+                                                                k3=(1.0, 1.0, 1.0)),
+                                observer_input="motors"),
         network=NetworkParams(**net),
         position=PositionParams(kp_pos=(1.0, 1.0), kp_vel=(2.0, 3.0), ki_vel=(0.4, 1.0), vel_max_xy_mps=2.0,
                                 vel_max_z_mps=1.0, accel_max_xy_mps2=4.0, integ_max_xy_mps2=2.0,

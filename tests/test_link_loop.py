@@ -66,7 +66,7 @@ class RecordingWriter:
 def sample(seq, t_ms, euler=(0.0, 0.0, 0.0), pos=(0.0, 0.0, 0.0), landed=True):
     return StateSample(seq=seq, t_ms=t_ms, t_s=t_ms / 1000, euler=euler, rates_frd=(0.0, 0.0, 0.0),
                        quat_wxyz=quat_from_euler(*euler), pos_ned=pos, vel_ned=(0.0, 0.0, 0.0), pos_t_s=t_ms / 1000,
-                       motors=(0.0,) * 4, armed=False, main_mode=0, sub_mode=0, system_status=3,
+                       motors=(0.0,) * 4, motors_t_s=t_ms / 1000, armed=False, main_mode=0, sub_mode=0, system_status=3,
                        landed_state=1 if landed else 2, rx_ns=0)
 
 
@@ -144,7 +144,7 @@ def test_mission_clock_starts_at_the_first_sample_after_start_mission():
     _, _, (roll, pitch, yaw, thrust) = loop.link.sent[-1]
     assert thrust > 0.3                                   # take-off: thrust towards hover (~0.55)
     axes = [c for c in writer.calls if c[0] == "control_axes"][-1][1][1]
-    assert set(axes) == {"roll", "pitch", "yaw"} and set(axes["roll"]) == {"z1", "z2", "z3", "nn", "u", "u_sat", "x_d"}
+    assert set(axes) == {"roll", "pitch", "yaw"} and set(axes["roll"]) == {"z1", "z2", "z3", "nn", "u", "u_sat", "u_obs", "x_d"}
     sp = [c for c in writer.calls if c[0] == "setpoint"][-1][1]
     assert sp[-1] == "takeoff" and sp[6][2] < 0.0         # climbing reference velocity (NED down < 0)
 
@@ -208,3 +208,43 @@ def test_run_steps_each_sample_once_and_returns_the_end_reason():
 
     assert loop.run(StopAfter(link, 0.01)) == "samples exhausted"
     assert loop.steps == 5 and [m[1] for m in link.sent] == [4000 * k for k in range(1, 6)]
+
+
+def test_observer_is_fed_the_torque_rebuilt_from_fresh_motor_outputs():
+    from companion.control.applied_torque import MotorOutputModel
+    loop, writer = make_loop()
+    loop.start_mission()
+    outputs = (0.55, 0.75, 0.72, 0.5)
+    # default.yaml's mixer and 480 N / 4 a motor
+    from companion.control.params import MixerParams
+    mixer = MixerParams(arm_m=0.523259, yaw_moment_per_thrust_m=0.044967, idle_speed_fraction=0.190907,
+                        output_range=(0.0, 1.0))
+    expected = MotorOutputModel(mixer, 120.0).torque(outputs)
+    for k in range(1, 6):
+        s = sample(k, 3000 + 4 * k, pos=(0.0, 0.0, -1.0), landed=False)
+        s.motors = outputs
+        if k == 5:
+            s.motors_t_s = s.t_s - 0.004          # last tick's outputs: stale
+        loop.step(s)
+    axes = [c[1][1] for c in writer.calls if c[0] == "control_axes"]
+    # step 1 starts the observers; steps 2..4 use the outputs of their own tick
+    for a in axes[1:4]:
+        assert (a["roll"]["u_obs"], a["pitch"]["u_obs"], a["yaw"]["u_obs"]) == pytest.approx(expected)
+    # by hand: F = 120 (0.809093 s + 0.190907)^2 = 48.53, 76.37, 71.75, 42.55 N;
+    # roll = l (F2 + F3 - F1 - F4) = 0.523259 * 57.04 = 29.85 N m
+    assert expected[0] == pytest.approx(29.85, abs=0.02)
+    assert loop.observer_input_counts == {"motors": 4, "command": 1}
+    # stale outputs: the observer is fed the controller's own (box-saturated) command
+    assert axes[4]["roll"]["u_obs"] == pytest.approx(axes[3]["roll"]["u_sat"])
+
+
+def test_observer_input_command_ignores_the_motor_outputs():
+    loop, writer = make_loop(**{"attitude.observer_input": "command"})
+    assert loop.motor_model is None
+    loop.start_mission()
+    for k in range(1, 4):
+        s = sample(k, 3000 + 4 * k, pos=(0.0, 0.0, -1.0), landed=False)
+        s.motors = (0.55, 0.75, 0.72, 0.5)
+        loop.step(s)
+    axes = [c[1][1] for c in writer.calls if c[0] == "control_axes"]
+    assert axes[2]["roll"]["u_obs"] == pytest.approx(axes[1]["roll"]["u_sat"])

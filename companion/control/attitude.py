@@ -52,6 +52,7 @@ class AxisDiag(NamedTuple):
     nn: float       # network output gamma (clamped), rad/s^2 (0 without network)
     f_hat: float    # disturbance estimate used by the law, rad/s^2
     u_unsat: float  # law output before saturation, N m
+    u_obs: float    # torque the observer was fed for the last period, N m (applied or own command)
 
 
 class AttitudeCommand(NamedTuple):
@@ -97,6 +98,13 @@ class AxisController:
         self._f_filt = 0.0
         self._z3_prev = 0.0
         self._gamma_raw = 0.0
+
+    def set_applied(self, torque_nm: float) -> None:
+        """The torque actually applied over the last period (N m), when the autopilot reports it
+        (control/applied_torque.py): the observer's next predict uses it instead of this axis'
+        own box-saturated command. NaN is ignored."""
+        if torque_nm == torque_nm:
+            self.u_applied = torque_nm
 
     def step(self, angle: float, rate: float, angle_d: float, dt: float,
              on_ground: bool = False) -> tuple[float, AxisDiag]:
@@ -153,7 +161,7 @@ class AxisController:
             u = 0.0
         u_sat = m if u > m else -m if u < -m else u
         self.u_applied = u_sat                      # the observer sees the saturated u
-        return u_sat, AxisDiag(z1, z2, z3, gamma, f_hat, u)
+        return u_sat, AxisDiag(z1, z2, z3, gamma, f_hat, u, u_prev)
 
 
 class AttitudeController:
@@ -167,6 +175,13 @@ class AttitudeController:
     def reset(self) -> None:
         for a in self.axes:
             a.reset()
+
+    def set_applied_torque(self, torque_nm) -> None:
+        """(roll, pitch, yaw) torque the mixer applied over the last period, N m (AxisController.set_applied)."""
+        r, p, y = self.axes
+        r.set_applied(torque_nm[0])
+        p.set_applied(torque_nm[1])
+        y.set_applied(torque_nm[2])
 
     def step(self, att: AxisState3, sp: AttitudeSetpoint, dt: float,
              on_ground: bool = False) -> AttitudeCommand:

@@ -16,6 +16,7 @@ Triple = Tuple[float, float, float]
 
 LAWS = ("ladrc", "backstepping", "backstepping-sound")
 OBSERVERS = ("angle", "rate")
+OBSERVER_INPUTS = ("motors", "command")
 KERNELS = ("gaussian", "cosine")
 NEGATIVE_WEIGHTS = ("real-part", "abs", "sign")
 FUSIONS = ("residual", "blend", "off")
@@ -48,6 +49,30 @@ def _choice(key: str, value: str, choices) -> None:
 
 
 @dataclass(frozen=True)
+class MixerParams:
+    """YAML ``vehicle.mixer:``. The autopilot's mixer geometry and motor curve, to rebuild the
+    applied torque from its motor outputs (control/applied_torque.py)."""
+    arm_m: float                    # l: roll/pitch moment arm of each motor, m (X frame: d/sqrt(2))
+    yaw_moment_per_thrust_m: float  # k = C_m/c_T: yaw torque per newton of thrust, m
+    idle_speed_fraction: float      # r = w_b/(C_R + w_b): motor speed at throttle 0 / at throttle 1
+    output_range: Tuple[float, float]   # ACTUATOR_OUTPUT_STATUS value at throttle 0 and 1
+
+    def __post_init__(self):
+        _positive("vehicle.mixer.arm_m", self.arm_m)
+        _positive("vehicle.mixer.yaw_moment_per_thrust_m", self.yaw_moment_per_thrust_m)
+        _finite("vehicle.mixer.idle_speed_fraction", self.idle_speed_fraction)
+        if not 0.0 <= self.idle_speed_fraction < 1.0:
+            raise _bad("vehicle.mixer.idle_speed_fraction", f"must be in [0, 1), got {self.idle_speed_fraction!r}")
+        r = self.output_range
+        if not (isinstance(r, (tuple, list)) and len(r) == 2):
+            raise _bad("vehicle.mixer.output_range", f"must be [value at throttle 0, at throttle 1], got {r!r}")
+        for i, v in enumerate(r):
+            _finite(f"vehicle.mixer.output_range[{i}]", v)
+        if not r[1] > r[0]:
+            raise _bad("vehicle.mixer.output_range", f"throttle-1 value must exceed the throttle-0 one, got {r!r}")
+
+
+@dataclass(frozen=True)
 class VehicleParams:
     """YAML ``vehicle:``. Airframe numbers the companion holds itself (docs/architecture.md)."""
     mass_kg: float              # airframe + empty tank
@@ -56,6 +81,7 @@ class VehicleParams:
     inertia_kgm2: Triple        # J_xx, J_yy, J_zz; g0 = 1/J per axis
     torque_max_nm: Triple       # normalised roll/pitch/yaw 1.0 == this torque
     thrust_max_n: float         # normalised thrust 1.0 == this collective thrust
+    mixer: MixerParams
 
     def __post_init__(self):
         _positive("vehicle.mass_kg", self.mass_kg)
@@ -66,6 +92,8 @@ class VehicleParams:
         _triple_positive("vehicle.inertia_kgm2", self.inertia_kgm2)
         _triple_positive("vehicle.torque_max_nm", self.torque_max_nm)
         _positive("vehicle.thrust_max_n", self.thrust_max_n)
+        if not isinstance(self.mixer, MixerParams):
+            raise _bad("vehicle.mixer", f"must be a mixer section, got {self.mixer!r}")
 
 
 @dataclass(frozen=True)
@@ -99,9 +127,11 @@ class AttitudeParams:
     law: str                    # 'ladrc' (Eq. 30, default) | 'backstepping' (Eq. 60) | 'backstepping-sound'
     ladrc: LadrcParams
     backstepping: BacksteppingParams
+    observer_input: str         # 'motors': torque rebuilt from the autopilot's motor outputs | 'command'
 
     def __post_init__(self):
         _choice("attitude.law", self.law, LAWS)
+        _choice("attitude.observer_input", self.observer_input, OBSERVER_INPUTS)
 
 
 @dataclass(frozen=True)

@@ -134,11 +134,12 @@ SETPOINT = _schema(
     "Desired attitude (rad), collective thrust (N), position/velocity reference, mission phase",
 )
 
-_AXIS_FIELDS = ("z1", "z2", "z3", "nn", "u", "u_sat", "x_d")
+_AXIS_FIELDS = ("z1", "z2", "z3", "nn", "u", "u_sat", "u_obs", "x_d")
 _AXIS = _obj(
     _AXIS_FIELDS,
     nullable=True,
-    desc="ESO states z1..z3, network output nn, law u (unsaturated), u_sat, reference x_d",
+    desc="ESO states z1..z3, network output nn, law u (unsaturated), u_sat, torque the observer "
+         "was fed for the last period u_obs (applied, from the motor outputs, or u_sat), reference x_d",
 )
 CONTROL_AXES = _schema(
     "frbfnn.ControlAxes",
