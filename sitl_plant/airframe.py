@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from .config_errors import ConfigError, as_number, as_vector, check_keys, require_mapping
+from .config_errors import ConfigError, as_bool, as_number, as_vector, check_keys, require_mapping
 
 DEFAULT_AIRFRAME_PATH = Path(__file__).with_name("airframe.yaml")
 
@@ -51,6 +51,7 @@ class Airframe:
     yaw_torque_limit_nm: float    # k_y, N m
     max_thrust_n: float           # K, N (one motor, full throttle)
     max_step_s: float             # RK4 substep limit, s
+    rotor_reaction_torque: bool = True   # -J_m dOmega_g/dt about body z (False: Eq. 2 as printed)
 
     # ---- derived (computed, never typed) ----
     @property
@@ -109,10 +110,12 @@ class Airframe:
 def airframe_from_mapping(data: Any, path: str = "airframe") -> Airframe:
     """Validate a mapping (all keys required, see airframe.yaml) and build an Airframe."""
     data = require_mapping(data, path)
-    keys = list(_KEYS) + ["inertia_kg_m2"]
+    keys = list(_KEYS) + ["inertia_kg_m2", "rotor_reaction_torque"]
     check_keys(data, keys, path, required=keys)
     vals = {k: as_number(data[k], f"{path}.{k}", **rng) for k, rng in _KEYS.items()}
     vals["inertia_kg_m2"] = as_vector(data["inertia_kg_m2"], f"{path}.inertia_kg_m2", 3, lo=1e-9)
+    vals["rotor_reaction_torque"] = as_bool(data["rotor_reaction_torque"],
+                                            f"{path}.rotor_reaction_torque")
     return Airframe(**vals)
 
 

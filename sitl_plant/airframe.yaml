@@ -11,4 +11,6 @@ motor_time_constant_s: 0.02   # T_m: first-order motor lag, s (Table 1)
 rotor_inertia_kg_m2: 0.0212   # J_m = J_RP: rotor + propeller inertia about its axis, kg m^2 (Table 1), Eq. 2
 yaw_torque_limit_nm: 4.0      # k_y: read as the autopilot's yaw torque limit, N m (Table 1; decided: see docs/plant.md)
 max_thrust_n: 120.0           # K: ONE motor's thrust at full throttle, N (Table 1; decided: gives c_T = K/(C_R+omega_b)^2)
+rotor_reaction_torque: true  # decided: body feels -J_m dOmega_g/dt about z when the rotors spin up/down (h = J_m Omega_g e_z);
+                              # false = Eq. 2 as printed (rotor inertia only in the gyroscopic terms). See docs/decisions.md
 max_step_s: 0.001             # RK4 substep limit, s (decided: design notes §2, 1 kHz or faster)

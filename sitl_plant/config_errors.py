@@ -70,6 +70,13 @@ def as_vector(value: Any, path: str, n: int, lo: float | None = None,
     return tuple(as_number(v, join(path, i), lo, hi) for i, v in enumerate(value))
 
 
+def as_bool(value: Any, path: str) -> bool:
+    """A YAML boolean (true/false); numbers and strings are rejected."""
+    if not isinstance(value, bool):
+        raise ConfigError(path, f"expected true or false, got {type(value).__name__} {value!r}")
+    return value
+
+
 def as_str(value: Any, path: str, choices: Iterable[str] | None = None) -> str:
     if not isinstance(value, str):
         raise ConfigError(path, f"expected a string, got {type(value).__name__}")

@@ -88,6 +88,13 @@ def initial_state(pos_ned: Sequence[float] = (0.0, 0.0, 0.0), yaw: float = 0.0) 
     return x
 
 
+def _clip_rate(w: float, dw: float, wmax: float) -> float:
+    """Motor acceleration with the speed held at the clip: 0 when pushing past [0, wmax]."""
+    if (w >= wmax and dw > 0.0) or (w <= 0.0 and dw < 0.0):
+        return 0.0
+    return dw
+
+
 def tank_inertia(J: Sequence[float], liquid_kg: float, r: Sequence[float]) -> tuple:
     """Airframe diag(J) plus a point mass m_L at r (parallel axis): full symmetric 3x3, row-major."""
     rx, ry, rz = r
@@ -125,6 +132,9 @@ class QuadrotorModel:
         self.l = airframe.moment_arm_m
         self.j_m = airframe.rotor_inertia_kg_m2
         self.t_m = airframe.motor_time_constant_s
+        self.inv_tm = 1.0 / self.t_m
+        self.wmax = airframe.omega_max_rad_s
+        self.rotor_reaction = bool(airframe.rotor_reaction_torque)
         self.g = airframe.gravity_m_s2
         self.f_max = airframe.max_thrust_n
         self.tank_offset = tuple(float(v) for v in tank_offset_frd_m)
@@ -164,7 +174,16 @@ class QuadrotorModel:
         tx = l * (F2 + F3 - F1 - F4)                                      # Eq. 1 u2
         ty = l * (F1 + F3 - F2 - F4)                                      # Eq. 1 u3
         tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)           # Eq. 1 u4
+        # motor lag; no speed change past the clip at [0, omega_max] (rk4_step limits omega there)
+        inv_tm, wmax = self.inv_tm, self.wmax
+        dw1, dw2, dw3, dw4 = ((wss[0] - w1) * inv_tm, (wss[1] - w2) * inv_tm,
+                              (wss[2] - w3) * inv_tm, (wss[3] - w4) * inv_tm)
+        if not (0.0 < w1 < wmax and 0.0 < w2 < wmax and 0.0 < w3 < wmax and 0.0 < w4 < wmax):
+            dw1, dw2, dw3, dw4 = (_clip_rate(w1, dw1, wmax), _clip_rate(w2, dw2, wmax),
+                                  _clip_rate(w3, dw3, wmax), _clip_rate(w4, dw4, wmax))
         H = self.j_m * (-w1 - w2 + w3 + w4)                               # J_m Omega_g
+        if self.rotor_reaction:     # -dh/dt of the rotors' momentum h = J_m Omega_g e_z
+            tz -= self.j_m * (-dw1 - dw2 + dw3 + dw4)
         tx -= q * H                                                       # Eq. 2 roll term
         ty += p * H                                                       # Eq. 2 pitch term
         J00, J01, J02, J10, J11, J12, J20, J21, J22 = self.J
@@ -220,7 +239,6 @@ class QuadrotorModel:
         r20 = 2.0 * (qx * qz - qw * qy)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        inv_tm = 1.0 / self.t_m
         return [vx, vy, vz,
                 r00 * ax + r01 * ay + r02 * az,
                 r10 * ax + r11 * ay + r12 * az,
@@ -230,8 +248,7 @@ class QuadrotorModel:
                 0.5 * (qw * q - qx * r + qz * p),
                 0.5 * (qw * r + qx * q - qy * p),
                 dp, dq, dr,
-                (wss[0] - w1) * inv_tm, (wss[1] - w2) * inv_tm,
-                (wss[2] - w3) * inv_tm, (wss[3] - w4) * inv_tm,
+                dw1, dw2, dw3, dw4,
                 dvx, dvy, ddx, ddy]
 
     def rk4_step(self, x: List[float], h: float, wss: Sequence[float]) -> List[float]:

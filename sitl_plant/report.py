@@ -95,6 +95,8 @@ def params_report(airframe: Airframe, scenarios: Iterable[Union[Scenario, str]] 
     add(f"  omega_b  {af.motor_idle_rad_s:10.5g} rad/s")
     add(f"  T_m      {af.motor_time_constant_s:10.4g} s")
     add(f"  J_m      {af.rotor_inertia_kg_m2:10.4g} kg m^2")
+    add(f"  rotor reaction torque -J_m dOmega_g/dt: "
+        f"{'on (decided)' if af.rotor_reaction_torque else 'off (Eq. 2 as printed)'}")
     add(f"  k_y      {af.yaw_torque_limit_nm:10.4g} N m       yaw torque limit (decided)")
     add(f"  K        {af.max_thrust_n:10.4g} N         one motor at full throttle (decided)")
     add("Derived")

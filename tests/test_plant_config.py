@@ -85,6 +85,17 @@ def test_airframe_loader_errors():
     assert load_airframe(overrides={"mass_kg": 30.0}).mass_kg == 30.0
 
 
+def test_airframe_rotor_reaction_option_is_a_validated_boolean():
+    good = yaml.safe_load(open(load_airframe.__globals__["DEFAULT_AIRFRAME_PATH"]))
+    assert good["rotor_reaction_torque"] is True and load_airframe().rotor_reaction_torque
+    assert load_airframe(overrides={"rotor_reaction_torque": False}).rotor_reaction_torque is False
+    for bad in (1, "yes", None):
+        with pytest.raises(ConfigError, match=r"^airframe.rotor_reaction_torque: expected true or false"):
+            airframe_from_mapping(dict(good, rotor_reaction_torque=bad))
+    with pytest.raises(ConfigError, match="airframe.rotor_reaction_torque: required"):
+        airframe_from_mapping({k: v for k, v in good.items() if k != "rotor_reaction_torque"})
+
+
 json_leaf = st.one_of(st.none(), st.booleans(), st.integers(-10, 200), st.floats(allow_nan=True),
                       st.text(max_size=5))
 json_val = st.recursive(json_leaf, lambda c: st.one_of(st.lists(c, max_size=4),

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from sitl_plant.airframe import load_airframe
+from sitl_plant.airframe import load_airframe, with_changes
 from sitl_plant.dynamics import (P, Q, R, QuadrotorModel, W1, euler_from_quat,
                                  initial_state, quat_from_euler)
 from sitl_plant.motors import lag_exact, throttle_for_thrust
@@ -167,3 +167,71 @@ def test_torque_free_tumble_conserves_world_angular_momentum():
     for a, b in zip(h0, h1):
         assert a == pytest.approx(b, abs=1e-9)
     assert abs(x[P] - 1.0) > 1e-3        # the rates did change (precession), so the test is not trivial
+
+
+# ---------------------------------------------------------------- rotor spin-up reaction torque
+TM, JM, JZZ, CM = 0.02, 0.0212, 3.857, 4.162e-5
+
+
+def _lag(w0, wss, t):
+    """Exact first-order motor lag omega(t)."""
+    return wss + (w0 - wss) * math.exp(-t / TM)
+
+
+def _int_sq(w0, wss, t):
+    """Integral over [0, t] of omega(t)^2 for the exact lag (hand integration)."""
+    d = w0 - wss
+    return (wss * wss * t + 2.0 * wss * d * TM * (1.0 - math.exp(-t / TM))
+            + d * d * 0.5 * TM * (1.0 - math.exp(-2.0 * t / TM)))
+
+
+def _yaw_step(af, w0, dw, t_end):
+    """Airborne, no liquid, motors at w0; step CCW 1, 2 to w0 + dw and CW 3, 4 to w0 - dw."""
+    m = QuadrotorModel(af, (0.0, 0.0, 0.15), (0.25, 0.25), 0.05, 0.0)
+    x = initial_state((0.0, 0.0, -50.0))
+    x[W1:W1 + 4] = [w0] * 4
+    wss = [w0 + dw, w0 + dw, w0 - dw, w0 - dw]
+    d0 = m.derivative(x, wss)
+    for _ in range(round(t_end / 0.001)):
+        x = m.rk4_step(x, 0.001, wss)
+    return d0, x
+
+
+def test_yaw_step_momentum_exchange_alone_is_jm_delta_omega_g_over_jzz():
+    """Drag torque isolated (C_m = 0): the body's yaw rate is -J_m dOmega_g / J_zz (angular momentum
+    about z is conserved: J_zz r + J_m Omega_g = const). Full yaw command: dOmega_g = -183 rad/s."""
+    af = with_changes(AF, drag_torque_coeff=0.0)
+    w0, dw, t = 266.35, 183.0 / 4.0, 0.1
+    d0, x = _yaw_step(af, w0, dw, t)
+    d_omega_g = -4.0 * dw * (1.0 - math.exp(-t / TM))       # -w1-w2+w3+w4 change, exact lag
+    assert x[R] == pytest.approx(-JM * d_omega_g / JZZ, rel=1e-6)
+    assert x[R] > 0.0                   # CCW rotors speeding up turn the body +yaw, like their drag
+    # at the step the reaction is J_m * 183 / T_m = 194 N m (vs the 4 N m yaw torque limit)
+    assert d0[R] * JZZ == pytest.approx(JM * 183.0 / TM, rel=1e-12)
+    assert d0[R] * JZZ == pytest.approx(194.0, abs=0.1)
+    assert x[P] == pytest.approx(0.0, abs=1e-12) and x[Q] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_yaw_step_with_drag_torque_and_option_off_restores_eq2():
+    w0, dw, t = 266.35, 20.0, 0.06
+    drag = CM * (2.0 * _int_sq(w0, w0 + dw, t) - 2.0 * _int_sq(w0, w0 - dw, t))   # int of u4 dt
+    d_omega_g = -4.0 * dw * (1.0 - math.exp(-t / TM))
+    _, x_on = _yaw_step(AF, w0, dw, t)
+    assert x_on[R] == pytest.approx((drag - JM * d_omega_g) / JZZ, rel=1e-6)
+    off = with_changes(AF, rotor_reaction_torque=False)
+    d0, x_off = _yaw_step(off, w0, dw, t)
+    assert x_off[R] == pytest.approx(drag / JZZ, rel=1e-6)              # Eq. 2: drag torque only
+    assert d0[R] == pytest.approx(0.0, abs=1e-12)                       # no drag change at t = 0
+    assert x_on[R] > 3.0 * x_off[R]          # the momentum exchange dominates the first 60 ms
+    assert AF.rotor_reaction_torque and not off.rotor_reaction_torque
+
+
+def test_no_reaction_torque_when_motor_pinned_at_its_clip():
+    """omega at omega_max and commanded above: the clip holds it, so no spin-up, no reaction."""
+    m = model(0.0)
+    x = initial_state((0.0, 0.0, -10.0))
+    wmax = 360.07
+    x[W1:W1 + 4] = [wmax, wmax, 250.0, 250.0]
+    d = m.derivative(x, [wmax + 50.0, wmax + 50.0, 250.0, 250.0])
+    assert d[W1] == 0.0 and d[W1 + 1] == 0.0
+    assert d[R] == pytest.approx(CM * 2.0 * (wmax ** 2 - 250.0 ** 2) / JZZ, rel=1e-12)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from sitl_plant.airframe import load_airframe
+from sitl_plant.airframe import load_airframe, with_changes
 from sitl_plant.report import balanced_limits, params_report, phase_table
 from sitl_plant.scenario import load_scenario, scenario_from_mapping, scenario_names
 
@@ -19,6 +19,9 @@ def test_report_prints_derived_and_hover_numbers():
     assert "1.828" in txt and "1.407" in txt      # thrust-to-weight
     assert "125.58" in txt                        # 2 l F_max
     assert "10.79" in txt                         # 2 k F_max
+    assert "rotor reaction torque -J_m dOmega_g/dt: on" in txt
+    off = params_report(with_changes(AF, rotor_reaction_torque=False), [])
+    assert "rotor reaction torque -J_m dOmega_g/dt: off (Eq. 2 as printed)" in off
 
 
 def test_scenario3_phases_with_and_without_spray():
