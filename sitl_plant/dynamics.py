@@ -1,18 +1,27 @@
 """6-DOF rigid-body quadrotor with motor lag and liquid slosh: pure core in plain floats.
 
 World NED (z down, ground at z = 0), body FRD, quaternion [w, x, y, z] body -> world (Hamilton).
-State is a flat list of 21 floats (see the index constants). Equations (paper numbering):
+State is a flat list of 21 floats (see the index constants). Position and velocity are those of
+the airframe reference point O (its CG, where the IMU and GPS sit). Equations (paper numbering):
 - thrust F_i = c_T omega_i^2 along -z_body, with Eq. 14 loss of effectiveness alpha_i F_i + tau_i;
 - torques (Eq. 1): tau_roll = l(F2+F3-F1-F4), tau_pitch = l(F1+F3-F2-F4),
   tau_yaw = C_m(w1^2+w2^2-w3^2-w4^2) (CCW rotors 1, 2 push the body CW = +yaw in FRD);
-- Newton-Euler J w' = tau - w x (J w) + tau_gyro, tau_gyro = -w x (J_m Omega_g e_z),
-  Omega_g = -w1-w2+w3+w4 -> roll -q J_m Omega_g, pitch +p J_m Omega_g (Eq. 2's rotor terms);
-- translation (Eq. 3): v' = R a_sf + g e_z, a_sf = (thrust + liquid reaction)/m_total;
-- motor lag omega' = (omega_ss - omega)/T_m; slosh per slosh.py, driven by the specific force at
-  the tank, a_sf + alpha x r_t + w x (w x r_t) (alpha from the torques without the slosh reaction;
-  the neglected loop term is O(m1 |r_t|^2 / J), ~3 % with 8 kg, see docs/plant.md).
-Liquid: total mass m + m_L; its inertia as a point mass at r_t (parallel axis, full 3x3 J);
-torque r_t x (-m_L a_sf) + delta x (-m1 a_sf) (displaced weight) + r_s x (-m1 delta'') (reaction).
+- rotors' momentum h = J_m Omega_g e_z, Omega_g = -w1-w2+w3+w4: gyroscopic -w x h (Eq. 2's
+  -q J_m Omega_g roll, +p J_m Omega_g pitch) and, unless airframe.rotor_reaction_torque is
+  false (Eq. 2 as printed), the spin-up reaction -J_m dOmega_g/dt about z;
+- motor lag omega' = (omega_ss - omega)/T_m, held at 0 past the clip [0, omega_max];
+- no liquid: J w' = tau - w x (J w) (Eq. 2 by Newton-Euler), v' = R f + g e_z, f = thrust/m
+  (Eq. 3); f is the specific force at O, what the accelerometer reads;
+- liquid (slosh.py modes): Newton-Euler of the whole system written at O. Bodies: airframe
+  (m, J) at O, rigid liquid m0 = m_L - m1x - m1y at r_t, slosh masses m1x at r_t + dx e_x and
+  m1y at r_t + dy e_y on springs w_s^2 (damping zeta) along body x, y. With s_i their positions,
+  u_i their velocities relative to the body, b_i = w x (w x s_i) + 2 w x u_i, unknowns f (at O),
+  alpha = w', dx'', dy'':
+      sum m_i (f + alpha x s_i + b_i + e_i d_i'') = thrust
+      sum m_i s_i x (f + alpha x s_i + b_i + e_i d_i'') + J alpha + w x J w = tau
+      f_x + (alpha x s_x)_x + b_x,x + dx'' = -w_s^2 dx - 2 zeta w_s dx'   (likewise y)
+  Uniform gravity cancels in terms of f. Solved per call in closed form (see derivative).
+Liquid inertia at delta = 0 is the point mass m_L at r_t (parallel axis, full 3x3 J).
 """
 from __future__ import annotations
 
@@ -151,8 +160,31 @@ class QuadrotorModel:
         self.mass = self.af.mass_kg + self.liquid_kg
         self.J = tank_inertia(self.af.inertia_kg_m2, self.liquid_kg, self.tank_offset)
         self.Jinv = inverse3(self.J)
-        self.slosh: SloshParams = slosh_params(self.liquid_kg, self.tank_size[0], self.tank_size[1],
-                                               self.g, self.damping_ratio)
+        self.set_slosh(slosh_params(self.liquid_kg, self.tank_size[0], self.tank_size[1],
+                                    self.g, self.damping_ratio))
+
+    def set_slosh(self, sp: SloshParams) -> None:
+        """Use these slosh modes (set_liquid computes them from the tank) and precompute the
+        load-dependent constants of the coupled solve in ``derivative``."""
+        self.slosh = sp
+        act = sp.active
+        m1x = sp.x.mass_kg if act else 0.0
+        m1y = sp.y.mass_kg if act else 0.0
+        wx, wy = (sp.x.omega_rad_s, sp.y.omega_rad_s) if act else (0.0, 0.0)
+        rx, ry, rz = self.tank_offset
+        mL, M = self.liquid_kg, self.mass
+        J = self.J
+        # rigid liquid m0 = m_L - m1x - m1y at r_t; slosh masses at r_t + dx e_x, r_t + dy e_y
+        self._k = (mL, m1x, m1y, wx * wx, wy * wy, 2.0 * sp.damping_ratio * wx,
+                   2.0 * sp.damping_ratio * wy, rx, ry, rz, mL * rx, mL * ry, mL * rz,
+                   1.0 / (M - m1x), 1.0 / (M - m1y), 1.0 / M,
+                   (mL - m1x) * rz, -(mL - m1y) * rz,
+                   # J about the reference point at delta = 0 minus the slosh masses' k k^T
+                   # (k_x = r x e_x = (0, rz, -ry), k_y = r x e_y = (-rz, 0, rx))
+                   J[0] - m1y * rz * rz, J[4] - m1x * rz * rz,
+                   J[8] - m1x * ry * ry - m1y * rx * rx,
+                   J[1], J[2] + m1y * rz * rx, J[5] + m1x * rz * ry,
+                   J[0], J[4], J[8], J[1], J[2], J[5])
 
     # ------------------------------------------------------------------ core
     def motor_thrusts(self, w1: float, w2: float, w3: float, w4: float) -> tuple:
@@ -182,54 +214,96 @@ class QuadrotorModel:
             dw1, dw2, dw3, dw4 = (_clip_rate(w1, dw1, wmax), _clip_rate(w2, dw2, wmax),
                                   _clip_rate(w3, dw3, wmax), _clip_rate(w4, dw4, wmax))
         H = self.j_m * (-w1 - w2 + w3 + w4)                               # J_m Omega_g
-        if self.rotor_reaction:     # -dh/dt of the rotors' momentum h = J_m Omega_g e_z
-            tz -= self.j_m * (-dw1 - dw2 + dw3 + dw4)
         tx -= q * H                                                       # Eq. 2 roll term
         ty += p * H                                                       # Eq. 2 pitch term
-        J00, J01, J02, J10, J11, J12, J20, J21, J22 = self.J
-        hx = J00 * p + J01 * q + J02 * r
-        hy = J10 * p + J11 * q + J12 * r
-        hz = J20 * p + J21 * q + J22 * r
-        tx -= q * hz - r * hy                                             # -w x (J w)
-        ty -= r * hx - p * hz
-        tz -= p * hy - q * hx
-        M = self.mass
-        az = -thrust / M            # specific force from thrust, body z
-        ax = ay = 0.0
-        i00, i01, i02, i10, i11, i12, i20, i21, i22 = self.Jinv
+        if self.rotor_reaction:     # -dh/dt of the rotors' momentum h = J_m Omega_g e_z
+            tz -= self.j_m * (-dw1 - dw2 + dw3 + dw4)
         ddx = ddy = 0.0
-        sp = self.slosh
-        if sp.active:
-            rx, ry, rz = self.tank_offset
-            m1x, m1y = sp.x.mass_kg, sp.y.mass_kg
-            wx, wy = sp.x.omega_rad_s, sp.y.omega_rad_s
-            zeta = sp.damping_ratio
-            # displaced weight under specific force (0, 0, az): r x (0, 0, f) = (ry f, -rx f, 0)
-            f = -sp.liquid_kg * az
-            tx += ry * f
-            ty -= rx * f
-            ty -= dx * (-m1x * az)
-            tx += dy * (-m1y * az)
-            # specific force at the tank: a_sf + alpha0 x r + w x (w x r)
-            al_x = i00 * tx + i01 * ty + i02 * tz
-            al_y = i10 * tx + i11 * ty + i12 * tz
-            al_z = i20 * tx + i21 * ty + i22 * tz
-            cx, cy, cz = q * rz - r * ry, r * rx - p * rz, p * ry - q * rx
-            sx = (al_y * rz - al_z * ry) + (q * cz - r * cy)
-            sy = (al_z * rx - al_x * rz) + (r * cx - p * cz)
-            ddx = -2.0 * zeta * wx * dvx - wx * wx * dx - sx
-            ddy = -2.0 * zeta * wy * dvy - wy * wy * dy - sy
-            fx, fy = -m1x * ddx, -m1y * ddy        # reaction of the sloshing masses on the tank
-            # torque of (fx,0,0) at (rx+dx, ry, rz) and of (0,fy,0) at (rx, ry+dy, rz)
-            tx += -rz * fy
-            ty += rz * fx
-            tz += -ry * fx + rx * fy
-            ax, ay = fx / M, fy / M
-        dp = i00 * tx + i01 * ty + i02 * tz
-        dq = i10 * tx + i11 * ty + i12 * tz
-        dr = i20 * tx + i21 * ty + i22 * tz
+        if self.liquid_kg <= 0.0:
+            # airframe alone, reference point = CG: J w' = tau - w x (J w) (Eq. 2), f = thrust/m
+            J00, J01, J02, J10, J11, J12, J20, J21, J22 = self.J
+            hx = J00 * p + J01 * q + J02 * r
+            hy = J10 * p + J11 * q + J12 * r
+            hz = J20 * p + J21 * q + J22 * r
+            tx -= q * hz - r * hy
+            ty -= r * hx - p * hz
+            tz -= p * hy - q * hx
+            i00, i01, i02, i10, i11, i12, i20, i21, i22 = self.Jinv
+            dp = i00 * tx + i01 * ty + i02 * tz
+            dq = i10 * tx + i11 * ty + i12 * tz
+            dr = i20 * tx + i21 * ty + i22 * tz
+            ax = ay = 0.0
+            az = -thrust / self.mass
+        else:
+            # Newton-Euler of the whole system (airframe, rigid liquid, two slosh masses) written
+            # at the airframe reference point O. Unknowns: specific force f at O (body), alpha,
+            # slosh accelerations. Gravity is uniform, so it drops out in terms of f.
+            #   sum m_i (f + alpha x s_i + b_i + e_i dd_i) = thrust            (linear)
+            #   sum s_i x m_i (...) + J_a alpha + w x J_a w = tau               (angular at O)
+            #   f_x + (alpha x s)_x + b_x + ddx = -ws^2 dx - 2 zeta ws dvx       (each slosh mass)
+            # b_i = w x (w x s_i) + 2 w x u_i. ddx, ddy are eliminated analytically (one scalar
+            # per axis), f by the diagonal block, leaving a symmetric 3x3 Schur system for alpha.
+            (mL, m1x, m1y, wx2, wy2, cx, cy, rx, ry, rz, mrx, mry, mrz, d0, d1, d2, a01, a10,
+             b00, b11, b22, b01, b02, b12, j00, j11, j22, j01, j02, j12) = self._k
+            Sx, Sy, Sz = mrx + m1x * dx, mry + m1y * dy, mrz     # first mass moment about O
+            sx1, sy1 = rx + dx, ry + dy                          # slosh masses' moving coords
+            Ux, Uy = m1x * dvx, m1y * dvy                        # their relative momentum
+            # inertia about O of everything at the current delta
+            ex, ey = m1x * dx, m1y * dy
+            Jxx = j00 + ey * (2.0 * ry + dy)
+            Jyy = j11 + ex * (2.0 * rx + dx)
+            Jzz = j22 + ey * (2.0 * ry + dy) + ex * (2.0 * rx + dx)
+            Jxy = j01 - ex * ry - ey * rx
+            Jxz = j02 - ex * rz
+            Jyz = j12 - ey * rz
+            hx = Jxx * p + Jxy * q + Jxz * r
+            hy = Jxy * p + Jyy * q + Jyz * r
+            hz = Jxz * p + Jyz * q + Jzz * r
+            w2 = p * p + q * q + r * r
+            # slosh generalised forces: spring, damper, centrifugal along the mass's axis
+            Qx = -wx2 * dx - cx * dvx - (p * (p * sx1 + q * ry + r * rz) - w2 * sx1)
+            Qy = -wy2 * dy - cy * dvy - (q * (p * rx + q * sy1 + r * rz) - w2 * sy1)
+            # angular right-hand side: tau - w x (J_O w) - Coriolis moment - k Q
+            g1, g2 = 2.0 * Ux, 2.0 * Uy
+            t0 = tx - (q * hz - r * hy) + g1 * (q * ry + r * rz) - g2 * p * sy1 + m1y * Qy * rz
+            t1 = ty - (r * hx - p * hz) - g1 * q * sx1 + g2 * (p * rx + r * rz) - m1x * Qx * rz
+            t2 = (tz - (p * hy - q * hx) - g1 * r * sx1 - g2 * r * sy1
+                  + m1x * Qx * ry - m1y * Qy * rx)
+            # linear right-hand side: thrust - w x (w x S) - 2 w x U - m1 Q e
+            cSx, cSy, cSz = q * Sz - r * Sy, r * Sx - p * Sz, p * Sy - q * Sx
+            e0 = d0 * (-(q * cSz - r * cSy) + 2.0 * r * Uy - m1x * Qx)
+            e1 = d1 * (-(r * cSx - p * cSz) - 2.0 * r * Ux - m1y * Qy)
+            e2 = d2 * (-thrust - (p * cSy - q * cSx) - 2.0 * (p * Uy - q * Ux))
+            # coupling block (f rows, alpha columns); diagonal is zero
+            a02, a12, a20, a21 = m1x * ry - Sy, Sx - m1y * rx, Sy, -Sx
+            K00 = b00 + ey * (2.0 * ry + dy) - d1 * a10 * a10 - d2 * a20 * a20
+            K11 = b11 + ex * (2.0 * rx + dx) - d0 * a01 * a01 - d2 * a21 * a21
+            K22 = (b22 + ey * (2.0 * ry + dy) + ex * (2.0 * rx + dx)
+                   - d0 * a02 * a02 - d1 * a12 * a12)
+            K01 = b01 - ex * ry - ey * rx - d2 * a20 * a21
+            K02 = b02 - ex * rz - d1 * a10 * a12
+            K12 = b12 - ey * rz - d0 * a01 * a02
+            h0 = t0 - a10 * e1 - a20 * e2
+            h1 = t1 - a01 * e0 - a21 * e2
+            h2 = t2 - a02 * e0 - a12 * e1
+            c00 = K11 * K22 - K12 * K12
+            c01 = K02 * K12 - K01 * K22
+            c02 = K01 * K12 - K02 * K11
+            c11 = K00 * K22 - K02 * K02
+            c12 = K01 * K02 - K00 * K12
+            c22 = K00 * K11 - K01 * K01
+            inv = 1.0 / (K00 * c00 + K01 * c01 + K02 * c02)
+            dp = (c00 * h0 + c01 * h1 + c02 * h2) * inv
+            dq = (c01 * h0 + c11 * h1 + c12 * h2) * inv
+            dr = (c02 * h0 + c12 * h1 + c22 * h2) * inv
+            ax = e0 - d0 * (a01 * dq + a02 * dr)
+            ay = e1 - d1 * (a10 * dp + a12 * dr)
+            az = e2 - d2 * (a20 * dp + a21 * dq)
+            if self.slosh.active:
+                ddx = Qx - ax - (rz * dq - ry * dr)
+                ddy = Qy - ay - (rx * dr - rz * dp)
         self.last_specific_force = (ax, ay, az)
-        # body -> world rotation of the specific force, plus gravity (Eq. 3)
+        # body -> world rotation of the specific force at O, plus gravity (Eq. 3)
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
         r01 = 2.0 * (qx * qy - qw * qz)
         r02 = 2.0 * (qx * qz + qw * qy)

@@ -1,11 +1,12 @@
 """Liquid load: slosh mode numbers, static tilt tan = a/g, coupling, bounds, spraying."""
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
 from sitl_plant.airframe import load_airframe
-from sitl_plant.dynamics import DVX, DX, P, VX, W1, QuadrotorModel, initial_state
+from sitl_plant.dynamics import DVX, DVY, DX, DY, P, VX, W1, QuadrotorModel, initial_state
 from sitl_plant.scenario import scenario_from_mapping
 from sitl_plant.slosh import (clamp_bounce, fill_height, pendulum_length, slosh_accel,
                               slosh_params, static_displacement, surface_tilt)
@@ -94,20 +95,46 @@ def test_inertia_includes_liquid_as_point_mass_at_tank():
     assert m.mass == pytest.approx(34.8)
 
 
+def _momentum_x(v):
+    """World-x momentum of airframe + liquid: M v_O + R (w x S + U), S = m_L r_t + (m1x dx, m1y dy, 0)."""
+    x, m = v._x, v.model
+    m1x, m1y = m.slosh.x.mass_kg, m.slosh.y.mass_kg
+    rx, ry, rz = m.tank_offset
+    S = (m.liquid_kg * rx + m1x * x[DX], m.liquid_kg * ry + m1y * x[DY], m.liquid_kg * rz)
+    p, q, r = x[P], x[P + 1], x[P + 2]
+    b = (q * S[2] - r * S[1] + m1x * x[DVX], r * S[0] - p * S[2] + m1y * x[DVY], p * S[1] - q * S[0])
+    w, qx, qy, qz = x[6:10]
+    row = (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - w * qz), 2 * (qx * qz + w * qy))
+    return v.total_mass * x[VX] + sum(a * c for a, c in zip(row, b)), row[2] * -sum(v.thrusts_n)
+
+
 def test_slosh_reaction_conserves_horizontal_momentum():
-    """Liquid released off-centre: M v_x + m1 delta_x' stays ~0 (the reaction is -m1 delta'')."""
+    """Liquid released off-centre in hover: the sloshing mass pushes the airframe back, and the
+    system's world-x momentum changes only by the impulse of the (slightly tilting) thrust."""
     v = loaded_airborne()
     v._x[DX] = 0.05
-    v.advance(0.1)
+    p0, f0 = _momentum_x(v)
+    impulse = 0.0
+    for _ in range(100):
+        v.advance(0.001)
+        p1, f1 = _momentum_x(v)
+        impulse += 0.5 * (f0 + f1) * 0.001
+        f0 = f1
     m1 = v.model.slosh.x.mass_kg
     s = v.state
     assert abs(s.slosh[2]) > 0.2                       # the liquid is moving
-    assert v.total_mass * s.vel_ned[0] + m1 * s.slosh[2] == pytest.approx(0.0, abs=0.02 * m1 * abs(s.slosh[2]))
+    assert v.total_mass * s.vel_ned[0] == pytest.approx(-m1 * s.slosh[2], rel=0.05)   # pushed back
+    assert p1 - p0 == pytest.approx(impulse, abs=1e-4 * m1 * abs(s.slosh[2]))
 
 
-def test_displaced_liquid_torque_equals_equivalent_pendulum():
-    """Liquid displaced forward by delta in a tank r_z below the CG: weight torque -m1 g delta plus the
-    spring reaction r_z m1 w^2 delta = m1 g delta (r_z - L_p)/L_p, i.e. a pendulum hung at r_z - L_p."""
+def test_displaced_liquid_at_release_solves_the_coupled_pitch_plane():
+    """Hover, level, at rest, liquid displaced forward by delta in a tank r_z below O. Unknowns
+    f_x, f_z (specific force at O), pitch alpha and delta''; S = (m1 delta, 0, m_L r_z):
+        M f_x + m_L r_z a + m1 d''                             = 0        (x momentum)
+        M f_z - m1 delta a                                     = -T       (z momentum)
+        m_L r_z f_x - m1 delta f_z + (J_O + m1 delta^2) a + m1 r_z d'' = 0  (pitch about O)
+        f_x + r_z a + d''                                       = -w^2 delta  (slosh mass)
+    J_O = 2.280 + m_L r_z^2. The displaced weight pitches the nose up (pivot below O)."""
     m = QuadrotorModel(AF, (0.0, 0.0, 0.15), (0.25, 0.25), 0.05, 8.0)
     x = initial_state((0.0, 0.0, -10.0))
     wh = AF.hover_speed_rad_s(34.8)
@@ -115,17 +142,20 @@ def test_displaced_liquid_torque_equals_equivalent_pendulum():
     delta = 0.05
     x[DX] = delta
     d = m.derivative(x, [wh] * 4)
-    m1, w, Jyy = m.slosh.x.mass_kg, m.slosh.x.omega_rad_s, 2.280 + 8.0 * 0.15 ** 2
-    alpha0 = -m1 * G * delta / Jyy                     # weight torque alone
-    dd = -w * w * delta - alpha0 * 0.15                # slosh driven by the tank's acceleration
-    assert d[DVX] == pytest.approx(dd, rel=1e-12)
-    tau = -m1 * G * delta + 0.15 * (-m1 * dd)
-    assert d[P + 1] == pytest.approx(tau / Jyy, rel=1e-12)
-    lp = pendulum_length(w, G)
-    # = pendulum, up to the tank-rotation drive alpha0 x r_t of the slosh (about 5 % here)
-    assert tau == pytest.approx(m1 * G * delta * (0.15 - lp) / lp, rel=0.06)
-    assert tau > 0.0       # pivot below the CG: forward liquid pitches the nose UP
-    assert d[VX] == pytest.approx(-m1 * dd / 34.8, rel=1e-12)
+    m1, w, rz, mL, M = m.slosh.x.mass_kg, m.slosh.x.omega_rad_s, 0.15, 8.0, 34.8
+    T = 34.8 * G
+    jo = 2.280 + mL * rz * rz
+    A = np.array([[M, 0.0, mL * rz, m1],
+                  [0.0, M, -m1 * delta, 0.0],
+                  [mL * rz, -m1 * delta, jo + m1 * delta ** 2, m1 * rz],
+                  [1.0, 0.0, rz, 1.0]])
+    fx, fz, alpha, dd = np.linalg.solve(A, [0.0, -T, 0.0, -w * w * delta])
+    assert d[DVX] == pytest.approx(dd, rel=1e-9)
+    assert d[P + 1] == pytest.approx(alpha, rel=1e-9)
+    assert d[VX] == pytest.approx(fx, rel=1e-9)
+    assert d[VX + 2] == pytest.approx(fz + G, rel=1e-9, abs=1e-12)
+    assert alpha > 0.0       # forward liquid below O pitches the nose UP
+    assert fx > 0.0          # the spring pulls the liquid back, the tank (and O) forward
 
 
 def test_roll_acceleration_sloshes_liquid_to_the_right_in_a_tank_below_cg():
