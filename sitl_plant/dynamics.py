@@ -174,14 +174,17 @@ class QuadrotorModel:
         rx, ry, rz = self.tank_offset
         mL, M = self.liquid_kg, self.mass
         J = self.J
+        a01, a10 = (mL - m1x) * rz, -(mL - m1y) * rz     # constant entries of the coupling block
         # rigid liquid m0 = m_L - m1x - m1y at r_t; slosh masses at r_t + dx e_x, r_t + dy e_y
         self._k = (mL, m1x, m1y, wx * wx, wy * wy, 2.0 * sp.damping_ratio * wx,
                    2.0 * sp.damping_ratio * wy, rx, ry, rz, mL * rx, mL * ry, mL * rz,
                    1.0 / (M - m1x), 1.0 / (M - m1y), 1.0 / M,
-                   (mL - m1x) * rz, -(mL - m1y) * rz,
+                   a01, a10,
                    # J about the reference point at delta = 0 minus the slosh masses' k k^T
-                   # (k_x = r x e_x = (0, rz, -ry), k_y = r x e_y = (-rz, 0, rx))
-                   J[0] - m1y * rz * rz, J[4] - m1x * rz * rz,
+                   # (k_x = r x e_x = (0, rz, -ry), k_y = r x e_y = (-rz, 0, rx)); the constant
+                   # parts of the Schur complement -d1 a10^2, -d0 a01^2 folded in
+                   J[0] - m1y * rz * rz - a10 * a10 / (M - m1y),
+                   J[4] - m1x * rz * rz - a01 * a01 / (M - m1x),
                    J[8] - m1x * ry * ry - m1y * rx * rx,
                    J[1], J[2] + m1y * rz * rx, J[5] + m1x * rz * ry,
                    J[0], J[4], J[8], J[1], J[2], J[5])
@@ -200,7 +203,16 @@ class QuadrotorModel:
         """dx/dt for state x with motor steady speeds wss (rad/s, faults already applied)."""
         (px, py, pz, vx, vy, vz, qw, qx, qy, qz, p, q, r,
          w1, w2, w3, w4, dx, dy, dvx, dvy) = x
-        F1, F2, F3, F4 = self.motor_thrusts(w1, w2, w3, w4)
+        # motor_thrusts inlined (hot path): Eq. 14 alpha F + tau, limited to [0, F_max]
+        ct, fm = self.c_t, self.f_max
+        a1, a2, a3, a4 = self.loe_alpha
+        o1, o2, o3, o4 = self.loe_offset_n
+        F1 = a1 * ct * w1 * w1 + o1
+        F2 = a2 * ct * w2 * w2 + o2
+        F3 = a3 * ct * w3 * w3 + o3
+        F4 = a4 * ct * w4 * w4 + o4
+        if not (0.0 <= F1 <= fm and 0.0 <= F2 <= fm and 0.0 <= F3 <= fm and 0.0 <= F4 <= fm):
+            F1, F2, F3, F4 = self.motor_thrusts(w1, w2, w3, w4)
         thrust = F1 + F2 + F3 + F4
         l = self.l
         tx = l * (F2 + F3 - F1 - F4)                                      # Eq. 1 u2
@@ -250,9 +262,10 @@ class QuadrotorModel:
             Ux, Uy = m1x * dvx, m1y * dvy                        # their relative momentum
             # inertia about O of everything at the current delta
             ex, ey = m1x * dx, m1y * dy
-            Jxx = j00 + ey * (2.0 * ry + dy)
-            Jyy = j11 + ex * (2.0 * rx + dx)
-            Jzz = j22 + ey * (2.0 * ry + dy) + ex * (2.0 * rx + dx)
+            jdx, jdy = ey * (2.0 * ry + dy), ex * (2.0 * rx + dx)
+            Jxx = j00 + jdx
+            Jyy = j11 + jdy
+            Jzz = j22 + jdx + jdy
             Jxy = j01 - ex * ry - ey * rx
             Jxz = j02 - ex * rz
             Jyz = j12 - ey * rz
@@ -276,11 +289,10 @@ class QuadrotorModel:
             e2 = d2 * (-thrust - (p * cSy - q * cSx) - 2.0 * (p * Uy - q * Ux))
             # coupling block (f rows, alpha columns); diagonal is zero
             a02, a12, a20, a21 = m1x * ry - Sy, Sx - m1y * rx, Sy, -Sx
-            K00 = b00 + ey * (2.0 * ry + dy) - d1 * a10 * a10 - d2 * a20 * a20
-            K11 = b11 + ex * (2.0 * rx + dx) - d0 * a01 * a01 - d2 * a21 * a21
-            K22 = (b22 + ey * (2.0 * ry + dy) + ex * (2.0 * rx + dx)
-                   - d0 * a02 * a02 - d1 * a12 * a12)
-            K01 = b01 - ex * ry - ey * rx - d2 * a20 * a21
+            K00 = b00 + jdx - d2 * a20 * a20
+            K11 = b11 + jdy - d2 * a21 * a21
+            K22 = b22 + jdx + jdy - d0 * a02 * a02 - d1 * a12 * a12
+            K01 = Jxy - d2 * a20 * a21
             K02 = b02 - ex * rz - d1 * a10 * a12
             K12 = b12 - ey * rz - d0 * a01 * a02
             h0 = t0 - a10 * e1 - a20 * e2
@@ -328,15 +340,15 @@ class QuadrotorModel:
     def rk4_step(self, x: List[float], h: float, wss: Sequence[float]) -> List[float]:
         """One classical RK4 step of length h (s); renormalises the quaternion, bounds slosh."""
         f = self.derivative
+        h2, h3, h6 = 0.5 * h, h / 3.0, h / 6.0
         k1 = f(x, wss)
-        x2 = [a + 0.5 * h * b for a, b in zip(x, k1)]
+        x2 = [a + h2 * b for a, b in zip(x, k1)]
         k2 = f(x2, wss)
-        x3 = [a + 0.5 * h * b for a, b in zip(x, k2)]
+        x3 = [a + h2 * b for a, b in zip(x, k2)]
         k3 = f(x3, wss)
         x4 = [a + h * b for a, b in zip(x, k3)]
         k4 = f(x4, wss)
-        h6 = h / 6.0
-        y = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        y = [a + h6 * (b1 + b4) + h3 * (b2 + b3) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
         n = math.sqrt(y[QW] ** 2 + y[QX] ** 2 + y[QY] ** 2 + y[QZ] ** 2)
         y[QW] /= n
         y[QX] /= n
