@@ -70,7 +70,7 @@ class VehicleState:
     rates_frd: tuple         # (p, q, r) rad/s
     omega_motor: tuple       # rad/s, motors 1..4
     slosh: tuple             # (delta_x, delta_y, rate_x, rate_y) m, m/s in FRD
-    accel_frd: tuple         # specific force, m/s^2 (what an accelerometer at the CG reads)
+    accel_frd: tuple         # specific force at the airframe point O (what its accelerometer reads)
 
     @property
     def euler(self) -> tuple:
