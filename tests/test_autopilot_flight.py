@@ -112,3 +112,26 @@ def test_loiter_holds_position_and_land_mode_lands():
 def test_disarmed_motors_are_off():
     rig = Rig()
     assert rig.fc.step(0.0, DT, (1, 0, 0, 0), (0, 0, 0), (0, 0, 0), (0, 0, 0), True, 26.8) == [0.0] * 4
+
+
+def test_hover_then_30deg_yaw_step_settles_with_rotor_reaction():
+    """The plant's rotor spin-up reaction (on by default) makes yaw respond at once; the PX4-like
+    yaw loop must still settle without oscillation and without disturbing altitude or tilt."""
+    rig = Rig()
+    assert rig.af.rotor_reaction_torque
+    rig.take_off_offboard()
+    t0, yaw_sp, peak, late, worst_z, worst_tilt = rig.v.t, math.radians(30), 0.0, [], 0.0, 0.0
+    while rig.v.t < t0 + 6.0:
+        t = rig.v.t
+        rig.fc.on_attitude_setpoint(t, AttitudeSetpoint(from_euler(0.0, 0.0, yaw_sp), None,
+                                                        rig.altitude_thrust(-2.0), int(t * 1000)))
+        rig.step()
+        s = rig.v.state
+        peak = max(peak, s.yaw)
+        worst_z = max(worst_z, abs(s.pos_ned[2] + 2.0))
+        worst_tilt = max(worst_tilt, abs(s.roll), abs(s.pitch))
+        if rig.v.t > t0 + 5.0:
+            late.append(s.yaw)
+    assert peak < yaw_sp * 1.1                                   # < 10 % overshoot
+    assert all(abs(y - yaw_sp) < math.radians(1.5) for y in late)
+    assert worst_z < 0.05 and worst_tilt < math.radians(1.0)
