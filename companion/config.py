@@ -125,6 +125,20 @@ def _ge0(v):
     return None if v >= 0 else f"must be >= 0, got {v!r}"
 
 
+def _whole_ms_period(v):
+    """loop.rate_hz: the wire stamps state samples in whole milliseconds (ATTITUDE time_boot_ms),
+    so a period that is not a whole number of ms gives dt jitter (400 Hz: 2, 3, 2, 3 ms) and,
+    above 1 kHz, two samples with one stamp (lockstep would accept the previous setpoint)."""
+    if not 1.0 <= v <= 1000.0:
+        return f"must be in [1, 1000] Hz, got {v!r}"
+    n = 1000.0 / v
+    if abs(n - round(n)) > 1e-4 * n:        # 333.33 passes for 1000/3
+        lo, hi = math.floor(n), math.ceil(n)
+        return (f"must be 1000/N Hz for a whole N (samples are stamped in whole ms); {v:g} Hz is a "
+                f"{n:g} ms period: use {1000.0 / lo:.6g} or {1000.0 / hi:.6g} Hz")
+    return None
+
+
 def _one_of(choices):
     def check(v):
         return None if v in choices else f"must be one of {', '.join(choices)}, got {v!r}"
@@ -163,7 +177,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "link.link_loss_s": _gt0,
     "link.offboard_prestream_s": _ge0,
     "link.stream_rate_hz": _ge0,
-    "loop.rate_hz": _between(1.0, 10000.0),
+    "loop.rate_hz": _whole_ms_period,
     "loop.mode": _one_of(LOOP_MODES),
     "loop.spin_s": _between(0.0, 0.01),
     "loop.deadline_fraction": _gt0,

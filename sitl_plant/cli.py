@@ -28,6 +28,22 @@ def _positive(text: str) -> float:
     return v
 
 
+def _tick_rate(text: str) -> float:
+    """--rate-hz: 1000/N Hz for a whole N, returned exact. Every message carries its tick's time
+    in whole ms (time_boot_ms), so another period would stamp jittered or repeated times
+    (400 Hz: 2, 3, 2, 3 ms; 2 kHz: two ticks per stamp, and lockstep would accept a stale
+    setpoint). Physics finer than 1 ms is the airframe's max_step_s, not the tick."""
+    v = _positive(text)
+    n = 1000.0 / v
+    if v > 1000.0 or abs(n - round(n)) > 1e-4 * n:
+        lo, hi = max(math.floor(n), 1), max(math.ceil(n), 1)
+        alt = f"{1000.0 / lo:.6g}" if lo == hi else f"{1000.0 / lo:.6g} or {1000.0 / hi:.6g}"
+        raise argparse.ArgumentTypeError(
+            f"must be 1000/N Hz for a whole N (ticks are stamped in whole ms); {v:g} Hz is a "
+            f"{n:g} ms tick: use {alt} Hz")
+    return 1000.0 / round(n)
+
+
 def _non_negative(text: str) -> float:
     try:
         v = float(text)
@@ -47,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
                        help="wait for the companion's setpoint at every state sample (default)")
     clock.add_argument("--realtime", dest="lockstep", action="store_false", help="pace by the wall clock")
-    r.add_argument("--rate-hz", type=_positive, default=1000.0, help="ticks per simulated second (default 1000)")
+    r.add_argument("--rate-hz", type=_tick_rate, default=1000.0,
+                   help="ticks per simulated second, 1000/N for a whole N (default 1000)")
     r.add_argument("--connect", default=mav.DEFAULT_CONNECT, help="pymavlink connection string")
     r.add_argument("--duration", type=_non_negative, default=None,
                    help="simulated seconds to run (default: the scenario's duration_s; 0 = until stopped)")

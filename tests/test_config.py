@@ -60,8 +60,19 @@ def test_dotted_overrides_win_over_the_file(tmp_path):
     assert cfg.get("loop.rate_hz") == 500.0 and cfg.get("log.dir") == "elsewhere"
 
 
+@pytest.mark.parametrize("rate", [1000, 500, 1000 / 3, 333.33, 250, 200, 125, 100, 50, 1])
+def test_loop_rates_with_a_whole_ms_period_are_accepted(rate):
+    assert parse_config({"loop": {"rate_hz": rate}}).get("loop.rate_hz") == rate
+
+
 @pytest.mark.parametrize("user, message", [
-    ({"loop": {"rate_hz": -1}}, "loop.rate_hz: must be in [1.0, 10000.0], got -1.0"),
+    ({"loop": {"rate_hz": -1}}, "loop.rate_hz: must be in [1, 1000] Hz, got -1.0"),
+    ({"loop": {"rate_hz": 2000}}, "loop.rate_hz: must be in [1, 1000] Hz, got 2000.0"),
+    ({"loop": {"rate_hz": 400}}, "loop.rate_hz: must be 1000/N Hz for a whole N (samples are stamped in "
+                                 "whole ms); 400 Hz is a 2.5 ms period: use 500 or 333.333 Hz"),
+    ({"vehicle": {"mixer": {"output_range": [2000, 1000]}}},
+     "vehicle.mixer.output_range: throttle-1 value must exceed the throttle-0 one"),
+    ({"attitude": {"observer_input": "guess"}}, "attitude.observer_input: must be one of ['motors', 'command']"),
     ({"loop": {"mode": "fast"}}, "loop.mode: must be one of lockstep, realtime, got 'fast'"),
     ({"loop": {"rat_hz": 1}}, "loop.rat_hz: unknown key"),
     ({"lop": {}}, "lop: unknown key"),

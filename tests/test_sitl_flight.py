@@ -238,3 +238,22 @@ def test_bad_cli_exits_2(args):
     p = subprocess.run([sys.executable, "-m", "sitl_plant"] + args, capture_output=True, text=True, timeout=20)
     assert p.returncode == 2
     assert "error" in p.stderr
+
+
+@pytest.mark.parametrize("text, message", [
+    ("400", "400 Hz is a 2.5 ms tick: use 500 or 333.333 Hz"),
+    ("2000", "2000 Hz is a 0.5 ms tick: use 1000 Hz"), ("0", "must be a positive number")])
+def test_tick_rates_without_a_whole_ms_period_are_refused(text, message):
+    """Ticks are stamped in whole ms (time_boot_ms): other periods would jitter or repeat stamps."""
+    from sitl_plant.cli import build_parser
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["run", "--rate-hz", text])
+    p = subprocess.run([sys.executable, "-m", "sitl_plant", "run", "--rate-hz", text],
+                       capture_output=True, text=True, timeout=20)
+    assert p.returncode == 2 and message in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("text, rate", [("1000", 1000.0), ("333.33", 1000.0 / 3), ("250", 250.0)])
+def test_tick_rates_snap_to_a_whole_ms_period(text, rate):
+    from sitl_plant.cli import build_parser
+    assert build_parser().parse_args(["run", "--rate-hz", text]).rate_hz == rate
