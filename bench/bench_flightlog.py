@@ -1,6 +1,6 @@
 """Flight-log speed figures: caller-side cost per call (us) and the writer's sustained rate.
 
-    /work/venv/bin/python bench/bench_flightlog.py [--calls N]
+    python bench/bench_flightlog.py [--calls N]
 
 1. Caller cost: N calls of each logging method with the queue large enough that nothing drops;
    the time is what the control loop pays (the writer thread runs concurrently, as in flight).

@@ -1,7 +1,7 @@
 """Lockstep speed: fly a hover against `python -m sitl_plant run --lockstep` in a separate process
 and print simulated seconds per wall second (and the plant's own figure).
 
-    /work/venv/bin/python bench/bench_lockstep.py [--sim-s 10] [--attitude-us 1000 4000] [--rate-hz 1000]
+    python bench/bench_lockstep.py [--sim-s 10] [--attitude-us 1000 4000] [--rate-hz 1000]
 
 --attitude-us sets ATTITUDE/LOCAL_POSITION_NED intervals: 1000 at 1 kHz = one exchange per physics tick.
 """

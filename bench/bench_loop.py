@@ -6,7 +6,7 @@ compute = snapshot -> mission -> position -> attitude -> encode+send (the log ca
 Part 2 (--sitl): a real `companion sitl --mission hover-step --scenario hover` flight per
 controller (plant as a separate process, lockstep), printing its own timing line.
 
-    /work/venv/bin/python bench/bench_loop.py [--steps 5000] [--rate-hz 1000] [--sitl]
+    python bench/bench_loop.py [--steps 5000] [--rate-hz 1000] [--sitl]
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Bench of the bare plant physics: µs per advance(1 ms) step, simulated s per wall s.
 
-Run: /work/venv/bin/python bench/bench_plant.py [--seconds 5]
+Run: python bench/bench_plant.py [--seconds 5]
 Prints figures only (no assertions). Median of 3 runs.
 """
 from __future__ import annotations

@@ -7,7 +7,7 @@ Compares adrc (ESO only) against the network variants with online adaptation, ea
 (q < 1) and the classical (q = 1, NNESO) update, at the configured step and a larger classical step.
 Controller settings come from companion/default.yaml (attitude.ladrc, network), overridden per row.
 
-Run: /work/venv/bin/python bench/compare_fusion.py [--seconds 12] [--rate 1000] [--seeds 3]
+Run: python bench/compare_fusion.py [--seconds 12] [--rate 1000] [--seeds 3]
 """
 from __future__ import annotations
 

@@ -51,7 +51,7 @@ class Airframe:
     yaw_torque_limit_nm: float    # k_y, N m
     max_thrust_n: float           # K, N (one motor, full throttle)
     max_step_s: float             # RK4 substep limit, s
-    rotor_reaction_torque: bool = True   # -J_m dOmega_g/dt about body z (False: Eq. 2 as printed)
+    rotor_reaction_torque: bool   # -J_m dOmega_g/dt about body z (False: Eq. 2 as printed)
 
     # ---- derived (computed, never typed) ----
     @property
