@@ -227,10 +227,9 @@ class FlightLoop:
             else:
                 g = self.ground
                 was_on_ground = g.on_ground
-                on_ground = g.update(s.landed_flag, s.pos_ned[2], s.vel_ned[2], phase == "land")
-                if on_ground != was_on_ground:
-                    self._event(t, "INFO", f"{'touchdown' if on_ground else 'lift-off'} at mission "
-                                           f"time {tm:.2f} s")
+                on_ground = g.update(s.landed_flag, s.pos_ned[2], s.vel_ned[2])
+                if was_on_ground and not on_ground:
+                    self._event(t, "INFO", f"lift-off at mission time {tm:.2f} s")
                 att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt, on_ground)
                 if self.controller is not None:
                     if self.motor_model is not None:

@@ -17,33 +17,34 @@ T = 0.001
 # ----------------------------------------------------------------------------- ground contact
 def test_ground_until_the_land_detector_clears():
     g = GroundContact(start_down_m=0.0)
-    assert g.update(True, 0.0, 0.0, landing=False)
-    assert g.update(True, -0.5 * LIFTOFF_HEIGHT_M, 0.0, landing=False)     # on its legs, light
-    assert not g.update(False, 0.0, 0.0, landing=False)
+    assert g.update(True, 0.0, 0.0)
+    assert g.update(True, -0.5 * LIFTOFF_HEIGHT_M, 0.0)     # on its legs, light
+    assert not g.update(False, 0.0, 0.0)
 
 
 @pytest.mark.parametrize("landed_flag", [True, None])
 def test_kinematic_liftoff_does_not_wait_for_the_land_detector(landed_flag):
     g = GroundContact(start_down_m=-0.3)            # mission started on a 30 cm platform
-    assert g.update(landed_flag, -0.3 - 0.9 * LIFTOFF_HEIGHT_M, 0.0, False)
-    assert not g.update(landed_flag, -0.3 - 1.1 * LIFTOFF_HEIGHT_M, 0.0, False)
+    assert g.update(landed_flag, -0.3 - 0.9 * LIFTOFF_HEIGHT_M, 0.0)
+    assert not g.update(landed_flag, -0.3 - 1.1 * LIFTOFF_HEIGHT_M, 0.0)
     g = GroundContact()
-    assert g.update(landed_flag, 0.0, -0.9 * LIFTOFF_CLIMB_MPS, False)
-    assert not g.update(landed_flag, 0.0, -1.1 * LIFTOFF_CLIMB_MPS, False)
+    assert g.update(landed_flag, 0.0, -0.9 * LIFTOFF_CLIMB_MPS)
+    assert not g.update(landed_flag, 0.0, -1.1 * LIFTOFF_CLIMB_MPS)
 
 
 def test_nan_position_keeps_ground_until_the_autopilot_says_otherwise():
     g = GroundContact()
-    assert g.update(True, math.nan, math.nan, False)
-    assert not g.update(False, math.nan, math.nan, False)
+    assert g.update(True, math.nan, math.nan)
+    assert not g.update(False, math.nan, math.nan)
 
 
-def test_touchdown_only_while_landing_and_only_on_the_autopilots_word():
+def test_no_hold_after_lift_off_whatever_the_land_detector_says():
+    """A faulted vehicle light on its legs while landing: the land detector flickers, and a hold
+    would throw the fault estimate away mid-landing."""
     g = GroundContact()
-    g.update(False, -1.0, 0.0, False)
-    assert not g.update(True, 0.0, 0.0, landing=False)   # stale flag just after lift-off
-    assert not g.update(None, 0.0, 0.0, landing=True)    # no word from the land detector
-    assert g.update(True, 0.0, 0.0, landing=True)
+    assert not g.update(False, -1.0, 0.0)
+    for flag in (True, False, True, None, True):
+        assert not g.update(flag, 0.0, 0.0)
 
 
 # ----------------------------------------------------------------------------- attitude hold
