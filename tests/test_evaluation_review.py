@@ -16,6 +16,9 @@ def write(path, roll_err_deg=2.0, n=50, close=True):
         w.timing(t, 0.01, 0.002, 0)
     w.event(0.2, "WARNING", "motor 3 bias fault")
     w.event(0.3, "INFO", "mode OFFBOARD")
+    # not faults: "default" contains "fault"; an INFO event is no fault report
+    w.event(0.0, "INFO", "companion start: network untrained (default centres, zero weights)")
+    w.event(0.4, "INFO", "faults scheduled: none")
     if close:
         w.close()
     return w
@@ -38,8 +41,17 @@ def test_results_table_fixed_width_rows(tmp_path):
     # columns line up: every numeric field ends where its header ends
     end = head.index("rms_roll_deg") + len("rms_roll_deg")
     assert good_row[:end].endswith("2.000") and bad_row[:end].endswith("-")
-    assert bad_row.endswith("NO (tilt)") and "a-very-long~" in bad_row
+    assert bad_row.endswith("NO (tilt)") and " a-very-long-controller-name " in bad_row
+    assert "~" not in text                                   # no name is cut
     assert len(good_row[: head.index("in_control")]) == len(bad_row[: head.index("in_control")])
+
+
+def test_results_table_keeps_long_scenario_names(tmp_path):
+    write(tmp_path / "a.mcap")
+    m = flight_metrics(open_log(tmp_path / "a.mcap"))
+    text = results_table([dict(m, scenario="scenario3_negative_bias"), m])
+    assert text.splitlines()[2].split()[0] == "scenario3_negative_bias"
+    assert text.splitlines()[3].split()[0] == "scenario3"
 
 
 def test_review_of_a_complete_log(tmp_path):

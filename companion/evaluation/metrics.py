@@ -18,8 +18,11 @@ Definitions (docs/flightlog.md):
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
+
+from companion.flightlog.schemas import LOG_LEVELS
 
 # Verdict thresholds and phase names (the mission's phases: companion/control/mission.py).
 MAX_TILT_DEG = 60.0
@@ -29,7 +32,20 @@ GROUND_BAND_M = 0.10
 PATH_PHASES = ("path",)
 POS_CHECK_PHASES = ("takeoff", "path")
 IGNORED_PHASES = ("idle", "done")  # idle: the pre-arm setpoint stream on the ground
-FAULT_WORDS = ("fault", "failsafe", "failure")  # an event mentioning one is a fault event
+# A fault event: level WARNING or worse, and one of these as a whole word ("default" is not).
+FAULT_WORDS = ("fault", "failsafe", "failure")
+_FAULT_RE = re.compile(r"\b(?:%s)s?\b" % "|".join(FAULT_WORDS), re.IGNORECASE)
+FAULT_MIN_LEVEL = LOG_LEVELS["WARNING"]
+
+
+def is_fault_event(level, text: str) -> bool:
+    """True for an event that reports a fault: WARNING or worse and naming a fault, failure or
+    failsafe as a word (the plant's "SIM: motor 2 fault gain ...", the autopilot's "Failsafe: ...")."""
+    try:
+        level = int(level)
+    except (TypeError, ValueError):
+        return False
+    return level >= FAULT_MIN_LEVEL and _FAULT_RE.search(text or "") is not None
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -153,7 +169,7 @@ def flight_metrics(log) -> dict:
     events = list(log.messages("/events"))
     m["events"] = len(events)
     m["fault_events"] = [(t, e.get("message", "")) for t, e in events
-                         if any(w in e.get("message", "").lower() for w in FAULT_WORDS)]
+                         if is_fault_event(e.get("level"), e.get("message", ""))]
 
     tm = log.arrays("/timing", ["compute_s", "period_s", "missed"])
     m["timing_samples"] = len(tm["t"])

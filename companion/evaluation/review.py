@@ -45,10 +45,14 @@ def results_table(rows: Iterable[Mapping]) -> str:
     """Fixed-width table of flight_metrics() rows; angles in deg, position in m.
     Columns: scenario, controller, RMS roll/pitch error, max roll/pitch error, position RMS
     error (path phase), max tilt, in control."""
-    head = " ".join(_cell(h, w, "s") if f == "s" else h.rjust(w) for h, _, w, f in _COLUMNS)
+    rows = list(rows)
+    # text columns widen to their longest value: a name is never cut
+    cols = [(h, k, max([w] + [len(str(r.get(k))) for r in rows]) if f == "s" else w, f)
+            for h, k, w, f in _COLUMNS]
+    head = " ".join(_cell(h, w, "s") if f == "s" else h.rjust(w) for h, _, w, f in cols)
     lines = [head + "  in_control", "-" * (len(head) + 12)]
     for row in rows:
-        cells = " ".join(_cell(row.get(k), w, f) for _, k, w, f in _COLUMNS)
+        cells = " ".join(_cell(row.get(k), w, f) for _, k, w, f in cols)
         lines.append(f"{cells}  {_verdict(row)}")
     return "\n".join(lines)
 
