@@ -47,6 +47,16 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _non_negative_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be >= 0 (0 = the whole mission), got {text!r}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     from companion.config import CONTROLLERS, MISSIONS, OUTPUT_MODES
     p = _Parser(prog="companion", description="FRBFNN-ADRC companion flight service")
@@ -57,8 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--output", choices=OUTPUT_MODES, help="torque or attitude setpoints")
         sp.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
         sp.add_argument("--log-dir", metavar="DIR", help="where the MCAP flight log goes")
-        sp.add_argument("--duration", type=_positive_float, metavar="S",
-                        help="stop after S vehicle seconds of mission")
+        sp.add_argument("--duration", type=_non_negative_float, metavar="S",
+                        help="land after S vehicle seconds of mission (0: fly the whole mission)")
         sp.add_argument("--mission", choices=MISSIONS, help="paper (~90 s) or hover-step (~15 s)")
         sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
 
@@ -86,7 +96,7 @@ _OPTION_KEYS = (("controller", "controller.name"), ("output", "output.mode"), ("
 
 
 def _overrides(args) -> dict:
-    return {key: getattr(args, opt) for opt, key in _OPTION_KEYS if getattr(args, opt)}
+    return {key: getattr(args, opt) for opt, key in _OPTION_KEYS if getattr(args, opt) is not None}
 
 
 def network_status(cfg) -> str:
@@ -318,6 +328,21 @@ def _load(args, extra: dict):
     return load_config(args.config, {**_overrides(args), **extra})
 
 
+def scenario_label(scenario: str) -> str:
+    """The name a flight log and its table row carry: a shipped scenario's name as given, a
+    scenario YAML file's own `name:` (the file stem if it has none or cannot be read; the plant
+    reports what is wrong with it)."""
+    p = Path(scenario)
+    if p.suffix.lower() not in (".yaml", ".yml") or not p.is_file():
+        return scenario
+    import yaml
+    try:
+        name = (yaml.safe_load(p.read_text(encoding="utf-8")) or {}).get("name")
+    except (OSError, ValueError, AttributeError, yaml.YAMLError):
+        name = None
+    return name if isinstance(name, str) and name.strip() else p.stem
+
+
 def cmd_sitl(args) -> int:
     from companion.link import CompanionLink, ConnectionSpec
     cfg = _load(args, {"loop.mode": "lockstep"})
@@ -343,7 +368,7 @@ def cmd_sitl(args) -> int:
     code = EXIT_FLIGHT_FAILED
     try:
         link.start()
-        flight = Flight(cfg, args.scenario, link, plant, plant_log, args.plant_timeout)
+        flight = Flight(cfg, scenario_label(args.scenario), link, plant, plant_log, args.plant_timeout)
         code = flight.fly()
         if flight.plant_died and plant.returncode == EXIT_BAD_INPUT:
             code = EXIT_BAD_INPUT

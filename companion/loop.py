@@ -149,6 +149,7 @@ class FlightLoop:
         self.pacer_missed = 0          # realtime deadlines that passed before the loop got there
         self._last_seq = 0
         self.max_tilt_rad = 0.0
+        self._duration_reached = False
         self._last_t = None
         self._last_step_ns = None
         self._last_setpoint = None
@@ -247,8 +248,10 @@ class FlightLoop:
             if tilt > LOST_CONTROL_TILT_RAD and not self.lost_control:
                 self.lost_control = True
                 self._event(t, "ERROR", f"lost control: tilt {tilt * _RAD2DEG:.1f} deg")
-            if self.duration_s > 0 and tm >= self.duration_s and not self.stop_requested.is_set():
-                self._event(t, "INFO", f"flight duration {self.duration_s} s reached")
+            if (self.duration_s > 0 and tm >= self.duration_s and not self._duration_reached
+                    and not self.stop_requested.is_set()):
+                self._duration_reached = True   # once: the loop keeps ticking while it lands
+                self._event(t, "INFO", f"flight duration {self.duration_s:g} s reached: landing")
                 self.abort("duration reached")   # the sequencer lands and disarms
 
         # send (the sample's own time stamps the setpoint: lockstep contract)

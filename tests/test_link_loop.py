@@ -185,7 +185,7 @@ def test_mission_end_and_lost_control_are_flagged_and_logged():
 
 
 def test_duration_limit_stops_the_loop():
-    loop, _ = make_loop(**{"flight.duration_s": 1.0})
+    loop, writer = make_loop(**{"flight.duration_s": 1.0})
     loop.start_mission()
     loop.step(sample(1, 0))
     loop.step(sample(2, 500))
@@ -193,6 +193,10 @@ def test_duration_limit_stops_the_loop():
     loop.step(sample(3, 1000))
     assert loop.abort_requested.is_set() and loop.end_reason == "duration reached"
     assert not loop.stop_requested.is_set()   # the loop keeps ticking while the autopilot lands
+    for k in range(4, 50):                    # ... and says "reached" once, not at every step
+        loop.step(sample(k, 1000 + 4 * k))
+    reached = [c for c in writer.calls if c[0] == "event" and "duration" in c[1][2]]
+    assert len(reached) == 1 and reached[0][1][2] == "flight duration 1 s reached: landing"
 
 
 def test_run_steps_each_sample_once_and_returns_the_end_reason():
