@@ -284,6 +284,13 @@ def parse_config(user: Mapping | None, overrides: Mapping[str, Any] | None = Non
         if user_output.get("mode") == "torque":
             raise ConfigError("output.mode", "controller px4 has no torque output; use attitude")
         data["output"]["mode"] = "attitude"
+    elif data["output"]["mode"] == "attitude":
+        # SET_ATTITUDE_TARGET carries only the position loop's attitude: the autopilot's own
+        # attitude PID flies it and our law's torque is never sent, so the run would be px4
+        # labelled as ours. Refused rather than relabelled (docs/companion.md).
+        raise ConfigError("output.mode", f"attitude output is flown by the autopilot's own attitude "
+                                         f"loop, not by {data['controller']['name']}; use torque "
+                                         f"output, or controller px4 for the autopilot's loop")
     _apply_rules(data)
     cfg = CompanionConfig(data=data, source=source, user_text=user_text,
                           overrides=dict(overrides or {}))

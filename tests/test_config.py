@@ -98,6 +98,19 @@ def test_bad_values_name_the_key(user, message):
     assert str(exc.value).startswith(message)
 
 
+@pytest.mark.parametrize("controller", ["adrc", "nneso-adrc", "frbfnn-adrc"])
+def test_attitude_output_with_our_law_is_refused(controller):
+    # SET_ATTITUDE_TARGET is flown by the autopilot's PID: the run would be px4 labelled as ours
+    for user, over in (({"output": {"mode": "attitude"}, "controller": {"name": controller}}, {}),
+                       ({}, {"output.mode": "attitude", "controller.name": controller})):
+        with pytest.raises(ConfigError) as e:
+            parse_config(user, over)
+        assert str(e.value) == (f"output.mode: attitude output is flown by the autopilot's own "
+                                f"attitude loop, not by {controller}; use torque output, or "
+                                f"controller px4 for the autopilot's loop")
+    assert parse_config({}, {"output.mode": "attitude", "controller.name": "px4"}).output_mode == "attitude"
+
+
 def test_px4_controller_implies_attitude_output():
     assert parse_config({"controller": {"name": "px4"}}).output_mode == "attitude"
     assert parse_config({}, {"controller.name": "px4"}).output_mode == "attitude"
