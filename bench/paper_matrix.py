@@ -18,7 +18,6 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from companion.evaluation import flight_metrics, results_table
-from companion.flightlog import open_log
 
 
 def fly(scenario: str, controller: str, log_dir: Path, rate_hz: float | None,
@@ -60,7 +59,7 @@ def main(argv=None) -> int:
             failures += 1
             print(proc.stdout[-2000:], proc.stderr[-2000:], sep="\n")
             continue
-        m = flight_metrics(open_log(log))
+        m = flight_metrics(log)
         rows.append(dict(m, scenario=scenario, controller=controller))
         failures += rc != 0
     print()

@@ -284,9 +284,8 @@ class Flight:
 
     def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
         from companion.evaluation import flight_metrics, results_table
-        from companion.flightlog import open_log
         try:
-            metrics = flight_metrics(open_log(log_file))
+            metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
             print(results_table([metrics]))
             if not metrics.get("in_control", False):
                 for f in metrics.get("failed", []):

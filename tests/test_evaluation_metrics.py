@@ -8,7 +8,10 @@ from hypothesis import strategies as st
 
 from companion.evaluation import flight_metrics
 from companion.evaluation.metrics import (
+    max_abs,
     nearest_indices,
+    percentile,
+    rms,
     tilt_deg,
     touchdown_speed,
     wrap_angle,
@@ -209,3 +212,41 @@ def test_pre_arm_idle_and_done_phases_do_not_count_in_angle_errors(tmp_path):
     m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
     assert m["rms_roll_err_deg"] == pytest.approx(1.0)
     assert m["max_roll_err_deg"] == pytest.approx(1.0)
+
+
+def test_streaming_pass_equals_the_array_definitions(tmp_path):
+    # setpoints off their state's tick (between two states, on the midpoint, before the first and
+    # after the last state) exercise the streaming nearest-sample match against nearest_indices
+    rng = np.random.default_rng(7)
+    samples = []
+    for i in range(400):
+        t = 1.0 + i * 0.01
+        off = (0.0, 0.004, 0.005, 0.007)[i % 4]
+        samples.append(dict(t=t, roll=float(rng.normal(0, 0.05)), pitch=float(rng.normal(0, 0.05)),
+                            sp_roll=float(rng.normal(0, 0.05)), sp_pitch=0.01, t_sp=t + off,
+                            pos=tuple(rng.normal(0, 0.3, 3)), pos_d=(0.0, 0.0, -2.0),
+                            phase=("takeoff", "path", "land", "idle")[i // 100]))
+    samples[0]["t_sp"] = 0.5                                   # before the first state
+    timing = [(i * 0.004, 0.004 + i * 1e-7, (i % 97) * 1e-5, i // 50) for i in range(300)]
+    path = tmp_path / "a.mcap"
+    log = make_log(path, samples, [(2.0, "WARNING", "motor 1 fault gain 0.8")], timing)
+    streamed, in_memory = flight_metrics(path), flight_metrics(log)
+    assert streamed.keys() == in_memory.keys()
+    for key, v in streamed.items():
+        if isinstance(v, float):
+            assert v == pytest.approx(in_memory[key], nan_ok=True), key
+        else:
+            assert v == in_memory[key], key
+    st = log.arrays("/vehicle/state", ["euler.roll", "pos_ned.x", "pos_ned.y", "pos_ned.z"])
+    sp = log.arrays("/setpoint", ["roll_d", "pos_ned_d.x", "pos_ned_d.y", "pos_ned_d.z", "phase"])
+    k = nearest_indices(st["t"], sp["t"])
+    keep = ~np.isin(sp["phase"], ["idle", "done"])
+    e_roll = np.degrees(wrap_angle(sp["roll_d"] - st["euler.roll"][k]))[keep]
+    e_pos = np.sqrt(sum((sp[f"pos_ned_d.{a}"] - st[f"pos_ned.{a}"][k]) ** 2 for a in "xyz"))
+    assert streamed["rms_roll_err_deg"] == pytest.approx(rms(e_roll), rel=1e-12)
+    assert streamed["max_roll_err_deg"] == pytest.approx(max_abs(e_roll), rel=1e-12)
+    assert streamed["pos_rms_err_m"] == pytest.approx(rms(e_pos[sp["phase"] == "path"]), rel=1e-12)
+    tm = log.arrays("/timing", ["compute_s", "period_s"])
+    assert streamed["compute_p99_ms"] == pytest.approx(percentile(tm["compute_s"], 99) * 1e3, abs=1e-4)
+    assert streamed["period_median_ms"] == pytest.approx(percentile(tm["period_s"], 50) * 1e3, abs=1e-4)
+    assert streamed["missed_deadlines"] == 5 and len(streamed["fault_events"]) == 1

@@ -106,76 +106,264 @@ def _phase_mask(phases: np.ndarray, names) -> np.ndarray:
     return np.isin(np.asarray(phases, dtype=object), list(names))
 
 
+_STATE, _SETPOINT, _TIMING, _EVENTS = "/vehicle/state", "/setpoint", "/timing", "/events"
+METRIC_TOPICS = (_STATE, _SETPOINT, _TIMING, _EVENTS)
+_NAN = math.nan
+_R2D = 180.0 / math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+def _num(v) -> float:
+    return _NAN if v is None else float(v)
+
+
+def _field(msg: dict, keys: tuple, where):
+    v = msg
+    for k in keys:
+        if isinstance(v, dict) and k in v:
+            v = v[k]
+        elif v is None:
+            return None
+        else:
+            from companion.flightlog import FlightLogError
+            topic, t, path = where
+            raise FlightLogError(f"{path}: {topic} message at t={t:.3f} s has no field "
+                                 f"{'.'.join(keys)!r}")
+    return v
+
+
+class _Stat:
+    """Running RMS and max |x| over finite values (rms() / max_abs() without the array)."""
+    __slots__ = ("n", "sq", "mx")
+
+    def __init__(self):
+        self.n, self.sq, self.mx = 0, 0.0, -1.0
+
+    def add(self, x: float) -> None:
+        if math.isfinite(x):
+            self.n += 1
+            self.sq += x * x
+            a = abs(x)
+            if a > self.mx:
+                self.mx = a
+
+    @property
+    def rms(self) -> float:
+        return math.sqrt(self.sq / self.n) if self.n else _NAN
+
+    @property
+    def max(self) -> float:
+        return self.mx if self.n else _NAN
+
+
+class _Histogram:
+    """Percentiles (numpy's linear method) of values kept on a 0.1 us grid: memory is the number
+    of distinct microseconds seen, not the number of samples."""
+
+    def __init__(self):
+        self.counts: dict[int, int] = {}
+        self.n = 0
+
+    def add(self, v: float) -> None:
+        if math.isfinite(v):
+            k = int(round(v * 1e7))
+            self.counts[k] = self.counts.get(k, 0) + 1
+            self.n += 1
+
+    def percentile(self, q: float) -> float:
+        if not self.n:
+            return _NAN
+        rank = q / 100.0 * (self.n - 1)
+        lo, frac = int(math.floor(rank)), rank - math.floor(rank)
+        keys = sorted(self.counts)
+        seen, v_lo, v_hi = 0, None, None
+        for k in keys:
+            seen += self.counts[k]
+            if v_lo is None and seen > lo:
+                v_lo = k
+            if seen > lo + 1 or (frac == 0.0 and v_lo is not None):
+                v_hi = k
+                break
+        v_hi = v_lo if v_hi is None or frac == 0.0 else v_hi
+        return (v_lo + frac * (v_hi - v_lo)) * 1e-7
+
+
+class _FlightMetrics:
+    """The metrics of the module docstring, from messages fed in log order (one pass, memory
+    independent of the flight's length; the events are kept, they are few)."""
+
+    def __init__(self, path):
+        self.path = path
+        self.n_state = 0
+        self.t_first = self.t_last = None
+        self.roll, self.pitch, self.pos, = _Stat(), _Stat(), _Stat()
+        self.tilt = _Stat()
+        self.failed_pos = self.failed_tilt = None
+        self.prev_state = None          # (t, roll, pitch, x, y, z) of the latest state sample
+        self.pending = []               # setpoints newer than the latest state: wait for the next
+        self.td_best = None             # (vz, t) of the touchdown candidate
+        self.prev_band = None           # (in band, vz, t) of the previous state sample
+        self.events = []
+        self.compute, self.period = _Histogram(), _Histogram()
+        self.missed_max = None
+        self.timing_samples = 0
+
+    # ------------------------------------------------------------------ per message
+    def feed(self, topic: str, t: float, m: dict) -> None:
+        if topic == _STATE:
+            self._state(t, m)
+        elif topic == _SETPOINT:
+            self._setpoint(t, m)
+        elif topic == _TIMING:
+            self.timing_samples += 1
+            self.compute.add(_num(_field(m, ("compute_s",), (topic, t, self.path))))
+            self.period.add(_num(_field(m, ("period_s",), (topic, t, self.path))))
+            missed = _num(_field(m, ("missed",), (topic, t, self.path)))
+            if math.isfinite(missed) and (self.missed_max is None or missed > self.missed_max):
+                self.missed_max = missed
+        elif topic == _EVENTS:
+            self.events.append((t, m))
+
+    def _state(self, t, m) -> None:
+        w = (_STATE, t, self.path)
+        roll, pitch = _num(_field(m, ("euler", "roll"), w)), _num(_field(m, ("euler", "pitch"), w))
+        qx, qy = _num(_field(m, ("quat", "x"), w)), _num(_field(m, ("quat", "y"), w))
+        x, y, z = (_num(_field(m, ("pos_ned", a), w)) for a in "xyz")
+        vz = _num(_field(m, ("vel_ned", "z"), w))
+        self.n_state += 1
+        if self.t_first is None:
+            self.t_first = t
+        self.t_last = t
+        state = (t, roll, pitch, x, y, z)
+        # setpoints waiting between the previous state and this one: the nearer wins (tie: earlier)
+        if self.pending:
+            prev = self.prev_state
+            for sp in self.pending:
+                near = prev if prev is not None and (sp[0] - prev[0]) <= (t - sp[0]) else state
+                self._pair(sp, near)
+            self.pending.clear()
+        self.prev_state = state
+        c = 1.0 - 2.0 * (qx * qx + qy * qy)
+        tilt = math.degrees(math.acos(-1.0 if c < -1.0 else 1.0 if c > 1.0 else c)) \
+            if math.isfinite(c) else _NAN
+        self.tilt.add(tilt)
+        if self.failed_tilt is None and tilt >= MAX_TILT_DEG:
+            self.failed_tilt = f"tilt {tilt:.1f} deg >= {MAX_TILT_DEG:g} deg at t={t:.2f} s"
+        in_band = z >= -GROUND_BAND_M
+        if in_band:
+            pb = self.prev_band
+            if pb is not None and not pb[0]:
+                self._touchdown(pb[1], pb[2])     # the sample before the entry into the band
+            self._touchdown(vz, t)
+        self.prev_band = (in_band, vz, t)
+
+    def _touchdown(self, vz: float, t: float) -> None:
+        v = vz if math.isfinite(vz) else -math.inf
+        if self.td_best is None or v > self.td_best[0]:
+            self.td_best = (v, t)
+
+    def _setpoint(self, t, m) -> None:
+        w = (_SETPOINT, t, self.path)
+        sp = (t, _num(_field(m, ("roll_d",), w)), _num(_field(m, ("pitch_d",), w)),
+              _num(_field(m, ("pos_ned_d", "x"), w)), _num(_field(m, ("pos_ned_d", "y"), w)),
+              _num(_field(m, ("pos_ned_d", "z"), w)), _field(m, ("phase",), w))
+        prev = self.prev_state
+        if prev is not None and prev[0] >= t:
+            self._pair(sp, prev)                  # its own tick's state (or an older setpoint)
+        else:
+            self.pending.append(sp)
+
+    def _pair(self, sp, st) -> None:
+        t, roll_d, pitch_d, xd, yd, zd, phase = sp
+        if phase not in IGNORED_PHASES:
+            self.roll.add(((roll_d - st[1] + math.pi) % _TWO_PI - math.pi) * _R2D)
+            self.pitch.add(((pitch_d - st[2] + math.pi) % _TWO_PI - math.pi) * _R2D)
+        e = math.sqrt((xd - st[3]) ** 2 + (yd - st[4]) ** 2 + (zd - st[5]) ** 2)
+        if phase in PATH_PHASES:
+            self.pos.add(e)
+        if (self.failed_pos is None and phase in POS_CHECK_PHASES and math.isfinite(e)
+                and e >= MAX_POS_ERROR_M):
+            self.failed_pos = (f"position error {e:.2f} m >= {MAX_POS_ERROR_M:g} m at "
+                               f"t={t:.2f} s ({phase})")
+
+    # ------------------------------------------------------------------ result
+    def result(self, metadata: dict, path, complete: bool) -> dict:
+        prev = self.prev_state
+        for sp in self.pending:                   # newer than the last state: that state
+            if prev is not None:
+                self._pair(sp, prev)
+        self.pending.clear()
+        run = metadata.get("run", {})
+        m: dict = {"scenario": run.get("scenario", "?"), "controller": run.get("controller", "?"),
+                   "path": str(path), "complete": complete}
+        n = self.n_state
+        m["duration_s"] = float(self.t_last - self.t_first) if n else 0.0
+        m.update(rms_roll_err_deg=self.roll.rms, rms_pitch_err_deg=self.pitch.rms,
+                 max_roll_err_deg=self.roll.max, max_pitch_err_deg=self.pitch.max,
+                 pos_rms_err_m=self.pos.rms, max_pos_err_m=self.pos.max)
+        failed: list[str] = []
+        if self.failed_pos:
+            failed.append(self.failed_pos)
+        if n:
+            m["max_tilt_deg"] = self.tilt.max
+            if self.failed_tilt:
+                failed.append(self.failed_tilt)
+            v, t = self.td_best if self.td_best is not None else (0.0, None)
+            v = max(0.0, v) if math.isfinite(v) else 0.0
+            m["touchdown_speed_mps"] = v
+            if v > MAX_TOUCHDOWN_SPEED_MPS:
+                failed.append(f"ground impact at {v:.2f} m/s > {MAX_TOUCHDOWN_SPEED_MPS:g} m/s at "
+                              f"t={t:.2f} s")
+        else:
+            m["max_tilt_deg"] = _NAN
+            m["touchdown_speed_mps"] = _NAN
+            failed.append("no vehicle state in the log")
+        m["in_control"] = not failed
+        m["failed"] = failed
+        # events come from several threads (link events are forwarded in batches): log-time order
+        self.events.sort(key=lambda e: e[0])
+        m["events"] = len(self.events)
+        m["fault_events"] = [(t, e.get("message", "")) for t, e in self.events
+                             if is_fault_event(e.get("level"), e.get("message", ""))]
+        m["timing_samples"] = self.timing_samples
+        m["compute_median_ms"] = self.compute.percentile(50) * 1e3
+        m["compute_p99_ms"] = self.compute.percentile(99) * 1e3
+        m["period_median_ms"] = self.period.percentile(50) * 1e3
+        m["missed_deadlines"] = int(self.missed_max) if self.missed_max is not None else 0
+        return m
+
+
+def scan_flight(path) -> tuple:
+    """One streaming pass over a log file: (metrics dict, LogInfo, events [(t, dict)])."""
+    from companion.flightlog.reader import decode_message, scan_log
+    acc = _FlightMetrics(path)
+
+    def on_message(topic, t_ns, data):
+        acc.feed(topic, t_ns / 1e9, decode_message(path, topic, t_ns, data))
+
+    info = scan_log(path, on_message, METRIC_TOPICS)
+    return acc.result(info.metadata, info.path, info.complete), info, acc.events
+
+
 def flight_metrics(log) -> dict:
-    """Metrics of one flight log (a ``companion.flightlog.FlightLog``); see the module docstring.
+    """Metrics of one flight log — a path (read streaming, memory bounded whatever the log's
+    size) or a ``companion.flightlog.FlightLog`` already in memory; see the module docstring.
 
     Keys: scenario, controller, path, complete, duration_s, rms_roll_err_deg,
     rms_pitch_err_deg, max_roll_err_deg, max_pitch_err_deg, pos_rms_err_m, max_pos_err_m,
     max_tilt_deg, touchdown_speed_mps, in_control (bool), failed (list of str),
-    fault_events (list of (t_s, text)), events (int), compute_median_ms, compute_p99_ms,
-    period_median_ms, missed_deadlines (int), timing_samples (int).
+    fault_events (list of (t_s, text)), events (int), compute_median_ms (0.1 us resolution),
+    compute_p99_ms, period_median_ms, missed_deadlines (int), timing_samples (int).
     """
-    run = log.metadata.get("run", {})
-    m: dict = {
-        "scenario": run.get("scenario", "?"), "controller": run.get("controller", "?"),
-        "path": str(log.path), "complete": log.complete,
-    }
-    st = log.arrays("/vehicle/state", ["euler.roll", "euler.pitch", "quat.x", "quat.y",
-                                       "pos_ned.x", "pos_ned.y", "pos_ned.z", "vel_ned.z"])
-    sp = log.arrays("/setpoint", ["roll_d", "pitch_d", "pos_ned_d.x", "pos_ned_d.y",
-                                  "pos_ned_d.z", "phase"])
-    failed: list[str] = []
-    n = len(st["t"])
-    m["duration_s"] = float(st["t"][-1] - st["t"][0]) if n else 0.0
+    if not hasattr(log, "messages"):
+        return scan_flight(log)[0]
+    import heapq
+    acc = _FlightMetrics(log.path)
+    def tagged(rank, topic):
+        return ((t, rank, topic, m) for t, m in log.messages(topic))
 
-    nan = math.nan
-    m.update(rms_roll_err_deg=nan, rms_pitch_err_deg=nan, max_roll_err_deg=nan,
-             max_pitch_err_deg=nan, pos_rms_err_m=nan, max_pos_err_m=nan)
-    if n and len(sp["t"]):
-        keep = ~_phase_mask(sp["phase"], IGNORED_PHASES)
-        k = nearest_indices(st["t"], sp["t"])
-        e_roll = np.degrees(wrap_angle(sp["roll_d"] - st["euler.roll"][k]))[keep]
-        e_pitch = np.degrees(wrap_angle(sp["pitch_d"] - st["euler.pitch"][k]))[keep]
-        m.update(rms_roll_err_deg=rms(e_roll), rms_pitch_err_deg=rms(e_pitch),
-                 max_roll_err_deg=max_abs(e_roll), max_pitch_err_deg=max_abs(e_pitch))
-        e_pos = np.sqrt(sum((sp[f"pos_ned_d.{a}"] - st[f"pos_ned.{a}"][k]) ** 2 for a in "xyz"))
-        path = _phase_mask(sp["phase"], PATH_PHASES)
-        m["pos_rms_err_m"] = rms(e_pos[path])
-        m["max_pos_err_m"] = max_abs(e_pos[path])
-        check = _phase_mask(sp["phase"], POS_CHECK_PHASES) & np.isfinite(e_pos)
-        if np.any(e_pos[check] >= MAX_POS_ERROR_M):
-            j = np.flatnonzero(check & (e_pos >= MAX_POS_ERROR_M))[0]
-            failed.append(f"position error {e_pos[j]:.2f} m >= {MAX_POS_ERROR_M:g} m at "
-                          f"t={sp['t'][j]:.2f} s ({sp['phase'][j]})")
-
-    if n:
-        tilt = tilt_deg(st["quat.x"], st["quat.y"])
-        m["max_tilt_deg"] = max_abs(tilt)
-        if np.any(tilt >= MAX_TILT_DEG):
-            j = int(np.flatnonzero(tilt >= MAX_TILT_DEG)[0])
-            failed.append(f"tilt {tilt[j]:.1f} deg >= {MAX_TILT_DEG:g} deg at t={st['t'][j]:.2f} s")
-        v, j = touchdown_speed(st["pos_ned.z"], st["vel_ned.z"])
-        m["touchdown_speed_mps"] = v
-        if v > MAX_TOUCHDOWN_SPEED_MPS:
-            failed.append(f"ground impact at {v:.2f} m/s > {MAX_TOUCHDOWN_SPEED_MPS:g} m/s at "
-                          f"t={st['t'][j]:.2f} s")
-    else:
-        m["max_tilt_deg"] = nan
-        m["touchdown_speed_mps"] = nan
-        failed.append("no vehicle state in the log")
-    m["in_control"] = not failed
-    m["failed"] = failed
-
-    events = list(log.messages("/events"))
-    m["events"] = len(events)
-    m["fault_events"] = [(t, e.get("message", "")) for t, e in events
-                         if is_fault_event(e.get("level"), e.get("message", ""))]
-
-    tm = log.arrays("/timing", ["compute_s", "period_s", "missed"])
-    m["timing_samples"] = len(tm["t"])
-    m["compute_median_ms"] = percentile(tm["compute_s"], 50) * 1e3
-    m["compute_p99_ms"] = percentile(tm["compute_s"], 99) * 1e3
-    m["period_median_ms"] = percentile(tm["period_s"], 50) * 1e3
-    missed = tm["missed"]   # cumulative count: the last (largest) value is the total
-    m["missed_deadlines"] = int(np.nanmax(missed)) if np.any(np.isfinite(missed)) else 0
-    return m
+    streams = [tagged(rank, topic) for rank, topic in enumerate(METRIC_TOPICS)  # state first
+               if topic in log.topics()]
+    for t, _, topic, m in heapq.merge(*streams, key=lambda x: (x[0], x[1])):
+        acc.feed(topic, t, m)
+    return acc.result(log.metadata, log.path, log.complete)

@@ -4,10 +4,9 @@ from __future__ import annotations
 import math
 from typing import Iterable, Mapping
 
-from companion.flightlog import open_log
 from companion.flightlog.schemas import LOG_LEVELS
 
-from .metrics import flight_metrics
+from .metrics import scan_flight
 
 _LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
 
@@ -59,8 +58,7 @@ def results_table(rows: Iterable[Mapping]) -> str:
 
 def review(path) -> str:
     """A text review of one flight log: file state, run metadata, metrics, verdict, events."""
-    log = open_log(path)
-    m = flight_metrics(log)
+    m, log, events = scan_flight(path)     # one streaming pass: memory bounded by the events
     run = log.metadata.get("run", {})
     out = [f"flight log {log.path}"]
     out.append("  complete" if log.complete else f"  INCOMPLETE: {log.problem}")
@@ -90,7 +88,6 @@ def review(path) -> str:
         out.append("loop timing: no samples")
     out.append(f"fault events: {len(m['fault_events'])}")
     out.append("")
-    events = list(log.messages("/events"))
     out.append(f"events ({len(events)}):")
     for t, e in events:
         level = _LEVEL_NAMES.get(e.get("level"), str(e.get("level")))
