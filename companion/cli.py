@@ -17,13 +17,13 @@ import signal
 import statistics
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 ADAPTED_NETWORK_ATTACHMENT = "network_adapted.json"   # model file of the networks at the end
+PLANT_OUTPUT_ATTACHMENT = "plant_output.txt"           # companion sitl: the plant's stdout/stderr
 
 
 class UsageError(Exception):
@@ -47,6 +47,23 @@ def _positive_float(text: str) -> float:
     return v
 
 
+OVERVIEW = """\
+The onboard companion-computer service: flies a quadrotor's attitude with a per-axis ADRC whose
+observer is corrected by an online RBF network (frbfnn-adrc; adrc, nneso-adrc and the autopilot's
+own px4 loop for comparison), over MAVLink 2, and records each flight to an MCAP log."""
+
+START_HERE = """\
+start here:
+  companion sitl                         the main job: a SITL plant as a separate process, the
+                                         paper's ~92 s mission (scenario3, frbfnn-adrc), results
+  companion sitl --mission hover-step --scenario hover      a 15 s test flight
+  companion review logs/<file>.mcap      metrics and events of one flight log
+  companion COMMAND --help               the options of one command
+
+every default lives in companion/default.yaml; --config FILE overlays it. Exit codes: 0 flown and
+in control, 1 lost control / aborted / plant died, 2 bad input (one line; --verbose for details)."""
+
+
 def _non_negative_float(text: str) -> float:
     try:
         v = float(text)
@@ -59,8 +76,9 @@ def _non_negative_float(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     from companion.config import CONTROLLERS, MISSIONS, OUTPUT_MODES
-    p = _Parser(prog="companion", description="FRBFNN-ADRC companion flight service")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = _Parser(prog="companion", description=OVERVIEW, epilog=START_HERE,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     def flight_options(sp):
         sp.add_argument("--controller", choices=CONTROLLERS, help="attitude controller (default: config)")
@@ -71,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="land after S vehicle seconds of mission (0: fly the whole mission)")
         sp.add_argument("--mission", choices=MISSIONS, help="paper (~90 s) or hover-step (~15 s)")
         sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+        sp.add_argument("--verbose", action="store_true", help="full details of errors")
 
     s = sub.add_parser("sitl", help="start the SITL plant as a separate process and fly a mission")
     s.add_argument("--scenario", default="scenario3", help="plant scenario (default scenario3)")
@@ -86,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("review", help="print a text review of a flight log")
     r.add_argument("log", help="MCAP flight log")
+    r.add_argument("--verbose", action="store_true", help="full details of errors")
     return p
 
 
@@ -128,11 +148,13 @@ class Flight:
     """Everything one flight needs, built from the config; `fly()` returns an exit code."""
 
     def __init__(self, cfg, scenario: str, link, plant: subprocess.Popen | None = None,
-                 plant_log: Path | None = None, connect_timeout_s: float | None = None):
+                 plant_log: Path | None = None, connect_timeout_s: float | None = None,
+                 log_file: Path | None = None, verbose: bool = False):
         from companion.config import build_control_params
         from companion.control import PositionController, make_attitude_controller
         self.cfg, self.scenario, self.link = cfg, scenario, link
         self.plant, self.plant_log = plant, plant_log
+        self.log_file, self.verbose = log_file, verbose
         self.connect_timeout_s = connect_timeout_s or cfg.get("link.connect_timeout_s")
         self.params = build_control_params(cfg)
         rate = cfg.get("loop.rate_hz")
@@ -147,7 +169,7 @@ class Flight:
     def _open_writer(self):
         from companion.flightlog import FlightLogWriter, log_path, run_metadata
         cfg = self.cfg
-        path = log_path(cfg.get("log.dir"), self.scenario, cfg.controller)
+        path = self.log_file or log_path(cfg.get("log.dir"), self.scenario, cfg.controller)
         extra = {"network": network_status(cfg), "output_mode": cfg.output_mode,
                  "loop_mode": cfg.get("loop.mode"), "loop_rate_hz": cfg.get("loop.rate_hz"),
                  "mission": cfg.get("flight.mission"), "connection": self.link.spec.pymavlink_device(),
@@ -203,8 +225,12 @@ class Flight:
             self._connect()
             self._request_streams()
         except (ConnectionError, LinkError) as exc:
-            print(f"companion: {exc}", file=sys.stderr)
-            self._show_plant_log()
+            line = self._plant_error_line()
+            if line and not self.verbose:   # the plant refused its input: its one line says why
+                print(line, file=sys.stderr)
+            else:
+                print(f"companion: {exc}", file=sys.stderr)
+                self._show_plant_log()
             return EXIT_FLIGHT_FAILED
         writer = self._open_writer()
         loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
@@ -242,6 +268,8 @@ class Flight:
         wall = time.monotonic() - wall0
         seq.join(2.0)
         self._attach_adapted_network(writer, loop)
+        self._stop_plant()
+        self._attach_plant_output(writer)
         writer.close()
         return self._report(loop, seq, writer.path, wall, interrupted)
 
@@ -266,6 +294,27 @@ class Flight:
         except ModelFileError as exc:
             loop._event(loop._last_t or 0.0, "WARNING", f"adapted network not stored: {exc}")
 
+    def _stop_plant(self) -> None:
+        """SIGTERM the plant we started (it prints its summary and exits), kill it after 10 s."""
+        plant = self.plant
+        if plant is None or plant.poll() is not None:
+            return
+        plant.send_signal(signal.SIGTERM)
+        try:
+            plant.wait(10.0)
+        except subprocess.TimeoutExpired:
+            plant.kill()
+            plant.wait()
+
+    def _attach_plant_output(self, writer) -> None:
+        """The plant's whole output goes into the flight log it belongs to (attachment)."""
+        if self.plant_log is None:
+            return
+        try:
+            writer.attach_at_close(PLANT_OUTPUT_ATTACHMENT, self.plant_log.read_bytes())
+        except OSError:
+            pass
+
     def _watch_plant(self, loop) -> None:
         while not loop.stop_requested.is_set():
             if not self._plant_alive():
@@ -275,6 +324,16 @@ class Flight:
                 loop.stop("plant died")
                 return
             time.sleep(0.1)
+
+    def _plant_error_line(self) -> str:
+        """The plant's own one-line error when it exited with 'bad input' (code 2), else ''."""
+        if self.plant is None or self.plant.poll() != EXIT_BAD_INPUT or self.plant_log is None:
+            return ""
+        try:
+            lines = self.plant_log.read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return lines[-1] if lines else ""
 
     def _show_plant_log(self) -> None:
         if self.plant_log is not None and self.plant_log.exists():
@@ -343,6 +402,7 @@ def scenario_label(scenario: str) -> str:
 
 
 def cmd_sitl(args) -> int:
+    from companion.flightlog import log_path
     from companion.link import CompanionLink, ConnectionSpec
     cfg = _load(args, {"loop.mode": "lockstep"})
     # bind first on a free port (port 0: the OS picks), then tell the plant where to send
@@ -354,20 +414,25 @@ def cmd_sitl(args) -> int:
     link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
     rate = cfg.get("loop.rate_hz")
     rate_arg = str(int(rate)) if float(rate).is_integer() else str(rate)
+    # --parent-pid: the plant stops when we are gone, even after a SIGKILL that runs no cleanup
     cmd = [sys.executable, "-m", "sitl_plant", "run", "--scenario", args.scenario, "--lockstep",
-           "--rate-hz", rate_arg, "--connect", f"udpout:127.0.0.1:{port}"]
+           "--rate-hz", rate_arg, "--connect", f"udpout:127.0.0.1:{port}",
+           "--parent-pid", str(os.getpid())] + (["--verbose"] if args.verbose else [])
+    label = scenario_label(args.scenario)
     log_dir = Path(cfg.get("log.dir"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    plant_out = tempfile.NamedTemporaryFile("w+b", prefix="plant-", suffix=".txt", dir=log_dir,
-                                            delete=False)
+    log_file = log_path(log_dir, label, cfg.controller)
+    # the plant's output sits beside its flight log while it runs; it ends up inside the log
+    plant_log = log_file.with_suffix(".plant.txt")
+    plant_out = open(plant_log, "w+b")
     # own session: a terminal's Ctrl-C reaches only the companion, which lands and then stops the plant
     plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                              start_new_session=True)
-    plant_log = Path(plant_out.name)
     code = EXIT_FLIGHT_FAILED
     try:
         link.start()
-        flight = Flight(cfg, scenario_label(args.scenario), link, plant, plant_log, args.plant_timeout)
+        flight = Flight(cfg, label, link, plant, plant_log, args.plant_timeout, log_file=log_file,
+                        verbose=args.verbose)
         code = flight.fly()
         if flight.plant_died and plant.returncode == EXIT_BAD_INPUT:
             code = EXIT_BAD_INPUT
@@ -381,13 +446,15 @@ def cmd_sitl(args) -> int:
                 plant.kill()
                 plant.wait()
         plant_out.close()
-        if code == EXIT_OK:
+        if code == EXIT_OK or (code == EXIT_BAD_INPUT and not log_file.exists() and not args.verbose):
+            # in the log as an attachment / a bad scenario already said why in one line
             try:
                 os.unlink(plant_log)
             except OSError:
                 pass
         else:
-            print(f"plant output: {plant_log}", file=sys.stderr)
+            print(f"plant output: {plant_log} (also attached to the flight log)"
+                  if log_file.exists() else f"plant output: {plant_log}", file=sys.stderr)
     return code
 
 
@@ -433,7 +500,10 @@ def main(argv=None) -> int:
     try:
         return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review}[args.command](args)
     except (ConfigError, LinkError, UsageError) as exc:
-        print(f"companion: error: {exc}", file=sys.stderr)
+        where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
+        print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)
+        if getattr(args, "verbose", False) and getattr(exc, "details", ""):
+            print(exc.details, file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("companion: interrupted", file=sys.stderr)

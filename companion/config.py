@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -36,7 +37,31 @@ class ConfigError(ValueError):
     def __init__(self, key: str, problem: str):
         self.key = key
         self.problem = problem
+        self.where: str | None = None      # 'FILE:LINE:COL' when the key is found in the file
+        self.details: str = ""             # the YAML parser's full message (--verbose)
         super().__init__(f"{key}: {problem}" if key else problem)
+
+
+def yaml_location(text: str, key_path: str) -> tuple | None:
+    """(line, column), 1-based, of dotted key path 'a.b[2].c' in YAML text (a mapping entry's
+    key, a list element's value), or None if the path is not in the text."""
+    try:
+        node = yaml.compose(text)
+    except yaml.YAMLError:
+        return None
+    mark = None
+    for part in (p for p in re.split(r"\.|\[(\d+)\]", key_path) if p):
+        if isinstance(node, yaml.MappingNode):
+            hit = [(k, v) for k, v in node.value if getattr(k, "value", None) == part]
+            if not hit:
+                return None
+            mark, node = hit[-1][0].start_mark, hit[-1][1]
+        elif isinstance(node, yaml.SequenceNode) and part.isdigit() and int(part) < len(node.value):
+            node = node.value[int(part)]
+            mark = node.start_mark
+        else:
+            return None
+    return (mark.line + 1, mark.column + 1) if mark is not None else None
 
 
 # ----------------------------------------------------------------------------- defaults
@@ -312,8 +337,20 @@ def load_config(path: str | Path | None = None,
         try:
             user = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise ConfigError("", f"{p} is not valid YAML: {exc}") from None
-    return parse_config(user, overrides, source=source, user_text=text)
+            mark = getattr(exc, "problem_mark", None)
+            err = ConfigError("", f"{p} is not valid YAML: {str(exc).splitlines()[0]}")
+            if mark is not None:
+                err = ConfigError("", f"not valid YAML: {getattr(exc, 'problem', None) or exc}")
+                err.where = f"{p}:{mark.line + 1}:{mark.column + 1}"
+            err.details = str(exc)
+            raise err from None
+    try:
+        return parse_config(user, overrides, source=source, user_text=text)
+    except ConfigError as exc:
+        loc = yaml_location(text, exc.key) if text and exc.key else None
+        if loc is not None:
+            exc.where = f"{p}:{loc[0]}:{loc[1]}"
+        raise
 
 
 # ----------------------------------------------------------------------------- control-core dataclasses

@@ -2,6 +2,7 @@
 
     sitl-plant run --scenario scenario3 [--lockstep|--realtime] [--rate-hz 1000]
                    [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
+                   [--parent-pid PID]
     sitl-plant params [--scenario S ...]
 
 Bad arguments or a bad scenario: a one-line message on stderr and exit code 2.
@@ -67,20 +68,31 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ticks per simulated second, 1000/N for a whole N (default 1000)")
     r.add_argument("--connect", default=mav.DEFAULT_CONNECT, help="pymavlink connection string")
     r.add_argument("--duration", type=_non_negative, default=None,
-                   help="simulated seconds to run (default: the scenario's duration_s; 0 = until stopped)")
+                   help="simulated seconds to run (default: lockstep the scenario's duration_s, "
+                        "realtime until stopped; 0 = until stopped)")
     r.add_argument("--seed", type=int, default=0, help="sensor noise seed")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
     r.add_argument("--autopilot-params", default=None, metavar="YAML",
                    help="YAML mapping overriding autopilot parameters (COM_OF_LOSS_T, MC_ROLL_P, ...)")
     r.add_argument("--speed-report", action="store_true", help="print simulated s per wall s every 5 s")
+    r.add_argument("--parent-pid", type=int, default=None, metavar="PID",
+                   help="stop when this process (the one that started us) is gone")
+    r.add_argument("--verbose", action="store_true", help="full details of a config error")
     pr = sub.add_parser("params", help="print airframe numbers and per-scenario thrust margins")
+    pr.add_argument("--verbose", action="store_true", help="full details of a config error")
     pr.add_argument("--scenario", action="append", default=[], help="scenario name or path (repeatable)")
     return p
 
 
-def _fail(msg: str) -> int:
-    print(f"sitl-plant: error: {msg}", file=sys.stderr)
+def _fail(msg, verbose: bool = False) -> int:
+    """One line on stderr: 'FILE:LINE:COL: problem' when the error has a place, else
+    'sitl-plant: error: problem'; --verbose adds the parser's full message."""
+    where = getattr(msg, "where", None)
+    print(f"{where}: {msg}" if where else f"sitl-plant: error: {msg}", file=sys.stderr)
+    details = getattr(msg, "details", "")
+    if verbose and details:
+        print(details, file=sys.stderr)
     return EXIT_USAGE
 
 
@@ -92,10 +104,31 @@ def cmd_params(args) -> int:
     try:
         af = load_airframe()
         scenarios = [load_scenario(s) for s in args.scenario]
-    except (ConfigError, OSError) as e:
+    except ConfigError as e:
+        return _fail(e, args.verbose)
+    except OSError as e:
         return _fail(str(e))
     print(params_report(af, scenarios))
     return 0
+
+
+PARENT_POLL_S = 0.2
+
+
+def _watch_parent(pid: int, stop) -> None:
+    """Call stop() once `pid` is no longer our parent: when the process that started us dies
+    (even by SIGKILL) we are re-parented, so getppid() changes. A daemon thread polls it."""
+    import os
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == pid:
+            time.sleep(PARENT_POLL_S)
+        print(f"sitl-plant: parent process {pid} is gone; stopping", flush=True)
+        stop()
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def cmd_run(args) -> int:
@@ -111,7 +144,9 @@ def cmd_run(args) -> int:
         af = load_airframe()
         sc = load_scenario(args.scenario)
         ap_params = load_autopilot_params(args.autopilot_params)
-    except (ConfigError, OSError) as e:
+    except ConfigError as e:
+        return _fail(e, args.verbose)
+    except OSError as e:
         return _fail(str(e))
     try:
         conn = mav.open_link(args.connect)
@@ -125,7 +160,12 @@ def cmd_run(args) -> int:
                    lockstep_timeout_s=args.lockstep_timeout)
     signal.signal(signal.SIGINT, loop.request_stop)
     signal.signal(signal.SIGTERM, loop.request_stop)
-    duration = sc.duration_s if args.duration is None else args.duration
+    if args.duration is None:   # a realtime plant serves external tools: it runs until stopped
+        duration = sc.duration_s if args.lockstep else 0.0
+    else:
+        duration = args.duration
+    if args.parent_pid is not None:
+        _watch_parent(args.parent_pid, loop.request_stop)
     clock = "lockstep" if args.lockstep else "realtime"
     until = f"for {duration:g} simulated s" if duration else "until stopped"
     print(f"sitl-plant: scenario {sc.name}, {clock}, {args.rate_hz:g} Hz, {args.connect}, {until}", flush=True)

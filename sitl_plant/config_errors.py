@@ -15,6 +15,8 @@ class ConfigError(ValueError):
     def __init__(self, key: str, problem: str):
         self.key = key
         self.problem = problem
+        self.where: str | None = None      # 'FILE:LINE:COL' when known (cli prints it first)
+        self.details: str = ""             # the parser's full message (--verbose)
         super().__init__(f"{key}: {problem}" if key else problem)
 
 
@@ -93,3 +95,48 @@ def as_int(value: Any, path: str, lo: int | None = None, hi: int | None = None) 
     if (lo is not None and value < lo) or (hi is not None and value > hi):
         raise ConfigError(path, f"{value} out of range [{lo}, {hi}]")
     return value
+
+
+def yaml_location(text: str, key_path: str) -> tuple | None:
+    """(line, column), 1-based, of the value at dotted key path 'a.b[2].c' in YAML text (the
+    key's own position for a mapping entry), or None if the path is not in the text."""
+    import re
+
+    import yaml
+    try:
+        node = yaml.compose(text)
+    except yaml.YAMLError:
+        return None
+    parts = [p for p in re.split(r"\.|\[(\d+)\]", key_path) if p]
+    mark = node.start_mark if node is not None else None
+    for part in parts:
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                if getattr(k, "value", None) == part:
+                    node, mark = v, k.start_mark
+                    break
+            else:
+                return None
+        elif isinstance(node, yaml.SequenceNode) and part.isdigit() and int(part) < len(node.value):
+            node = node.value[int(part)]
+            mark = node.start_mark
+        else:
+            return None
+    return (mark.line + 1, mark.column + 1) if mark is not None else None
+
+
+def yaml_error_location(exc) -> tuple | None:
+    """(line, column, one-line problem) of a yaml parser error, or None."""
+    mark = getattr(exc, "problem_mark", None)
+    if mark is None:
+        return None
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    return mark.line + 1, mark.column + 1, problem
+
+
+def located(path, text: str, exc: "ConfigError") -> "ConfigError":
+    """The ConfigError with `where` = 'FILE:LINE:COL' when its key is found in the file."""
+    loc = yaml_location(text, exc.key) if exc.key else None
+    if loc is not None:
+        exc.where = f"{path}:{loc[0]}:{loc[1]}"
+    return exc

@@ -12,7 +12,7 @@ from typing import Any, List, Mapping
 
 import yaml
 
-from .config_errors import (ConfigError, as_number, as_str, as_vector, check_keys, join,
+from .config_errors import (ConfigError, located, yaml_error_location, as_number, as_str, as_vector, check_keys, join,
                             require_mapping)
 from .faults import FaultEvent, parse_schedule
 from .sensors import SensorConfig, sensor_config_from_mapping
@@ -124,11 +124,21 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if not p.is_file():
         raise ConfigError(str(name_or_path),
                           f"no such scenario file (shipped: {', '.join(scenario_names())})")
+    text = p.read_text()
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.safe_load(text)
     except yaml.YAMLError as e:
-        raise ConfigError(str(p), f"not valid YAML: {e}") from None
+        err = ConfigError(str(p), f"not valid YAML: {str(e).splitlines()[0]}")
+        loc = yaml_error_location(e)
+        if loc is not None:
+            err = ConfigError("", f"not valid YAML: {loc[2]}")
+            err.where = f"{p}:{loc[0]}:{loc[1]}"
+        err.details = str(e)
+        raise err from None
     try:
         return scenario_from_mapping(data, source=str(p))
     except ConfigError as e:
-        raise ConfigError(f"{p.name}: {e.key}", e.problem) from None
+        err = located(p, text, ConfigError(e.key, e.problem))
+        if err.where is None:
+            err = ConfigError(f"{p.name}: {e.key}", e.problem)
+        raise err from None

@@ -62,11 +62,13 @@ def test_bad_scenarios_name_the_key(data, key):
 def test_bad_file_names_file_and_key(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text("payload:\n  liquid_kg: lots\n")
-    with pytest.raises(ConfigError, match=r"bad.yaml: payload.liquid_kg: expected a number"):
+    with pytest.raises(ConfigError, match=r"^payload.liquid_kg: expected a number") as e:
         load_scenario(p)
+    assert e.value.where == f"{p}:2:3"                 # FILE:LINE:COL of the bad key
     p.write_text("payload: [1, 2\n")
-    with pytest.raises(ConfigError, match="not valid YAML"):
+    with pytest.raises(ConfigError, match="not valid YAML") as e:
         load_scenario(p)
+    assert e.value.where == f"{p}:2:1" and "\n" not in str(e.value) and e.value.details
     with pytest.raises(ConfigError, match="no such scenario"):
         load_scenario("nonexistent_scenario")
 
