@@ -52,6 +52,15 @@ def test_flight_exits_zero_and_prints_results(flights, controller):
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
+def test_no_plant_leftovers_after_a_good_flight(flights, controller):
+    _, path = flights[controller]
+    # the plant's output is in the log it belongs to, not in a file left beside it
+    assert [p.name for p in Path(path).parent.iterdir()] == [Path(path).name]
+    out = open_log(path).attachments["plant_output.txt"].decode()
+    assert "sitl-plant: scenario hover, lockstep" in out and "sitl-plant: counters" in out
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
 def test_log_channels_rates_and_metadata(flights, controller, tmp_path):
     _, path = flights[controller]
     log = open_log(path)
@@ -144,6 +153,18 @@ def test_bad_scenario_exits_2_with_the_plants_message(tmp_path):
                       "--log-dir", str(tmp_path), timeout=60)
     assert p.returncode == 2, p.stdout + p.stderr
     assert "no-such-scenario" in p.stderr and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1, p.stderr        # one line says why
+    assert list(tmp_path.iterdir()) == []                            # and nothing is left
+
+
+def test_bad_scenario_file_is_located_in_one_line(tmp_path):
+    sc = tmp_path / "mine.yaml"
+    sc.write_text("name: mine\ninitial:\n  pos_ned: [0, 0, 0]\n  heading: 5\n")
+    p = run_companion("sitl", "--scenario", str(sc), "--mission", "hover-step",
+                      "--log-dir", str(tmp_path / "logs"), timeout=60)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert p.stderr.strip().splitlines() == [p.stderr.strip()]
+    assert p.stderr.startswith(f"{sc}:4:3: initial.heading: unknown key"), p.stderr
 
 
 def test_bad_config_exits_2_naming_the_key(tmp_path):
@@ -152,3 +173,10 @@ def test_bad_config_exits_2_naming_the_key(tmp_path):
     p = run_companion("sitl", "--config", str(cfg), timeout=30)
     assert p.returncode == 2
     assert "attitude.ladrc.settle_time_s[0]" in p.stderr and "Traceback" not in p.stderr
+    assert p.stderr.startswith(f"{cfg}:3:21: attitude.ladrc.settle_time_s[0]: ")
+    cfg.write_text("loop:\n  rate_hz: [1\n")                     # a YAML syntax error
+    p = run_companion("sitl", "--config", str(cfg), timeout=30)
+    assert p.returncode == 2 and p.stderr.strip().splitlines() == [
+        f"{cfg}:3:1: not valid YAML: expected ',' or ']', but got '<stream end>'"]
+    p = run_companion("sitl", "--config", str(cfg), "--verbose", timeout=30)
+    assert "while parsing a flow sequence" in p.stderr                 # details on request
