@@ -6,7 +6,8 @@ results table (the table in the issue notes and README comes from this script).
                                  [--log-dir logs/matrix] [--rate-hz 1000] [--config FILE] [--jobs 1]
 
 Each flight is a separate `companion sitl` process (which starts its own plant process), so the
-figures are exactly what a user gets from the main job.
+figures are exactly what a user gets from the main job. A line is printed as each flight starts
+and as each ends (exit code, wall time, log), then the table.
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import argparse
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 from companion.evaluation import flight_metrics, results_table
@@ -49,12 +50,27 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     combos = [(s, c) for s in args.scenarios for c in args.controllers]
+    n, t0 = len(combos), time.monotonic()
+    print(f"{n} flights, {max(1, args.jobs)} at a time (each ~1-1.5 min at 1 kHz)", flush=True)
+
+    def one(i_sc):
+        i, (scenario, controller) = i_sc
+        print(f"flight {i + 1} of {n}: {scenario} {controller}, flying", flush=True)
+        return i, fly(scenario, controller, args.log_dir, args.rate_hz, args.config)
+
+    results = [None] * n
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = list(pool.map(lambda sc: fly(*sc, args.log_dir, args.rate_hz, args.config), combos))
+        done = 0
+        for fut in as_completed([pool.submit(one, x) for x in enumerate(combos)]):
+            i, r = fut.result()
+            results[i] = r
+            done += 1
+            scenario, controller, rc, wall, log, _ = r
+            print(f"[{done}/{n} done, {time.monotonic() - t0:.0f} s] {scenario} {controller}: "
+                  f"exit {rc}, {wall:.1f} s wall, {log}", flush=True)
 
     rows, failures = [], 0
     for scenario, controller, rc, wall, log, proc in results:
-        print(f"{scenario:10s} {controller:12s} exit {rc}  {wall:6.1f} s wall  {log}")
         if log is None:
             failures += 1
             print(proc.stdout[-2000:], proc.stderr[-2000:], sep="\n")

@@ -143,6 +143,61 @@ def make_mission(cfg, params):
     return Mission(params)
 
 
+# ----------------------------------------------------------------------------- live status
+class StatusLine:
+    """One line on a terminal, rewritten in place twice a second while a flight runs:
+    vehicle time, mission phase, speed against real time. Silent when stream is not a TTY
+    (pipes, logs, CI), so scripted output stays the results alone."""
+
+    PERIOD_S = 0.5
+
+    def __init__(self, loop, stream=None):
+        self.loop = loop
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._stop = threading.Event()
+        self._thread = None
+        self._last = (time.monotonic(), 0.0)
+
+    def text(self, now: float | None = None) -> str:
+        loop = self.loop
+        now = time.monotonic() if now is None else now
+        s = loop.last_sample
+        t = s.t_s if s is not None else 0.0
+        wall0, t_prev = self._last
+        speed = (t - t_prev) / (now - wall0) if now > wall0 else 0.0
+        self._last = (now, t)
+        mission = f"mission {t - loop.t0:5.1f} s, " if loop.t0 is not None else ""
+        return (f"vehicle time {t:6.1f} s, {mission}phase {loop.phase}, "
+                f"{speed:4.2f}x real time")
+
+    def show(self, text: str) -> None:
+        if self.enabled:
+            self.stream.write("\r\033[K" + text)
+            self.stream.flush()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.PERIOD_S):
+            self.show(self.text())
+
+    def start(self) -> "StatusLine":
+        if self.enabled:
+            self._last = (time.monotonic(), 0.0)
+            self._thread = threading.Thread(target=self._run, name="status", daemon=True)
+            self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(1.0)
+
+    def clear(self) -> None:
+        if self.enabled:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+
+
 # ----------------------------------------------------------------------------- one flight
 class Flight:
     """Everything one flight needs, built from the config; `fly()` returns an exit code."""
@@ -247,8 +302,10 @@ class Flight:
                                   f"{network_status(cfg)}")
         wall0 = time.monotonic()
         interrupted = False
+        status = self.status = StatusLine(loop)
         seq.start()
         watchdog.start()
+        status.start()
         try:
             loop.run(pacer)
         except KeyboardInterrupt:
@@ -257,6 +314,7 @@ class Flight:
             interrupted = True
             loop.abort("interrupted (Ctrl-C)")
             loop._event(loop._last_t or 0.0, "WARNING", "interrupted by the user: landing")
+            status.clear()
             print("companion: interrupted; landing (Ctrl-C again to stop at once)", file=sys.stderr)
             lander = threading.Thread(target=seq.finish_after_abort, name="lander", daemon=True)
             lander.start()
@@ -266,6 +324,8 @@ class Flight:
                 loop.stop("interrupted twice")
             lander.join(2.0)
         wall = time.monotonic() - wall0
+        status.stop()
+        status.show("flight over; evaluating the flight log...")
         seq.join(2.0)
         self._attach_adapted_network(writer, loop)
         self._stop_plant()
@@ -345,11 +405,13 @@ class Flight:
         from companion.evaluation import flight_metrics, results_table
         try:
             metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
+            self.status.clear()
             print(results_table([metrics]))
             if not metrics.get("in_control", False):
                 for f in metrics.get("failed", []):
                     print(f"  lost control: {f}")
         except Exception as exc:  # a broken log must still leave a report
+            self.status.clear()
             metrics = {"in_control": False}
             print(f"companion: could not evaluate the log: {exc}", file=sys.stderr)
         print(f"flight log: {log_file}")

@@ -150,6 +150,7 @@ class FlightLoop:
         self._last_seq = 0
         self.max_tilt_rad = 0.0
         self._duration_reached = False
+        self.phase = "idle"            # mission phase of the last step
         self._last_t = None
         self._last_step_ns = None
         self._last_setpoint = None
@@ -254,6 +255,7 @@ class FlightLoop:
                 self._event(t, "INFO", f"flight duration {self.duration_s:g} s reached: landing")
                 self.abort("duration reached")   # the sequencer lands and disarms
 
+        self.phase = phase             # read by the CLI's status line
         # send (the sample's own time stamps the setpoint: lockstep contract)
         thrust_norm = thrust_n / self.thrust_max_n
         thrust_norm = 0.0 if thrust_norm < 0.0 else 1.0 if thrust_norm > 1.0 else thrust_norm

@@ -147,3 +147,31 @@ def test_realtime_plant_runs_until_stopped(tmp_path):
                            "--lockstep", "--duration", "0.01", "--connect",
                            f"udpout:127.0.0.1:{port}"], capture_output=True, text=True, timeout=30)
     assert "for 0.01 simulated s" in lock.stdout, lock.stdout + lock.stderr
+
+
+class _Stream(io.StringIO):
+    def __init__(self, tty):
+        super().__init__()
+        self.tty = tty
+
+    def isatty(self):
+        return self.tty
+
+
+def test_status_line_on_a_terminal_only():
+    from types import SimpleNamespace
+
+    from companion.cli import StatusLine
+    loop = SimpleNamespace(last_sample=SimpleNamespace(t_s=12.5), t0=2.0, phase="path")
+    tty = StatusLine(loop, _Stream(True))
+    text = tty.text(now=tty._last[0] + 5.0)
+    assert text.startswith("vehicle time   12.5 s, mission  10.5 s, phase path, ")
+    assert text.endswith("2.50x real time")
+    tty.show(text)
+    assert tty.stream.getvalue() == "\r\033[K" + text        # rewritten in place
+    pipe = StatusLine(loop, _Stream(False))
+    pipe.start()
+    pipe.show("x")
+    pipe.stop()
+    pipe.clear()
+    assert pipe.stream.getvalue() == ""                      # silent when not a terminal
