@@ -121,8 +121,14 @@ def test_file_problems_are_config_errors(tmp_path):
         load_config(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("loop: [unclosed\n")
-    with pytest.raises(ConfigError, match="is not valid YAML"):
+    with pytest.raises(ConfigError, match="^not valid YAML: expected ',' or ']'") as e:
         load_config(bad)
+    assert e.value.where == f"{bad}:2:1" and "\n" not in str(e.value)    # one line, located
+    assert "while parsing a flow sequence" in e.value.details            # the rest: --verbose
+    bad.write_text("loop:\n  rate_hz: -5\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(bad)
+    assert e.value.where == f"{bad}:2:3" and e.value.key == "loop.rate_hz"
     empty = tmp_path / "empty.yaml"
     empty.write_text("")
     assert load_config(empty).get("loop.rate_hz") == 1000.0

@@ -32,7 +32,7 @@ def test_fly_realtime_against_an_external_plant_lands_after_duration(tmp_path):
     log = open_log(path)
     assert log.complete and log.metadata["run"]["loop_mode"] == "realtime"
     events = [m["message"] for _, m in log.messages("/events")]
-    order = ["OFFBOARD accepted", "arm accepted", "flight duration 6.0 s reached", "AUTO.LAND accepted",
+    order = ["OFFBOARD accepted", "arm accepted", "flight duration 6 s reached", "AUTO.LAND accepted",
              "disarmed"]
     at = 0
     for needle in order:   # each event occurs, in this order
