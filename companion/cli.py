@@ -17,13 +17,13 @@ import signal
 import statistics
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
 EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 ADAPTED_NETWORK_ATTACHMENT = "network_adapted.json"   # model file of the networks at the end
+PLANT_OUTPUT_ATTACHMENT = "plant_output.txt"           # companion sitl: the plant's stdout/stderr
 
 
 class UsageError(Exception):
@@ -47,20 +47,49 @@ def _positive_float(text: str) -> float:
     return v
 
 
+OVERVIEW = """\
+The onboard companion-computer service: flies a quadrotor's attitude with a per-axis ADRC whose
+observer is corrected by an online RBF network (frbfnn-adrc; adrc, nneso-adrc and the autopilot's
+own px4 loop for comparison), over MAVLink 2, and records each flight to an MCAP log."""
+
+START_HERE = """\
+start here:
+  companion sitl                         the main job: a SITL plant as a separate process, the
+                                         paper's ~92 s mission (scenario3, frbfnn-adrc), results
+  companion sitl --mission hover-step --scenario hover      a 15 s test flight
+  companion review logs/<file>.mcap      metrics and events of one flight log
+  companion COMMAND --help               the options of one command
+
+every default lives in companion/default.yaml; --config FILE overlays it. Exit codes: 0 flown and
+in control, 1 lost control / aborted / plant died, 2 bad input (one line; --verbose for details)."""
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be >= 0 (0 = the whole mission), got {text!r}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     from companion.config import CONTROLLERS, MISSIONS, OUTPUT_MODES
-    p = _Parser(prog="companion", description="FRBFNN-ADRC companion flight service")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = _Parser(prog="companion", description=OVERVIEW, epilog=START_HERE,
+                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     def flight_options(sp):
         sp.add_argument("--controller", choices=CONTROLLERS, help="attitude controller (default: config)")
         sp.add_argument("--output", choices=OUTPUT_MODES, help="torque or attitude setpoints")
         sp.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
         sp.add_argument("--log-dir", metavar="DIR", help="where the MCAP flight log goes")
-        sp.add_argument("--duration", type=_positive_float, metavar="S",
-                        help="stop after S vehicle seconds of mission")
+        sp.add_argument("--duration", type=_non_negative_float, metavar="S",
+                        help="land after S vehicle seconds of mission (0: fly the whole mission)")
         sp.add_argument("--mission", choices=MISSIONS, help="paper (~90 s) or hover-step (~15 s)")
         sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+        sp.add_argument("--verbose", action="store_true", help="full details of errors")
 
     s = sub.add_parser("sitl", help="start the SITL plant as a separate process and fly a mission")
     s.add_argument("--scenario", default="scenario3", help="plant scenario (default scenario3)")
@@ -76,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("review", help="print a text review of a flight log")
     r.add_argument("log", help="MCAP flight log")
+    r.add_argument("--verbose", action="store_true", help="full details of errors")
     return p
 
 
@@ -86,7 +116,7 @@ _OPTION_KEYS = (("controller", "controller.name"), ("output", "output.mode"), ("
 
 
 def _overrides(args) -> dict:
-    return {key: getattr(args, opt) for opt, key in _OPTION_KEYS if getattr(args, opt)}
+    return {key: getattr(args, opt) for opt, key in _OPTION_KEYS if getattr(args, opt) is not None}
 
 
 def network_status(cfg) -> str:
@@ -113,16 +143,73 @@ def make_mission(cfg, params):
     return Mission(params)
 
 
+# ----------------------------------------------------------------------------- live status
+class StatusLine:
+    """One line on a terminal, rewritten in place twice a second while a flight runs:
+    vehicle time, mission phase, speed against real time. Silent when stream is not a TTY
+    (pipes, logs, CI), so scripted output stays the results alone."""
+
+    PERIOD_S = 0.5
+
+    def __init__(self, loop, stream=None):
+        self.loop = loop
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._stop = threading.Event()
+        self._thread = None
+        self._last = (time.monotonic(), 0.0)
+
+    def text(self, now: float | None = None) -> str:
+        loop = self.loop
+        now = time.monotonic() if now is None else now
+        s = loop.last_sample
+        t = s.t_s if s is not None else 0.0
+        wall0, t_prev = self._last
+        speed = (t - t_prev) / (now - wall0) if now > wall0 else 0.0
+        self._last = (now, t)
+        mission = f"mission {t - loop.t0:5.1f} s, " if loop.t0 is not None else ""
+        return (f"vehicle time {t:6.1f} s, {mission}phase {loop.phase}, "
+                f"{speed:4.2f}x real time")
+
+    def show(self, text: str) -> None:
+        if self.enabled:
+            self.stream.write("\r\033[K" + text)
+            self.stream.flush()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.PERIOD_S):
+            self.show(self.text())
+
+    def start(self) -> "StatusLine":
+        if self.enabled:
+            self._last = (time.monotonic(), 0.0)
+            self._thread = threading.Thread(target=self._run, name="status", daemon=True)
+            self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(1.0)
+
+    def clear(self) -> None:
+        if self.enabled:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+
+
 # ----------------------------------------------------------------------------- one flight
 class Flight:
     """Everything one flight needs, built from the config; `fly()` returns an exit code."""
 
     def __init__(self, cfg, scenario: str, link, plant: subprocess.Popen | None = None,
-                 plant_log: Path | None = None, connect_timeout_s: float | None = None):
+                 plant_log: Path | None = None, connect_timeout_s: float | None = None,
+                 log_file: Path | None = None, verbose: bool = False):
         from companion.config import build_control_params
         from companion.control import PositionController, make_attitude_controller
         self.cfg, self.scenario, self.link = cfg, scenario, link
         self.plant, self.plant_log = plant, plant_log
+        self.log_file, self.verbose = log_file, verbose
         self.connect_timeout_s = connect_timeout_s or cfg.get("link.connect_timeout_s")
         self.params = build_control_params(cfg)
         rate = cfg.get("loop.rate_hz")
@@ -137,7 +224,7 @@ class Flight:
     def _open_writer(self):
         from companion.flightlog import FlightLogWriter, log_path, run_metadata
         cfg = self.cfg
-        path = log_path(cfg.get("log.dir"), self.scenario, cfg.controller)
+        path = self.log_file or log_path(cfg.get("log.dir"), self.scenario, cfg.controller)
         extra = {"network": network_status(cfg), "output_mode": cfg.output_mode,
                  "loop_mode": cfg.get("loop.mode"), "loop_rate_hz": cfg.get("loop.rate_hz"),
                  "mission": cfg.get("flight.mission"), "connection": self.link.spec.pymavlink_device(),
@@ -193,8 +280,12 @@ class Flight:
             self._connect()
             self._request_streams()
         except (ConnectionError, LinkError) as exc:
-            print(f"companion: {exc}", file=sys.stderr)
-            self._show_plant_log()
+            line = self._plant_error_line()
+            if line and not self.verbose:   # the plant refused its input: its one line says why
+                print(line, file=sys.stderr)
+            else:
+                print(f"companion: {exc}", file=sys.stderr)
+                self._show_plant_log()
             return EXIT_FLIGHT_FAILED
         writer = self._open_writer()
         loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
@@ -211,8 +302,10 @@ class Flight:
                                   f"{network_status(cfg)}")
         wall0 = time.monotonic()
         interrupted = False
+        status = self.status = StatusLine(loop)
         seq.start()
         watchdog.start()
+        status.start()
         try:
             loop.run(pacer)
         except KeyboardInterrupt:
@@ -221,6 +314,7 @@ class Flight:
             interrupted = True
             loop.abort("interrupted (Ctrl-C)")
             loop._event(loop._last_t or 0.0, "WARNING", "interrupted by the user: landing")
+            status.clear()
             print("companion: interrupted; landing (Ctrl-C again to stop at once)", file=sys.stderr)
             lander = threading.Thread(target=seq.finish_after_abort, name="lander", daemon=True)
             lander.start()
@@ -230,8 +324,12 @@ class Flight:
                 loop.stop("interrupted twice")
             lander.join(2.0)
         wall = time.monotonic() - wall0
+        status.stop()
+        status.show("flight over; evaluating the flight log...")
         seq.join(2.0)
         self._attach_adapted_network(writer, loop)
+        self._stop_plant()
+        self._attach_plant_output(writer)
         writer.close()
         return self._report(loop, seq, writer.path, wall, interrupted)
 
@@ -256,6 +354,27 @@ class Flight:
         except ModelFileError as exc:
             loop._event(loop._last_t or 0.0, "WARNING", f"adapted network not stored: {exc}")
 
+    def _stop_plant(self) -> None:
+        """SIGTERM the plant we started (it prints its summary and exits), kill it after 10 s."""
+        plant = self.plant
+        if plant is None or plant.poll() is not None:
+            return
+        plant.send_signal(signal.SIGTERM)
+        try:
+            plant.wait(10.0)
+        except subprocess.TimeoutExpired:
+            plant.kill()
+            plant.wait()
+
+    def _attach_plant_output(self, writer) -> None:
+        """The plant's whole output goes into the flight log it belongs to (attachment)."""
+        if self.plant_log is None:
+            return
+        try:
+            writer.attach_at_close(PLANT_OUTPUT_ATTACHMENT, self.plant_log.read_bytes())
+        except OSError:
+            pass
+
     def _watch_plant(self, loop) -> None:
         while not loop.stop_requested.is_set():
             if not self._plant_alive():
@@ -266,6 +385,16 @@ class Flight:
                 return
             time.sleep(0.1)
 
+    def _plant_error_line(self) -> str:
+        """The plant's own one-line error when it exited with 'bad input' (code 2), else ''."""
+        if self.plant is None or self.plant.poll() != EXIT_BAD_INPUT or self.plant_log is None:
+            return ""
+        try:
+            lines = self.plant_log.read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return lines[-1] if lines else ""
+
     def _show_plant_log(self) -> None:
         if self.plant_log is not None and self.plant_log.exists():
             tail = self.plant_log.read_text(errors="replace").strip().splitlines()[-15:]
@@ -274,14 +403,15 @@ class Flight:
 
     def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
         from companion.evaluation import flight_metrics, results_table
-        from companion.flightlog import open_log
         try:
-            metrics = flight_metrics(open_log(log_file))
+            metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
+            self.status.clear()
             print(results_table([metrics]))
             if not metrics.get("in_control", False):
                 for f in metrics.get("failed", []):
                     print(f"  lost control: {f}")
         except Exception as exc:  # a broken log must still leave a report
+            self.status.clear()
             metrics = {"in_control": False}
             print(f"companion: could not evaluate the log: {exc}", file=sys.stderr)
         print(f"flight log: {log_file}")
@@ -318,7 +448,23 @@ def _load(args, extra: dict):
     return load_config(args.config, {**_overrides(args), **extra})
 
 
+def scenario_label(scenario: str) -> str:
+    """The name a flight log and its table row carry: a shipped scenario's name as given, a
+    scenario YAML file's own `name:` (the file stem if it has none or cannot be read; the plant
+    reports what is wrong with it)."""
+    p = Path(scenario)
+    if p.suffix.lower() not in (".yaml", ".yml") or not p.is_file():
+        return scenario
+    import yaml
+    try:
+        name = (yaml.safe_load(p.read_text(encoding="utf-8")) or {}).get("name")
+    except (OSError, ValueError, AttributeError, yaml.YAMLError):
+        name = None
+    return name if isinstance(name, str) and name.strip() else p.stem
+
+
 def cmd_sitl(args) -> int:
+    from companion.flightlog import log_path
     from companion.link import CompanionLink, ConnectionSpec
     cfg = _load(args, {"loop.mode": "lockstep"})
     # bind first on a free port (port 0: the OS picks), then tell the plant where to send
@@ -330,20 +476,25 @@ def cmd_sitl(args) -> int:
     link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
     rate = cfg.get("loop.rate_hz")
     rate_arg = str(int(rate)) if float(rate).is_integer() else str(rate)
+    # --parent-pid: the plant stops when we are gone, even after a SIGKILL that runs no cleanup
     cmd = [sys.executable, "-m", "sitl_plant", "run", "--scenario", args.scenario, "--lockstep",
-           "--rate-hz", rate_arg, "--connect", f"udpout:127.0.0.1:{port}"]
+           "--rate-hz", rate_arg, "--connect", f"udpout:127.0.0.1:{port}",
+           "--parent-pid", str(os.getpid())] + (["--verbose"] if args.verbose else [])
+    label = scenario_label(args.scenario)
     log_dir = Path(cfg.get("log.dir"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    plant_out = tempfile.NamedTemporaryFile("w+b", prefix="plant-", suffix=".txt", dir=log_dir,
-                                            delete=False)
+    log_file = log_path(log_dir, label, cfg.controller)
+    # the plant's output sits beside its flight log while it runs; it ends up inside the log
+    plant_log = log_file.with_suffix(".plant.txt")
+    plant_out = open(plant_log, "w+b")
     # own session: a terminal's Ctrl-C reaches only the companion, which lands and then stops the plant
     plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                              start_new_session=True)
-    plant_log = Path(plant_out.name)
     code = EXIT_FLIGHT_FAILED
     try:
         link.start()
-        flight = Flight(cfg, args.scenario, link, plant, plant_log, args.plant_timeout)
+        flight = Flight(cfg, label, link, plant, plant_log, args.plant_timeout, log_file=log_file,
+                        verbose=args.verbose)
         code = flight.fly()
         if flight.plant_died and plant.returncode == EXIT_BAD_INPUT:
             code = EXIT_BAD_INPUT
@@ -357,13 +508,15 @@ def cmd_sitl(args) -> int:
                 plant.kill()
                 plant.wait()
         plant_out.close()
-        if code == EXIT_OK:
+        if code == EXIT_OK or (code == EXIT_BAD_INPUT and not log_file.exists() and not args.verbose):
+            # in the log as an attachment / a bad scenario already said why in one line
             try:
                 os.unlink(plant_log)
             except OSError:
                 pass
         else:
-            print(f"plant output: {plant_log}", file=sys.stderr)
+            print(f"plant output: {plant_log} (also attached to the flight log)"
+                  if log_file.exists() else f"plant output: {plant_log}", file=sys.stderr)
     return code
 
 
@@ -409,7 +562,10 @@ def main(argv=None) -> int:
     try:
         return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review}[args.command](args)
     except (ConfigError, LinkError, UsageError) as exc:
-        print(f"companion: error: {exc}", file=sys.stderr)
+        where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
+        print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)
+        if getattr(args, "verbose", False) and getattr(exc, "details", ""):
+            print(exc.details, file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("companion: interrupted", file=sys.stderr)

@@ -98,6 +98,19 @@ def test_bad_values_name_the_key(user, message):
     assert str(exc.value).startswith(message)
 
 
+@pytest.mark.parametrize("controller", ["adrc", "nneso-adrc", "frbfnn-adrc"])
+def test_attitude_output_with_our_law_is_refused(controller):
+    # SET_ATTITUDE_TARGET is flown by the autopilot's PID: the run would be px4 labelled as ours
+    for user, over in (({"output": {"mode": "attitude"}, "controller": {"name": controller}}, {}),
+                       ({}, {"output.mode": "attitude", "controller.name": controller})):
+        with pytest.raises(ConfigError) as e:
+            parse_config(user, over)
+        assert str(e.value) == (f"output.mode: attitude output is flown by the autopilot's own "
+                                f"attitude loop, not by {controller}; use torque output, or "
+                                f"controller px4 for the autopilot's loop")
+    assert parse_config({}, {"output.mode": "attitude", "controller.name": "px4"}).output_mode == "attitude"
+
+
 def test_px4_controller_implies_attitude_output():
     assert parse_config({"controller": {"name": "px4"}}).output_mode == "attitude"
     assert parse_config({}, {"controller.name": "px4"}).output_mode == "attitude"
@@ -108,8 +121,14 @@ def test_file_problems_are_config_errors(tmp_path):
         load_config(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("loop: [unclosed\n")
-    with pytest.raises(ConfigError, match="is not valid YAML"):
+    with pytest.raises(ConfigError, match="^not valid YAML: expected ',' or ']'") as e:
         load_config(bad)
+    assert e.value.where == f"{bad}:2:1" and "\n" not in str(e.value)    # one line, located
+    assert "while parsing a flow sequence" in e.value.details            # the rest: --verbose
+    bad.write_text("loop:\n  rate_hz: -5\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(bad)
+    assert e.value.where == f"{bad}:2:3" and e.value.key == "loop.rate_hz"
     empty = tmp_path / "empty.yaml"
     empty.write_text("")
     assert load_config(empty).get("loop.rate_hz") == 1000.0

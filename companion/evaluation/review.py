@@ -4,10 +4,9 @@ from __future__ import annotations
 import math
 from typing import Iterable, Mapping
 
-from companion.flightlog import open_log
 from companion.flightlog.schemas import LOG_LEVELS
 
-from .metrics import flight_metrics
+from .metrics import scan_flight
 
 _LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
 
@@ -45,18 +44,21 @@ def results_table(rows: Iterable[Mapping]) -> str:
     """Fixed-width table of flight_metrics() rows; angles in deg, position in m.
     Columns: scenario, controller, RMS roll/pitch error, max roll/pitch error, position RMS
     error (path phase), max tilt, in control."""
-    head = " ".join(_cell(h, w, "s") if f == "s" else h.rjust(w) for h, _, w, f in _COLUMNS)
+    rows = list(rows)
+    # text columns widen to their longest value: a name is never cut
+    cols = [(h, k, max([w] + [len(str(r.get(k))) for r in rows]) if f == "s" else w, f)
+            for h, k, w, f in _COLUMNS]
+    head = " ".join(_cell(h, w, "s") if f == "s" else h.rjust(w) for h, _, w, f in cols)
     lines = [head + "  in_control", "-" * (len(head) + 12)]
     for row in rows:
-        cells = " ".join(_cell(row.get(k), w, f) for _, k, w, f in _COLUMNS)
+        cells = " ".join(_cell(row.get(k), w, f) for _, k, w, f in cols)
         lines.append(f"{cells}  {_verdict(row)}")
     return "\n".join(lines)
 
 
 def review(path) -> str:
     """A text review of one flight log: file state, run metadata, metrics, verdict, events."""
-    log = open_log(path)
-    m = flight_metrics(log)
+    m, log, events = scan_flight(path)     # one streaming pass: memory bounded by the events
     run = log.metadata.get("run", {})
     out = [f"flight log {log.path}"]
     out.append("  complete" if log.complete else f"  INCOMPLETE: {log.problem}")
@@ -86,7 +88,6 @@ def review(path) -> str:
         out.append("loop timing: no samples")
     out.append(f"fault events: {len(m['fault_events'])}")
     out.append("")
-    events = list(log.messages("/events"))
     out.append(f"events ({len(events)}):")
     for t, e in events:
         level = _LEVEL_NAMES.get(e.get("level"), str(e.get("level")))
