@@ -2,8 +2,9 @@
 
     companion sitl [--scenario scenario3] [--controller frbfnn-adrc] [--output torque|attitude]
                    [--config FILE] [--log-dir DIR] [--duration S] [--mission paper|hover-step]
-                   [--rate-hz R]
+                   [--rate-hz R] [--signing | --signing-key HEX|@FILE]
     companion fly  --connect udpin:0.0.0.0:14540 [same flight options] [--lockstep]
+                   [--signing-key HEX|@FILE]
     companion review LOG
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted or plant died;
@@ -64,6 +65,16 @@ every default lives in companion/default.yaml; --config FILE overlays it. Exit c
 in control, 1 lost control / aborted / plant died, 2 bad input (one line; --verbose for details)."""
 
 
+def _signing_key_arg(text: str) -> str:
+    """--signing-key HEX|@FILE, checked here so the error names the option (never the key)."""
+    from companion.signing import SigningKeyError, parse_key
+    try:
+        parse_key(text)
+    except SigningKeyError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def _non_negative_float(text: str) -> float:
     try:
         v = float(text)
@@ -89,12 +100,17 @@ def build_parser() -> argparse.ArgumentParser:
                         help="land after S vehicle seconds of mission (0: fly the whole mission)")
         sp.add_argument("--mission", choices=MISSIONS, help="paper (~90 s) or hover-step (~15 s)")
         sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+        sp.add_argument("--signing-key", type=_signing_key_arg, metavar="HEX|@FILE",
+                        help="MAVLink 2 signing key: 64 hex digits, or @FILE holding them "
+                             "(prefer @FILE: a command line is visible to ps)")
         sp.add_argument("--verbose", action="store_true", help="full details of errors")
 
     s = sub.add_parser("sitl", help="start the SITL plant as a separate process and fly a mission")
     s.add_argument("--scenario", default="scenario3", help="plant scenario (default scenario3)")
     s.add_argument("--plant-timeout", type=_positive_float, default=30.0, metavar="S",
                    help="wall seconds to wait for the plant's first heartbeat")
+    s.add_argument("--signing", action="store_true",
+                   help="sign the link with a fresh random key, handed to the plant over a pipe")
     flight_options(s)
 
     f = sub.add_parser("fly", help="fly against an external autopilot (realtime pacing)")
@@ -112,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
 # command-line option -> the config key it overrides (given options only)
 _OPTION_KEYS = (("controller", "controller.name"), ("output", "output.mode"), ("log_dir", "log.dir"),
                 ("duration", "flight.duration_s"), ("mission", "flight.mission"),
-                ("rate_hz", "loop.rate_hz"))
+                ("rate_hz", "loop.rate_hz"), ("signing_key", "link.signing_key"))
 
 
 def _overrides(args) -> dict:
@@ -229,7 +245,8 @@ class Flight:
                  "loop_mode": cfg.get("loop.mode"), "loop_rate_hz": cfg.get("loop.rate_hz"),
                  "mission": cfg.get("flight.mission"), "connection": self.link.spec.pymavlink_device(),
                  "config_source": cfg.source or "defaults",
-                 "mission_duration_s": f"{self.mission.duration_s:.3f}"}
+                 "mission_duration_s": f"{self.mission.duration_s:.3f}",
+                 "signing": "on" if self.link.signing is not None else "off"}
         if self.plant is not None:
             extra["plant_command"] = " ".join(self.plant.args)
         attachments = {"config.yaml": cfg.to_yaml().encode()}
@@ -430,7 +447,8 @@ class Flight:
               f"{wall_s:.2f} s wall ({sim_s / wall_s if wall_s > 0 else 0:.2f}x){timing}")
         c = self.link.counters
         print(f"link: {c['rx']} messages received ({c['bad_data']} bad, {c['ignored_source']} from other "
-              f"systems), {c['tx_setpoints']} setpoints and {c['tx_commands']} commands sent")
+              f"systems), {c['tx_setpoints']} setpoints and {c['tx_commands']} commands sent"
+              + _signing_summary(self.link))
         ok = (metrics.get("in_control", False) and not loop.lost_control and not self.plant_died
               and not seq.error and not interrupted
               and loop.end_reason in ("mission complete", "duration reached"))
@@ -440,6 +458,15 @@ class Flight:
         elif seq.error:
             print(f"companion: flight aborted: {seq.error}", file=sys.stderr)
         return EXIT_OK if ok else EXIT_FLIGHT_FAILED
+
+
+def _signing_summary(link) -> str:
+    """'; signed, rejected: N unsigned, N badly signed, N replayed' for the link: line ('' unsigned)."""
+    if link.signing is None:
+        return ""
+    from companion.signing import KIND_TEXT
+    r = link.signing.rejected
+    return "; signed, rejected: " + ", ".join(f"{r[k]} {KIND_TEXT[k]}" for k in KIND_TEXT)
 
 
 # ----------------------------------------------------------------------------- subcommands
@@ -466,12 +493,19 @@ def scenario_label(scenario: str) -> str:
 def cmd_sitl(args) -> int:
     from companion.flightlog import log_path
     from companion.link import CompanionLink, ConnectionSpec
-    cfg = _load(args, {"loop.mode": "lockstep"})
+    from companion.signing import new_key
+    if args.signing and args.signing_key:
+        raise UsageError("give --signing (a fresh key) or --signing-key, not both")
+    extra = {"loop.mode": "lockstep"}
+    if args.signing:   # a fresh key, set like a user's so the logged config says so (redacted)
+        extra["link.signing_key"] = new_key().hex()
+    cfg = _load(args, extra)
+    key = cfg.signing_key()
     # bind first on a free port (port 0: the OS picks), then tell the plant where to send
     link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0),
                          cfg.get("link.system_id"), cfg.get("link.component_id"),
                          cfg.get("link.target_system"), cfg.get("link.target_component"),
-                         cfg.get("link.heartbeat_hz"))
+                         cfg.get("link.heartbeat_hz"), signing_key=key)
     port = link.conn.port.getsockname()[1]
     link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
     rate = cfg.get("loop.rate_hz")
@@ -487,9 +521,23 @@ def cmd_sitl(args) -> int:
     # the plant's output sits beside its flight log while it runs; it ends up inside the log
     plant_log = log_file.with_suffix(".plant.txt")
     plant_out = open(plant_log, "w+b")
+    key_fds = ()
+    if key is not None:
+        # the key goes to the plant through an inherited pipe it reads as @/dev/fd/N: never on a
+        # command line (ps), in the environment (/proc/PID/environ, inherited further) or on disk
+        # (nothing left behind if we are killed). 64 hex digits fit the pipe buffer at once.
+        r_fd, w_fd = os.pipe()
+        os.write(w_fd, key.hex().encode("ascii"))
+        os.close(w_fd)
+        key_fds = (r_fd,)
+        cmd += ["--signing-key", f"@/dev/fd/{r_fd}"]
     # own session: a terminal's Ctrl-C reaches only the companion, which lands and then stops the plant
-    plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                             start_new_session=True)
+    try:
+        plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT,
+                                 stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=key_fds)
+    finally:
+        for fd in key_fds:
+            os.close(fd)
     code = EXIT_FLIGHT_FAILED
     try:
         link.start()
@@ -529,7 +577,8 @@ def cmd_fly(args) -> int:
     cfg = _load(args, extra)
     link = CompanionLink(cfg.get("link.connection"), cfg.get("link.system_id"),
                          cfg.get("link.component_id"), cfg.get("link.target_system"),
-                         cfg.get("link.target_component"), cfg.get("link.heartbeat_hz"))
+                         cfg.get("link.target_component"), cfg.get("link.heartbeat_hz"),
+                         signing_key=cfg.signing_key())
     try:
         link.start()
         return Flight(cfg, args.scenario, link).fly()

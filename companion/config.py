@@ -23,12 +23,16 @@ from typing import Any, Callable, Mapping
 import yaml
 
 from companion.link import LinkError, parse_connection
+from companion.signing import SigningKeyError, parse_key
 
 CONTROLLERS = ("frbfnn-adrc", "adrc", "nneso-adrc", "px4")
 LOOP_MODES = ("lockstep", "realtime")
 OUTPUT_MODES = ("torque", "attitude")
 MISSIONS = ("paper", "hover-step")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
+SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
+REDACTED = "<redacted>"
+_HEX_RUN = re.compile(r"[0-9A-Fa-f]{64}")
 
 
 class ConfigError(ValueError):
@@ -111,6 +115,9 @@ def _coerce(value, default, path: str):
             raise ConfigError(path, f"must be a string, got {_type_name(value)} {value!r}")
         return value
     if default is None:  # optional path/name: null or a string
+        if value is not None and not isinstance(value, str) and path in SECRET_KEYS:
+            raise ConfigError(path, f"must be a quoted string (64 hex digits or @FILE) or null, "
+                                    f"got {_type_name(value)}")
         if value is not None and not isinstance(value, str):
             raise ConfigError(path, f"must be a string or null, got {_type_name(value)} {value!r}")
         return value
@@ -188,6 +195,16 @@ def _nonempty(v):
     return None if v.strip() else "must not be empty"
 
 
+def _signing_key(v):
+    if v is None:
+        return None
+    try:
+        parse_key(v)
+    except SigningKeyError as exc:
+        return str(exc)
+    return None
+
+
 RULES: dict[str, Callable[[Any], str | None]] = {
     "link.connection": _connection,
     "link.system_id": _between(1, 255),
@@ -202,6 +219,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "link.link_loss_s": _gt0,
     "link.offboard_prestream_s": _ge0,
     "link.stream_rate_hz": _ge0,
+    "link.signing_key": _signing_key,
     "loop.rate_hz": _whole_ms_period,
     "loop.mode": _one_of(LOOP_MODES),
     "loop.spin_s": _between(0.0, 0.01),
@@ -253,8 +271,25 @@ class CompanionConfig:
         return self.data[name]
 
     def to_yaml(self) -> str:
-        """The effective (merged) configuration as YAML, for the flight log's metadata."""
-        return yaml.safe_dump(self.data, sort_keys=False, default_flow_style=None)
+        """The effective (merged) configuration as YAML, for the flight log's metadata; secrets
+        (SECRET_KEYS: the signing key) are replaced by REDACTED."""
+        data = copy.deepcopy(self.data)
+        for dotted in SECRET_KEYS:
+            *parents, last = dotted.split(".")
+            node = _get(data, ".".join(parents)) if parents else data
+            if node.get(last) is not None:
+                node[last] = REDACTED
+        return yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+
+    def signing_key(self) -> bytes | None:
+        """link.signing_key resolved to its 32 bytes (reads @FILE), or None: signing off."""
+        text = self.data["link"]["signing_key"]
+        if text is None:
+            return None
+        try:
+            return parse_key(text)
+        except SigningKeyError as exc:
+            raise ConfigError("link.signing_key", str(exc)) from None
 
     @property
     def controller(self) -> str:
@@ -342,7 +377,7 @@ def load_config(path: str | Path | None = None,
             if mark is not None:
                 err = ConfigError("", f"not valid YAML: {getattr(exc, 'problem', None) or exc}")
                 err.where = f"{p}:{mark.line + 1}:{mark.column + 1}"
-            err.details = str(exc)
+            err.details = _HEX_RUN.sub(REDACTED, str(exc))   # the parser quotes lines: no key
             raise err from None
     try:
         return parse_config(user, overrides, source=source, user_text=text)

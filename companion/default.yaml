@@ -16,6 +16,7 @@ link:
   link_loss_s: 3.0                    # nothing from the autopilot for this long (wall s) -> link lost: stop the flight
   offboard_prestream_s: 0.5           # stream setpoints this long (vehicle time) before DO_SET_MODE OFFBOARD (PX4 needs >= 2 Hz)
   stream_rate_hz: 0.0                 # ATTITUDE / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
+  signing_key: null                   # MAVLink 2 signing: 64 hex digits or "@FILE" (quote it); null = unsigned (docs/companion.md "Signing")
 
 loop:
   rate_hz: 1000.0                     # control rate; the plant's --rate-hz in SITL

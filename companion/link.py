@@ -9,7 +9,7 @@ A second small thread sends the companion HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER
 Setpoints are sent from the caller's thread (`send_actuator_controls`, `send_attitude_target`).
 
 `open_connection()` is the ONE place a pymavlink connection is created (MAVLink 2 forced,
-auto version detection off); MAVLink 2 signing would be set up there.
+auto version detection off, then MAVLink 2 signing when a key is given: companion/signing.py).
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
+from companion import signing
 from companion.mav import mavlink, mavutil
 from companion.control.output import euler_to_quat as quat_from_euler
 
@@ -98,12 +99,15 @@ def parse_connection(text: str) -> ConnectionSpec:
     return ConnectionSpec(kind, host=host, port=int(port))
 
 
-def open_connection(spec: ConnectionSpec, system_id: int, component_id: int):
+def open_connection(spec: ConnectionSpec, system_id: int, component_id: int,
+                    signing_key: bytes | None = None):
     """Create the pymavlink connection: MAVLink 2 from the first packet, version kept.
 
     pymavlink's `mavfile.auto_mavlink_version` would re-detect the version from the first
-    received bytes; clearing `first_byte` disables it, and the v2 dialect is already loaded
-    (companion.mav). MAVLink 2 signing (`conn.setup_signing(...)`) belongs here.
+    received bytes (and, when it switches, replace `conn.mav` and with it the signing state);
+    clearing `first_byte` disables it, and the v2 dialect is already loaded (companion.mav).
+    With `signing_key` (32 bytes), everything sent is signed and unsigned, badly signed and
+    replayed input is rejected: `conn.signing_guard` (companion/signing.py) counts it; else None.
     """
     try:
         if spec.kind == "serial":
@@ -117,6 +121,7 @@ def open_connection(spec: ConnectionSpec, system_id: int, component_id: int):
     conn.first_byte = False          # no auto version detection
     conn.WIRE_PROTOCOL_VERSION = "2.0"
     conn.mav.robust_parsing = True   # garbage becomes BAD_DATA, never an exception
+    conn.signing_guard = signing.enable(conn.mav, signing_key) if signing_key is not None else None
     return conn
 
 
@@ -185,14 +190,15 @@ class CompanionLink:
     """MAVLink 2 link to one autopilot. `start()` the threads, `close()` when done."""
 
     def __init__(self, connection: str | ConnectionSpec, system_id: int = 1, component_id: int = 191,
-                 target_system: int = 1, target_component: int = 1, heartbeat_hz: float = 1.0):
+                 target_system: int = 1, target_component: int = 1, heartbeat_hz: float = 1.0,
+                 signing_key: bytes | None = None):
         self.spec = connection if isinstance(connection, ConnectionSpec) else parse_connection(connection)
         self.system_id = system_id
         self.component_id = component_id
         self.target_system = target_system
         self.target_component = target_component
         self.heartbeat_period_s = 1.0 / heartbeat_hz if heartbeat_hz > 0 else 0.0
-        self.conn = open_connection(self.spec, system_id, component_id)
+        self.conn = open_connection(self.spec, system_id, component_id, signing_key)
         self._send_lock = threading.Lock()
         self._cond = threading.Condition()
         self._stop = threading.Event()
@@ -230,6 +236,10 @@ class CompanionLink:
             mavlink.MAVLINK_MSG_ID_STATUSTEXT: self._on_statustext,
             mavlink.MAVLINK_MSG_ID_COMMAND_ACK: self._on_command_ack,
         }
+        # MAVLink 2 signing: rejections counted by kind as counters["signing_rejected_<kind>"]
+        self.signing = self.conn.signing_guard
+        if self.signing is not None:
+            self.signing.bind(self.counters, self._on_signing_reject)
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> "CompanionLink":
@@ -388,6 +398,13 @@ class CompanionLink:
                 w.result = m.result
                 w.event.set()
             del self._acks[m.command]
+
+    def _on_signing_reject(self, kind: str, msg_id: int) -> None:
+        """Reader thread: the first rejection of each kind becomes a flight-log event (the
+        counters hold the totals)."""
+        if self.counters[signing.COUNTER_PREFIX + kind] == 1:
+            self._event("WARNING", f"signing: rejected a {signing.KIND_TEXT[kind]} "
+                                   f"{signing.message_name(mavlink, msg_id)} (counted from now on)")
 
     def _event(self, level: str, text: str) -> None:
         self._events.append(LinkEvent(self._t_s, level, text))
