@@ -2,7 +2,7 @@
 
     sitl-plant run --scenario scenario3 [--lockstep|--realtime] [--rate-hz 1000]
                    [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
-                   [--parent-pid PID]
+                   [--parent-pid PID] [--signing-key HEX|@FILE]
     sitl-plant params [--scenario S ...]
 
 Bad arguments or a bad scenario: a one-line message on stderr and exit code 2.
@@ -55,6 +55,15 @@ def _non_negative(text: str) -> float:
     return v
 
 
+def _signing_key(text: str) -> bytes:
+    """--signing-key HEX|@FILE -> the 32-byte key; the error names the problem, never the key."""
+    from .autopilot.signing import SigningKeyError, parse_key
+    try:
+        return parse_key(text)
+    except SigningKeyError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sitl-plant", description="PX4-compatible SITL quadrotor plant")
     sub = p.add_subparsers(dest="command", required=True)
@@ -78,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--speed-report", action="store_true", help="print simulated s per wall s every 5 s")
     r.add_argument("--parent-pid", type=int, default=None, metavar="PID",
                    help="stop when this process (the one that started us) is gone")
+    r.add_argument("--signing-key", type=_signing_key, default=None, metavar="HEX|@FILE",
+                   help="MAVLink 2 signing: 64 hex digits or @FILE holding them; sign everything "
+                        "sent, refuse unsigned, badly signed and replayed input (default: unsigned)")
     r.add_argument("--verbose", action="store_true", help="full details of a config error")
     pr = sub.add_parser("params", help="print airframe numbers and per-scenario thrust margins")
     pr.add_argument("--verbose", action="store_true", help="full details of a config error")
@@ -149,7 +161,7 @@ def cmd_run(args) -> int:
     except OSError as e:
         return _fail(str(e))
     try:
-        conn = mav.open_link(args.connect)
+        conn = mav.open_link(args.connect, signing_key=args.signing_key)
     except Exception as e:  # pymavlink raises many types for a bad connection string
         return _fail(f"--connect {args.connect!r}: {e}")
     vehicle = Vehicle(af, sc, seed=args.seed)
@@ -168,7 +180,9 @@ def cmd_run(args) -> int:
         _watch_parent(args.parent_pid, loop.request_stop)
     clock = "lockstep" if args.lockstep else "realtime"
     until = f"for {duration:g} simulated s" if duration else "until stopped"
-    print(f"sitl-plant: scenario {sc.name}, {clock}, {args.rate_hz:g} Hz, {args.connect}, {until}", flush=True)
+    signed = ", signed" if args.signing_key is not None else ""
+    print(f"sitl-plant: scenario {sc.name}, {clock}, {args.rate_hz:g} Hz, {args.connect}{signed}, {until}",
+          flush=True)
     report = None
     if args.speed_report:
         def report(st):

@@ -11,6 +11,7 @@ import math
 
 from . import modes
 from .flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
+from . import signing
 from .mav import PLANT_COMPONENT_ID, PLANT_SYSTEM_ID, mavlink, mavutil
 from .setpoints import validate_actuator_controls, validate_attitude_target
 
@@ -59,6 +60,12 @@ class MavlinkEndpoint:
         # UDP carries whole packets per datagram: a truncated frame at a datagram's end is dropped
         # (counted as bad data) instead of swallowing the start of the next datagram.
         self._datagram_link = isinstance(conn, (mavutil.mavudp, mavutil.mavmcast))
+        # MAVLink 2 signing (mav.open_link with a key): what it rejects never reaches handle();
+        # counted as signing_rejected_<kind>, and said in a rate-limited STATUSTEXT
+        self.signing = getattr(conn, "signing_guard", None)
+        self._last_signing_text_t = -math.inf
+        if self.signing is not None:
+            self.signing.bind(self.counters, self._on_signing_reject)
 
     # ------------------------------------------------------------------ receive
     def poll(self, t: float) -> int:
@@ -134,6 +141,20 @@ class MavlinkEndpoint:
         if self.t - self._last_bad_text_t >= BAD_INPUT_TEXT_PERIOD_S:
             self._last_bad_text_t = self.t
             self.statustext(SEV_WARNING, f"{text} ({self.counters[counter]})")
+
+    def _on_signing_reject(self, kind: str, msg_id: int) -> None:
+        """A message the signing check refused (unsigned, badly signed or replayed): commands,
+        mode changes and setpoints from such a sender are never acted on. Says why at most once
+        per BAD_INPUT_TEXT_PERIOD_S (sim s)."""
+        if self.t - self._last_signing_text_t < BAD_INPUT_TEXT_PERIOD_S:
+            return
+        self._last_signing_text_t = self.t
+        n = self.counters[signing.COUNTER_PREFIX + kind]
+        name = signing.message_name(mavlink, msg_id)
+        text = f"signing: {signing.KIND_TEXT[kind]} {name} refused ({n})"
+        if len(text) > 50:
+            text = f"signing: {signing.KIND_TEXT[kind]} msg {msg_id} refused ({n})"
+        self.statustext(SEV_WARNING, text)
 
     def _accept_stamp(self, stamp_ms: int) -> None:
         self.counters["setpoints_received"] += 1

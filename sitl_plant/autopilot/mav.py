@@ -2,7 +2,9 @@
 
 Import this module before anything else that imports pymavlink: it sets ``MAVLINK20=1`` so
 mavutil loads the v2.0 dialect, and ``open_link`` switches off pymavlink's auto version
-detection (``mavfile.first_byte``/``auto_mavlink_version``) so the link can never downgrade.
+detection (``mavfile.first_byte``/``auto_mavlink_version``) so the link can never downgrade
+(a version switch would also replace ``conn.mav`` and drop its signing state); then, with a key,
+sets up MAVLink 2 signing (signing.py) before the first packet.
 """
 from __future__ import annotations
 
@@ -23,11 +25,15 @@ DEFAULT_CONNECT = "udpout:127.0.0.1:14540"
 
 
 def open_link(connect: str = DEFAULT_CONNECT, source_system: int = PLANT_SYSTEM_ID,
-              source_component: int = PLANT_COMPONENT_ID):
-    """Open any pymavlink connection string as a MAVLink-2-only link (non-blocking where possible)."""
+              source_component: int = PLANT_COMPONENT_ID, signing_key: bytes | None = None):
+    """Open any pymavlink connection string as a MAVLink-2-only link (non-blocking where possible).
+    With `signing_key` (32 bytes) the link signs what it sends and rejects unsigned, badly signed
+    and replayed input: ``conn.signing_guard`` (signing.SigningGuard), else None."""
+    from . import signing
     conn = mavutil.mavlink_connection(connect, source_system=source_system,
                                       source_component=source_component, autoreconnect=True)
     force_mavlink2(conn)
+    conn.signing_guard = signing.enable(conn.mav, signing_key) if signing_key is not None else None
     return conn
 
 
