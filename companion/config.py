@@ -32,7 +32,7 @@ MISSIONS = ("paper", "hover-step")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
 SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
 REDACTED = "<redacted>"
-_HEX_RUN = re.compile(r"[0-9A-Fa-f]{64}")
+_HEX_RUN = re.compile(r"[0-9A-Fa-f]{8,}")     # key-like runs, scrubbed from parser quotes (which elide)
 
 
 class ConfigError(ValueError):

@@ -16,6 +16,7 @@ signature"), which `robust_parsing` turns into a BAD_DATA message. `SigningGuard
 - rejections are counted by kind (unsigned, bad_signature, replay) and reported per message to an
   `on_reject(kind, msg_id)` callback; the BAD_DATA they become is filtered out of
   `parse_buffer`, so a signing rejection is not also counted as garbage;
+- our own packets reflected back to us count as replays (pymavlink sees them as a new stream);
 - messages of ids the dialect does not know skip pymavlink's signature check altogether: they
   are checked here and dropped unless correctly signed.
 Only RADIO_STATUS (109, injected by radio modems) is accepted unsigned, as in PX4.
@@ -176,6 +177,8 @@ class SigningGuard:
         expected = hashlib.sha256(self._key + bytes(msgbuf[:-6])).digest()[:6]
         if not hmac.compare_digest(expected, bytes(msgbuf[-6:])):
             return "bad_signature"
+        if (src_system, src_component) == (self.mav.srcSystem, self.mav.srcComponent):
+            return "replay"        # our own packet sent back to us (a new stream to pymavlink)
         link_id = msgbuf[-13]
         tlow, thigh = struct.unpack("<IH", bytes(msgbuf[-12:-6]))
         stamp = tlow + (thigh << 32)
