@@ -21,7 +21,7 @@ PROGRAMS = {"companion": companion_parser, "sitl-plant": plant_parser,
 # synopsis placeholders -> a value of the right kind
 PLACEHOLDERS = {"S": "5", "R": "250", "N": "1", "PID": "1", "FILE": "my.yaml", "DIR": "logs",
                 "LOG": "logs/x.mcap", "CONN": "udpin:0.0.0.0:14540", "PORT": "14540",
-                "YAML": "ap.yaml", "SCENARIO": "scenario3"}
+                "YAML": "ap.yaml", "SCENARIO": "scenario3", "HEX": "5a" * 32}
 _START = re.compile(r"^(python -m companion|python -m sitl_plant|companion|sitl-plant)(\s|$)")
 
 
