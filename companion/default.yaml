@@ -14,6 +14,14 @@ link:
   connect_timeout_s: 10.0             # wait this long for the autopilot's first HEARTBEAT / sample
   sample_timeout_s: 0.5               # no state sample for this long (wall s) -> "link stalled" event
   link_loss_s: 3.0                    # nothing from the autopilot for this long (wall s) -> link lost: stop the flight
+  max_sample_age_s: 0.1               # newest state sample older than this (wall s), or a gap this long between samples
+                                      # (vehicle s): hold level at the thrust estimate; re-initialise the observers on resume
+  input_limits:                       # inbound fields beyond these are refused and counted (docs/companion.md "Inbound validation")
+    max_angle_rad: 3.1416             # |roll|, |pitch|, |yaw| (just above pi: the autopilot's yaw is in [-pi, pi])
+    max_rate_rad_s: 50.0              # |body rate|
+    max_position_m: 10000.0           # |LOCAL_POSITION_NED x, y, z|
+    max_speed_m_s: 100.0              # |LOCAL_POSITION_NED vx, vy, vz|
+    max_time_jump_s: 5.0              # an ATTITUDE more than this after the last (or not after it) needs a second to confirm it
   offboard_prestream_s: 0.5           # stream setpoints this long (vehicle time) before DO_SET_MODE OFFBOARD (PX4 needs >= 2 Hz)
   stream_rate_hz: 0.0                 # ATTITUDE / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
 

@@ -37,6 +37,15 @@ ATTITUDE_TARGET_IGNORE_RATES = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_
                                 | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                                 | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
 
+# PX4's highest main mode (9 TERMINATION) and AUTO sub mode (10 VTOL_TAKEOFF): beyond them a
+# HEARTBEAT's custom_mode is not PX4's and is refused.
+PX4_MAIN_MAX, PX4_SUB_MAX = 9, 10
+
+# what CompanionLink.rejected counts (docs/companion.md "Inbound validation")
+REJECT_KINDS = ("attitude_value", "attitude_time", "quaternion", "position_value", "position_time",
+                "actuator_value", "landed_state", "heartbeat", "statustext", "handler_error")
+_CONTROL_CHARS = {c: "?" for c in list(range(0x20)) + [0x7F]}
+
 STATUSTEXT_LEVELS = {0: "FATAL", 1: "FATAL", 2: "FATAL", 3: "ERROR", 4: "WARNING", 5: "INFO",
                      6: "INFO", 7: "DEBUG"}
 
@@ -182,10 +191,15 @@ class _AckWaiter:
 
 # --------------------------------------------------------------------------- the link
 class CompanionLink:
-    """MAVLink 2 link to one autopilot. `start()` the threads, `close()` when done."""
+    """MAVLink 2 link to one autopilot. `start()` the threads, `close()` when done.
+
+    input_limits: the `link.input_limits` config section (None: the shipped defaults); every
+    inbound field is checked against it before use (docs/companion.md "Inbound validation").
+    """
 
     def __init__(self, connection: str | ConnectionSpec, system_id: int = 1, component_id: int = 191,
-                 target_system: int = 1, target_component: int = 1, heartbeat_hz: float = 1.0):
+                 target_system: int = 1, target_component: int = 1, heartbeat_hz: float = 1.0,
+                 input_limits: dict | None = None):
         self.spec = connection if isinstance(connection, ConnectionSpec) else parse_connection(connection)
         self.system_id = system_id
         self.component_id = component_id
@@ -220,6 +234,12 @@ class CompanionLink:
         self._heartbeat_seen = threading.Event()
         self.counters = {"rx": 0, "bad_data": 0, "samples": 0, "tx_setpoints": 0, "tx_commands": 0,
                          "ignored_source": 0}
+        # inbound values refused before use, by kind (REJECT_KINDS); the first of each kind is
+        # also an event. A handler exception counts as "handler_error".
+        self.rejected = dict.fromkeys(REJECT_KINDS, 0)
+        self.set_input_limits(input_limits)
+        self._att_t_ms = None          # time of the last accepted ATTITUDE (ms)
+        self._att_candidate_ms = None  # an out-of-sequence time that the next sample may confirm
         self._dispatch = {
             mavlink.MAVLINK_MSG_ID_ATTITUDE: self._on_attitude,
             mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._on_attitude_quaternion,
@@ -264,8 +284,14 @@ class CompanionLink:
         mav = conn.mav
         parse = mav.parse_buffer
         datagrams = self.spec.kind in ("udpin", "udpout")
+        # udpin: pymavlink's recv() makes every sender a destination of our setpoints; we read the
+        # socket ourselves and learn only addresses that sent a message from the autopilot
+        server = self.spec.kind == "udpin" and getattr(conn, "udp_server", False)
+        port = conn.port if server else None
+        clients = conn.clients if server else None
         dispatch = self._dispatch
         counters = self.counters
+        target_sys, target_comp = self.target_system, self.target_component
         while not self._stop.is_set():
             if fd is not None:
                 try:
@@ -276,15 +302,27 @@ class CompanionLink:
                     continue
             got = False
             while True:  # drain every datagram that is ready, then go back to select
+                addr = None
                 try:
-                    data = conn.recv(4096)
+                    if port is not None:
+                        try:
+                            data, addr = port.recvfrom(65535)
+                        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                            data = b""
+                    else:
+                        data = conn.recv(4096)
                 except OSError:
                     if self._stop.is_set():
                         return
                     data = b""
                 if not data:
                     break
-                msgs = parse(data)
+                try:
+                    msgs = parse(data)
+                except Exception as exc:   # robust_parsing should make this impossible
+                    counters["bad_data"] += 1
+                    self._handler_error("parser", exc)
+                    msgs = None
                 if datagrams and mav.buf_len():
                     # a MAVLink packet never spans UDP datagrams: a partial one left over is
                     # garbage and must not swallow the next datagram's packets
@@ -303,27 +341,79 @@ class CompanionLink:
                     handler = dispatch.get(mid)
                     if handler is None:
                         continue
-                    if (m.get_srcSystem() != self.target_system
-                            or m.get_srcComponent() != self.target_component):
+                    if m.get_srcSystem() != target_sys or m.get_srcComponent() != target_comp:
                         counters["ignored_source"] += 1
                         continue
+                    if addr is not None and addr not in clients:
+                        clients.add(addr)
+                        conn.clients_last_alive[addr] = time.time()
                     if not got:   # first message of this batch: the link is alive
                         got = True
                         self._last_rx_ns = time.monotonic_ns()
-                    handler(m)
+                    try:
+                        handler(m)
+                    except Exception as exc:   # never let one message end the reader
+                        self._handler_error(m.get_type(), exc)
             if fd is None:
                 time.sleep(0.0005)
 
+    # ----------------------------------------------------------------- inbound validation
+    def set_input_limits(self, limits: dict | None) -> None:
+        """The sanity bounds of inbound fields (config `link.input_limits`; None: shipped defaults)."""
+        if limits is None:
+            from companion.config import defaults
+            limits = defaults()["link"]["input_limits"]
+        self.max_angle = float(limits["max_angle_rad"])
+        self.max_rate = float(limits["max_rate_rad_s"])
+        self.max_pos = float(limits["max_position_m"])
+        self.max_speed = float(limits["max_speed_m_s"])
+        self.max_jump_ms = float(limits["max_time_jump_s"]) * 1e3
+
+    def _reject(self, kind: str, detail: str) -> None:
+        n = self.rejected[kind] = self.rejected[kind] + 1
+        if n == 1:     # the first of each kind is an event; the counts are reported at the end
+            self._event("WARNING", f"link: rejected {kind.replace('_', ' ')}: {detail} "
+                                   f"(further ones counted only)")
+
+    def _handler_error(self, what: str, exc: Exception) -> None:
+        n = self.rejected["handler_error"] = self.rejected["handler_error"] + 1
+        if n <= 3 or n % 1000 == 0:
+            self._event("ERROR", f"link: {what} handler failed ({n}): {type(exc).__name__}: {exc}")
+
+    def rejected_summary(self) -> str:
+        """'3 attitude value, 1 heartbeat' (kinds with a non-zero count) or 'none'."""
+        parts = [f"{n} {k.replace('_', ' ')}" for k, n in self.rejected.items() if n]
+        return ", ".join(parts) if parts else "none"
+
     def _on_attitude(self, m) -> None:
+        roll, pitch, yaw = m.roll, m.pitch, m.yaw
+        p, q, r = m.rollspeed, m.pitchspeed, m.yawspeed
+        a, w = self.max_angle, self.max_rate
+        # plain comparisons: each is False for NaN, so a NaN fails the range test
+        if not (-a <= roll <= a and -a <= pitch <= a and -a <= yaw <= a):
+            return self._reject("attitude_value", f"angles {roll!r}, {pitch!r}, {yaw!r} rad")
+        if not (-w <= p <= w and -w <= q <= w and -w <= r <= w):
+            return self._reject("attitude_value", f"rates {p!r}, {q!r}, {r!r} rad/s")
         t_ms = m.time_boot_ms
+        last = self._att_t_ms
+        if last is not None and not 0 < t_ms - last <= self.max_jump_ms:
+            # backwards, repeated or a jump: refused, unless the next sample confirms the new
+            # time base (an autopilot reboot, or a genuine gap longer than the jump bound)
+            cand = self._att_candidate_ms
+            if cand is None or not 0 < t_ms - cand <= self.max_jump_ms:
+                self._att_candidate_ms = t_ms
+                return self._reject("attitude_time", f"time_boot_ms {t_ms} after {last}")
+            self._event("WARNING", f"link: ATTITUDE time base moved from {last} ms to {t_ms} ms")
+        self._att_t_ms = t_ms
+        self._att_candidate_ms = None
         self._t_s = t_s = t_ms * 1e-3
         if self._quat is not None and self._quat_t_ms == t_ms:
             quat = self._quat
         else:
-            quat = quat_from_euler(m.roll, m.pitch, m.yaw)
+            quat = quat_from_euler(roll, pitch, yaw)
         sample = StateSample(
-            seq=self._seq + 1, t_ms=t_ms, t_s=t_s, euler=(m.roll, m.pitch, m.yaw),
-            rates_frd=(m.rollspeed, m.pitchspeed, m.yawspeed), quat_wxyz=quat, pos_ned=self._pos,
+            seq=self._seq + 1, t_ms=t_ms, t_s=t_s, euler=(roll, pitch, yaw),
+            rates_frd=(p, q, r), quat_wxyz=quat, pos_ned=self._pos,
             vel_ned=self._vel, pos_t_s=self._pos_t_s, motors=self._motors,
             motors_t_s=self._motors_t_s, armed=self._armed,
             main_mode=self._main_mode, sub_mode=self._sub_mode, system_status=self._system_status,
@@ -335,23 +425,46 @@ class CompanionLink:
             self._cond.notify_all()
 
     def _on_attitude_quaternion(self, m) -> None:
-        self._quat = (m.q1, m.q2, m.q3, m.q4)
+        q1, q2, q3, q4 = m.q1, m.q2, m.q3, m.q4
+        n2 = q1 * q1 + q2 * q2 + q3 * q3 + q4 * q4
+        if not 0.98 <= n2 <= 1.02:      # |q| within 1 %; NaN/inf fail the test
+            return self._reject("quaternion", f"|q|^2 = {n2!r}")
+        self._quat = (q1, q2, q3, q4)
         self._quat_t_ms = m.time_boot_ms
 
     def _on_local_position(self, m) -> None:
-        self._pos = (m.x, m.y, m.z)
-        self._vel = (m.vx, m.vy, m.vz)
-        self._pos_t_s = m.time_boot_ms * 1e-3
+        x, y, z, vx, vy, vz = m.x, m.y, m.z, m.vx, m.vy, m.vz
+        d, v = self.max_pos, self.max_speed
+        if not (-d <= x <= d and -d <= y <= d and -d <= z <= d):
+            return self._reject("position_value", f"position {x!r}, {y!r}, {z!r} m")
+        if not (-v <= vx <= v and -v <= vy <= v and -v <= vz <= v):
+            return self._reject("position_value", f"velocity {vx!r}, {vy!r}, {vz!r} m/s")
+        t_s = m.time_boot_ms * 1e-3
+        if t_s < self._pos_t_s and self._pos_t_s - t_s <= self.max_jump_ms * 1e-3:
+            # older than the one we hold (a reordered datagram); a big step back is a reboot
+            return self._reject("position_time", f"time_boot_ms {m.time_boot_ms} before "
+                                                 f"{self._pos_t_s * 1e3:.0f}")
+        self._pos = (x, y, z)
+        self._vel = (vx, vy, vz)
+        self._pos_t_s = t_s
 
     def _on_actuator_output(self, m) -> None:
-        self._motors = tuple(m.actuator[:4])
+        out = m.actuator
+        a0, a1, a2, a3 = out[0], out[1], out[2], out[3]
+        if not (-1e5 <= a0 <= 1e5 and -1e5 <= a1 <= 1e5 and -1e5 <= a2 <= 1e5 and -1e5 <= a3 <= 1e5):
+            return self._reject("actuator_value", f"outputs {a0!r}, {a1!r}, {a2!r}, {a3!r}")
+        self._motors = (a0, a1, a2, a3)
         self._motors_t_s = m.time_usec * 1e-6
 
     def _on_heartbeat(self, m) -> None:
         if m.type in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER):
             return
-        armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
+        if main > PX4_MAIN_MAX or sub > PX4_SUB_MAX or (sub and main != 4):
+            return self._reject("heartbeat", f"custom_mode {m.custom_mode} (main {main}, sub {sub})")
+        if m.system_status > mavlink.MAV_STATE_FLIGHT_TERMINATION:
+            return self._reject("heartbeat", f"system_status {m.system_status}")
+        armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         first = self._last_heartbeat_ns is None
         if first:
             self._event("INFO", f"autopilot heartbeat: mode {mode_name(main, sub)}, "
@@ -371,11 +484,19 @@ class CompanionLink:
         self._heartbeat_seen.set()
 
     def _on_extended_sys_state(self, m) -> None:
-        self._landed_state = m.landed_state
+        ls = m.landed_state
+        if not 0 <= ls <= mavlink.MAV_LANDED_STATE_LANDING:
+            return self._reject("landed_state", f"landed_state {ls!r}")
+        self._landed_state = ls
 
     def _on_statustext(self, m) -> None:
-        text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
-        self._event(STATUSTEXT_LEVELS.get(m.severity, "INFO"), "autopilot: " + text.rstrip("\x00"))
+        if not 0 <= m.severity <= 7:
+            return self._reject("statustext", f"severity {m.severity!r}")
+        raw = m.text
+        text = raw if isinstance(raw, str) else bytes(raw).decode("utf-8", "replace")
+        # at most 50 characters (the field's size), no control characters (terminal escapes)
+        text = text.split("\x00", 1)[0][:50].translate(_CONTROL_CHARS)
+        self._event(STATUSTEXT_LEVELS[m.severity], "autopilot: " + text)
 
     def _on_command_ack(self, m) -> None:
         with self._cond:
