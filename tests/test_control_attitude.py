@@ -111,10 +111,34 @@ def test_gamma_limit_bounds_a_diverging_network():
     p = example_params(gamma_limit=3.0, online=False)
     ctl = make_attitude_controller("frbfnn-adrc", p)
     for ax in ctl.axes:
-        ax.network.weights = [1e6] * len(ax.network.weights)
+        ax.network.weights = [900.0] * len(ax.network.weights)   # large, inside weight_limit 1000
     cmd = ctl.step(AxisState3(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), AttitudeSetpoint(0.0, 0.0, 0.0), 0.004)
     for d in cmd.diag:
         assert d.nn == 3.0 and d.f_hat == pytest.approx(d.z3 + 3.0)
+    assert ctl.take_network_faults() == []
+
+
+@pytest.mark.parametrize("weights, bias, words", [
+    (1001.0, 0.0, "weights beyond 1000"),      # one past the bound
+    (0.0, -1e4, "weights beyond 1000"),        # the bias counts too
+    (math.nan, 0.0, "output nan"),             # non-finite output
+    (math.inf, 0.0, "output"),
+])
+def test_a_network_past_its_bounds_switches_its_axis_to_the_plain_observer(weights, bias, words):
+    ctl = make_attitude_controller("frbfnn-adrc", example_params(gamma_limit=3.0, online=True))
+    net = ctl.axes[1].network
+    net.weights = [0.0] * (len(net.weights) - 1) + [weights]
+    net.bias = bias
+    att, sp = AxisState3(0.1, 0.05, 0.0, 0.0, 0.0, 0.0), AttitudeSetpoint(0.0, 0.0, 0.0)
+    for _ in range(3):
+        cmd = ctl.step(att, sp, 0.004)
+        d = cmd.diag[1]
+        assert d.nn == 0.0 and d.f_hat == d.z3       # pitch: the observer alone
+        assert math.isfinite(cmd.torque_nm[1])
+    faults = ctl.take_network_faults()
+    assert [a for a, _ in faults] == ["pitch"] and words in faults[0][1]
+    assert ctl.take_network_faults() == []           # reported once
+    assert not ctl.axes[0].network_fault and not ctl.axes[2].network_fault
 
 
 def test_online_residual_network_learns_periodic_disturbance():

@@ -14,7 +14,7 @@ def example_params(**network_overrides) -> ControlParams:
     net = dict(neurons=10, kernel="gaussian", width=1.0, kappa=1e-6, input_scale=(0.5, 2.0, 20.0),
                q=0.5, nu=0.9, step=0.05, step_frac=0.05, classical_step=0.1, negative_weights="abs",
                weight_floor=1e-3, fusion="residual", blend_lambda=0.5, online=True, deriv_cutoff_hz=20.0,
-               gamma_limit=20.0, model_file=None)
+               gamma_limit=20.0, model_file=None, weight_limit=1000.0)
     net.update(network_overrides)
     return ControlParams(
         vehicle=VehicleParams(mass_kg=26.8, payload_kg=0.0, gravity_mps2=9.8, inertia_kgm2=(2.28, 2.28, 3.857),

@@ -12,6 +12,9 @@ Fusion of the network output gamma into the disturbance estimate (design notes Â
 Online target: f_meas = LPF(dr/dt - g0 u_applied) with the configured cutoff; the update at step k
 uses the activations of step k-1's forward pass (the period the target describes). |gamma| is
 clamped to gamma_limit so a diverging network can never inject more than that into f^.
+Self-guard: a non-finite network output, or a weight or bias beyond weight_limit, switches that
+axis to the plain observer estimate (f^ = z3) for the rest of the flight; `network_fault` says why
+and `AttitudeController.take_network_faults()` hands the new ones to the shell (which logs them).
 """
 from __future__ import annotations
 
@@ -67,7 +70,8 @@ class AxisController:
                  law: str = "ladrc", bs_gains: tuple = (1.0, 1.0, 1.0),
                  network: Optional[RbfNetwork] = None, fusion: str = "off", blend_lambda: float = 0.5,
                  online: bool = False, deriv_cutoff_hz: float = 20.0, gamma_limit: float = 1.0,
-                 wrap: bool = False, period_s: float = 0.004, observer: str = "angle"):
+                 wrap: bool = False, period_s: float = 0.004, observer: str = "angle",
+                 weight_limit: float = 1000.0):
         # Keyword defaults are conveniences for tests/bench only; make_attitude_controller passes all.
         self.g0 = g0
         self.tuning = bandwidth_tuning(settle_time_s, k_eso)
@@ -87,6 +91,8 @@ class AxisController:
         self.online = online and self.network is not None
         self.cutoff_hz = deriv_cutoff_hz
         self.gamma_limit = gamma_limit
+        self.weight_limit = weight_limit
+        self.network_fault = ""        # why the network was switched off ('' while it is in use)
         self.wrap = wrap
         self.reset()
 
@@ -128,7 +134,7 @@ class AxisController:
         u_prev = self.u_applied
         gamma = 0.0
         net = self.network
-        if net is not None and self._started:
+        if net is not None and self._started and not self.network_fault:
             if self.online:
                 a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
                 f_raw = (rate - self._rate_prev) / dt - self.g0 * u_prev
@@ -136,13 +142,21 @@ class AxisController:
                 target = self._f_filt - self._z3_prev if self.fusion == "residual" else self._f_filt
                 net.update(target - self._gamma_raw)
             g = net.forward((angle, rate, z3, u_prev))
-            if g != g:
-                g = 0.0
-            self._gamma_raw = g
-            lim = self.gamma_limit
-            gamma = lim if g > lim else -lim if g < -lim else g
-            f_hat = z3 + gamma if self.fusion == "residual" else \
-                self.blend_lambda * z3 + (1.0 - self.blend_lambda) * gamma
+            wl = self.weight_limit
+            w = net.weights
+            if not (-1e300 < g < 1e300) or not (-wl <= net.bias <= wl and -wl <= min(w)
+                                                and max(w) <= wl):
+                self.network_fault = (f"network output {g!r}" if not -1e300 < g < 1e300 else
+                                      f"network weights beyond {wl:g} (bias {net.bias:.3g}, "
+                                      f"range {min(w):.3g}..{max(w):.3g})")
+                self._gamma_raw = 0.0
+                f_hat = z3
+            else:
+                self._gamma_raw = g
+                lim = self.gamma_limit
+                gamma = lim if g > lim else -lim if g < -lim else g
+                f_hat = z3 + gamma if self.fusion == "residual" else \
+                    self.blend_lambda * z3 + (1.0 - self.blend_lambda) * gamma
         else:
             f_hat = z3
         self._rate_prev = rate
@@ -171,6 +185,16 @@ class AttitudeController:
         self.name = name
         self.axes = axes
         self.output = torque_output
+        self._faults_reported = [False, False, False]
+
+    def take_network_faults(self) -> list:
+        """[(axis name, reason)] of the axes whose network switched off since the last call."""
+        out = []
+        for i, a in enumerate(self.axes):
+            if a.network_fault and not self._faults_reported[i]:
+                self._faults_reported[i] = True
+                out.append((AXES[i], a.network_fault))
+        return out
 
     def reset(self) -> None:
         for a in self.axes:
@@ -238,7 +262,7 @@ def make_attitude_controller(name: str, cfg: ControlParams,
                 network=_network_for(name, i, cfg, model) if use_net else None,
                 fusion=n.fusion if use_net else "off", blend_lambda=n.blend_lambda, online=n.online,
                 deriv_cutoff_hz=n.deriv_cutoff_hz, gamma_limit=n.gamma_limit, wrap=(i == 2),
-                period_s=period_s, observer=a.ladrc.observer)
+                period_s=period_s, observer=a.ladrc.observer, weight_limit=n.weight_limit)
         except ValueError as e:
             raise ValueError(f"{AXES[i]} axis: {e}") from None
         axes.append(ax)

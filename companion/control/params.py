@@ -155,6 +155,7 @@ class NetworkParams:
     deriv_cutoff_hz: float      # low-pass cutoff of the rate derivative that builds the target f
     gamma_limit: float          # |gamma| bound, rad/s^2 (network can never add more than this)
     model_file: Optional[str]   # JSON model (model_file.py) or None: default centres, zero weights
+    weight_limit: float         # |weight| or |bias| beyond this (or a non-finite output): the axis drops its network
 
     def __post_init__(self):
         if not (isinstance(self.neurons, int) and self.neurons >= 1):
@@ -183,6 +184,7 @@ class NetworkParams:
             raise _bad("network.online", f"must be true or false, got {self.online!r}")
         _positive("network.deriv_cutoff_hz", self.deriv_cutoff_hz)
         _positive("network.gamma_limit", self.gamma_limit)
+        _positive("network.weight_limit", self.weight_limit)
         if self.model_file is not None and not isinstance(self.model_file, str):
             raise _bad("network.model_file", f"must be a path string or null, got {self.model_file!r}")
 
