@@ -6,8 +6,8 @@
     companion fly  --connect udpin:0.0.0.0:14540 [same flight options] [--lockstep]
     companion review LOG
 
-Exit codes: 0 flight flown and in control; 1 lost control, flight aborted or plant died;
-2 bad input (message, no traceback).
+Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
+died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took control, landed).
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ import threading
 import time
 from pathlib import Path
 
-EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT, EXIT_FAILSAFE = 0, 1, 2, 3
 ADAPTED_NETWORK_ATTACHMENT = "network_adapted.json"   # model file of the networks at the end
 PLANT_OUTPUT_ATTACHMENT = "plant_output.txt"           # companion sitl: the plant's stdout/stderr
 
@@ -61,7 +61,8 @@ start here:
   companion COMMAND --help               the options of one command
 
 every default lives in companion/default.yaml; --config FILE overlays it. Exit codes: 0 flown and
-in control, 1 lost control / aborted / plant died, 2 bad input (one line; --verbose for details)."""
+in control, 1 lost control / aborted / link lost / plant died, 2 bad input (one line; --verbose
+for details), 3 failsafe (the autopilot took control and landed)."""
 
 
 def _non_negative_float(text: str) -> float:
@@ -327,6 +328,7 @@ class Flight:
         status.stop()
         status.show("flight over; evaluating the flight log...")
         seq.join(2.0)
+        loop.record_end()            # "flight end: REASON" in the log (companion review tells it)
         self._attach_adapted_network(writer, loop)
         self._stop_plant()
         self._attach_plant_output(writer)
@@ -430,7 +432,10 @@ class Flight:
               f"{wall_s:.2f} s wall ({sim_s / wall_s if wall_s > 0 else 0:.2f}x){timing}")
         c = self.link.counters
         print(f"link: {c['rx']} messages received ({c['bad_data']} bad, {c['ignored_source']} from other "
-              f"systems), {c['tx_setpoints']} setpoints and {c['tx_commands']} commands sent")
+              f"systems), {c['tx_setpoints']} setpoints and {c['tx_commands']} commands sent; "
+              f"rejected: {self.link.rejected_summary()}")
+        if loop.holds:
+            print(f"state went stale {loop.holds} times (held level at the thrust estimate)")
         ok = (metrics.get("in_control", False) and not loop.lost_control and not self.plant_died
               and not seq.error and not interrupted
               and loop.end_reason in ("mission complete", "duration reached"))
@@ -439,6 +444,13 @@ class Flight:
             self._show_plant_log()
         elif seq.error:
             print(f"companion: flight aborted: {seq.error}", file=sys.stderr)
+        elif loop.end_reason == "link lost":
+            print(f"companion: link lost: nothing from the autopilot for "
+                  f"{self.cfg.get('link.link_loss_s')} s; flight stopped (the autopilot's "
+                  f"offboard-loss failsafe has the vehicle)", file=sys.stderr)
+        elif loop.takeover:
+            print(f"companion: {loop.takeover}; the autopilot flew the rest", file=sys.stderr)
+            return EXIT_FAILSAFE
         return EXIT_OK if ok else EXIT_FLIGHT_FAILED
 
 

@@ -15,12 +15,14 @@ import math
 import threading
 import time
 
-from companion.link import CommandTimeout, LinkError, StateSample
+from companion.link import PX4_MAIN_OFFBOARD, CommandTimeout, LinkError, StateSample, mode_name
+from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS
 from companion.mav import mavlink
 
 _RAD2DEG = 180.0 / math.pi
 LOST_CONTROL_TILT_RAD = math.radians(60.0)   # |roll| or |pitch| beyond this while flying: lost control
 MAV_RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+FAILSAFE_PREFIX = "failsafe"    # end reasons of an autopilot take-over
 
 
 # ----------------------------------------------------------------------------- pacers
@@ -134,6 +136,13 @@ class FlightLoop:
         self.nominal_dt = 1.0 / self.rate_hz
         self.deadline_s = cfg.get("loop.deadline_fraction") * self.nominal_dt
         self.duration_s = float(cfg.get("flight.duration_s"))
+        self.max_sample_age_s = float(cfg.get("link.max_sample_age_s"))
+        self.holding = False           # stale state: level at the thrust estimate, until fresh samples
+        self.holds = 0                 # hold episodes this flight
+        self._resume = False           # the next step re-initialises observers and networks
+        self._last_thrust_n = 0.0      # the thrust estimate a hold keeps
+        self._was_offboard = False     # the autopilot was in OFFBOARD during the mission
+        self.takeover = ""             # why the autopilot took control from us ('' if it did not)
         # state shared with the sequencer thread (simple flags; GIL-atomic assignments)
         self.stop_requested = threading.Event()
         self.abort_requested = threading.Event()   # Ctrl-C: the sequencer lands, the loop keeps ticking
@@ -190,7 +199,18 @@ class FlightLoop:
         t0_ns = time.perf_counter_ns()
         t = s.t_s
         dt = t - self._last_t if self._last_t is not None else self.nominal_dt
-        if not dt > 0.0:
+        resume = self._resume or dt > self.max_sample_age_s
+        if resume and self._last_t is not None:
+            # fresh state after a hold or a gap: start the observers and networks from the
+            # measured state (the take-off path, on_ground), integrate nothing over the gap
+            self._resume = False
+            if self.holding:
+                self.holding = False
+            self._event(t, "WARNING", f"state samples back after a {dt:.3f} s gap: observers and "
+                                      f"networks re-initialised from the measured state")
+        else:
+            resume = False
+        if resume or not dt > 0.0:
             dt = self.nominal_dt
         self._last_t = t
         if self.first_t is None:
@@ -210,6 +230,8 @@ class FlightLoop:
                                    f"mission time {self.mission.duration_s:.1f} s")
         w = self.writer
 
+        if self.t0 is not None and not self.takeover:
+            self._watch_mode(s, t)
         if self.t0 is None:  # pre-flight stream: level, zero thrust, nothing integrates
             ref_pos, ref_vel, phase = s.pos_ned, (0.0, 0.0, 0.0), "idle"
             att_sp = self._AttitudeSetpoint(0.0, 0.0, yaw)
@@ -220,7 +242,11 @@ class FlightLoop:
             tm = t - self.t0
             ref = self.mission.reference(tm)
             ref_pos, ref_vel, phase = ref[0], ref[1], ref[3]
-            if phase == "done":
+            if self.takeover:   # the autopilot flies (failsafe): no mission, neutral setpoints
+                ref_pos, ref_vel, phase = s.pos_ned, (0.0, 0.0, 0.0), "autopilot"
+                att_sp = self._AttitudeSetpoint(0.0, 0.0, yaw)
+                thrust_n, torque, diag = self._last_thrust_n, (0.0, 0.0, 0.0), None
+            elif phase == "done":
                 att_sp = self._AttitudeSetpoint(0.0, 0.0, ref[2])
                 thrust_n, torque, diag = 0.0, (0.0, 0.0, 0.0), None
                 if not self.mission_done.is_set():
@@ -238,10 +264,14 @@ class FlightLoop:
                         self._feed_applied_torque(s)
                     p, q, r = s.rates_frd
                     cmd = self.controller.step(self._AxisState3(roll, pitch, yaw, p, q, r), att_sp, dt,
-                                               on_ground)
+                                               on_ground or resume)
                     torque, diag = cmd.torque_nm, cmd.diag
+                    for axis, why in self.controller.take_network_faults():
+                        self._event(t, "ERROR", f"{axis} network switched off, flying on the plain "
+                                                f"observer estimate: {why}")
                 else:
                     torque, diag = (0.0, 0.0, 0.0), None
+                self._last_thrust_n = thrust_n      # the estimate a hold keeps
             tilt = abs(roll) if abs(roll) > abs(pitch) else abs(pitch)
             if tilt > self.max_tilt_rad:
                 self.max_tilt_rad = tilt
@@ -249,7 +279,7 @@ class FlightLoop:
                 self.lost_control = True
                 self._event(t, "ERROR", f"lost control: tilt {tilt * _RAD2DEG:.1f} deg")
             if (self.duration_s > 0 and tm >= self.duration_s and not self._duration_reached
-                    and not self.stop_requested.is_set()):
+                    and not self.stop_requested.is_set() and not self.takeover):
                 self._duration_reached = True   # once: the loop keeps ticking while it lands
                 self._event(t, "INFO", f"flight duration {self.duration_s:g} s reached: landing")
                 self.abort("duration reached")   # the sequencer lands and disarms
@@ -305,6 +335,54 @@ class FlightLoop:
             self.controller.set_applied_torque(tau)
             self.observer_input_counts["motors"] += 1
 
+    def _watch_mode(self, s: StateSample, t: float) -> None:
+        """The autopilot leaving OFFBOARD on its own during the mission (offboard-loss failsafe,
+        a pilot's mode switch): stop the mission, never ask for OFFBOARD again (PX4 does not hand
+        control back by itself, and a companion must not take it back from a failsafe)."""
+        if s.main_mode == PX4_MAIN_OFFBOARD:
+            self._was_offboard = True
+            return
+        if not self._was_offboard or self.abort_requested.is_set() or self.mission_done.is_set():
+            return      # our own AUTO.LAND (duration, Ctrl-C) or the mission's end is no take-over
+        critical = s.system_status == mavlink.MAV_STATE_CRITICAL
+        self.takeover = (f"{FAILSAFE_PREFIX}: autopilot switched to {mode_name(s.main_mode, s.sub_mode)}"
+                         + (" (system_status CRITICAL)" if critical else ""))
+        self._event(t, "ERROR", f"{self.takeover}; mission stopped, not re-requesting OFFBOARD, "
+                                f"waiting for the autopilot to land and disarm")
+        if not self.end_reason:
+            self.end_reason = self.takeover
+
+    def sample_age_s(self) -> float:
+        """Wall seconds since the newest state sample arrived (inf before the first)."""
+        s = self.last_sample
+        return math.inf if s is None else (time.monotonic_ns() - s.rx_ns) * 1e-9
+
+    def hold(self, age_s: float) -> None:
+        """Stale state: send the safe output (level attitude, zero torque, the current thrust
+        estimate) and re-initialise the observers from the measured state when samples return."""
+        s = self.last_sample
+        if s is None:
+            return
+        if not self.holding:
+            self.holding = True
+            self.holds += 1
+            self._resume = True
+            self._event(s.t_s, "WARNING", f"state stale ({age_s:.2f} s without a sample): holding "
+                                          f"level at thrust {self._last_thrust_n:.0f} N")
+        thrust = self._last_thrust_n / self.thrust_max_n
+        thrust = 0.0 if thrust < 0.0 else 1.0 if thrust > 1.0 else thrust
+        if self.output_mode == "torque":
+            self.link.send_actuator_controls(s.t_ms * 1000, 0.0, 0.0, 0.0, thrust)
+        else:
+            quat, _ = self._attitude_target(0.0, 0.0, s.euler[2], self._last_thrust_n, self.thrust_max_n)
+            self.link.send_attitude_target(s.t_ms, quat, thrust)
+
+    def record_end(self) -> None:
+        """Write the end reason into the log (`flight end: REASON`, read by the evaluation)."""
+        reason = self.end_reason or "stopped"
+        self._event(self._last_t or 0.0, "INFO" if reason in NORMAL_ENDS else "ERROR",
+                    END_EVENT_PREFIX + reason)
+
     def resend_last(self) -> None:
         """Repeat the last setpoint (realtime pacing with no new sample) to keep the stream alive."""
         s = self.last_sample
@@ -329,17 +407,23 @@ class FlightLoop:
         """Step until stop(); returns the end reason. Link events are forwarded to the log."""
         last_seq = self._last_seq
         link_loss_s = self.cfg.get("link.link_loss_s")
+        stalled_s = pacer.timeout_s if pacer.kind == "lockstep" else self.cfg.get("link.sample_timeout_s")
+        if pacer.kind == "lockstep":    # wake up in time to hold when samples stop
+            pacer.timeout_s = min(pacer.timeout_s, self.max_sample_age_s)
         stalled = False
         n = 0
         while not self.stop_requested.is_set():
             s = pacer.wait(last_seq)
             if s is None:
-                if pacer.kind == "realtime":
+                age = self.sample_age_s()
+                if age > self.max_sample_age_s and self.t0 is not None and not self.takeover:
+                    self.hold(age)
+                elif pacer.kind == "realtime":
                     self.resend_last()
-                elif not stalled:
+                if not stalled and age > stalled_s and self.last_sample is not None:
                     stalled = True
                     self._event(self._last_t or 0.0, "WARNING",
-                                f"no state sample for {pacer.timeout_s} s (link stalled)")
+                                f"no state sample for {stalled_s} s (link stalled)")
             else:
                 if stalled:
                     stalled = False
@@ -447,7 +531,8 @@ class OffboardSequencer:
             self._log("INFO", "arm accepted; mission starts")
             loop.start_mission()
             while not self._halted() and not loop.mission_done.wait(0.05):
-                pass
+                if loop.takeover:
+                    return self._after_takeover()
             if self._halted():
                 return
             landed = self._wait_vehicle_time(
@@ -464,6 +549,24 @@ class OffboardSequencer:
         finally:
             if loop.abort_requested.is_set():
                 self.land_and_disarm()
+
+    def _after_takeover(self) -> None:
+        """The autopilot took control (failsafe): send no mode or arming command while it lands;
+        the flight ends once it has disarmed (PX4 disarms itself after landing, COM_DISARM_LAND)."""
+        loop = self.loop
+        disarmed = self._wait_vehicle_time(
+            lambda: loop.last_sample is not None and not loop.last_sample.armed, 120.0, 300.0)
+        if not disarmed and not self._halted():
+            s = loop.last_sample
+            if s is not None and s.landed:
+                self._log("WARNING", "landed after the failsafe but still armed: disarming")
+                self.disarm()
+            else:
+                self._log("ERROR", "the autopilot's failsafe did not land and disarm in 120 s")
+        elif disarmed:
+            self.armed = False
+            self._log("INFO", "autopilot landed and disarmed after the failsafe")
+        loop.stop(loop.takeover)
 
     def disarm(self, force: bool = False) -> bool:
         try:

@@ -252,3 +252,68 @@ def test_observer_input_command_ignores_the_motor_outputs():
         loop.step(s)
     axes = [c[1][1] for c in writer.calls if c[0] == "control_axes"]
     assert axes[2]["roll"]["u_obs"] == pytest.approx(axes[1]["roll"]["u_sat"])
+
+
+# ----------------------------------------------------------------- stale state, gaps, take-over
+def _airborne(seq, t_ms, euler=(0.0, 0.0, 0.0), main_mode=6, status=4, armed=True):
+    s = sample(seq, t_ms, euler=euler, pos=(0.0, 0.0, -2.0), landed=False)
+    s.main_mode, s.system_status, s.armed = main_mode, status, armed
+    return s
+
+
+def _fly_to(loop, n, t_ms0=1000, period_ms=4, **kw):
+    for k in range(n):
+        loop.step(_airborne(k + 1, t_ms0 + k * period_ms, **kw))
+
+
+def test_stale_state_holds_level_at_the_thrust_estimate_then_resumes_from_the_measured_state():
+    loop, writer = make_loop("frbfnn-adrc")
+    loop.start_mission()
+    _fly_to(loop, 200, euler=(0.05, 0.0, 0.0))
+    thrust_n = loop._last_thrust_n
+    assert thrust_n > 100.0                                   # it carries the vehicle
+    loop.hold(0.5)
+    kind, _, (r, p, y, th) = loop.link.sent[-1]
+    assert kind == "act" and (r, p, y) == (0.0, 0.0, 0.0)     # no torque: level, whatever the law held
+    assert th == pytest.approx(thrust_n / 480.0)              # the thrust estimate, normalised
+    assert loop.holding and loop.holds == 1
+    # samples come back 1.5 s later with the vehicle rolled 0.2 rad: the observers restart there
+    loop.step(_airborne(500, 1000 + 200 * 4 + 1500, euler=(0.2, 0.0, 0.0)))
+    ax = loop.controller.axes[0]
+    assert ax.eso.z1 == pytest.approx(0.2) and ax.eso.z3 == 0.0
+    assert not loop.holding
+    events = [a[2] for n, a in writer.calls if n == "event"]
+    assert any("holding level" in e for e in events)
+    assert any("re-initialised from the measured state" in e for e in events)
+
+
+def test_a_gap_in_vehicle_time_alone_reinitialises_and_does_not_integrate_over_it():
+    loop, writer = make_loop("adrc")
+    loop.start_mission()
+    _fly_to(loop, 100)
+    ax = loop.controller.axes[1]
+    loop.step(_airborne(101, 1000 + 100 * 4 + 400, euler=(0.0, -0.1, 0.0)))   # 0.4 s > 0.1 s
+    assert ax.eso.z1 == pytest.approx(-0.1) and ax.eso.z3 == 0.0
+    assert ax.eso.period_s == pytest.approx(0.004)           # the gap was not used as a step
+
+
+def test_the_autopilot_leaving_offboard_stops_the_mission_and_nothing_asks_for_offboard():
+    loop, writer = make_loop("adrc")
+    loop.start_mission()
+    _fly_to(loop, 50)
+    assert not loop.takeover
+    loop.step(_airborne(51, 1300, main_mode=4, status=mavlink_critical()))
+    assert loop.takeover.startswith("failsafe: autopilot switched to AUTO.0")
+    assert loop.end_reason == loop.takeover and loop.phase == "autopilot"
+    # our own AUTO.LAND (duration reached) is no take-over
+    loop2, _ = make_loop("adrc")
+    loop2.start_mission()
+    _fly_to(loop2, 50)
+    loop2.abort("duration reached")
+    loop2.step(_airborne(51, 1300, main_mode=4))
+    assert not loop2.takeover
+
+
+def mavlink_critical():
+    from companion.mav import mavlink
+    return mavlink.MAV_STATE_CRITICAL

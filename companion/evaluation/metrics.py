@@ -11,7 +11,10 @@ Definitions (docs/flightlog.md):
 - Tilt: angle between body z and world z, cos(tilt) = 1 - 2(qx^2 + qy^2).
 - Touchdown speed: the largest down-velocity among state samples in the ground band
   (pos_ned z >= -GROUND_BAND_M) and the sample just before each entry into the band.
-- In control iff: max tilt < 60 deg; touchdown speed <= 1 m/s (any phase: a touchdown faster
+- Cut short: the log's ``flight end: REASON`` event (written by the companion as the flight
+  ends) names a reason other than NORMAL_ENDS (link lost, failsafe, interrupted, plant died...);
+  such a flight is not in control, whatever its errors (``end_reason``, ``cut_short``).
+- In control iff: not cut short; max tilt < 60 deg; touchdown speed <= 1 m/s (any phase: a touchdown faster
   than 1 m/s is an impact even while landing); position error < 3 m in every setpoint sample of
   the ``takeoff`` and ``path`` phases. Each failed criterion is named with where it failed.
 """
@@ -36,6 +39,11 @@ IGNORED_PHASES = ("idle", "done")  # idle: the pre-arm setpoint stream on the gr
 FAULT_WORDS = ("fault", "failsafe", "failure")
 _FAULT_RE = re.compile(r"\b(?:%s)s?\b" % "|".join(FAULT_WORDS), re.IGNORECASE)
 FAULT_MIN_LEVEL = LOG_LEVELS["WARNING"]
+# The companion logs why a flight ended as an event "flight end: REASON" (companion/loop.py);
+# only these reasons are a flight flown to its end.
+END_EVENT_PREFIX = "flight end: "
+NORMAL_ENDS = ("mission complete", "duration reached")
+CUT_SHORT = "flight cut short: "     # the failed entry of a cut-short flight: CUT_SHORT + reason
 
 
 def is_fault_event(level, text: str) -> bool:
@@ -302,6 +310,16 @@ class _FlightMetrics:
                  max_roll_err_deg=self.roll.max, max_pitch_err_deg=self.pitch.max,
                  pos_rms_err_m=self.pos.rms, max_pos_err_m=self.pos.max)
         failed: list[str] = []
+        end = None
+        self.events.sort(key=lambda e: e[0])   # log-time order: the last end event wins
+        for _, e in self.events:
+            msg = e.get("message", "") if isinstance(e, dict) else ""
+            if isinstance(msg, str) and msg.startswith(END_EVENT_PREFIX):
+                end = msg[len(END_EVENT_PREFIX):]
+        m["end_reason"] = end          # None: an older log, or one whose writer never got there
+        m["cut_short"] = end is not None and end not in NORMAL_ENDS
+        if m["cut_short"]:
+            failed.append(CUT_SHORT + end)
         if self.failed_pos:
             failed.append(self.failed_pos)
         if n:

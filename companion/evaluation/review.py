@@ -6,7 +6,7 @@ from typing import Iterable, Mapping
 
 from companion.flightlog.schemas import LOG_LEVELS
 
-from .metrics import scan_flight
+from .metrics import CUT_SHORT, scan_flight
 
 _LEVEL_NAMES = {v: k for k, v in LOG_LEVELS.items()}
 
@@ -36,7 +36,10 @@ def _verdict(row: Mapping) -> str:
     if row.get("in_control"):
         return "yes"
     failed = row.get("failed") or []
-    reasons = ",".join(f.split()[0] for f in failed)  # first word: position / tilt / ground / no
+    # a cut-short flight says why (NO (link lost)); otherwise the first word of each failed
+    # criterion: position / tilt / ground / no
+    reasons = ",".join(f[len(CUT_SHORT):] if f.startswith(CUT_SHORT) else f.split()[0]
+                       for f in failed)
     return f"NO ({reasons})" if reasons else "NO"
 
 
@@ -75,6 +78,8 @@ def review(path) -> str:
     out.append(f"duration {m['duration_s']:.2f} s; max position error (path) "
                f"{_cell(m['max_pos_err_m'], 0, '.3f')} m; touchdown speed "
                f"{_cell(m['touchdown_speed_mps'], 0, '.2f')} m/s")
+    if m.get("end_reason"):
+        out.append(f"flight ended: {m['end_reason']}" + (" (cut short)" if m["cut_short"] else ""))
     if m["in_control"]:
         out.append("stayed in control")
     else:
