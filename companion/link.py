@@ -344,16 +344,17 @@ class CompanionLink:
                     if m.get_srcSystem() != target_sys or m.get_srcComponent() != target_comp:
                         counters["ignored_source"] += 1
                         continue
-                    if addr is not None and addr not in clients:
-                        clients.add(addr)
-                        conn.clients_last_alive[addr] = time.time()
                     if not got:   # first message of this batch: the link is alive
                         got = True
                         self._last_rx_ns = time.monotonic_ns()
                     try:
-                        handler(m)
+                        accepted = handler(m) is not False
                     except Exception as exc:   # never let one message end the reader
+                        accepted = False
                         self._handler_error(m.get_type(), exc)
+                    if accepted and addr is not None and addr not in clients:
+                        clients.add(addr)     # a sender of valid autopilot messages: a peer
+                        conn.clients_last_alive[addr] = time.time()
             if fd is None:
                 time.sleep(0.0005)
 
@@ -369,11 +370,13 @@ class CompanionLink:
         self.max_speed = float(limits["max_speed_m_s"])
         self.max_jump_ms = float(limits["max_time_jump_s"]) * 1e3
 
-    def _reject(self, kind: str, detail: str) -> None:
+    def _reject(self, kind: str, detail: str) -> bool:
+        """Count a refused message; returns False (a handler's "not accepted")."""
         n = self.rejected[kind] = self.rejected[kind] + 1
         if n == 1:     # the first of each kind is an event; the counts are reported at the end
             self._event("WARNING", f"link: rejected {kind.replace('_', ' ')}: {detail} "
                                    f"(further ones counted only)")
+        return False
 
     def _handler_error(self, what: str, exc: Exception) -> None:
         n = self.rejected["handler_error"] = self.rejected["handler_error"] + 1

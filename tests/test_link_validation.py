@@ -174,3 +174,20 @@ def test_a_stranger_on_the_udpin_port_never_receives_our_setpoints(pair):
             stranger.recvfrom(4096)                           # the stranger does not
     finally:
         stranger.close()
+
+
+def test_a_stranger_claiming_the_autopilot_with_bad_values_is_not_learned_as_a_peer(pair):
+    link, ap = pair
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stranger.bind(("127.0.0.1", 0))
+    stranger.settimeout(0.2)
+    try:
+        fake = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)   # claims to be the autopilot
+        stranger.sendto(fake.attitude_encode(Clock.next(), math.nan, 0, 0, 0, 0, 0).pack(fake), ap.dest)
+        time.sleep(0.1)
+        link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
+        ap.receive("SET_ACTUATOR_CONTROL_TARGET")
+        with pytest.raises(socket.timeout):
+            stranger.recvfrom(4096)
+    finally:
+        stranger.close()
