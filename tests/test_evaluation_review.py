@@ -78,3 +78,12 @@ def test_review_of_a_crashed_log_says_incomplete(tmp_path):
     text = review(cut)
     assert "INCOMPLETE:" in text
     assert "stayed in control" in text
+
+
+def test_a_cut_short_flight_says_why_in_the_table_never_yes():
+    from companion.evaluation import results_table
+    row = {"scenario": "s", "controller": "c", "in_control": False,
+           "failed": ["flight cut short: link lost"], "max_tilt_deg": 0.0}
+    assert results_table([row]).splitlines()[-1].endswith("NO (link lost)")
+    row["failed"].append("tilt 70.0 deg >= 60 deg at t=3.00 s")
+    assert results_table([row]).splitlines()[-1].endswith("NO (link lost,tilt)")
