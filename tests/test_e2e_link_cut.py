@@ -107,7 +107,7 @@ def test_a_1_5_s_cut_mid_flight_hands_the_vehicle_to_the_failsafe_and_the_compan
     review = subprocess.run([sys.executable, "-m", "companion", "review", path], capture_output=True,
                             text=True, timeout=60)
     assert "flight ended: failsafe" in review.stdout and "(cut short)" in review.stdout
-    print(f"\nLINK CUT 1.5 s: plant max tilt after the cut {st["max_tilt_while_dropped_or_after_deg"]:.2f} deg "
+    print(f"\nLINK CUT 1.5 s: plant max tilt after the cut {st['max_tilt_while_dropped_or_after_deg']:.2f} deg "
           f"(whole flight {st['max_tilt_deg']:.1f}), companion exit {comp.returncode}, "
           f"{re.search(r'^end: .*$', out, re.M).group(0)}")
 
