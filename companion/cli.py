@@ -7,8 +7,8 @@
                    [--signing-key HEX|@FILE]
     companion review LOG
 
-Exit codes: 0 flight flown and in control; 1 lost control, flight aborted or plant died;
-2 bad input (message, no traceback).
+Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
+died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took control, landed).
 """
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT, EXIT_FAILSAFE = 0, 1, 2, 3
 ADAPTED_NETWORK_ATTACHMENT = "network_adapted.json"   # model file of the networks at the end
 PLANT_OUTPUT_ATTACHMENT = "plant_output.txt"           # companion sitl: the plant's stdout/stderr
 
@@ -62,7 +62,8 @@ start here:
   companion COMMAND --help               the options of one command
 
 every default lives in companion/default.yaml; --config FILE overlays it. Exit codes: 0 flown and
-in control, 1 lost control / aborted / plant died, 2 bad input (one line; --verbose for details)."""
+in control, 1 lost control / aborted / link lost / plant died, 2 bad input (one line; --verbose
+for details), 3 failsafe (the autopilot took control and landed)."""
 
 
 def _signing_key_arg(text: str) -> str:
@@ -344,6 +345,7 @@ class Flight:
         status.stop()
         status.show("flight over; evaluating the flight log...")
         seq.join(2.0)
+        loop.record_end()            # "flight end: REASON" in the log (companion review tells it)
         self._attach_adapted_network(writer, loop)
         self._stop_plant()
         self._attach_plant_output(writer)
@@ -447,8 +449,10 @@ class Flight:
               f"{wall_s:.2f} s wall ({sim_s / wall_s if wall_s > 0 else 0:.2f}x){timing}")
         c = self.link.counters
         print(f"link: {c['rx']} messages received ({c['bad_data']} bad, {c['ignored_source']} from other "
-              f"systems), {c['tx_setpoints']} setpoints and {c['tx_commands']} commands sent"
-              + _signing_summary(self.link))
+              f"systems), {c['tx_setpoints']} setpoints and {c['tx_commands']} commands sent; "
+              f"rejected: {self.link.rejected_summary()}" + _signing_summary(self.link))
+        if loop.holds:
+            print(f"state went stale {loop.holds} times (held level at the thrust estimate)")
         ok = (metrics.get("in_control", False) and not loop.lost_control and not self.plant_died
               and not seq.error and not interrupted
               and loop.end_reason in ("mission complete", "duration reached"))
@@ -457,6 +461,13 @@ class Flight:
             self._show_plant_log()
         elif seq.error:
             print(f"companion: flight aborted: {seq.error}", file=sys.stderr)
+        elif loop.end_reason == "link lost":
+            print(f"companion: link lost: nothing from the autopilot for "
+                  f"{self.cfg.get('link.link_loss_s')} s; flight stopped (the autopilot's "
+                  f"offboard-loss failsafe has the vehicle)", file=sys.stderr)
+        elif loop.takeover:
+            print(f"companion: {loop.takeover}; the autopilot flew the rest", file=sys.stderr)
+            return EXIT_FAILSAFE
         return EXIT_OK if ok else EXIT_FLIGHT_FAILED
 
 
@@ -505,7 +516,8 @@ def cmd_sitl(args) -> int:
     link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0),
                          cfg.get("link.system_id"), cfg.get("link.component_id"),
                          cfg.get("link.target_system"), cfg.get("link.target_component"),
-                         cfg.get("link.heartbeat_hz"), signing_key=key)
+                         cfg.get("link.heartbeat_hz"), signing_key=key,
+                         input_limits=cfg.get("link.input_limits"))
     port = link.conn.port.getsockname()[1]
     link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
     rate = cfg.get("loop.rate_hz")
@@ -578,7 +590,7 @@ def cmd_fly(args) -> int:
     link = CompanionLink(cfg.get("link.connection"), cfg.get("link.system_id"),
                          cfg.get("link.component_id"), cfg.get("link.target_system"),
                          cfg.get("link.target_component"), cfg.get("link.heartbeat_hz"),
-                         signing_key=cfg.signing_key())
+                         signing_key=cfg.signing_key(), input_limits=cfg.get("link.input_limits"))
     try:
         link.start()
         return Flight(cfg, args.scenario, link).fly()
