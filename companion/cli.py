@@ -481,6 +481,15 @@ def _signing_summary(link) -> str:
 
 
 # ----------------------------------------------------------------------------- subcommands
+def make_link(cfg, connection):
+    """The CompanionLink the config describes (ids, heartbeat, signing key, inbound limits)."""
+    from companion.link import CompanionLink
+    return CompanionLink(connection, cfg.get("link.system_id"), cfg.get("link.component_id"),
+                         cfg.get("link.target_system"), cfg.get("link.target_component"),
+                         cfg.get("link.heartbeat_hz"), signing_key=cfg.signing_key(),
+                         input_limits=cfg.get("link.input_limits"))
+
+
 def _load(args, extra: dict):
     from companion.config import load_config
     return load_config(args.config, {**_overrides(args), **extra})
@@ -503,7 +512,7 @@ def scenario_label(scenario: str) -> str:
 
 def cmd_sitl(args) -> int:
     from companion.flightlog import log_path
-    from companion.link import CompanionLink, ConnectionSpec
+    from companion.link import ConnectionSpec
     from companion.signing import new_key
     if args.signing and args.signing_key:
         raise UsageError("give --signing (a fresh key) or --signing-key, not both")
@@ -513,11 +522,7 @@ def cmd_sitl(args) -> int:
     cfg = _load(args, extra)
     key = cfg.signing_key()
     # bind first on a free port (port 0: the OS picks), then tell the plant where to send
-    link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0),
-                         cfg.get("link.system_id"), cfg.get("link.component_id"),
-                         cfg.get("link.target_system"), cfg.get("link.target_component"),
-                         cfg.get("link.heartbeat_hz"), signing_key=key,
-                         input_limits=cfg.get("link.input_limits"))
+    link = make_link(cfg, ConnectionSpec("udpin", host="127.0.0.1", port=0))
     port = link.conn.port.getsockname()[1]
     link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
     rate = cfg.get("loop.rate_hz")
@@ -581,16 +586,12 @@ def cmd_sitl(args) -> int:
 
 
 def cmd_fly(args) -> int:
-    from companion.link import CompanionLink
     extra = {}
     if args.connect:
         extra["link.connection"] = args.connect
     extra["loop.mode"] = "lockstep" if args.lockstep else "realtime"
     cfg = _load(args, extra)
-    link = CompanionLink(cfg.get("link.connection"), cfg.get("link.system_id"),
-                         cfg.get("link.component_id"), cfg.get("link.target_system"),
-                         cfg.get("link.target_component"), cfg.get("link.heartbeat_hz"),
-                         signing_key=cfg.signing_key(), input_limits=cfg.get("link.input_limits"))
+    link = make_link(cfg, cfg.get("link.connection"))
     try:
         link.start()
         return Flight(cfg, args.scenario, link).fly()

@@ -191,3 +191,25 @@ def test_a_stranger_claiming_the_autopilot_with_bad_values_is_not_learned_as_a_p
             stranger.recvfrom(4096)
     finally:
         stranger.close()
+
+
+def test_the_cli_builds_the_link_with_the_configured_input_limits():
+    """link.input_limits from a user's config reaches the link (not only the shipped defaults)."""
+    from companion.cli import make_link
+    from companion.config import parse_config
+    cfg = parse_config({"link": {"input_limits": {"max_rate_rad_s": 5.0}}})
+    port = free_port()
+    link = make_link(cfg, f"udpin:127.0.0.1:{port}").start()
+    ap = FakeAutopilot(port)
+    try:
+        ap.heartbeat()
+        assert link.wait_heartbeat(2.0)
+        before = link.rejected["attitude_value"]
+        ap.send(ap.mav.attitude_encode(1000, 0.0, 0.0, 0.0, 6.0, 0.0, 0.0))   # 6 rad/s > 5
+        deadline = time.monotonic() + 2.0
+        while link.rejected["attitude_value"] == before and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert link.rejected["attitude_value"] == before + 1 and link.latest() is None
+    finally:
+        link.close()
+        ap.close()
