@@ -39,16 +39,25 @@ def test_euler_round_trip():
     assert to_euler(from_euler(0.1, -0.2, 0.3)) == pytest.approx((0.1, -0.2, 0.3))
 
 
-def test_offboard_signal_timer():
+def test_offboard_signal_present_from_the_first_setpoint_lost_after_com_of_loss_t():
+    """PX4 OffboardChecks::checkAndReport: present while now < last + COM_OF_LOSS_T; one
+    setpoint is enough, no stream is required first; only losing the signal waits."""
     s = OffboardSignal(1.0)
-    assert s.lost(0.0) and not s.streaming(0.0)
+    assert s.lost(0.0) and not s.present(0.0)          # never received
+    s.received(2.0)
+    assert s.present(2.0) and not s.lost(2.0)          # the first setpoint, at once
+    assert s.present(2.999) and not s.lost(2.999)
+    assert s.lost(3.0) and not s.present(3.0)          # now < last + T is false at exactly T
+    s.received(10.0)                                   # after a long gap: one setpoint again
+    assert s.present(10.0)
+    s.received(10.5)
+    assert s.present(11.4) and s.lost(11.5)            # the newest one counts, not the first
+
+
+def test_offboard_signal_follows_com_of_loss_t():
+    s = OffboardSignal(0.3)
     s.received(0.0)
-    assert not s.streaming(0.1)            # one setpoint is not a stream
-    s.received(0.3)
-    assert s.streaming(0.5) and not s.lost(1.3)
-    assert s.lost(1.31) and not s.streaming(1.31)
-    s.received(3.0)
-    assert not s.streaming(3.0)             # 2.7 s gap: not >= 2 Hz yet
+    assert s.present(0.29) and s.lost(0.3)
 
 
 def test_rate_integrators_hold_while_landed_as_px4():

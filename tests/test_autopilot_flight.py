@@ -135,3 +135,20 @@ def test_hover_then_30deg_yaw_step_settles_with_rotor_reaction():
     assert peak < yaw_sp * 1.1                                   # < 10 % overshoot
     assert all(abs(y - yaw_sp) < math.radians(1.5) for y in late)
     assert worst_z < 0.05 and worst_tilt < math.radians(1.0)
+
+
+def test_one_setpoint_makes_offboard_available_as_px4():
+    """MAVSDK's flow: one setpoint, then DO_SET_MODE OFFBOARD at once (same tick) is accepted,
+    as PX4's OffboardChecks has it; with no setpoint, or one older than COM_OF_LOSS_T, refused."""
+    rig = Rig()
+    assert rig.fc.request_mode(modes.OFFBOARD)[0] == modes.RESULT_TEMPORARILY_REJECTED
+    rig.attitude_sp()
+    assert rig.fc.request_mode(modes.OFFBOARD)[0] == modes.RESULT_ACCEPTED
+    assert rig.fc.request_arm(True, False, rig.v.landed)[0] == modes.RESULT_ACCEPTED
+
+    late = Rig()
+    late.attitude_sp()
+    while late.v.t <= late.fc.params.COM_OF_LOSS_T:   # the autopilot's clock is its last step's t
+        late.step()
+    late.step()
+    assert late.fc.request_mode(modes.OFFBOARD)[0] == modes.RESULT_TEMPORARILY_REJECTED

@@ -3,8 +3,10 @@
 The plant runs as a separate process in --realtime mode on a free UDP port; MAVSDK's own
 ``mavsdk_server`` (bundled in the ``mavsdk<4`` wheel, spawned by ``System.connect``) listens on
 that port. Only the public MAVSDK API is used: discover, read attitude and position telemetry,
-arm, stream offboard attitude setpoints (level, thrust above hover), start offboard, check the
-climb and the attitude, stop offboard (MAVSDK switches to HOLD), land, wait for the disarm.
+arm, set one offboard attitude setpoint (level, thrust above hover) and start offboard at once,
+as MAVSDK's own examples do (MAVSDK re-sends it at 20 Hz from then on), check the climb and the
+attitude, stop offboard (MAVSDK switches to HOLD), land, wait for the disarm. A second test runs
+that unmodified "one setpoint, start() at once" flow ten times in a row against one plant.
 
 Every wait has a timeout only so that a broken link fails the test instead of hanging it; no
 assertion is about speed.
@@ -26,7 +28,7 @@ with warnings.catch_warnings():
     # mavsdk 3.17.4 announces its rename to 'mavsdk-grpc' on import; we pin mavsdk<4 on purpose.
     warnings.simplefilter("ignore", FutureWarning)
     from mavsdk import System
-    from mavsdk.offboard import Attitude
+    from mavsdk.offboard import Attitude, OffboardError
     from mavsdk.telemetry import FlightMode
 
 from netutil import free_port, stop_process
@@ -42,7 +44,10 @@ STEP_TIMEOUT_S = 10.0        # guard per step against a hung link (wall s), not 
 CLIMB_TARGET_DOWN_M = -0.5   # NED down: the vehicle must rise above 0.5 m
 MAX_TILT_DEG = 5.0           # |roll|, |pitch| while climbing on a level setpoint
 THRUST_OVER_HOVER = 1.15     # offboard thrust = 1.15 x hover thrust (0.15 g upward)
-PRE_STREAM_S = 1.0           # setpoints streamed before offboard.start (PX4 wants a stream first)
+START_CYCLES = 10            # MAVSDK's unmodified offboard flow, this many times in a row
+# between cycles: wait past COM_OF_LOSS_T (1 s default) so that each start() finds the signal lost
+# and has only the one setpoint its own cycle sent (realtime plant: simulated s ~ wall s)
+SIGNAL_LOST_WAIT_S = 1.5
 
 
 def hover_thrust_normalised() -> float:
@@ -94,10 +99,10 @@ async def fly_with_mavsdk(mav_port: int, grpc_port: int) -> dict:
         await first(drone.telemetry.armed(), lambda a: a)
 
         thrust = THRUST_OVER_HOVER * hover_thrust_normalised()
-        await drone.offboard.set_attitude(Attitude(0.0, 0.0, seen["euler0"].yaw_deg, thrust))
-        await asyncio.sleep(PRE_STREAM_S)   # MAVSDK re-sends the setpoint at 20 Hz meanwhile
         attitudes: list = []
         recorder = asyncio.ensure_future(collect(drone.telemetry.attitude_euler(), attitudes))
+        # MAVSDK's examples: one setpoint, then start() at once (no stream of ours first)
+        await drone.offboard.set_attitude(Attitude(0.0, 0.0, seen["euler0"].yaw_deg, thrust))
         await drone.offboard.start()
         seen["mode_offboard"] = await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.OFFBOARD)
         seen["pv_climb"] = await first(drone.telemetry.position_velocity_ned(),
@@ -116,19 +121,63 @@ async def fly_with_mavsdk(mav_port: int, grpc_port: int) -> dict:
     return seen
 
 
-def test_mavsdk_flies_the_plant_in_offboard_attitude(tmp_path):
+async def start_stop_cycles(mav_port: int, grpc_port: int, cycles: int) -> list:
+    """MAVSDK's unmodified flow `cycles` times on the ground, disarmed (PX4 switches to OFFBOARD
+    disarmed too): set one attitude setpoint, offboard.start() at once, see OFFBOARD, stop()
+    (-> HOLD), wait until the plant's offboard signal is lost. -> one result string per cycle."""
+    drone = System(port=grpc_port)
+    results = []
+    try:
+        await asyncio.wait_for(drone.connect(system_address=f"udpin://127.0.0.1:{mav_port}"), 20.0)
+        await first(drone.core.connection_state(), lambda s: s.is_connected)
+        await first(drone.telemetry.health(), lambda h: h.is_home_position_ok and h.is_armable)
+        yaw = (await first(drone.telemetry.attitude_euler())).yaw_deg
+        for _ in range(cycles):
+            await asyncio.sleep(SIGNAL_LOST_WAIT_S)
+            await drone.offboard.set_attitude(Attitude(0.0, 0.0, yaw, 0.0))
+            try:
+                await drone.offboard.start()
+            except OffboardError as exc:
+                results.append(str(exc))
+                continue
+            await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.OFFBOARD)
+            await drone.offboard.stop()
+            await first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.HOLD)
+            results.append("SUCCESS")
+    finally:
+        drone._stop_mavsdk_server()
+    return results
+
+
+def run_against_plant(tmp_path, session) -> tuple:
+    """Start a realtime plant on a free port (until stopped), run session(mav_port, grpc_port)
+    under asyncio, SIGTERM the plant. -> (session's result, plant output)."""
     mav_port, grpc_port = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
     plant_out = tmp_path / "plant.out"
     with open(plant_out, "w") as out:
         plant = subprocess.Popen(
             [sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover", "--realtime",
-             "--connect", f"udpout:127.0.0.1:{mav_port}", "--duration", "0"],
+             "--connect", f"udpout:127.0.0.1:{mav_port}"],
             stdout=out, stderr=subprocess.STDOUT, cwd=tmp_path, env=dict(os.environ))
         try:
-            seen = asyncio.run(fly_with_mavsdk(mav_port, grpc_port))
+            result = asyncio.run(session(mav_port, grpc_port))
         finally:
             stop_process(plant, signal.SIGTERM, 10.0)
-    text = plant_out.read_text()
+    return result, plant_out.read_text()
+
+
+def test_mavsdk_unmodified_offboard_start_works_ten_times_in_a_row(tmp_path):
+    """PX4 makes OFFBOARD available with the first valid setpoint (OffboardChecks): MAVSDK's
+    start() right after one set_attitude() must never be refused."""
+    results, text = run_against_plant(
+        tmp_path, lambda m, g: start_stop_cycles(m, g, START_CYCLES))
+    assert results == ["SUCCESS"] * START_CYCLES, f"{results}\n{text}"
+    counters = parse_counters(text)
+    assert counters["setpoints_rejected"] == 0, text
+
+
+def test_mavsdk_flies_the_plant_in_offboard_attitude(tmp_path):
+    seen, text = run_against_plant(tmp_path, fly_with_mavsdk)
 
     # on the ground: level, at the origin, quaternion normalised
     e0, q0, pv0 = seen["euler0"], seen["quat0"], seen["pv0"]

@@ -1,8 +1,12 @@
 """Offboard-loss detection (PX4 COM_OF_LOSS_T) and the "hold level and descend to land" behaviour.
 
-Signal rules (PX4 commander / offboard docs): OFFBOARD may be entered only while setpoints stream at
->= 2 Hz (the last two arrived <= 0.5 s apart and the newest is <= 0.5 s old); the signal is LOST
-once the newest setpoint is older than offboard_loss_timeout_s. Times are the plant's simulated s.
+Signal rule, as PX4's commander has it (``OffboardChecks::checkAndReport`` in
+HealthAndArmingChecks/checks/offboardCheck.cpp; ``Commander::offboard_control_update`` before it):
+the offboard signal is PRESENT while the newest valid setpoint is younger than COM_OF_LOSS_T
+(``now < last + COM_OF_LOSS_T``) and LOST otherwise. One setpoint is enough to make OFFBOARD
+available (there is no "stream at 2 Hz first" check in the code; that is advice to clients, which
+follows from the default 1 s timeout); only losing the signal waits COM_OF_LOSS_T. Times are the
+plant's simulated s.
 """
 from __future__ import annotations
 
@@ -11,29 +15,25 @@ import math
 from .position_control import VerticalSpeedController
 from .quaternion import from_euler, to_euler
 
-MIN_STREAM_PERIOD_S = 0.5  # >= 2 Hz
-
 
 class OffboardSignal:
-    """Tracks arrival times of valid offboard setpoints (simulated time, s)."""
+    """Arrival time of the newest valid offboard setpoint (simulated time, s)."""
 
     def __init__(self, loss_timeout_s: float = 1.0):
         self.loss_timeout_s = float(loss_timeout_s)
         self.last_t = None
-        self.prev_t = None
 
     def received(self, t: float) -> None:
-        self.prev_t, self.last_t = self.last_t, float(t)
+        self.last_t = float(t)
 
-    def streaming(self, t: float) -> bool:
-        """True when a >= 2 Hz stream is present (required to enter OFFBOARD or arm in it)."""
-        return (self.last_t is not None and self.prev_t is not None
-                and t - self.last_t <= MIN_STREAM_PERIOD_S
-                and self.last_t - self.prev_t <= MIN_STREAM_PERIOD_S)
+    def present(self, t: float) -> bool:
+        """True while the newest setpoint is younger than loss_timeout_s: OFFBOARD may be
+        entered (and armed in) from the first valid setpoint on."""
+        return self.last_t is not None and t - self.last_t < self.loss_timeout_s
 
     def lost(self, t: float) -> bool:
-        """True when no setpoint for more than loss_timeout_s (never received also counts)."""
-        return self.last_t is None or t - self.last_t > self.loss_timeout_s
+        """True when no setpoint for loss_timeout_s or more (never received also counts)."""
+        return not self.present(t)
 
     def age(self, t: float) -> float:
         return math.inf if self.last_t is None else t - self.last_t

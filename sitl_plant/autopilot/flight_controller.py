@@ -58,13 +58,13 @@ class FlightController:
 
     def request_mode(self, mode: modes.FlightMode) -> tuple[int, str]:
         before = self.sm.mode
-        res, text = self.sm.request_mode(mode, self.signal.streaming(self._t))
+        res, text = self.sm.request_mode(mode, self.signal.present(self._t))
         if res == modes.RESULT_ACCEPTED and mode != before:
             self._enter_behaviour()
         return res, text
 
     def request_arm(self, arm: bool, force: bool, landed: bool) -> tuple[int, str]:
-        res, text = self.sm.request_arm(arm, force, landed, self.signal.streaming(self._t))
+        res, text = self.sm.request_arm(arm, force, landed, self.signal.present(self._t))
         if res == modes.RESULT_ACCEPTED and arm:
             self.att.reset()
             self._enter_behaviour()
@@ -73,7 +73,7 @@ class FlightController:
 
     def prearm_ok(self, landed: bool) -> bool:
         """Pre-arm checks pass now (or already armed): SYS_STATUS PREARM_CHECK health."""
-        return self.sm.armed or not self.sm.arming_denied(landed, self.signal.streaming(self._t))
+        return self.sm.armed or not self.sm.arming_denied(landed, self.signal.present(self._t))
 
     # ---- derived status --------------------------------------------------------------------
     @property

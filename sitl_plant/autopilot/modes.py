@@ -122,7 +122,8 @@ class ModeStateMachine:
         self.airborne_since_arming = False
 
     def request_mode(self, mode: FlightMode, offboard_signal_ok: bool) -> tuple[int, str]:
-        """DO_SET_MODE. PX4 rejects OFFBOARD without a setpoint stream (TEMPORARILY_REJECTED)."""
+        """DO_SET_MODE. PX4 rejects OFFBOARD while the offboard signal is lost, i.e. no valid
+        setpoint younger than COM_OF_LOSS_T (TEMPORARILY_REJECTED); one setpoint is enough."""
         if mode.main == MAIN_OFFBOARD and not offboard_signal_ok:
             return RESULT_TEMPORARILY_REJECTED, "Switching to Offboard is currently not available"
         if self.failsafe and self.armed and mode != AUTO_LAND:
