@@ -5,7 +5,8 @@
                    [--parent-pid PID]
     sitl-plant params [--scenario S ...]
 
-Bad arguments or a bad scenario: a one-line message on stderr and exit code 2.
+`run` runs until SIGINT or SIGTERM (or, with --parent-pid, until that process is gone) unless
+--duration limits it. Bad arguments or a bad scenario: a one-line message on stderr and exit code 2.
 """
 from __future__ import annotations
 
@@ -67,9 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--rate-hz", type=_tick_rate, default=1000.0,
                    help="ticks per simulated second, 1000/N for a whole N (default 1000)")
     r.add_argument("--connect", default=mav.DEFAULT_CONNECT, help="pymavlink connection string")
-    r.add_argument("--duration", type=_non_negative, default=None,
-                   help="simulated seconds to run (default: lockstep the scenario's duration_s, "
-                        "realtime until stopped; 0 = until stopped)")
+    r.add_argument("--duration", type=_non_negative, default=0.0,
+                   help="stop after this many simulated seconds (default 0: run until SIGINT or "
+                        "SIGTERM, as PX4 SITL does, with either clock)")
     r.add_argument("--seed", type=int, default=0, help="sensor noise seed")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
@@ -160,10 +161,7 @@ def cmd_run(args) -> int:
                    lockstep_timeout_s=args.lockstep_timeout)
     signal.signal(signal.SIGINT, loop.request_stop)
     signal.signal(signal.SIGTERM, loop.request_stop)
-    if args.duration is None:   # a realtime plant serves external tools: it runs until stopped
-        duration = sc.duration_s if args.lockstep else 0.0
-    else:
-        duration = args.duration
+    duration = args.duration   # 0: until stopped (SIGINT/SIGTERM, or --parent-pid gone)
     if args.parent_pid is not None:
         _watch_parent(args.parent_pid, loop.request_stop)
     clock = "lockstep" if args.lockstep else "realtime"

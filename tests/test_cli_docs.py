@@ -1,16 +1,19 @@
 """The command lines README.md and docs/*.md tell a user to run parse with the current CLIs
 (argparse only, nothing is flown), and small CLI promises: --duration 0, the --help overview,
-a realtime plant that runs until stopped."""
+a plant that runs until stopped (either clock)."""
 import contextlib
 import io
 import re
 import shlex
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
+from netutil import free_port
 from companion.cli import _overrides, build_parser as companion_parser, scenario_label
 from sitl_plant.cli import build_parser as plant_parser
 
@@ -130,6 +133,33 @@ def test_a_scenario_file_names_the_log_after_its_own_name(tmp_path):
     p.write_text("description: no name\n")
     assert scenario_label(str(p)) == "some_file"
     assert scenario_label("scenario3") == "scenario3"
+
+
+@pytest.mark.parametrize("clock", ["--realtime", "--lockstep"])
+def test_plant_runs_until_sigterm_past_the_scenario_duration(tmp_path, clock):
+    """Both clocks run until stopped by default; the scenario's duration_s is no run limit.
+    (Lockstep with no companion free-runs at real-time pace after --lockstep-timeout.)"""
+    sc = tmp_path / "short.yaml"
+    sc.write_text("name: short\nduration_s: 0.05\n")
+    plant = subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", str(sc), clock,
+                              "--lockstep-timeout", "0.1", "--connect", f"udpout:127.0.0.1:{free_port()}"],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        first = plant.stdout.readline()
+        assert first.rstrip().endswith("until stopped"), first
+        deadline = time.monotonic() + 1.5      # far past 0.05 simulated s at any speed
+        while time.monotonic() < deadline and plant.poll() is None:
+            time.sleep(0.05)
+        assert plant.poll() is None, "the plant stopped by itself:\n" + plant.stdout.read()
+        plant.send_signal(signal.SIGTERM)
+        out, _ = plant.communicate(timeout=10)
+    finally:
+        if plant.poll() is None:
+            plant.kill()
+            plant.wait()
+    assert plant.returncode == 0, out
+    simulated = float(re.search(r"simulated ([0-9.]+) s", out).group(1))
+    assert simulated > 0.05, out
 
 
 def test_realtime_plant_runs_until_stopped(tmp_path):
