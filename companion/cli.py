@@ -5,6 +5,7 @@
                    [--rate-hz R]
     companion fly  --connect udpin:0.0.0.0:14540 [same flight options] [--lockstep]
     companion review LOG
+    companion logs recover IN OUT
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted or plant died;
 2 bad input (message, no traceback).
@@ -106,6 +107,14 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("review", help="print a text review of a flight log")
     r.add_argument("log", help="MCAP flight log")
     r.add_argument("--verbose", action="store_true", help="full details of errors")
+
+    lg = sub.add_parser("logs", help="flight-log tools (recover)")
+    lsub = lg.add_subparsers(dest="logs_command", required=True, parser_class=_Parser,
+                             metavar="LOGS_COMMAND")
+    rc = lsub.add_parser("recover", help="rewrite a truncated log (killed flight) as a clean, indexed MCAP")
+    rc.add_argument("input", metavar="IN", help="the truncated MCAP flight log")
+    rc.add_argument("output", metavar="OUT", help="the MCAP file to write (must not exist)")
+    rc.add_argument("--verbose", action="store_true", help="full details of errors")
     return p
 
 
@@ -240,7 +249,13 @@ class Flight:
             except OSError:
                 pass
         return FlightLogWriter(path, run_metadata(self.scenario, cfg.controller, cfg.to_yaml(), extra),
-                               attachments, flush_interval_s=cfg.get("log.flush_interval_s"))
+                               attachments, flush_interval_s=cfg.get("log.flush_interval_s"),
+                               on_error=self._log_stopped)
+
+    @staticmethod
+    def _log_stopped(text: str) -> None:
+        """The writer thread cannot write any more (disk full...): say so once; flying goes on."""
+        print(f"\ncompanion: warning: {text}", file=sys.stderr, flush=True)
 
     def _plant_alive(self) -> bool:
         return self.plant is None or self.plant.poll() is None
@@ -272,6 +287,7 @@ class Flight:
                       file=sys.stderr)
 
     def fly(self) -> int:
+        from companion.flightlog import FlightLogError
         from companion.link import LinkError
         from companion.loop import (FlightLoop, LockstepPacer, MonotonicPacer, OffboardSequencer,
                                     RealtimeSampler)
@@ -287,7 +303,11 @@ class Flight:
                 print(f"companion: {exc}", file=sys.stderr)
                 self._show_plant_log()
             return EXIT_FLIGHT_FAILED
-        writer = self._open_writer()
+        try:
+            writer = self._open_writer()   # before arming: no log, no flight
+        except FlightLogError as exc:
+            print(f"companion: {exc}; nothing was flown", file=sys.stderr)
+            return EXIT_FLIGHT_FAILED
         loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
                           vehicle=self.params.vehicle)
         if cfg.get("loop.mode") == "lockstep":
@@ -330,7 +350,10 @@ class Flight:
         self._attach_adapted_network(writer, loop)
         self._stop_plant()
         self._attach_plant_output(writer)
-        writer.close()
+        try:
+            writer.close()
+        except FlightLogError as exc:          # already reported when it happened; the flight went on
+            print(f"companion: flight log incomplete: {exc}", file=sys.stderr)
         return self._report(loop, seq, writer.path, wall, interrupted)
 
     def _attach_adapted_network(self, writer, loop) -> None:
@@ -467,6 +490,7 @@ def cmd_sitl(args) -> int:
     from companion.flightlog import log_path
     from companion.link import CompanionLink, ConnectionSpec
     cfg = _load(args, {"loop.mode": "lockstep"})
+    check_log_dir(cfg.get("log.dir"))                # before the plant starts, long before arming
     # bind first on a free port (port 0: the OS picks), then tell the plant where to send
     link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0),
                          cfg.get("link.system_id"), cfg.get("link.component_id"),
@@ -482,7 +506,6 @@ def cmd_sitl(args) -> int:
            "--parent-pid", str(os.getpid())] + (["--verbose"] if args.verbose else [])
     label = scenario_label(args.scenario)
     log_dir = Path(cfg.get("log.dir"))
-    log_dir.mkdir(parents=True, exist_ok=True)
     log_file = log_path(log_dir, label, cfg.controller)
     # the plant's output sits beside its flight log while it runs; it ends up inside the log
     plant_log = log_file.with_suffix(".plant.txt")
@@ -527,6 +550,7 @@ def cmd_fly(args) -> int:
         extra["link.connection"] = args.connect
     extra["loop.mode"] = "lockstep" if args.lockstep else "realtime"
     cfg = _load(args, extra)
+    check_log_dir(cfg.get("log.dir"))                # before connecting, long before arming
     link = CompanionLink(cfg.get("link.connection"), cfg.get("link.system_id"),
                          cfg.get("link.component_id"), cfg.get("link.target_system"),
                          cfg.get("link.target_component"), cfg.get("link.heartbeat_hz"))
@@ -549,6 +573,34 @@ def cmd_review(args) -> int:
     return EXIT_OK
 
 
+def cmd_logs(args) -> int:
+    from companion.flightlog import FlightLogError
+    from companion.flightlog.recover import recover_log
+    if Path(args.output).exists():
+        raise UsageError(f"{args.output}: already exists; give a new output name")
+    try:
+        rec = recover_log(args.input, args.output)
+    except FlightLogError as exc:
+        raise UsageError(str(exc)) from None
+    print(rec.summary())
+    return EXIT_OK
+
+
+def check_log_dir(log_dir) -> Path:
+    """Create the log directory and prove a file can be written there, before anything flies:
+    UsageError (one line) if not."""
+    import tempfile
+    d = Path(log_dir)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=d, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"log directory {str(d)!r} is not writable: {exc.strerror or exc}; "
+                         f"nothing was flown (set --log-dir or log.dir)") from None
+    return d
+
+
 def _sigterm_as_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -560,7 +612,8 @@ def main(argv=None) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
-        return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review}[args.command](args)
+        return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review,
+                "logs": cmd_logs}[args.command](args)
     except (ConfigError, LinkError, UsageError) as exc:
         where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
         print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)

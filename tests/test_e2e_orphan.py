@@ -50,7 +50,7 @@ def test_sigkill_of_the_companion_stops_its_plant(tmp_path):
         while running(plant) and time.monotonic() - t0 < 5.0:
             time.sleep(0.05)
         gone_after = time.monotonic() - t0
-        # without the watch it would free-run at real time to the scenario's end (20 s)
+        # without the watch it would free-run at real time until stopped (it has no end of its own)
         assert not running(plant), "the plant outlived its companion by 5 s"
         assert gone_after < 2.0, gone_after
         out = next(tmp_path.glob("*.plant.txt")).read_text()   # beside the log it belongs to

@@ -9,6 +9,11 @@ Crash safety: the thread closes the current MCAP chunk and flushes the file at l
 so a SIGKILLed process loses about that much. A file without ``finish()`` still reads back with a
 non-seeking pass up to the last complete chunk (``companion.flightlog.reader``).
 
+Disk full (or any OSError writing the file) mid-flight: the writer thread stops logging for good,
+tries once to leave an ERROR event in the file, and reports the failure once through
+``on_error(text)`` (the companion prints it); every later logging call is a no-op, so the control
+loop goes on. ``error`` holds the exception and ``close()`` raises FlightLogError naming it.
+
 Timestamps: MCAP log_time = publish_time = vehicle time since boot of the sample, in ns.
 """
 from __future__ import annotations
@@ -156,13 +161,16 @@ class FlightLogWriter:
 
     metadata: {record name: {key: value}} written as MCAP Metadata records (values str()-ed);
     attachments: {file name: bytes} (e.g. ``config.yaml``, the network model file).
+    on_error: called once, from the writer thread, with a one-line text if writing fails.
+    fileobj: write there instead of opening ``path`` (tests inject failing files).
     All ``t`` arguments are vehicle time since boot in seconds.
     """
 
     def __init__(self, path, metadata: Mapping[str, Mapping[str, str]],
                  attachments: Mapping[str, bytes] | None = None,
                  flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
-                 queue_size: int = DEFAULT_QUEUE_SIZE, source_name: str = "companion"):
+                 queue_size: int = DEFAULT_QUEUE_SIZE, source_name: str = "companion",
+                 on_error=None, fileobj=None):
         if not flush_interval_s > 0:
             raise ValueError(f"flush_interval_s must be > 0, got {flush_interval_s!r}")
         if queue_size < 1:
@@ -170,11 +178,39 @@ class FlightLogWriter:
         self.path = Path(path)
         self.flush_interval_s = float(flush_interval_s)
         self._source_name = source_name
+        self._on_error = on_error
+        if fileobj is not None:
+            self._file = fileobj
+        else:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._file = open(self.path, "wb")
+            except OSError as e:
+                raise FlightLogError(f"{self.path}: cannot create flight log: {e}") from e
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "wb")
+            self._start_file(metadata, attachments)
         except OSError as e:
-            raise FlightLogError(f"{self.path}: cannot create flight log: {e}") from e
+            self._file.close()
+            raise FlightLogError(f"{self.path}: cannot write flight log: {e}") from e
+
+        self._telemetry: deque = deque(maxlen=queue_size)
+        self._queue_size = queue_size
+        self._events: deque = deque()
+        self._late_attachments: list[tuple[str, bytes]] = []
+        self.dropped = 0          # telemetry items dropped because the queue was full
+        self._dropped_reported = 0
+        self.messages_written = 0
+        self.encode_errors = 0
+        self.error: BaseException | None = None  # set if the writer thread died
+        self.failed = False                        # logging stopped (error); calls are no-ops
+        self._last_t = 0.0
+        self._next_enu_tf_t = -math.inf
+        self._stop = False
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="flightlog-writer", daemon=True)
+        self._thread.start()
+
+    def _start_file(self, metadata, attachments) -> None:
         self._mcap = Writer(self._file, chunk_size=CHUNK_SIZE_BYTES,
                             compression=CompressionType.ZSTD)
         self._mcap.start(profile="", library="frbfnn-flight companion.flightlog")
@@ -195,24 +231,10 @@ class FlightLogWriter:
                                       media_type=_media_type(str(name)), data=bytes(data))
         self._file.flush()
 
-        self._telemetry: deque = deque(maxlen=queue_size)
-        self._queue_size = queue_size
-        self._events: deque = deque()
-        self._late_attachments: list[tuple[str, bytes]] = []
-        self.dropped = 0          # telemetry items dropped because the queue was full
-        self._dropped_reported = 0
-        self.messages_written = 0
-        self.encode_errors = 0
-        self.error: BaseException | None = None  # set if the writer thread died
-        self._last_t = 0.0
-        self._next_enu_tf_t = -math.inf
-        self._stop = False
-        self._closed = False
-        self._thread = threading.Thread(target=self._run, name="flightlog-writer", daemon=True)
-        self._thread.start()
-
     # ---- caller side: O(1), no encoding -------------------------------------------------
     def _put(self, item) -> None:
+        if self.failed:
+            return
         q = self._telemetry
         if len(q) >= self._queue_size:
             self.dropped += 1   # deque(maxlen) discards the oldest on append
@@ -250,7 +272,9 @@ class FlightLogWriter:
 
     def event(self, t, level, text: str) -> None:
         """A foxglove.Log event (level 'DEBUG'|'INFO'|'WARNING'|'ERROR'|'FATAL' or 0..5).
-        Never dropped."""
+        Never dropped (unless logging has stopped on a write error: then a no-op)."""
+        if self.failed:
+            return
         self._events.append((t, level, text))
 
     def attach_at_close(self, name: str, data: bytes) -> None:
@@ -306,7 +330,27 @@ class FlightLogWriter:
                         return
                     time.sleep(_IDLE_SLEEP_S)
         except BaseException as e:  # keep the control loop alive; close() reports it
-            self.error = e
+            self._stop_logging(e)
+
+    def _stop_logging(self, e: BaseException) -> None:
+        """The file cannot be written (disk full...): stop for good, say so once."""
+        self.error = e
+        self.failed = True
+        self._telemetry.clear()
+        self._events.clear()
+        what = (f"{e.strerror or e}" if isinstance(e, OSError) else repr(e))
+        text = (f"flight log stopped at t = {self._last_t:.3f} s: {what} "
+                f"({self.messages_written} messages written); control continues")
+        try:   # the file may take one more small record (it often will not)
+            self._write_event(self._last_t, "ERROR", text)
+            self._mcap.flush()
+        except BaseException:
+            pass
+        if self._on_error is not None:
+            try:
+                self._on_error(text)
+            except Exception:
+                pass
 
     def _drain_some(self) -> int:
         """Write up to _BATCH telemetry items plus all pending events; return items handled."""

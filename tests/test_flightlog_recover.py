@@ -1,0 +1,226 @@
+"""Logs that survive: `companion logs recover` rewrites a truncated MCAP as a clean, indexed one;
+a full disk mid-flight stops the log (one warning, an attempt at an ERROR event) while the control
+loop goes on; an unwritable log directory stops a flight before anything starts."""
+import errno
+import io
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from companion.flightlog import FlightLogError, FlightLogWriter, open_log
+from companion.flightlog.recover import recover_log
+from test_link_loop import FakeLink, sample
+
+from companion.config import build_control_params, parse_config
+from companion.control import Mission, PositionController, make_attitude_controller
+from companion.loop import FlightLoop
+
+ATTACH = {"config.yaml": b"controller: adrc\n"}
+
+
+def write_log(path: Path, n: int = 6000, flush_s: float = 0.02) -> None:
+    """A complete log: n state samples (4 ms apart) with timing, events, many chunks."""
+    w = FlightLogWriter(path, {"run": {"scenario": "recover"}}, ATTACH, flush_interval_s=flush_s)
+    for i in range(n):
+        t = i * 0.004
+        w.vehicle_state(t, (1, 0, 0, 0), (0, 0, 0), (0, 0, -2), (0, 0, 0), (0, 0, 0))
+        w.timing(t, 0.004, 0.0001, 0)
+        if i % 500 == 0:
+            w.event(t, "INFO", f"sample {i}")
+            time.sleep(0.03)            # let flushes cut chunks
+    w.close()
+
+
+def summary_of(path: Path):
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        s = r.get_summary()
+        return s, {m.name: dict(m.metadata) for m in r.iter_metadata()}, \
+            {a.name: bytes(a.data) for a in r.iter_attachments()}
+
+
+@pytest.fixture(scope="module")
+def full_log(tmp_path_factory):
+    p = tmp_path_factory.mktemp("recover") / "full.mcap"
+    write_log(p)
+    return p
+
+
+def chunk_cuts(path: Path):
+    s, _, _ = summary_of(path)
+    ci = s.chunk_indexes
+    assert len(ci) >= 4
+    c = ci[len(ci) // 2]
+    return {"inside a chunk": c.chunk_start_offset + c.chunk_length // 2,
+            "after a chunk": c.chunk_start_offset + c.chunk_length + 5,
+            "two thirds": path.stat().st_size * 2 // 3}
+
+
+@pytest.mark.parametrize("where", ["inside a chunk", "after a chunk", "two thirds"])
+def test_recover_rewrites_a_cut_log_as_a_clean_indexed_mcap(full_log, tmp_path, where):
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(full_log.read_bytes()[:chunk_cuts(full_log)[where]])
+    truncated = open_log(cut)
+    assert not truncated.complete
+    out = tmp_path / "rec.mcap"
+    rec = recover_log(cut, out)
+
+    s, meta, att = summary_of(out)              # the seeking reader needs the summary: it is there
+    assert s is not None and s.statistics is not None and s.chunk_indexes
+    assert s.statistics.message_count == rec.messages > 0
+    assert {c.topic for c in s.channels.values()} == set(truncated.topics())
+    assert {sc.name for sc in s.schemas.values()} >= {"frbfnn.VehicleState", "foxglove.Log"}
+    assert meta["run"] == {"scenario": "recover"} and "wall_time" in meta
+    assert meta["recovery"]["source_complete"] == "false"
+    assert att == ATTACH
+    back = open_log(out)
+    assert back.complete and back.problem is None
+    for topic in truncated.topics():                # every message that survived, no more
+        assert [m for m in back.messages(topic)] == [m for m in truncated.messages(topic)], topic
+        assert rec.counts[topic] == truncated.count(topic)
+    t = [t for topic in truncated.topics() for t, _ in truncated.messages(topic)]
+    assert rec.last_s == pytest.approx(max(t), abs=1e-6)
+    assert rec.last_seen_s >= rec.last_s and 0.5 < rec.share <= 1.0
+
+
+def test_recover_of_a_complete_log_keeps_everything(full_log, tmp_path):
+    rec = recover_log(full_log, tmp_path / "same.mcap")
+    assert rec.complete and rec.share == 1.0
+    assert rec.counts["/vehicle/state"] == 6000 and rec.counts["/events"] == 12
+
+
+def test_recover_refuses_what_is_not_mcap_and_its_own_input(full_log, tmp_path):
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    with pytest.raises(FlightLogError, match="not an MCAP file"):
+        recover_log(bad, tmp_path / "x.mcap")
+    with pytest.raises(FlightLogError, match="input file"):
+        recover_log(full_log, full_log)
+    assert not (tmp_path / "x.mcap").exists() and not (tmp_path / "x.mcap.part").exists()
+
+
+def test_logs_recover_cli_one_line_errors(tmp_path):
+    from companion.cli import main
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x00" * 40)
+    for argv, text in ((["logs", "recover", str(bad), str(tmp_path / "o.mcap")], "not an MCAP file"),
+                       (["logs", "recover", str(tmp_path / "none.mcap"), str(tmp_path / "o.mcap")],
+                        "cannot read"),
+                       (["logs", "recover", str(bad), str(bad)], "already exists")):
+        err = io.StringIO()
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(sys, "stderr", err)
+            assert main(argv) == 2
+        lines = err.getvalue().strip().splitlines()
+        assert len(lines) == 1 and text in lines[0], err.getvalue()
+
+
+# ------------------------------------------------------------------------------- full disk
+class DiskFullAfter(io.RawIOBase):
+    """A file that takes `budget` bytes, then fails every write with ENOSPC (as a full disk)."""
+
+    def __init__(self, budget: int):
+        self.budget, self.written, self.failures = budget, 0, 0
+
+    def writable(self):
+        return True
+
+    def tell(self):                 # the mcap writer asks where it is (for its indexes)
+        return self.written
+
+    def write(self, b):
+        if self.written + len(b) > self.budget:
+            self.failures += 1
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self.written += len(b)
+        return len(b)
+
+
+def test_disk_full_stops_the_log_once_and_the_loop_keeps_stepping():
+    f = DiskFullAfter(60_000)                            # the header fits, the flight does not
+    said = []
+    writer = FlightLogWriter("disk-full.mcap", {"run": {"scenario": "full"}}, fileobj=f,
+                             flush_interval_s=0.01, on_error=said.append)
+    cfg = parse_config({}, {"controller.name": "adrc", "loop.rate_hz": 250})
+    p = build_control_params(cfg)
+    link = FakeLink()
+    loop = FlightLoop(link, make_attitude_controller("adrc", p), PositionController(p),
+                      Mission.hover_step(), writer, cfg)
+    n = 4000
+    for i in range(1, n + 1):                            # 16 s of vehicle time at 250 Hz
+        loop.step(sample(i, 1000 + 4 * i))
+        if i % 250 == 0:
+            time.sleep(0.02)                             # give the writer thread its turns
+    deadline = time.monotonic() + 5
+    while not writer.failed and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert writer.failed and f.failures >= 1
+    assert len(said) == 1 and "No space left on device" in said[0] and "control continues" in said[0]
+    assert loop.steps == n and len(link.sent) >= n      # control went on: every step sent a setpoint
+    loop.step(sample(n + 1, 1000 + 4 * (n + 1)))         # logging calls are now no-ops
+    with pytest.raises(FlightLogError, match="No space left"):
+        writer.close()
+
+
+def test_an_unwritable_log_directory_is_refused_before_anything_flies(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    for cmd in (["sitl", "--mission", "hover-step", "--scenario", "hover"],
+                ["fly", "--connect", "udpin:127.0.0.1:9"]):
+        t0 = time.monotonic()
+        p = subprocess.run([sys.executable, "-m", "companion", *cmd, "--log-dir", str(blocker / "logs")],
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2, p.stdout + p.stderr
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and "log directory" in lines[0] and "not writable" in lines[0], p.stderr
+        assert "Traceback" not in p.stderr and p.stdout == ""
+        assert time.monotonic() - t0 < 20          # refused at once, no plant, no connect wait
+
+
+# ------------------------------------------------------------------ a real flight, kill -9
+def test_kill_9_of_a_real_flight_then_recover(tmp_path):
+    """`companion sitl` flies against its plant (real processes, UDP); SIGKILL mid-flight; the
+    plant stops (--parent-pid) and prints how far it simulated; `companion logs recover` keeps
+    all but about the last flush interval of that."""
+    comp = subprocess.Popen([sys.executable, "-m", "companion", "sitl", "--mission", "paper",
+                             "--scenario", "hover", "--rate-hz", "250", "--log-dir", str(tmp_path)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not list(tmp_path.glob("*.mcap")):
+            time.sleep(0.05)
+        assert list(tmp_path.glob("*.mcap")), "flight did not start"
+        time.sleep(6.0)                                  # mid-flight (the paper mission is ~92 s)
+    finally:
+        comp.send_signal(signal.SIGKILL)
+        comp.wait(10)
+    log = next(tmp_path.glob("*.mcap"))
+    plant_txt = log.with_suffix(".plant.txt")
+    end = time.monotonic() + 10
+    while time.monotonic() < end and "simulated" not in plant_txt.read_text():
+        time.sleep(0.1)                                  # the plant notices and prints its time
+    sim_s = float(re.search(r"simulated ([0-9.]+) s", plant_txt.read_text()).group(1))
+    out = tmp_path / "recovered.mcap"
+    p = subprocess.run([sys.executable, "-m", "companion", "logs", "recover", str(log), str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stdout + p.stderr
+    print(p.stdout, f"plant simulated {sim_s:.3f} s")
+    back = open_log(out)
+    assert back.complete and back.count("/vehicle/state") > 0 and back.count("/command") > 0
+    kept_s = max(t for t, _ in back.messages("/vehicle/state"))
+    assert sim_s > 3.0
+    assert kept_s <= sim_s + 0.01
+    # lost: the chunk in progress (128 KiB, < 1 vehicle s here; flushed at least every 1 s wall)
+    # and the plant's 0.2 s parent poll, in vehicle s at lockstep speed (several x real time)
+    assert sim_s - kept_s < 3.0, (kept_s, sim_s)
+    print(f"recovered share of the killed flight: {kept_s:.3f} / {sim_s:.3f} vehicle s "
+          f"= {100 * kept_s / sim_s:.1f} %")
+    assert re.search(r"kept \d+ messages, [0-9.]+ s of vehicle time", p.stdout)
+    s, meta, att = summary_of(out)
+    assert s.chunk_indexes and "config.yaml" in att and meta["run"]["scenario"] == "hover"
