@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from ..config_errors import ConfigError, as_number, check_keys, require_mapping
+from ..config_errors import ConfigError, as_number, check_keys, require_mapping, yaml_error_location
 from .attitude_control import AttitudeGains
 
 
@@ -86,9 +86,18 @@ def load_autopilot_params(path: str | Path | None) -> AutopilotParams:
         return AutopilotParams()
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
+        text = p.read_text()
+        data = yaml.safe_load(text)
     except OSError as e:
         raise ConfigError(str(p), f"cannot read: {e.strerror or e}") from None
-    except yaml.YAMLError as e:
-        raise ConfigError(str(p), f"not valid YAML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(str(p), f"not a text file: {e.reason}") from None
+    except yaml.YAMLError as e:   # one line (FILE:LINE:COL when known); --verbose shows it all
+        loc = yaml_error_location(e)
+        err = ConfigError(str(p), f"not valid YAML: {str(e).splitlines()[0]}")
+        if loc is not None:
+            err = ConfigError("", f"not valid YAML: {loc[2]}")
+            err.where = f"{p}:{loc[0]}:{loc[1]}"
+        err.details = str(e)
+        raise err from None
     return params_from_mapping(data, str(p))
