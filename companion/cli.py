@@ -397,16 +397,7 @@ class Flight:
             loop._event(loop._last_t or 0.0, "WARNING", f"adapted network not stored: {exc}")
 
     def _stop_plant(self) -> None:
-        """SIGTERM the plant we started (it prints its summary and exits), kill it after 10 s."""
-        plant = self.plant
-        if plant is None or plant.poll() is not None:
-            return
-        plant.send_signal(signal.SIGTERM)
-        try:
-            plant.wait(10.0)
-        except subprocess.TimeoutExpired:
-            plant.kill()
-            plant.wait()
+        stop_plant(self.plant)
 
     def _attach_plant_output(self, writer) -> None:
         """The plant's whole output goes into the flight log it belongs to (attachment)."""
@@ -504,6 +495,18 @@ def _signing_summary(link) -> str:
 
 
 # ----------------------------------------------------------------------------- subcommands
+def stop_plant(plant) -> None:
+    """SIGTERM the plant we started (it prints its summary and exits), kill it after 10 s."""
+    if plant is None or plant.poll() is not None:
+        return
+    plant.send_signal(signal.SIGTERM)
+    try:
+        plant.wait(10.0)
+    except subprocess.TimeoutExpired:
+        plant.kill()
+        plant.wait()
+
+
 def make_link(cfg, connection):
     """The CompanionLink the config describes (ids, heartbeat, signing key, inbound limits)."""
     from companion.link import CompanionLink
@@ -588,13 +591,7 @@ def cmd_sitl(args) -> int:
             code = EXIT_BAD_INPUT
     finally:
         link.close()
-        if plant.poll() is None:
-            plant.send_signal(signal.SIGTERM)
-            try:
-                plant.wait(10.0)
-            except subprocess.TimeoutExpired:
-                plant.kill()
-                plant.wait()
+        stop_plant(plant)
         plant_out.close()
         if code == EXIT_OK or (code == EXIT_BAD_INPUT and not log_file.exists() and not args.verbose):
             # in the log as an attachment / a bad scenario already said why in one line
