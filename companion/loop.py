@@ -139,7 +139,7 @@ class FlightLoop:
         self.max_sample_age_s = float(cfg.get("link.max_sample_age_s"))
         self.holding = False           # stale state: level at the thrust estimate, until fresh samples
         self.holds = 0                 # hold episodes this flight
-        self._resume = False           # the next step re-initialises observers and networks
+        self._lockstep = False         # set by run(): the plant waits for us
         self._last_thrust_n = 0.0      # the thrust estimate a hold keeps
         self._was_offboard = False     # the autopilot was in OFFBOARD during the mission
         self.takeover = ""             # why the autopilot took control from us ('' if it did not)
@@ -199,17 +199,14 @@ class FlightLoop:
         t0_ns = time.perf_counter_ns()
         t = s.t_s
         dt = t - self._last_t if self._last_t is not None else self.nominal_dt
-        resume = self._resume or dt > self.max_sample_age_s
-        if resume and self._last_t is not None:
-            # fresh state after a hold or a gap: start the observers and networks from the
-            # measured state (the take-off path, on_ground), integrate nothing over the gap
-            self._resume = False
-            if self.holding:
-                self.holding = False
+        # a gap in the samples' own (vehicle) time: start the observers and networks from the
+        # measured state (the take-off path, on_ground), integrate nothing over the gap. A wall-
+        # clock stall with contiguous stamps (a slow lockstep plant) lost nothing: no re-init.
+        resume = dt > self.max_sample_age_s and self._last_t is not None
+        if resume:
             self._event(t, "WARNING", f"state samples back after a {dt:.3f} s gap: observers and "
                                       f"networks re-initialised from the measured state")
-        else:
-            resume = False
+        self.holding = False
         if resume or not dt > 0.0:
             dt = self.nominal_dt
         self._last_t = t
@@ -366,9 +363,14 @@ class FlightLoop:
         if not self.holding:
             self.holding = True
             self.holds += 1
-            self._resume = True
             self._event(s.t_s, "WARNING", f"state stale ({age_s:.2f} s without a sample): holding "
-                                          f"level at thrust {self._last_thrust_n:.0f} N")
+                                          f"level at thrust {self._last_thrust_n:.0f} N"
+                                          + (" (lockstep: nothing sent, the plant waits for us or "
+                                             "has taken over)" if self._lockstep else ""))
+        if self._lockstep:
+            # the plant is waiting for this tick's setpoint, already sent: a second one stamped
+            # with the same tick could replace it; if the link is cut, nothing arrives anyway
+            return
         thrust = self._last_thrust_n / self.thrust_max_n
         thrust = 0.0 if thrust < 0.0 else 1.0 if thrust > 1.0 else thrust
         if self.output_mode == "torque":
@@ -406,6 +408,7 @@ class FlightLoop:
     def run(self, pacer) -> str:
         """Step until stop(); returns the end reason. Link events are forwarded to the log."""
         last_seq = self._last_seq
+        self._lockstep = pacer.kind == "lockstep"
         link_loss_s = self.cfg.get("link.link_loss_s")
         stalled_s = pacer.timeout_s if pacer.kind == "lockstep" else self.cfg.get("link.sample_timeout_s")
         if pacer.kind == "lockstep":    # wake up in time to hold when samples stop

@@ -287,6 +287,26 @@ def test_stale_state_holds_level_at_the_thrust_estimate_then_resumes_from_the_me
     assert any("re-initialised from the measured state" in e for e in events)
 
 
+def test_in_lockstep_a_stall_sends_nothing_and_contiguous_stamps_keep_the_observers():
+    """A slow lockstep plant (wall-clock stall, stamps contiguous) lost no state: the hold only
+    logs (a second setpoint stamped with the waiting tick could replace the real one), and the
+    next sample continues the observers instead of re-initialising them."""
+    loop, writer = make_loop("frbfnn-adrc", **{"attitude.observer_input": "command"})   # z3 moves
+    loop._lockstep = True
+    loop.start_mission()
+    _fly_to(loop, 200, euler=(0.05, 0.0, 0.0))
+    sent = len(loop.link.sent)
+    ax = loop.controller.axes[0]
+    z3 = ax.eso.z3
+    loop.hold(0.5)
+    assert len(loop.link.sent) == sent and loop.holds == 1
+    loop.step(_airborne(201, 1000 + 200 * 4, euler=(0.05, 0.0, 0.0)))     # the next tick, 4 ms on
+    assert ax.eso.z3 != 0.0 and ax.eso.z3 == pytest.approx(z3, abs=1.0)
+    events = [a[2] for n, a in writer.calls if n == "event"]
+    assert any("lockstep: nothing sent" in e for e in events)
+    assert not any("re-initialised" in e for e in events)
+
+
 def test_a_gap_in_vehicle_time_alone_reinitialises_and_does_not_integrate_over_it():
     loop, writer = make_loop("adrc")
     loop.start_mission()
