@@ -1,0 +1,221 @@
+"""Mutation score per module, with mutmut 3 (issue 12).
+
+    python bench/mutation.py                         # every module in MODULES
+    python bench/mutation.py --module companion/control/eso.py --module ladrc
+    python bench/mutation.py --max-mutants 40        # a fixed, seeded sample per module
+    python bench/mutation.py --json out.json
+
+For each module, mutmut is run with `only_mutate` narrowed to that file and the
+test selection narrowed to the fast unit-test files that cover it (MODULES
+below), so a mutant never runs an end-to-end flight. The mutants, mutmut's
+stats and its cache live in ./mutants/ (git-ignored). The score is
+killed / (all mutants); a mutant that no selected test reaches counts as a
+survivor, because for our purposes it is one. Survivors are printed as
+file:line, the original line and the mutated line, and all of it is written to
+JSON (bench/mutation_results.json by default).
+
+Not run by the normal test suite: it takes minutes per module. Run it before
+stopping whenever core code changed. Equivalent survivors (mutants that cannot
+change behaviour) are listed in docs/testing.md with the reason.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# module -> unit-test files that cover it (never the e2e flights).
+MODULES: dict[str, list[str]] = {
+    # companion pure cores
+    "companion/control/eso.py": ["tests/test_control_eso.py", "tests/test_control_attitude.py"],
+    "companion/control/ladrc.py": ["tests/test_control_eso.py", "tests/test_control_ground.py"],
+    "companion/control/output.py": ["tests/test_control_output.py"],
+    "companion/control/position.py": ["tests/test_control_position.py"],
+    "companion/control/attitude.py": ["tests/test_control_attitude.py", "tests/test_control_eso.py",
+                                      "tests/test_control_applied_torque.py"],
+    "companion/control/frbfnn.py": ["tests/test_control_frbfnn.py"],
+    # plant pure cores
+    "sitl_plant/autopilot/mixer.py": ["tests/test_autopilot_mixer.py"],
+    "sitl_plant/autopilot/attitude_control.py": ["tests/test_autopilot_control.py"],
+    "sitl_plant/autopilot/setpoints.py": ["tests/test_autopilot_setpoints.py"],
+    "sitl_plant/motors.py": ["tests/test_plant_dynamics.py"],
+    "sitl_plant/dynamics.py": ["tests/test_plant_dynamics.py", "tests/test_plant_coupled.py"],
+    "sitl_plant/faults.py": ["tests/test_plant_faults.py"],
+    "sitl_plant/slosh.py": ["tests/test_plant_slosh.py", "tests/test_plant_coupled.py"],
+    "sitl_plant/sensors.py": ["tests/test_plant_sensors.py"],
+    # shells
+    "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py"],
+    "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],
+    "companion/config.py": ["tests/test_config.py"],
+}
+
+KILLED = {1, 3, 36, 24, -24, 152, 255, 37, -9, -11}  # mutmut: killed, timeout, type check, crash
+SURVIVED = {0}
+NO_TESTS = {5, 33}
+
+
+def resolve(name: str) -> str:
+    if name in MODULES:
+        return name
+    hits = [m for m in MODULES if m.endswith("/" + name) or m.endswith("/" + name + ".py")
+            or Path(m).stem == name]
+    if len(hits) != 1:
+        raise SystemExit(f"unknown or ambiguous module {name!r}; known: {', '.join(MODULES)}")
+    return hits[0]
+
+
+def dotted(module: str) -> str:
+    return module[:-3].replace("/", ".")
+
+
+# ---------------------------------------------------------------- worker (one module, in a child)
+def worker(module: str, max_mutants: int | None, seed: int, jobs: int) -> None:
+    os.chdir(ROOT)
+    from mutmut import configuration
+    cfg = configuration.config()
+    cfg.only_mutate = [module]
+    cfg.pytest_add_cli_args_test_selection = list(MODULES[module])
+    import mutmut.__main__ as mm
+
+    # A file copied unmutated by an earlier run (when it was not in only_mutate)
+    # looks up to date to mutmut; remove it so it is mutated afresh.
+    for stale in (ROOT / "mutants" / module, ROOT / "mutants" / (module + ".meta"),
+                  ROOT / "mutants" / (module + ".spans")):
+        stale.unlink(missing_ok=True)
+
+    names: list[str] = [dotted(module) + ".*"]
+    if max_mutants is not None:
+        # Generate first, then pick a fixed seeded sample of this module's mutants.
+        from pathlib import Path as _P
+        mm.makedirs(_P("mutants"), exist_ok=True)
+        mm.copy_src_dir()
+        mm.copy_also_copy_files()
+        mm.setup_source_paths()
+        mm.create_mutants(jobs)
+        meta = json.loads((ROOT / "mutants" / (module + ".meta")).read_text())
+        keys = sorted(meta["exit_code_by_key"])
+        if len(keys) > max_mutants:
+            keys = sorted(random.Random(seed).sample(keys, max_mutants))
+        names = keys
+    try:
+        mm._run(names, jobs)
+    except SystemExit as e:
+        if e.code not in (0, None):
+            raise
+
+
+# ---------------------------------------------------------------- report (in the parent)
+def diff_function_name(diff: str) -> str | None:
+    for ln in diff.splitlines():
+        m = re.match(r"[ +-]\s*(?:async\s+)?def (\w+)", ln)
+        if m:
+            return m.group(1)
+    return None
+
+
+def _line_of(module: str, diff: str) -> tuple[int | None, str, str]:
+    removed = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    added = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    src = (ROOT / module).read_text().splitlines()
+    lineno = None
+    if removed:
+        # the removed line, searched from the def of the mutated function on
+        fn = diff_function_name(diff)
+        start = next((i for i, ln in enumerate(src) if fn and re.match(rf"\s*(async\s+)?def {fn}\b", ln)), 0)
+        target = removed[0].strip()
+        for i in range(start, len(src)):
+            if src[i].strip() == target:
+                lineno = i + 1
+                break
+    return lineno, " / ".join(r.strip() for r in removed), " / ".join(a.strip() for a in added)
+
+
+def report(module: str, requested: list[str] | None) -> dict:
+    os.chdir(ROOT)
+    from mutmut.mutation.diff_apply import get_diff_for_mutant
+    meta = json.loads((ROOT / "mutants" / (module + ".meta")).read_text())
+    codes: dict[str, int | None] = meta["exit_code_by_key"]
+    if requested is not None:
+        codes = {k: v for k, v in codes.items() if k in set(requested)}
+    killed = [k for k, v in codes.items() if v in KILLED]
+    survivors = [k for k, v in codes.items() if v in SURVIVED or v in NO_TESTS]
+    other = [k for k, v in codes.items() if k not in killed and k not in survivors]
+    rows = []
+    for k in sorted(survivors, key=lambda s: (len(s), s)):
+        diff = get_diff_for_mutant(k, path=Path(module))
+        lineno, before, after = _line_of(module, diff)
+        rows.append({"mutant": k, "line": lineno, "before": before, "after": after,
+                     "status": "no tests" if codes[k] in NO_TESTS else "survived"})
+    total = len(killed) + len(survivors)
+    return {"module": module, "tests": MODULES[module], "total": total, "killed": len(killed),
+            "survived": len(survivors), "not_checked": len(other),
+            "score": (len(killed) / total) if total else None, "survivors": rows}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--module", action="append", help="module path or name (repeatable); default: all")
+    ap.add_argument("--max-mutants", type=int, help="fixed seeded sample of at most N mutants per module")
+    ap.add_argument("--seed", type=int, default=12)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--json", default=str(ROOT / "bench" / "mutation_results.json"))
+    ap.add_argument("--_worker", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+
+    if a._worker:
+        worker(a._worker, a.max_mutants, a.seed, a.jobs)
+        return 0
+
+    modules = [resolve(m) for m in a.module] if a.module else list(MODULES)
+    results = []
+    for module in modules:
+        t0 = time.monotonic()
+        log = ROOT / "mutants" / (Path(module).name + ".log")
+        log.parent.mkdir(exist_ok=True)
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--_worker", module,
+               "--seed", str(a.seed), "--jobs", str(a.jobs)]
+        if a.max_mutants is not None:
+            cmd += ["--max-mutants", str(a.max_mutants)]
+        with open(log, "w") as fh:
+            rc = subprocess.call(cmd, cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT)
+        if rc != 0:
+            print(f"{module}: mutmut failed (exit {rc}); see {log}")
+            results.append({"module": module, "error": f"exit {rc}", "log": str(log)})
+            continue
+        requested = None
+        if a.max_mutants is not None:
+            # the sample is what the worker ran: read it back from the same seed
+            meta = json.loads((ROOT / "mutants" / (module + ".meta")).read_text())
+            keys = sorted(meta["exit_code_by_key"])
+            requested = sorted(random.Random(a.seed).sample(keys, a.max_mutants)) \
+                if len(keys) > a.max_mutants else keys
+        r = report(module, requested)
+        r["seconds"] = round(time.monotonic() - t0, 1)
+        results.append(r)
+        score = f"{100 * r['score']:.1f} %" if r["score"] is not None else "n/a"
+        print(f"{module}: {r['killed']}/{r['total']} killed = {score} ({r['seconds']} s)")
+        for s in r["survivors"]:
+            print(f"  {module}:{s['line']}  {s['before']}  ->  {s['after']}"
+                  + ("  [no test reaches it]" if s["status"] == "no tests" else ""))
+    Path(a.json).write_text(json.dumps({"date": time.strftime("%Y-%m-%d"), "results": results}, indent=1))
+    print(f"\nwrote {a.json}")
+    print("\nmodule                                     killed/total  score")
+    for r in results:
+        if "error" in r:
+            print(f"{r['module']:<42} error")
+        else:
+            print(f"{r['module']:<42} {r['killed']:>5}/{r['total']:<5}  "
+                  f"{100 * r['score']:.1f} %" if r["score"] is not None else f"{r['module']:<42} n/a")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
