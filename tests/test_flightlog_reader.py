@@ -143,4 +143,57 @@ def test_garbage_after_the_header_never_crashes(good_log, tmp_path, junk, keep):
     except FlightLogError as e:
         assert "junk.mcap" in str(e)
     else:
-        assert not log.complete or log.problem is None
+        # complete exactly when there is no problem, and complete only with the closing magic
+        assert log.complete == (log.problem is None)
+        assert not log.complete or junk.endswith(MAGIC)
+        assert log.count("/vehicle/state") == 0      # the header holds no messages
+
+
+def _footer_record() -> bytes:
+    # Footer: opcode 0x02, length 20: summary_start u64, summary_offset_start u64, crc u32
+    return bytes([0x02]) + struct.pack("<Q", 20) + struct.pack("<QQI", 0, 0, 0)
+
+
+def _header_only(good_log) -> bytes:
+    data = good_log.read_bytes()
+    return data[: 8 + 9 + struct.unpack_from("<Q", data, 9)[0]]
+
+
+def test_footer_without_closing_magic_is_not_complete(good_log, tmp_path):
+    p = tmp_path / "nomagic.mcap"
+    p.write_bytes(_header_only(good_log) + _footer_record() + MAGIC[:4])
+    log = open_log(p)
+    assert not log.complete and "closing MCAP magic is missing" in log.problem
+    p.write_bytes(_header_only(good_log) + _footer_record() + MAGIC)
+    log = open_log(p)
+    assert log.complete and log.problem is None
+
+
+def test_a_complete_log_cut_in_its_last_4_bytes_is_not_complete(good_log, tmp_path):
+    data = good_log.read_bytes()
+    assert data.endswith(MAGIC) and open_log(good_log).complete
+    p = tmp_path / "last4.mcap"
+    p.write_bytes(data[:-4])
+    log = open_log(p)
+    assert not log.complete and "closing MCAP magic" in log.problem
+    assert log.count("/vehicle/state") == 300       # every message still reads back
+
+
+def test_chunk_crc_mismatch_is_a_corrupt_record(tmp_path):
+    # Uncompressed chunk, so only the CRC can notice that a message byte changed.
+    from mcap.writer import CompressionType
+    p = tmp_path / "crc.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start()
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cid = w.register_channel("/x", "json", sid)
+        w.add_message(cid, log_time=1, publish_time=1, data=b'{"a": 1234}')
+        w.finish()
+    assert open_log(p).count("/x") == 1
+    data = bytearray(p.read_bytes())
+    i = data.index(b'{"a": 1234}')
+    data[i + 6] = ord("9")                           # still valid JSON, only the CRC differs
+    p.write_bytes(bytes(data))
+    with pytest.raises(FlightLogError, match=r"crc\.mcap: corrupt record.*CRC mismatch"):
+        open_log(p)
