@@ -88,8 +88,11 @@ def test_monotonic_pacer_sleeps_to_spin_margin_then_hits_each_deadline():
     d3 = pacer.wait_deadline()
     assert d2 - d1 == 1_000_000 and d3 - d2 == 1_000_000
     assert fc.ns >= d3 and fc.ns - d3 <= 2_000            # spun to the deadline, not slept past it
-    assert all(s == pytest.approx(s) and 0 < s < 1e-3 for s in fc.sleeps)
-    assert fc.sleeps[0] == pytest.approx(1e-3 - 1e-4 - 1e-6, abs=2e-6)   # slept to ~100 us before
+    # Every clock read costs 1 us. First call: now = t0, deadline t0 + 1 ms, remaining 1 ms,
+    # sleep 1 ms - 100 us spin = 900 us; the spin then reads the clock up to the deadline exactly.
+    # Later calls read the clock once (1 us) after the previous deadline: remaining 999 us,
+    # sleep 899 us.
+    assert fc.sleeps == pytest.approx([900e-6, 899e-6, 899e-6], rel=1e-9, abs=0)
     assert pacer.missed == 0
 
 
