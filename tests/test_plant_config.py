@@ -98,34 +98,84 @@ def test_airframe_rotor_reaction_option_is_a_validated_boolean():
         airframe_from_mapping({k: v for k, v in good.items() if k != "rotor_reaction_torque"})
 
 
-json_leaf = st.one_of(st.none(), st.booleans(), st.integers(-10, 200), st.floats(allow_nan=True),
-                      st.text(max_size=5))
-json_val = st.recursive(json_leaf, lambda c: st.one_of(st.lists(c, max_size=4),
-                                                      st.dictionaries(st.text(max_size=8), c, max_size=4)),
-                        max_leaves=10)
-keys = st.sampled_from(["name", "description", "duration_s", "initial", "payload", "faults",
-                        "sensors", "bogus"])
-sub = st.fixed_dictionaries({}, optional={
-    "initial": st.fixed_dictionaries({}, optional={"pos_ned": json_val, "yaw_deg": json_val}),
-    "payload": st.fixed_dictionaries({}, optional={
-        "liquid_kg": json_val, "spray_rate_kg_s": json_val,
-        "tank": st.dictionaries(st.sampled_from(["lx_m", "ly_m", "offset_frd_m", "damping_ratio"]),
-                                json_val)}),
-    "faults": st.lists(st.dictionaries(st.sampled_from(["t", "motors", "kind", "magnitude", "offset_n"]),
-                                       json_val), max_size=3),
-    "duration_s": json_val,
+# Valid scenarios by construction (ranges from sitl_plant/scenario.py), so the success branch is
+# reached every time; then one leaf replaced by a bad value (NaN, inf, huge, out of range, wrong
+# type), so the error branch is reached every time, naming that leaf.
+HYP = settings(derandomize=True, max_examples=150, deadline=None)
+
+
+def num(lo, hi):
+    return st.one_of(st.sampled_from([lo, hi]), st.floats(lo, hi, allow_nan=False, allow_infinity=False))
+
+
+fault = st.one_of(
+    st.fixed_dictionaries({"t": num(0.0, 100.0), "motors": st.lists(st.integers(1, 4), min_size=1, max_size=4,
+                                                                      unique=True),
+                           "kind": st.just("gain"), "magnitude": num(1e-3, 1.0)}),
+    st.fixed_dictionaries({"t": num(0.0, 100.0), "motors": st.integers(1, 4), "kind": st.just("loe"),
+                           "magnitude": num(0.0, 1.0), "offset_n": num(-5.0, 5.0)}),
+    st.fixed_dictionaries({"t": num(0.0, 100.0), "motors": st.integers(1, 4),
+                           "kind": st.sampled_from(["off", "clear"])}),
+)
+valid_scenario = st.fixed_dictionaries({
+    "name": st.text(max_size=8), "description": st.text(max_size=8),
+    "duration_s": num(1e-3, 1e6),
+    "initial": st.fixed_dictionaries({"pos_ned": st.tuples(num(-1e6, 1e6), num(-1e6, 1e6), num(-1e6, 0.0)).map(list),
+                                      "yaw_deg": num(-360.0, 360.0)}),
+    "payload": st.fixed_dictionaries({
+        "liquid_kg": num(0.0, 1000.0), "spray_rate_kg_s": num(0.0, 100.0), "spray_start_s": num(0.0, 1e6),
+        "tank": st.fixed_dictionaries({"lx_m": num(0.01, 5.0), "ly_m": num(0.01, 5.0),
+                                       "offset_frd_m": st.lists(num(-2.0, 2.0), min_size=3, max_size=3),
+                                       "damping_ratio": num(1e-3, 1.0)})}),
+    "faults": st.lists(fault, max_size=3),
 })
+# (path, bad values) for every numeric leaf: each value is outside that leaf's range or not a number
+BAD = {
+    ("duration_s",): [0.0, -1.0, 1e6 + 1, math.nan, math.inf],
+    ("initial", "yaw_deg"): [360.5, -360.5, math.nan, -math.inf],
+    ("payload", "liquid_kg"): [-1e-9, 1000.5, math.nan, math.inf, 1e308],
+    ("payload", "spray_rate_kg_s"): [-0.1, 100.5, math.nan],
+    ("payload", "spray_start_s"): [-0.1, math.nan, -math.inf],
+    ("payload", "tank", "lx_m"): [0.0, 5.5, math.nan],
+    ("payload", "tank", "ly_m"): [0.005, 6.0, math.inf],
+    ("payload", "tank", "damping_ratio"): [0.0, 1.5, math.nan],
+}
+bad_leaf = st.sampled_from(sorted(BAD)).flatmap(
+    lambda path: st.tuples(st.just(path), st.sampled_from(BAD[path] + [True, "1", None, [1.0]])))
 
 
-@settings(max_examples=200, deadline=None)
-@given(data=st.one_of(st.dictionaries(keys, json_val, max_size=5), sub))
-def test_loader_either_loads_or_raises_config_error(data):
-    try:
-        s = scenario_from_mapping(data)
-    except ConfigError as e:
-        assert e.key is not None and e.problem
-        return
-    length_s = s.duration_s   # scenario length (simulated), not a timing measurement
-    assert math.isfinite(length_s) and length_s > 0
-    assert s.liquid_kg >= 0.0 and all(0.0 <= e.t_s for e in s.faults)
-    assert [e.t_s for e in s.faults] == sorted(e.t_s for e in s.faults)
+@HYP
+@given(valid_scenario)
+def test_valid_scenarios_load_with_every_value_in_place(data):
+    s = scenario_from_mapping(data)
+    pay, tank = data["payload"], data["payload"]["tank"]
+    assert s.duration_s == data["duration_s"] and s.initial_yaw_deg == data["initial"]["yaw_deg"]
+    assert s.initial_pos_ned == tuple(data["initial"]["pos_ned"])
+    assert (s.liquid_kg, s.spray_rate_kg_s, s.spray_start_s) == (pay["liquid_kg"], pay["spray_rate_kg_s"],
+                                                                  pay["spray_start_s"])
+    assert (s.tank.lx_m, s.tank.ly_m, s.tank.damping_ratio) == (tank["lx_m"], tank["ly_m"], tank["damping_ratio"])
+    assert s.tank.offset_frd_m == tuple(tank["offset_frd_m"])
+    assert [e.t_s for e in s.faults] == sorted(f["t"] for f in data["faults"])
+    assert len(s.faults) == len(data["faults"])
+
+
+@HYP
+@given(valid_scenario, bad_leaf)
+def test_one_bad_leaf_is_a_config_error_naming_it(data, bad):
+    path, value = bad
+    node = data
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = value
+    with pytest.raises(ConfigError) as e:
+        scenario_from_mapping(data)
+    assert e.value.key == ".".join(path) and e.value.problem
+
+
+@HYP
+@given(valid_scenario, st.sampled_from([[0.0, 0.0, 0.1], [0.0, 0.0, 1e-9]]))
+def test_a_start_below_the_ground_is_a_config_error(data, pos):
+    data["initial"]["pos_ned"] = pos
+    with pytest.raises(ConfigError, match="below the ground") as e:
+        scenario_from_mapping(data)
+    assert e.value.key == "initial.pos_ned"
