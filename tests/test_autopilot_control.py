@@ -72,3 +72,57 @@ def test_rate_integrators_hold_while_landed_as_px4():
     # one airborne step: integral = rate_i * e * dt (attenuation 1 - (e/400 deg/s)^2)
     f = 1.0 - (0.5 / math.radians(400.0)) ** 2
     assert ctl.rate.integral[0] == pytest.approx(f * g.rate_i[0] * 0.5 * 0.001)
+
+
+# ------------------------------------------------------------------ rate loop, by hand (issue 12)
+def _only(**kw):
+    z = (0.0, 0.0, 0.0)
+    base = dict(rate_p=z, rate_i=z, rate_d=z, rate_ff=z)
+    base.update(kw)
+    return AttitudeGains(**base)
+
+
+def test_rate_d_term_opposes_the_rate_change_through_its_low_pass():
+    # u = -K_D * accel_f; accel_f low-passes d(omega)/dt with a = dt / (dt + 1/(2 pi f_c)).
+    g = _only(rate_d=(0.004, 0.008, 0.002))
+    ctl = AttitudeController(g)
+    dt = 0.001
+    a = dt / (dt + 1.0 / (2.0 * math.pi * 30.0))              # 0.15860 for 30 Hz at 1 kHz
+    assert ctl.step_rates((0, 0, 0), (0, 0, 0), dt) == (0.0, 0.0, 0.0)   # first step: no derivative
+    out = ctl.step_rates((0.1, -0.05, 0.2), (0, 0, 0), dt)  # d(omega)/dt = (100, -50, 200) rad/s^2
+    assert out == pytest.approx((-0.004 * a * 100, +0.008 * a * 50, -0.002 * a * 200), rel=1e-12)
+    assert out[0] == pytest.approx(-0.06344, abs=1e-5)      # hand value: 0.004 * 0.1586 * 100
+    out = ctl.step_rates((0.1, -0.05, 0.2), (0, 0, 0), dt)  # rate steady: the filter decays by (1 - a)
+    assert out[0] == pytest.approx(-0.004 * a * 100 * (1 - a), rel=1e-12)
+
+
+def test_rate_p_ff_and_integral_terms_by_hand():
+    g = _only(rate_p=(0.25, 0.5, 1.2), rate_i=(0.25, 0.5, 0.3), rate_ff=(0.1, 0.0, 0.0))
+    ctl = AttitudeController(g)
+    dt, e = 0.01, (0.1, -0.2, 0.05)
+    out = ctl.step_rates((0, 0, 0), e, dt)
+    # first step: P*e + FF*sp (the integral was 0 when u was formed)
+    assert out == pytest.approx((0.25 * 0.1 + 0.1 * 0.1, 0.5 * -0.2, 1.2 * 0.05), rel=1e-12)
+    # integral += f * K_I * e * dt, f = 1 - (e / 400 deg/s)^2 (PX4's large-error attenuation)
+    f = [1.0 - (ei / math.radians(400.0)) ** 2 for ei in e]
+    want = [fi * ki * ei * dt for fi, ki, ei in zip(f, g.rate_i, e)]
+    assert ctl.rate.integral == pytest.approx(want, rel=1e-12)
+
+
+def test_rate_integrator_does_not_wind_up_into_saturation():
+    # u = 2 * e >= 1 with e > 0 (and u <= -1 with e < 0): the integral must not move at all.
+    g = _only(rate_p=(2.0, 2.0, 2.0), rate_i=(0.25, 0.25, 0.3))
+    ctl = AttitudeController(g)
+    for _ in range(100):
+        out = ctl.step_rates((0, 0, 0), (1.0, -1.0, 0.6), 0.01)
+    assert out == (1.0, -1.0, 1.0)
+    assert ctl.rate.integral == [0.0, 0.0, 0.0]
+    # saturated but the error pulls back out of saturation: integration is allowed
+    ctl.rate.integral = [0.0, 0.0, 0.0]
+    g2 = _only(rate_p=(2.0, 2.0, 2.0), rate_i=(0.25, 0.25, 0.3), rate_ff=(3.0, 0.0, 0.0))
+    ctl2 = AttitudeController(g2)
+    ctl2.step_rates((1.0, 0.0, 0.0), (0.5, 0.0, 0.0), 0.01)   # u = 2*(-0.5) + 3*0.5 = 0.5, not saturated
+    assert ctl2.rate.integral[0] == pytest.approx((1 - (0.5 / math.radians(400)) ** 2) * 0.25 * -0.5 * 0.01)
+    ctl3 = AttitudeController(_only(rate_p=(2.0, 0, 0), rate_i=(0.25, 0, 0), rate_ff=(6.0, 0, 0)))
+    ctl3.step_rates((1.0, 0.0, 0.0), (0.5, 0.0, 0.0), 0.01)   # u = -1 + 3 = 2 >= 1 but e < 0: integrate
+    assert ctl3.rate.integral[0] < 0.0
