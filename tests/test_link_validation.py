@@ -213,3 +213,16 @@ def test_the_cli_builds_the_link_with_the_configured_input_limits():
     finally:
         link.close()
         ap.close()
+
+
+def test_attitude_quaternion_fields_map_to_w_x_y_z_in_order(pair):
+    # MAVLink ATTITUDE_QUATERNION: q1 = w, q2 = x, q3 = y, q4 = z. Every component distinct, so a
+    # swapped pair cannot pass; float32 on the wire, hence rel=1e-6.
+    link, ap = pair
+    w, x, y = 0.5, 0.1, 0.3
+    z = math.sqrt(1.0 - w * w - x * x - y * y)              # 0.80623, |q| = 1
+    t = Clock.next()
+    ap.send(ap.mav.attitude_quaternion_encode(t, w, x, y, z, 0, 0, 0))
+    time.sleep(0.05)
+    s = _good_attitude(ap, link, t)
+    assert s.quat_wxyz == pytest.approx((w, x, y, z), rel=1e-6)
