@@ -101,3 +101,39 @@ def test_mission_accepts_mission_params():
     m = Mission(mp)
     assert [s.phase for s in m.segments] == ["takeoff", "land"]
     assert isinstance(mp, MissionParams)
+
+
+def _accel_from_attitude(roll, pitch, yaw, thrust, m=26.8):
+    """NED acceleration that thrust T along -z_body gives, with R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cf, sf, ct, st, cp, sp = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    zb = (cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf)    # third column of R
+    return (-thrust / m * zb[0], -thrust / m * zb[1], -thrust / m * zb[2] + G)
+
+
+@pytest.mark.parametrize("yaw_deg", [90.0, 30.0, -135.0])
+def test_any_heading_with_a_cross_axis_demand_tilts_toward_the_demand(yaw_deg):
+    # Velocity feed-forward (0.3, 0.4) m/s at zero velocity, kp_vel 2 -> a = (0.6, 0.8, 0) m/s^2 NED
+    # (|a| = 1, inside the 25 deg tilt and accel limits). In the heading frame (yaw psi):
+    # forward = cos psi a_n + sin psi a_e, right = -sin psi a_n + cos psi a_e;
+    # pitch = -atan(forward / g) (nose down to go forward), roll = asin(right / sqrt(|a|^2 + g^2)).
+    p = example_params()
+    pc = PositionController(p)
+    yaw = math.radians(yaw_deg)
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), yaw, ((0, 0, -2), (0.3, 0.4, 0), yaw, "path"), 0.004)
+    fwd = math.cos(yaw) * 0.6 + math.sin(yaw) * 0.8
+    right = -math.sin(yaw) * 0.6 + math.cos(yaw) * 0.8
+    assert thrust == pytest.approx(26.8 * math.hypot(1.0, G), rel=1e-9)
+    assert sp.pitch_d == pytest.approx(-math.atan2(fwd, G), abs=1e-9)
+    assert sp.roll_d == pytest.approx(math.asin(right / math.hypot(1.0, G)), abs=1e-9)
+    # and, independently, that attitude and thrust give back the demanded acceleration
+    assert _accel_from_attitude(sp.roll_d, sp.pitch_d, yaw, thrust) == pytest.approx((0.6, 0.8, 0.0), abs=1e-9)
+
+
+def test_facing_east_an_east_demand_is_pure_pitch():
+    p = example_params()
+    pc = PositionController(p)
+    # 0.5 m east error, kp 1, kp_vel 2 -> a_e = 1 m/s^2; facing east that is straight ahead
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), math.pi / 2, ((0, 0.5, -2), (0, 0, 0), math.pi / 2, "path"), 0.004)
+    assert sp.pitch_d == pytest.approx(-math.atan2(1.0, G), abs=1e-9)   # nose down
+    assert sp.roll_d == pytest.approx(0.0, abs=1e-9)
