@@ -38,6 +38,48 @@ def test_tracks_step_under_constant_disturbance(name):
     # the observer's f estimate equals the disturbance acceleration d/J
     assert cmd.diag[0].f_hat == pytest.approx(20.0 / 2.28, rel=0.02)
     assert abs(cmd.torque_nm[0] + 20.0) < 0.5
+    if name == "adrc":
+        assert all(c.diag[i].nn == 0.0 for _, _, c in hist for i in range(3))
+        return
+    # The observer alone meets the tolerances above, so check the network's own part (issue 12):
+    # residual fusion f^ = z3 + gamma at every step, the network acting during the transient
+    # (|gamma| > 1 rad/s^2 on roll and pitch, where d/J = 8.8 and 6.6 rad/s^2) and learning only
+    # the residual: once z3 holds the constant d/J, nothing is left and gamma -> 0.
+    for _, _, c in hist:
+        for d in c.diag:
+            assert d.f_hat == pytest.approx(d.z3 + d.nn, rel=1e-12, abs=1e-12)
+    assert max(abs(c.diag[0].nn) for _, _, c in hist) > 1.0
+    assert max(abs(c.diag[1].nn) for _, _, c in hist) > 1.0
+    assert all(abs(d.nn) < 1e-3 for d in cmd.diag)
+    # and it changed the flight: not the observer-only trajectory
+    ref = fly(make_attitude_controller("adrc", example_params()), sp, dist_nm=(20.0, -15.0, 1.0), seconds=1.0)
+    assert max(abs(a[0] - b[0]) for (_, a, _), (_, b, _) in zip(hist, ref)) > 1e-4
+
+
+def _blend_axis(lam, fusion="blend", gamma=0.4):
+    from companion.control.attitude import AxisController
+    from companion.control.frbfnn import RbfNetwork
+    net = RbfNetwork([[0.0, 0.0, 0.0, 0.0]], (1, 1, 1, 1), width=1.0, weights=[0.0], bias=gamma)
+    return AxisController(g0=1 / 2.28, settle_time_s=0.5, k_eso=5.0, torque_max_nm=100.0, network=net,
+                          fusion=fusion, blend_lambda=lam, online=False, gamma_limit=20.0)
+
+
+@pytest.mark.parametrize("lam", [0.25, 0.8])
+def test_blend_fusion_weights_observer_by_lambda_and_network_by_one_minus_lambda(lam):
+    # A network with zero weights outputs its bias: gamma = 0.4 rad/s^2 at every step.
+    # Blend: f^ = lambda z3 + (1 - lambda) gamma. First step: the observer starts at z3 = 0, so
+    # f^ = (1 - lambda) 0.4 (0.3 for lambda 0.25, 0.08 for 0.8).
+    ax = _blend_axis(lam)
+    _, d = ax.step(0.0, 0.0, 0.1, 0.004)
+    assert d.z3 == 0.0 and d.nn == 0.4
+    assert d.f_hat == pytest.approx((1 - lam) * 0.4, rel=1e-12)
+    for _ in range(50):                       # the observer moves: z3 != 0
+        _, d = ax.step(0.01, 0.1, 0.1, 0.004)
+    assert abs(d.z3) > 1e-3
+    assert d.f_hat == pytest.approx(lam * d.z3 + (1 - lam) * 0.4, rel=1e-12)
+    # residual fusion for contrast: f^ = z3 + gamma
+    _, r = _blend_axis(lam, "residual").step(0.0, 0.0, 0.1, 0.004)
+    assert r.f_hat == pytest.approx(0.4, rel=1e-12)
 
 
 def test_adrc_settles_near_configured_time():
