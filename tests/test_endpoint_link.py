@@ -173,17 +173,60 @@ def test_params_and_timesync(link):
        st.lists(st.floats(width=32), min_size=8, max_size=8), st.binary(max_size=300))
 def test_hostile_input_never_crashes_nor_reaches_motors(link, mask, q, rates, thrust, controls, junk):
     g = link.gcs.mav
+    c0 = dict(link.ep.counters)
     g.set_attitude_target_send(0, 1, 1, mask, q, rates[0], rates[1], rates[2], thrust)
     g.set_actuator_control_target_send(0, 0, 1, 1, controls)
-    if junk:
-        link.gcs.write(junk)
     select.select([link.ep.conn.port], [], [], 0.2)
     link.ep.poll(link.t)
+    # What validation must have done, from the rule in sitl_plant/autopilot/setpoints.py: a NaN/inf
+    # in a used field (or a zero quaternion, or nothing used) rejects; a finite value out of range
+    # is clamped; both are counted (the mixer's clip alone would keep throttles in range).
+    rejected, clamped = _expected_verdict(mask, q, rates, thrust, link.fc.params.gains.rate_max)
+    a_bad = not all(math.isfinite(c) for c in controls[:4])
+    a_clamped = not a_bad and (any(abs(c) > 1.0 for c in controls[:3]) or not 0.0 <= controls[3] <= 1.0)
+    c = link.ep.counters
+    assert c["setpoints_rejected"] - c0["setpoints_rejected"] == rejected + a_bad
+    assert c["setpoints_clamped"] - c0["setpoints_clamped"] == clamped + a_clamped
+    assert c["setpoints_received"] - c0["setpoints_received"] == (not rejected) + (not a_bad)
+    if junk:
+        link.gcs.write(junk)
+        link.gcs.write(b"\x00" * 300)    # ends any frame the junk began (bad CRC), so the next
+        select.select([link.ep.conn.port], [], [], 0.2)   # example's setpoints parse on their own
+        link.ep.poll(link.t)
     fc = link.fc
     link.fc.sm.armed, link.fc.sm.mode = True, modes.OFFBOARD
     thr = fc.step(link.t, 0.001, (1, 0, 0, 0), (0, 0, 0), (0, 0, -2), (0, 0, 0), False, 26.8)
     assert all(math.isfinite(x) and 0.0 <= x <= 1.0 for x in thr)
     fc.sm.armed = False
+
+
+def _expected_verdict(mask, q, rates, thrust, rate_max):
+    """(rejected, clamped) for SET_ATTITUDE_TARGET by the documented rule (type_mask bits
+    1, 2, 4 ignore roll/pitch/yaw rate, 64 throttle, 128 attitude)."""
+    used = False
+    clamped = False
+    if not mask & 128:
+        if not all(math.isfinite(v) for v in q):
+            return True, False
+        n = math.sqrt(sum(v * v for v in q))
+        if n < 1e-6:
+            return True, False
+        clamped |= abs(n - 1.0) > 1e-3
+        used = True
+    for i, bit in enumerate((1, 2, 4)):
+        if not mask & bit:
+            if not math.isfinite(rates[i]):
+                return True, False
+            clamped |= abs(rates[i]) > rate_max[i]
+            used = True
+    if not mask & 64:
+        if not math.isfinite(thrust):
+            return True, False
+        clamped |= not 0.0 <= thrust <= 1.0
+        used = True
+    if not used:
+        return True, False
+    return False, clamped
 
 
 def test_sys_status_prearm_bit_follows_the_arming_checks(link):
