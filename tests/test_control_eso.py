@@ -97,6 +97,70 @@ def test_bad_gains_rejected():
         bandwidth_tuning(0.0, 5.0)
 
 
+@pytest.mark.parametrize("gains", [discrete_gains, rate_gains])
+@pytest.mark.parametrize("s_eso, T", [(0.0, 0.004), (0.5, 0.004), (-10.0, 0.0), (-10.0, -0.004)])
+def test_observer_gains_need_a_stable_pole_and_a_positive_period(gains, s_eso, T):
+    # s_ESO must be < 0 (0 and 0.5 are not), T > 0 (0 is not); the message names both values
+    with pytest.raises(ValueError, match=rf"need s_eso < 0 and period_s > 0, got {s_eso}, {T}"):
+        gains(s_eso, T)
+    gains(-1e-9, 1e-9)                       # barely stable and barely positive: accepted
+
+
+@pytest.mark.parametrize("settle, k", [(0.0, 5.0), (-1.0, 5.0), (0.5, 0.0), (0.5, -1.0)])
+def test_bandwidth_tuning_needs_positive_settle_time_and_k_eso(settle, k):
+    with pytest.raises(ValueError, match=rf"need settle_time_s > 0 and k_eso > 0, got {settle}, {k}"):
+        bandwidth_tuning(settle, k)
+    t = bandwidth_tuning(0.5, 0.5)           # k_eso < 1 is allowed (s_ESO slower than s_CL)
+    assert t.s_eso == pytest.approx(0.5 * -12.0)
+
+
+@pytest.mark.parametrize("cls", [DiscreteEso, RateEso])
+def test_reset_defaults_to_zero_state(cls):
+    eso = cls(1.0, -10.0, 0.01)
+    eso.reset(1.0, 2.0, 3.0)
+    assert (eso.z1, eso.z2, eso.z3) == (1.0, 2.0, 3.0)
+    eso.reset()
+    assert (eso.z1, eso.z2, eso.z3) == (0.0, 0.0, 0.0)
+
+
+def test_discrete_observer_wraps_innovation_and_angle():
+    # z1 = 3.13, y = -3.1 across pi: innovation wrap(-6.23) = -6.23 + 2 pi = 0.05319;
+    # z1 = 3.13 + l1 e = 3.1438 > pi, kept in [-pi, pi): 3.1438 - 2 pi = -3.1394.
+    b = math.exp(-10.0 * 0.01)
+    l1 = 1.0 - b ** 3
+    e = -6.23 + 2 * math.pi
+    eso = DiscreteEso(1.0, -10.0, 0.01, wrap=True)
+    eso.reset(3.13, 0.0, 0.0)
+    eso.update(-3.1, 0.0)
+    assert eso.z1 == pytest.approx(3.13 + l1 * e - 2 * math.pi, abs=1e-12)
+    assert eso.z1 == pytest.approx(-3.1394, abs=1e-4)
+    plain = DiscreteEso(1.0, -10.0, 0.01)
+    plain.reset(3.13, 0.0, 0.0)
+    plain.update(-3.1, 0.0)
+    assert plain.z1 == pytest.approx(3.13 + l1 * -6.23, abs=1e-12)      # no wrap: the long way
+
+
+def test_rate_observer_z1_is_the_measured_angle_wrapped_when_asked():
+    eso = RateEso(1.0, -10.0, 0.01, wrap=True)
+    eso.update(4.0, 0.0, 0.0)
+    assert eso.z1 == pytest.approx(4.0 - 2 * math.pi, abs=1e-12)         # -2.2832
+    eso.update(-1.0, 0.0, 0.0)
+    assert eso.z1 == pytest.approx(-1.0, abs=1e-12)
+    plain = RateEso(1.0, -10.0, 0.01)
+    plain.update(4.0, 0.0, 0.0)
+    assert plain.z1 == 4.0
+
+
+def test_rate_observer_rate_defaults_to_zero():
+    # update(y, u) without a rate measures 0: e = 0 - zb2 with zb2 = z2 = 1 (z3 = u = 0)
+    m1, m2 = rate_gains(-10.0, 0.01)
+    eso = RateEso(1.0, -10.0, 0.01)
+    eso.reset(0.0, 1.0, 0.0)
+    eso.update(0.0, 0.0)
+    assert eso.z2 == pytest.approx(1.0 - m1, abs=1e-12)
+    assert eso.z3 == pytest.approx(-m2, abs=1e-12)
+
+
 # ---- gyro-aided option (attitude.ladrc.observer: rate) ------------------------------------
 @pytest.mark.parametrize("s_eso,T", [(-60.0, 0.001), (-30.0, 0.004), (-150.0, 0.01)])
 def test_rate_observer_error_dynamics_eigenvalues_are_beta(s_eso, T):

@@ -99,3 +99,12 @@ def test_euler_to_quat_is_zyx(roll, pitch, yaw):
 def test_attitude_target():
     q, thr = attitude_target(0.0, 0.0, math.pi / 2, 240.0, 480.0)
     assert q == pytest.approx((math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5))) and thr == 0.5
+
+
+def test_normalise_uses_each_axis_own_limit_and_clips_both_ends():
+    # distinct limits per axis, so an axis divided by another's limit shows: 50/100, -25/50, 2/4
+    out = TorqueOutput((100.0, 50.0, 4.0))
+    assert out.normalise((50.0, -25.0, 2.0)) == (0.5, -0.5, 0.5)
+    assert out.normalise((-1e9, -1e9, -1e9)) == (-1.0, -1.0, -1.0)
+    assert out.normalise((1e9, 1e9, 1e9)) == (1.0, 1.0, 1.0)
+    assert out.normalise((-150.0, 75.0, -6.0)) == (-1.0, 1.0, -1.0)      # 1.5x each limit
