@@ -46,7 +46,7 @@ MODULES: dict[str, list[str]] = {
     "sitl_plant/autopilot/mixer.py": ["tests/test_autopilot_mixer.py"],
     "sitl_plant/autopilot/attitude_control.py": ["tests/test_autopilot_control.py"],
     "sitl_plant/autopilot/setpoints.py": ["tests/test_autopilot_setpoints.py"],
-    "sitl_plant/motors.py": ["tests/test_plant_dynamics.py"],
+    "sitl_plant/motors.py": ["tests/test_plant_motors.py", "tests/test_plant_dynamics.py"],
     "sitl_plant/dynamics.py": ["tests/test_plant_dynamics.py", "tests/test_plant_coupled.py"],
     "sitl_plant/faults.py": ["tests/test_plant_faults.py"],
     "sitl_plant/slosh.py": ["tests/test_plant_slosh.py", "tests/test_plant_coupled.py"],
