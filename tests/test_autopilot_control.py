@@ -126,3 +126,82 @@ def test_rate_integrator_does_not_wind_up_into_saturation():
     ctl3 = AttitudeController(_only(rate_p=(2.0, 0, 0), rate_i=(0.25, 0, 0), rate_ff=(6.0, 0, 0)))
     ctl3.step_rates((1.0, 0.0, 0.0), (0.5, 0.0, 0.0), 0.01)   # u = -1 + 3 = 2 >= 1 but e < 0: integrate
     assert ctl3.rate.integral[0] < 0.0
+
+
+def test_yaw_rate_feed_forward_adds_to_yaw_only():
+    g = AttitudeGains()
+    assert attitude_rate_setpoint(LEVEL, LEVEL, g) == (0.0, 0.0, 0.0)          # default: no feed-forward
+    assert attitude_rate_setpoint(LEVEL, LEVEL, g, 0.3) == pytest.approx((0.0, 0.0, 0.3), abs=1e-15)
+    assert attitude_rate_setpoint(LEVEL, LEVEL, g, -0.3) == pytest.approx((0.0, 0.0, -0.3), abs=1e-15)
+    assert attitude_rate_setpoint(LEVEL, LEVEL, g, 2.0)[2] == 0.8                # then limited
+
+
+def test_yaw_error_is_weighted_by_mc_yaw_weight():
+    # pure yaw error psi: q_mix = (cos psi/2, 0, 0, sin psi/2); qd = (cos(w psi/2), 0, 0, sin(w psi/2)),
+    # yaw rate = 2 sin(0.4 * 0.5) * 1.5 = 3 sin 0.2 = 0.596 rad/s for psi = 1 rad
+    r = attitude_rate_setpoint(LEVEL, from_euler(0, 0, 1.0), AttitudeGains())
+    assert r == pytest.approx((0.0, 0.0, 3.0 * math.sin(0.2)), abs=1e-12)
+
+
+@pytest.mark.parametrize("axis, euler, lim", [(0, (1.0, 0, 0), 1.5), (0, (-1.0, 0, 0), -1.5),
+                                              (1, (0, 1.0, 0), 1.5), (1, (0, -1.0, 0), -1.5),
+                                              (2, (0, 0, 2.0), 0.8), (2, (0, 0, -2.0), -0.8)])
+def test_rate_setpoint_limited_to_rate_max_both_signs(axis, euler, lim):
+    # roll 1 rad: 2 sin(0.5) 4.5 = 4.31 > 1.5; yaw 2 rad: 3 sin(0.4) = 1.17 > 0.8
+    r = attitude_rate_setpoint(LEVEL, from_euler(*euler), AttitudeGains())
+    assert r[axis] == lim
+    assert all(abs(v) < 1e-12 for i, v in enumerate(r) if i != axis)
+
+
+@pytest.mark.parametrize("q_sp, axis", [((0.0, 1.0, 0.0, 0.0), 0), ((0.0, 0.0, 1.0, 0.0), 1)])
+def test_180_deg_tilt_error_rotates_about_the_error_axis(q_sp, axis):
+    # upside-down setpoint: the reduced attitude is ill-defined, the full q_sp is used:
+    # q_e = q_sp, rate = 2 * 1 * 4.5 = 9 -> limited to 1.5 about that axis only
+    r = attitude_rate_setpoint(LEVEL, q_sp, AttitudeGains())
+    assert r[axis] == 1.5 and all(r[i] == 0.0 for i in range(3) if i != axis)
+
+
+def test_rate_output_saturates_at_plus_and_minus_one():
+    ctl = AttitudeController(_only(rate_p=(1.0, 1.0, 1.0)))
+    assert ctl.step_rates((0, 0, 0), (2.0, -2.0, 0.5), 0.001) == (1.0, -1.0, 0.5)
+    assert ctl.rate.last_output == (1.0, -1.0, 0.5)
+
+
+def test_rate_integral_clamped_to_minus_int_lim_too():
+    ctl = AttitudeController(_only(rate_i=(10.0, 10.0, 10.0)))
+    for _ in range(200):                      # 10 * -0.5 * 0.01 per step: -0.05; clamps at -0.3
+        ctl.step_rates((0, 0, 0), (-0.5, -0.5, -0.5), 0.01)
+    assert ctl.rate.integral == [-0.3, -0.3, -0.3]
+
+
+def test_reset_and_zero_dt_take_no_derivative():
+    g = _only(rate_d=(0.004, 0.004, 0.004), rate_i=(0.25, 0.25, 0.25))
+    ctl = AttitudeController(g)
+    assert ctl.last_rate_sp == (0.0, 0.0, 0.0) and ctl.rate.last_output == (0.0, 0.0, 0.0)
+    ctl.step_rates((0, 0, 0), (0.1, 0.1, 0.1), 0.001)
+    ctl.step_rates((0.1, 0.2, 0.3), (0.1, 0.1, 0.1), 0.001)
+    assert ctl.last_rate_sp == (0.1, 0.1, 0.1)
+    ctl.reset()
+    assert ctl.rate.integral == [0.0, 0.0, 0.0] and ctl.rate._accel_f == [0.0, 0.0, 0.0]
+    # first step after reset: no previous rate, so no D term; integral was 0 -> u = 0 (no P here)
+    assert ctl.step_rates((0.5, 0.5, 0.5), (0.5, 0.5, 0.5), 0.001) == (0.0, 0.0, 0.0)
+    # dt = 0: no derivative either (and no division by zero); the integral does not move
+    before = list(ctl.rate.integral)
+    assert ctl.step_rates((0.9, 0.9, 0.9), (0.9, 0.9, 0.9), 0.0) == (0.0, 0.0, 0.0)
+    assert ctl.rate.integral == before
+
+
+def test_step_attitude_passes_feed_forward_and_landed_through():
+    g = _only(rate_p=(0.25, 0.25, 1.0), rate_i=(0.25, 0.25, 0.3))
+    ctl = AttitudeController(dataclasses_replace(g, att_p=(4.5, 4.5, 1.5)))
+    out = ctl.step_attitude(LEVEL, (0, 0, 0), LEVEL, 0.01, yaw_rate_ff=0.4)
+    assert ctl.last_rate_sp == pytest.approx((0.0, 0.0, 0.4)) and out[2] == pytest.approx(0.4)
+    assert ctl.rate.integral[2] > 0.0                              # not landed: integrates
+    ctl2 = AttitudeController(dataclasses_replace(g, att_p=(4.5, 4.5, 1.5)))
+    ctl2.step_attitude(LEVEL, (0, 0, 0), LEVEL, 0.01, yaw_rate_ff=0.4, landed=True)
+    assert ctl2.rate.integral == [0.0, 0.0, 0.0]                  # landed: holds
+
+
+def dataclasses_replace(g, **kw):
+    import dataclasses
+    return dataclasses.replace(g, **kw)
