@@ -137,3 +137,93 @@ def test_facing_east_an_east_demand_is_pure_pitch():
     sp, thrust = pc.step((0, 0, -2), (0, 0, 0), math.pi / 2, ((0, 0.5, -2), (0, 0, 0), math.pi / 2, "path"), 0.004)
     assert sp.pitch_d == pytest.approx(-math.atan2(1.0, G), abs=1e-9)   # nose down
     assert sp.roll_d == pytest.approx(0.0, abs=1e-9)
+
+
+# ------------------------------------------------------- every term of one step, by hand (issue 12)
+# example_params: kp_pos (1, 1), kp_vel (2, 3), ki_vel (0.4, 1.0), vel_max 2 / 1 m/s, accel_max 4,
+# integ_max 2 / 4, tilt_max 25 deg, thrust 20..480 N, mass 26.8 kg, g 9.8.
+def _pc(**vehicle):
+    p = example_params()
+    if vehicle:
+        p = dataclasses.replace(p, vehicle=dataclasses.replace(p.vehicle, **vehicle))
+    return PositionController(p)
+
+
+def test_one_step_every_term_by_hand():
+    pc = _pc()
+    assert pc.diag == ((0.0, 0.0, 0.0),) * 3
+    pos, vel = (1.0, -2.0, -2.0), (0.1, 0.2, 0.05)
+    ref = ((1.3, -1.6, -2.2), (0.05, -0.1, 0.02), 0.7, "path")
+    sp, thrust = pc.step(pos, vel, 0.0, ref, 0.01)
+    # v_sp = v_ref + kp (p_ref - p) = (0.35, 0.3, -0.18); e = v_sp - v = (0.25, 0.1, -0.23)
+    # a = (2 * 0.25, 2 * 0.1, 3 * -0.23) = (0.5, 0.2, -0.69); f_z = g - a_z = 10.49
+    assert pc.diag.vel_sp_ned == pytest.approx((0.35, 0.3, -0.18), abs=1e-12)
+    assert pc.diag.acc_sp_ned == pytest.approx((0.5, 0.2, -0.69), abs=1e-12)
+    assert thrust == pytest.approx(26.8 * math.sqrt(0.5 ** 2 + 0.2 ** 2 + 10.49 ** 2), rel=1e-12)
+    assert sp.pitch_d == pytest.approx(-math.atan2(0.5, 10.49), abs=1e-12)
+    assert sp.roll_d == pytest.approx(math.asin(0.2 / math.sqrt(0.29 + 10.49 ** 2)), abs=1e-12)
+    assert sp.yaw_d == 0.7
+    # integrators += ki e dt: (0.4 * 0.25, 0.4 * 0.1, 1.0 * -0.23) * 0.01
+    assert pc.diag.integ_ned == pytest.approx((0.001, 0.0004, -0.0023), abs=1e-15)
+    pc.step(pos, vel, 0.0, ref, 0.01)          # the integrators now add to the acceleration
+    assert pc.diag.acc_sp_ned == pytest.approx((0.501, 0.2004, -0.6923), abs=1e-12)
+    pc.reset()
+    assert pc.diag == ((0.0, 0.0, 0.0),) * 3 and (pc.ix, pc.iy, pc.iz) == (0.0, 0.0, 0.0)
+
+
+def test_payload_adds_to_the_mass():
+    sp, thrust = _pc(payload_kg=2.0).step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0, 0, 0), 0.0, "path"), 0.01)
+    assert thrust == pytest.approx(28.8 * G, rel=1e-12)
+
+
+def test_horizontal_speed_limit_keeps_direction():
+    pc = _pc()
+    pc.step((0, 0, -2), (0, 0, 0), 0.0, ((3, 4, -2), (0, 0, 0), 0.0, "path"), 0.01)
+    assert pc.diag.vel_sp_ned == pytest.approx((1.2, 1.6, 0.0), abs=1e-12)     # |(3, 4)| = 5 -> 2
+
+
+def test_descent_demand_floors_the_lift_and_tilt_limit_shrinks_with_it():
+    # v_z sp = +1 (down, at its limit), v_z = -3 (climbing): e_z = 4, a_z = 12 > g ->
+    # f_z floored at 0.1 g = 0.98; accel limit = 0.98 tan 25 deg = 0.45698 < |(0.5, 0.2)|
+    pc = _pc()
+    sp, thrust = pc.step((0, 0, -2), (0, 0, -3), 0.0, ((0, 0, -2), (0.25, 0.1, 1.0), 0.0, "path"), 0.01)
+    amax = 0.98 * math.tan(math.radians(25.0))
+    s = amax / math.hypot(0.5, 0.2)
+    assert pc.diag.acc_sp_ned[:2] == pytest.approx((0.5 * s, 0.2 * s), abs=1e-12)
+    assert thrust == pytest.approx(26.8 * math.sqrt(amax ** 2 + 0.98 ** 2), rel=1e-12)
+    # saturated horizontally with the error pushing further: no horizontal integration
+    assert (pc.ix, pc.iy) == (0.0, 0.0)
+    assert pc.iz == pytest.approx(1.0 * 4.0 * 0.01, abs=1e-15)
+
+
+def test_saturated_horizontally_but_error_pulls_back_integrates():
+    # same floored lift (amax 0.457); ix = 1 and e_x = -0.1: a_x = -0.2 + 1 = 0.8 > amax, but
+    # e . a = -0.08 < 0: integrate, ix = 1 + 0.4 * -0.1 * 0.01
+    pc = _pc()
+    pc.ix = 1.0
+    pc.step((0, 0, -2), (0.1, 0, -3), 0.0, ((0, 0, -2), (0.0, 0.0, 1.0), 0.0, "path"), 0.01)
+    assert pc.ix == pytest.approx(1.0 - 0.0004, abs=1e-15)
+
+
+def test_thrust_limits_freeze_the_vertical_integrator():
+    # climb: v_z sp = -1, v_z = +3 -> e_z = -4, a_z = -12, f_z = 21.8, 26.8 * 21.8 = 584 N > 480
+    pc = _pc()
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 3), 0.0, ((0, 0, -2), (0, 0, -1.0), 0.0, "path"), 0.01)
+    assert thrust == 480.0 and pc.iz == 0.0
+    # light vehicle, descent: f_z floor 0.98 * 10 kg = 9.8 N < 20 N minimum, e_z > 0: frozen too
+    pc = _pc(mass_kg=10.0)
+    sp, thrust = pc.step((0, 0, -2), (0, 0, -3), 0.0, ((0, 0, -2), (0, 0, 1.0), 0.0, "path"), 0.01)
+    assert thrust == 20.0 and pc.iz == 0.0
+
+
+def test_integrators_clamped_both_signs_and_held_on_ground():
+    pc = _pc()
+    # a = (0.2 + 1.9999, -0.2 - 1.9999): |a| = 3.11 < 4, not saturated; 1.9999 + 0.4 * 0.1 * 0.01 > 2
+    pc.ix, pc.iy = 1.9999, -1.9999
+    pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0.1, -0.1, 0), 0.0, "path"), 0.01)
+    assert (pc.ix, pc.iy) == (2.0, -2.0)
+    pc.iz = 3.9999
+    pc.step((0, 0, -2), (0, 0, -0.5), 0.0, ((0, 0, -2), (0, 0, 0.5), 0.0, "path"), 0.01)
+    assert pc.iz == 4.0
+    pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0.5, -0.5, 0), 0.0, "path"), 0.01, on_ground=True)
+    assert (pc.ix, pc.iy) == (0.0, 0.0)
