@@ -205,3 +205,43 @@ def test_step_attitude_passes_feed_forward_and_landed_through():
 def dataclasses_replace(g, **kw):
     import dataclasses
     return dataclasses.replace(g, **kw)
+
+
+def test_rate_loop_second_step_adds_the_integral_and_differentiates_each_axis_own_rate():
+    g = _only(rate_p=(0.25, 0.5, 1.2), rate_i=(0.25, 0.5, 0.3), rate_d=(0.004, 0.008, 0.002))
+    ctl = AttitudeController(g)
+    dt = 0.01
+    a = dt / (dt + 1.0 / (2.0 * math.pi * 30.0))
+    ctl.step_rates((0.0, 0.0, 0.0), (0.1, -0.2, 0.05), dt)
+    i1 = list(ctl.rate.integral)
+    out = ctl.step_rates((0.02, -0.03, 0.04), (0.1, -0.2, 0.05), dt)
+    e = (0.08, -0.17, 0.01)
+    acc = (a * 0.02 / dt, a * -0.03 / dt, a * 0.04 / dt)   # each axis' own rate change
+    want = tuple(kp * ei + ii - kd * ai for kp, ei, ii, kd, ai in zip(g.rate_p, e, i1, g.rate_d, acc))
+    assert out == pytest.approx(want, rel=1e-12)
+
+
+def test_rate_controller_step_integrates_by_default():
+    from sitl_plant.autopilot.attitude_control import RateController
+    rc = RateController(_only(rate_i=(0.25, 0.25, 0.25)))
+    rc.step((0, 0, 0), (0.1, 0.1, 0.1), 0.01)                # landed defaults to False
+    assert rc.integral[0] > 0.0
+
+
+@pytest.mark.parametrize("kp, sp, frozen", [(2.0, 0.5, True), (2.0, -0.5, True),    # u = +-1 exactly
+                                            (3.0, -0.5, True),                     # u = -1.5
+                                            (1.0, 0.5, False), (1.0, -0.5, False)])  # |u| = 0.5
+def test_anti_windup_boundary_at_exactly_full_output(kp, sp, frozen):
+    ctl = AttitudeController(_only(rate_p=(kp, kp, kp), rate_i=(0.25, 0.25, 0.25)))
+    ctl.step_rates((0, 0, 0), (sp, sp, sp), 0.01)
+    if frozen:
+        assert ctl.rate.integral == [0.0, 0.0, 0.0]
+    else:
+        assert ctl.rate.integral[0] == pytest.approx((1 - (sp / math.radians(400)) ** 2) * 0.25 * sp * 0.01)
+
+
+def test_saturated_low_but_error_positive_integrates():
+    # u = 2 * 0.5 + 6 * -0.5 = -2 -> -1, e = +0.5 pulls back out of saturation: integrate (up)
+    ctl = AttitudeController(_only(rate_p=(2.0, 0, 0), rate_i=(0.25, 0, 0), rate_ff=(6.0, 0, 0)))
+    assert ctl.step_rates((-1.0, 0.0, 0.0), (-0.5, 0.0, 0.0), 0.01)[0] == -1.0
+    assert ctl.rate.integral[0] == pytest.approx((1 - (0.5 / math.radians(400)) ** 2) * 0.25 * 0.5 * 0.01)
