@@ -227,3 +227,52 @@ def test_integrators_clamped_both_signs_and_held_on_ground():
     assert pc.iz == 4.0
     pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0.5, -0.5, 0), 0.0, "path"), 0.01, on_ground=True)
     assert (pc.ix, pc.iy) == (0.0, 0.0)
+
+
+def test_exactly_at_the_accel_limit_is_not_saturated():
+    # v_sp = 2 (at the speed limit, not beyond), v = 0: a_x = 2 * 2 = 4 = accel_max exactly
+    # (lift g: the tilt limit 9.8 tan 25 = 4.57 is looser): not saturated, so it integrates
+    pc = _pc()
+    pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (2.0, 0, 0), 0.0, "path"), 0.01)
+    assert pc.diag.acc_sp_ned[0] == 4.0 and pc.ix == pytest.approx(0.4 * 2.0 * 0.01, abs=1e-15)
+
+
+def test_lift_between_0_01_and_0_98_is_floored_too():
+    # e_z = 1 - (-2.1) = 3.1, a_z = 9.3, f_z = 0.5 < 0.1 g -> 0.98
+    sp, thrust = _pc().step((0, 0, -2), (0, 0, -2.1), 0.0, ((0, 0, -2), (0, 0, 1.0), 0.0, "path"), 0.01)
+    assert thrust == pytest.approx(26.8 * 0.98, rel=1e-12)
+
+
+def test_horizontal_anti_windup_uses_the_dot_product_of_error_and_demand():
+    # floored lift (amax 0.457); e = (0.1, 0.1); iy = -1: a = (0.2, -0.8) saturated, but
+    # e . a = 0.02 - 0.08 < 0: the error pulls back, both integrators move by 0.4 * 0.1 * 0.01
+    pc = _pc()
+    pc.iy = -1.0
+    pc.step((0, 0, -2), (0, 0, -3), 0.0, ((0, 0, -2), (0.1, 0.1, 1.0), 0.0, "path"), 0.01)
+    assert (pc.ix, pc.iy) == pytest.approx((0.0004, -1.0 + 0.0004), abs=1e-15)
+    # e . a = 0 exactly (e = (0.1, 0), ix = -0.2 -> a_x = 0, iy = 1): not pushing further: integrates
+    pc = _pc()
+    pc.ix, pc.iy = -0.2, 1.0
+    pc.step((0, 0, -2), (0, 0, -3), 0.0, ((0, 0, -2), (0.1, 0.0, 1.0), 0.0, "path"), 0.01)
+    assert pc.ix == pytest.approx(-0.2 + 0.0004, abs=1e-15)
+
+
+def test_vertical_integrator_moves_when_thrust_saturated_but_error_pulls_back():
+    # 40 kg, iz = -4: e_z = 0.1, a_z = 0.3 - 4 = -3.7, f_z = 13.5, 540 N > 480 but e_z > 0
+    pc = _pc(mass_kg=40.0)
+    pc.iz = -4.0
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0, 0, 0.1), 0.0, "path"), 0.01)
+    assert thrust == 480.0 and pc.iz == pytest.approx(-4.0 + 0.001, abs=1e-15)
+    # 3 kg, iz = +4: e_z = -0.1, a_z = 3.7, f_z = 6.1, 18.3 N < 20 but e_z < 0
+    pc = _pc(mass_kg=3.0)
+    pc.iz = 4.0
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0, 0, -0.1), 0.0, "path"), 0.01)
+    assert thrust == 20.0 and pc.iz == pytest.approx(4.0 - 0.001, abs=1e-15)
+
+
+@pytest.mark.parametrize("mass, g, vz_ref, iz", [(48.0, 8.5, -0.5, -0.005), (2.0, 11.5, 0.5, 0.005)])
+def test_thrust_exactly_at_a_limit_is_not_saturated(mass, g, vz_ref, iz):
+    # 48 kg * (8.5 + 3 * 0.5) = 480 N exactly; 2 kg * (11.5 - 3 * 0.5) = 20 N exactly: integrate
+    pc = _pc(mass_kg=mass, gravity_mps2=g)
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0, 0, vz_ref), 0.0, "path"), 0.01)
+    assert thrust == mass * (g - 3 * vz_ref) and pc.iz == pytest.approx(iz, abs=1e-15)
