@@ -93,7 +93,8 @@ def test_rate_d_term_opposes_the_rate_change_through_its_low_pass():
     assert out == pytest.approx((-0.004 * a * 100, +0.008 * a * 50, -0.002 * a * 200), rel=1e-12)
     assert out[0] == pytest.approx(-0.06344, abs=1e-5)      # hand value: 0.004 * 0.1586 * 100
     out = ctl.step_rates((0.1, -0.05, 0.2), (0, 0, 0), dt)  # rate steady: the filter decays by (1 - a)
-    assert out[0] == pytest.approx(-0.004 * a * 100 * (1 - a), rel=1e-12)
+    assert out == pytest.approx((-0.004 * a * 100 * (1 - a), 0.008 * a * 50 * (1 - a),
+                                 -0.002 * a * 200 * (1 - a)), rel=1e-12)
 
 
 def test_rate_p_ff_and_integral_terms_by_hand():
@@ -245,3 +246,41 @@ def test_saturated_low_but_error_positive_integrates():
     ctl = AttitudeController(_only(rate_p=(2.0, 0, 0), rate_i=(0.25, 0, 0), rate_ff=(6.0, 0, 0)))
     assert ctl.step_rates((-1.0, 0.0, 0.0), (-0.5, 0.0, 0.0), 0.01)[0] == -1.0
     assert ctl.rate.integral[0] == pytest.approx((1 - (0.5 / math.radians(400)) ** 2) * 0.25 * 0.5 * 0.01)
+
+
+def _qmul(a, b):
+    """Hamilton product, written out here so the test does not lean on the code under test."""
+    return (a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0])
+
+
+def _qz(a):
+    return (math.cos(a / 2), 0.0, 0.0, math.sin(a / 2))
+
+
+def _qx(a):
+    return (math.cos(a / 2), math.sin(a / 2), 0.0, 0.0)
+
+
+def test_tilt_and_yaw_error_together_by_hand():
+    # q = level, q_sp = qz(psi) qx(phi). The reduced (tilt-only) rotation is phi about
+    # (cos psi, sin psi, 0) = qz(psi) qx(phi) qz(-psi); what is left is qz(psi), weighted by
+    # MC_YAW_WEIGHT 0.4: q_d = qz(psi) qx(phi) qz(-0.6 psi). Rates = 2 K vec(q_d), small K (no limit).
+    g = AttitudeGains(att_p=(0.1, 0.2, 0.3))
+    psi, phi = 1.0, 0.2
+    qd = _qmul(_qmul(_qz(psi), _qx(phi)), _qz(-0.6 * psi))
+    r = attitude_rate_setpoint(LEVEL, _qmul(_qz(psi), _qx(phi)), g)
+    assert r == pytest.approx((0.2 * qd[1], 0.4 * qd[2], 0.6 * qd[3]), abs=1e-12)
+
+
+@pytest.mark.parametrize("tilt", [_qx, lambda a: (math.cos(a / 2), 0.0, math.sin(a / 2), 0.0)])
+def test_nearly_180_deg_tilt_about_x_or_y_uses_the_full_attitude_error(tilt):
+    # q_sp = q_tilt(180 deg - 1e-4) qz(1 rad): the reduced rotation is ~180 deg about body x (or y),
+    # where it is ill-defined (the guard: |x| or |y| > 1 - 1e-5); the full error q_e = q_sp is used,
+    # not yaw-weighted: rates = 2 K vec(q_sp)
+    g = AttitudeGains(att_p=(0.1, 0.1, 0.1))
+    q_sp = _qmul(tilt(math.pi - 1e-4), _qz(1.0))
+    r = attitude_rate_setpoint(LEVEL, q_sp, g)
+    assert r == pytest.approx((0.2 * q_sp[1], 0.2 * q_sp[2], 0.2 * q_sp[3]), abs=1e-9)
