@@ -284,3 +284,22 @@ def test_nearly_180_deg_tilt_about_x_or_y_uses_the_full_attitude_error(tilt):
     q_sp = _qmul(tilt(math.pi - 1e-4), _qz(1.0))
     r = attitude_rate_setpoint(LEVEL, q_sp, g)
     assert r == pytest.approx((0.2 * q_sp[1], 0.2 * q_sp[2], 0.2 * q_sp[3]), abs=1e-9)
+
+
+# Unit quaternions whose products round to a component of magnitude 1 + 2^-52 (found by a seeded
+# search): the clamps before acos/asin must hold them, or math raises ValueError mid-flight.
+Q_ROUND_W = (0.1915477816821063, 0.9639581447788564, -0.045674144583953316, 0.17890783930195356)
+Q_ROUND_ZP = (0.45291504461527876, -0.7603875919356003, -0.22494099611691906, -0.40752941078828575)
+Q_ROUND_ZN = (0.3935215187943604, -0.37485029536865494, 0.551275916412474, 0.6330268037701082)
+
+
+def test_setpoint_equal_to_attitude_is_zero_rate_even_when_products_round_past_one():
+    assert attitude_rate_setpoint(Q_ROUND_W, Q_ROUND_W, AttitudeGains()) == pytest.approx((0, 0, 0), abs=1e-12)
+
+
+@pytest.mark.parametrize("q, turn, sign", [(Q_ROUND_ZP, (0.0, 0.0, 0.0, 1.0), 1.0),
+                                           (Q_ROUND_ZN, (0.0, 0.0, 0.0, -1.0), -1.0)])
+def test_180_deg_yaw_error_turns_at_the_yaw_rate_limit(q, turn, sign):
+    # yaw error 180 deg: weighted 0.4 -> q_e = qz(0.4 pi) -> 2 sin(0.2 pi) 1.5 = 1.76 rad/s > 0.8
+    r = attitude_rate_setpoint(q, _qmul(q, turn), AttitudeGains())
+    assert r == pytest.approx((0.0, 0.0, sign * 0.8), abs=1e-9)

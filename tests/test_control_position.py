@@ -276,3 +276,11 @@ def test_thrust_exactly_at_a_limit_is_not_saturated(mass, g, vz_ref, iz):
     pc = _pc(mass_kg=mass, gravity_mps2=g)
     sp, thrust = pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0, 0, vz_ref), 0.0, "path"), 0.01)
     assert thrust == mass * (g - 3 * vz_ref) and pc.iz == pytest.approx(iz, abs=1e-15)
+
+
+def test_thrust_at_minimum_with_a_small_descent_error_freezes_the_vertical_integrator():
+    # 3 kg, iz = 3: e_z = 0.5 (in (0, 1]), a_z = 1.5 + 3, f_z = 5.3, 15.9 N < 20 N: frozen at 3
+    pc = _pc(mass_kg=3.0)
+    pc.iz = 3.0
+    sp, thrust = pc.step((0, 0, -2), (0, 0, 0), 0.0, ((0, 0, -2), (0, 0, 0.5), 0.0, "path"), 0.01)
+    assert thrust == 20.0 and pc.iz == 3.0
