@@ -108,3 +108,9 @@ def test_attitude_target_exact(mask, q, rates, thrust, want, clamped):
 ])
 def test_attitude_target_rejected(mask, q, rates, thrust):
     assert validate_attitude_target(mask, q, rates, thrust, 9, RATE_MAX) == (None, False)
+
+
+def test_quaternion_of_norm_exactly_1e_6_is_normalised_not_rejected():
+    # the rule rejects |q| < 1e-6; |(1e-6, 0, 0, 0)| = 1e-6 exactly is kept, normalised, reported
+    sp, clamped = validate_attitude_target(7, (1e-6, 0.0, 0.0, 0.0), (0, 0, 0), 0.5, 9, RATE_MAX)
+    assert sp == AttitudeSetpoint(Q, None, 0.5, 9) and clamped is True
