@@ -114,20 +114,17 @@ class FlightLoop:
         self.link, self.controller, self.position, self.mission = link, controller, position, mission
         self.writer = writer
         self.cfg = cfg
-        v = vehicle if vehicle is not None else cfg.data["vehicle"]
-        get = (lambda k: getattr(v, k)) if not isinstance(v, dict) else v.__getitem__
-        self.thrust_max_n = float(get("thrust_max_n"))
-        self.torque_output = TorqueOutput(get("torque_max_nm"))
+        if vehicle is None:   # the control core's VehicleParams, built from the config as the CLI does
+            from companion.config import build_control_params
+            vehicle = build_control_params(cfg).vehicle
+        self.thrust_max_n = float(vehicle.thrust_max_n)
+        self.torque_output = TorqueOutput(vehicle.torque_max_nm)
         self.output_mode = cfg.output_mode
         # the observer's input: the torque rebuilt from the autopilot's motor outputs, or our command
         self.motor_model = None
         if controller is not None and cfg.get("attitude.observer_input") == "motors":
             from companion.control.applied_torque import MotorOutputModel, is_fresh
-            mixer = get("mixer")
-            if isinstance(mixer, dict):
-                from types import SimpleNamespace
-                mixer = SimpleNamespace(**mixer)
-            self.motor_model = MotorOutputModel(mixer, float(get("thrust_max_n")) / 4.0)
+            self.motor_model = MotorOutputModel(vehicle.mixer, self.thrust_max_n / 4.0)
             self._is_fresh = is_fresh
         self.observer_input_counts = {"motors": 0, "command": 0}
         if self.output_mode == "torque" and controller is None:

@@ -150,7 +150,10 @@ def test_scenario_mapping_loads_or_is_one_config_error(data):
         OUTCOMES["scenario", "error"] += 1
         return
     OUTCOMES["scenario", "ok"] += 1
-    assert math.isfinite(sc.duration_s) and sc.duration_s > 0 and sc.liquid_kg >= 0
+    scenario_length = sc.duration_s          # the scenario's planned length (a config value, not a timing)
+    assert math.isfinite(scenario_length)
+    assert scenario_length > 0
+    assert sc.liquid_kg >= 0
 
 
 @FUZZ
