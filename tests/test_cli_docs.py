@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from netutil import free_port
-from companion.cli import _overrides, build_parser as companion_parser, scenario_label
+from companion.cli import _overrides, build_parser as companion_parser
+from companion.flight import scenario_label
 from sitl_plant.cli import build_parser as plant_parser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -191,7 +192,7 @@ class _Stream(io.StringIO):
 def test_status_line_on_a_terminal_only():
     from types import SimpleNamespace
 
-    from companion.cli import StatusLine
+    from companion.status_line import StatusLine
     loop = SimpleNamespace(last_sample=SimpleNamespace(t_s=12.5), t0=2.0, phase="path")
     tty = StatusLine(loop, _Stream(True))
     text = tty.text(now=tty._last[0] + 5.0)

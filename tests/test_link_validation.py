@@ -195,7 +195,7 @@ def test_a_stranger_claiming_the_autopilot_with_bad_values_is_not_learned_as_a_p
 
 def test_the_cli_builds_the_link_with_the_configured_input_limits():
     """link.input_limits from a user's config reaches the link (not only the shipped defaults)."""
-    from companion.cli import make_link
+    from companion.flight import make_link
     from companion.config import parse_config
     cfg = parse_config({"link": {"input_limits": {"max_rate_rad_s": 5.0}}})
     port = free_port()
