@@ -84,19 +84,23 @@ def _non_negative_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from companion.config import CONTROLLERS, MISSIONS, OUTPUT_MODES
+    from companion.config import AUTONOMY, CONTROLLERS, MISSIONS, OUTPUT_MODES
     p = _Parser(prog="companion", description=OVERVIEW, epilog=START_HERE,
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     def flight_options(sp):
         sp.add_argument("--controller", choices=CONTROLLERS, help="attitude controller (default: config)")
-        sp.add_argument("--output", choices=OUTPUT_MODES, help="torque or attitude setpoints")
+        sp.add_argument("--output", choices=OUTPUT_MODES, help="torque (PX4 <= 1.13), rates (PX4 >= 1.14, "
+                        "ArduPilot) or attitude (controller px4)")
         sp.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
         sp.add_argument("--log-dir", metavar="DIR", help="where the MCAP flight log goes")
         sp.add_argument("--duration", type=_non_negative_float, metavar="S",
                         help="land after S vehicle seconds of mission (0: fly the whole mission)")
         sp.add_argument("--mission", choices=MISSIONS, help="paper (~90 s) or hover-step (~15 s)")
+        sp.add_argument("--autonomous", choices=AUTONOMY,
+                        help="who arms and selects OFFBOARD: always (the companion), sitl (the "
+                             "companion only under `sitl`; default), never (the pilot on the RC)")
         sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
         sp.add_argument("--signing-key", type=_signing_key_arg, metavar="HEX|@FILE",
                         help="MAVLink 2 signing key: 64 hex digits, or @FILE holding them "
@@ -134,7 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
 # command-line option -> the config key it overrides (given options only)
 _OPTION_KEYS = (("controller", "controller.name"), ("output", "output.mode"), ("log_dir", "log.dir"),
                 ("duration", "flight.duration_s"), ("mission", "flight.mission"),
-                ("rate_hz", "loop.rate_hz"), ("signing_key", "link.signing_key"))
+                ("rate_hz", "loop.rate_hz"), ("signing_key", "link.signing_key"),
+                ("autonomous", "flight.autonomous"))
 
 
 def _overrides(args) -> dict:

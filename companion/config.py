@@ -27,7 +27,8 @@ from companion.signing import SigningKeyError, parse_key
 
 CONTROLLERS = ("frbfnn-adrc", "adrc", "nneso-adrc", "px4")
 LOOP_MODES = ("lockstep", "realtime")
-OUTPUT_MODES = ("torque", "attitude")
+OUTPUT_MODES = ("torque", "attitude", "rates")
+AUTONOMY = ("always", "sitl", "never")
 MISSIONS = ("paper", "hover-step")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
 SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
@@ -231,8 +232,15 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "loop.spin_s": _between(0.0, 0.01),
     "loop.deadline_fraction": _gt0,
     "output.mode": _one_of(OUTPUT_MODES),
+    "output.rate_loop_tau_s[0]": _between(0.001, 10.0),
+    "output.rate_loop_tau_s[1]": _between(0.001, 10.0),
+    "output.rate_loop_tau_s[2]": _between(0.001, 10.0),
+    "output.rate_max_rad_s[0]": _gt0,
+    "output.rate_max_rad_s[1]": _gt0,
+    "output.rate_max_rad_s[2]": _gt0,
     "controller.name": _one_of(CONTROLLERS),
     "flight.mission": _one_of(MISSIONS),
+    "flight.autonomous": _one_of(AUTONOMY),
     "flight.duration_s": _ge0,
     "flight.disarm_timeout_s": _gt0,
     "flight.hover_step.altitude_m": _gt0,
@@ -246,7 +254,10 @@ RULES: dict[str, Callable[[Any], str | None]] = {
 def _get(data: Mapping, dotted: str):
     node = data
     for part in dotted.split("."):
+        part, _, index = part.partition("[")
         node = node[part]
+        if index:                      # 'key[2]': an element of a list
+            node = node[int(index.rstrip("]"))]
     return node
 
 
@@ -305,6 +316,18 @@ class CompanionConfig:
     def output_mode(self) -> str:
         return self.data["output"]["mode"]
 
+    @property
+    def rate_loop(self):
+        """(tau_s, rate_max_rad_s) per-axis triples in rates mode, else None (make_attitude_controller)."""
+        o = self.data["output"]
+        return (tuple(o["rate_loop_tau_s"]), tuple(o["rate_max_rad_s"])) if o["mode"] == "rates" else None
+
+    def autonomous(self, sitl: bool) -> bool:
+        """Does the companion arm and select OFFBOARD itself? (flight.autonomous; sitl: under
+        `companion sitl`). If not, the pilot does, and the companion hands over (loop.PilotWatch)."""
+        a = self.data["flight"]["autonomous"]
+        return a == "always" or (a == "sitl" and sitl)
+
 
 def _set_dotted(tree: dict, dotted: str, value) -> None:
     parts = dotted.split(".")
@@ -347,8 +370,9 @@ def parse_config(user: Mapping | None, overrides: Mapping[str, Any] | None = Non
     user_output = _merge(dict(user.get("output") or {}) if isinstance(user.get("output"), Mapping)
                          else {}, over_tree.get("output", {}))
     if data["controller"]["name"] == "px4":
-        if user_output.get("mode") == "torque":
-            raise ConfigError("output.mode", "controller px4 has no torque output; use attitude")
+        if user_output.get("mode") in ("torque", "rates"):
+            raise ConfigError("output.mode", f"controller px4 has no {user_output['mode']} output "
+                                             f"(the autopilot flies its own attitude loop); use attitude")
         data["output"]["mode"] = "attitude"
     elif data["output"]["mode"] == "attitude":
         # SET_ATTITUDE_TARGET carries only the position loop's attitude: the autopilot's own

@@ -33,7 +33,10 @@ loop:
   deadline_fraction: 1.0              # a step whose compute time exceeds this fraction of the period is a missed deadline
 
 output:
-  mode: torque                        # torque: SET_ACTUATOR_CONTROL_TARGET | attitude: SET_ATTITUDE_TARGET (autopilot's own attitude loop)
+  mode: torque                        # torque: SET_ACTUATOR_CONTROL_TARGET (PX4 <= 1.13) | rates: our law commands body rates, SET_ATTITUDE_TARGET
+                                      # (PX4 >= 1.14, ArduPilot) | attitude: SET_ATTITUDE_TARGET q (the autopilot's own attitude loop; controller px4)
+  rate_loop_tau_s: [0.077, 0.077, 0.43] # rates mode: the autopilot's rate loop as a first-order lag per axis, s (bench/identify_rate_loop.py)
+  rate_max_rad_s: [1.5, 1.5, 0.8]     # rates mode: |commanded body rate| limit per axis; keep <= the autopilot's MC_*RATE_MAX
 
 controller:
   name: frbfnn-adrc                   # frbfnn-adrc | adrc | nneso-adrc | px4 (px4 implies output.mode attitude)
@@ -41,6 +44,8 @@ controller:
 flight:
   mission: paper                      # paper (design notes §8, ~90 s) | hover-step (short test flight)
   duration_s: 0.0                     # stop after this much vehicle time since arming; 0 = when the mission is done
+  autonomous: sitl                    # who arms and selects OFFBOARD: always (the companion) | sitl (the companion under `companion sitl`,
+                                      # the pilot under `companion fly`) | never (the pilot, on the RC; docs/companion.md "Hand-over")
   disarm_timeout_s: 10.0              # after the mission, wait this long (vehicle s) for the autopilot's "landed"
   hover_step:                         # the short test mission (companion/control/mission.py Mission.hover_step)
     altitude_m: 2.0                   # take-off height above home

@@ -23,6 +23,9 @@ import time
 from pathlib import Path
 
 EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT, EXIT_FAILSAFE = 0, 1, 2, 3
+# the autopilot's HEARTBEAT carries its mode: when the pilot switches, we must see it within a
+# few control periods (PX4 streams HEARTBEAT at 1 Hz unless asked; SET_MESSAGE_INTERVAL sets it)
+PILOT_HEARTBEAT_HZ = 50.0
 ADAPTED_NETWORK_ATTACHMENT = "network_adapted.json"   # model file of the networks at the end
 PLANT_OUTPUT_ATTACHMENT = "plant_output.txt"           # companion sitl: the plant's stdout/stderr
 
@@ -104,10 +107,11 @@ class Flight:
     def __init__(self, cfg, scenario: str, link, plant: subprocess.Popen | None = None,
                  plant_log: Path | None = None, connect_timeout_s: float | None = None,
                  log_file: Path | None = None, verbose: bool = False, out=None, err=None,
-                 status_factory=None):
+                 status_factory=None, autonomous: bool = True):
         from companion.config import build_control_params
         from companion.control import PositionController, make_attitude_controller
         self.cfg, self.scenario, self.link = cfg, scenario, link
+        self.autonomous = autonomous       # False: the pilot arms and selects OFFBOARD (hand-over)
         self.out = out if out is not None else sys.stdout     # the report
         self.err = err if err is not None else sys.stderr     # warnings and errors
         self.status_factory = status_factory or _NoStatus     # e.g. StatusLine: live progress
@@ -117,7 +121,8 @@ class Flight:
         self.params = build_control_params(cfg)
         rate = cfg.get("loop.rate_hz")
         try:
-            self.controller = make_attitude_controller(cfg.controller, self.params, period_s=1.0 / rate)
+            self.controller = make_attitude_controller(cfg.controller, self.params, period_s=1.0 / rate,
+                                                       rate_loop=cfg.rate_loop)
         except (ValueError, OSError) as exc:
             raise FlightSetupError(f"controller {cfg.controller}: {exc}") from None
         self.position = PositionController(self.params)
@@ -133,7 +138,8 @@ class Flight:
                  "mission": cfg.get("flight.mission"), "connection": self.link.spec.pymavlink_device(),
                  "config_source": cfg.source or "defaults",
                  "mission_duration_s": f"{self.mission.duration_s:.3f}",
-                 "signing": "on" if self.link.signing is not None else "off"}
+                 "signing": "on" if self.link.signing is not None else "off",
+                 "autonomous": "yes" if self.autonomous else "no (the pilot arms and selects OFFBOARD)"}
         if self.plant is not None:
             extra["plant_command"] = " ".join(self.plant.args)
         attachments = {"config.yaml": cfg.to_yaml().encode()}
@@ -171,7 +177,8 @@ class Flight:
         cfg = self.cfg
         rate = cfg.get("link.stream_rate_hz") or cfg.get("loop.rate_hz")
         to, n = cfg.get("link.command_timeout_s"), cfg.get("link.command_retries")
-        for mid, hz in ((mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, rate),
+        streams = ((mavlink.MAVLINK_MSG_ID_HEARTBEAT, PILOT_HEARTBEAT_HZ),) if not self.autonomous else ()
+        for mid, hz in streams + ((mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, rate),
                         (mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, rate),
                         (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 10.0),
                         (mavlink.MAVLINK_MSG_ID_ATTITUDE, rate)):
@@ -191,7 +198,7 @@ class Flight:
         from companion.flightlog import FlightLogError
         from companion.link import LinkError
         from companion.loop import (FlightLoop, LockstepPacer, MonotonicPacer, OffboardSequencer,
-                                    RealtimeSampler)
+                                    PilotSequencer, RealtimeSampler)
         cfg = self.cfg
         try:
             self._connect()
@@ -212,13 +219,13 @@ class Flight:
             self.result.end_reason = "no flight log"
             return EXIT_FLIGHT_FAILED
         loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
-                          vehicle=self.params.vehicle)
+                          vehicle=self.params.vehicle, autonomous=self.autonomous)
         if cfg.get("loop.mode") == "lockstep":
             pacer = LockstepPacer(self.link, cfg.get("link.sample_timeout_s"))
         else:
             pacer = RealtimeSampler(self.link, MonotonicPacer(cfg.get("loop.rate_hz"),
                                                               cfg.get("loop.spin_s")))
-        seq = OffboardSequencer(self.link, loop, cfg)
+        seq = (OffboardSequencer if self.autonomous else PilotSequencer)(self.link, loop, cfg)
         watchdog = threading.Thread(target=self._watch_plant, args=(loop,), daemon=True)
         writer.event(0.0, "INFO", f"companion start: controller {cfg.controller}, output "
                                   f"{cfg.output_mode}, {cfg.get('loop.mode')} {cfg.get('loop.rate_hz')} Hz, "
@@ -325,6 +332,7 @@ class Flight:
 
     def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
         from companion.evaluation import flight_metrics, results_table
+        from companion.evaluation.metrics import NORMAL_ENDS
         try:
             metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
             self.status.clear()
@@ -359,7 +367,7 @@ class Flight:
             print(f"state went stale {loop.holds} times (held level at the thrust estimate)", file=self.out)
         ok = (metrics.get("in_control", False) and not loop.lost_control and not self.plant_died
               and not seq.error and not interrupted
-              and loop.end_reason in ("mission complete", "duration reached"))
+              and loop.end_reason in NORMAL_ENDS)
         if self.plant_died:
             print("companion: the plant process died", file=self.err)
             self._show_plant_log()
@@ -484,7 +492,8 @@ def fly_sitl(cfg, scenario: str = "scenario3", *, plant_timeout_s: float = 30.0,
     try:
         link.start()
         flight = Flight(cfg, label, link, plant, plant_log, plant_timeout_s, log_file=log_file,
-                        verbose=verbose, out=out, err=err, status_factory=status_factory)
+                        verbose=verbose, out=out, err=err, status_factory=status_factory,
+                        autonomous=cfg.autonomous(sitl=True))
         result = flight.fly()
         if flight.plant_died and plant.returncode == EXIT_BAD_INPUT:
             result.exit_code = EXIT_BAD_INPUT
@@ -513,6 +522,7 @@ def fly_connected(cfg, scenario: str = "external", *, out=None, err=None,
     link = make_link(cfg, cfg.get("link.connection"))
     try:
         link.start()
-        return Flight(cfg, scenario, link, out=out, err=err, status_factory=status_factory).fly()
+        return Flight(cfg, scenario, link, out=out, err=err, status_factory=status_factory,
+                      autonomous=cfg.autonomous(sitl=False)).fly()
     finally:
         link.close()

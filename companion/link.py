@@ -38,6 +38,10 @@ ATTITUDE_TARGET_IGNORE_RATES = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_
                                 | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                                 | mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
 
+# SET_ATTITUDE_TARGET type_mask of rates mode: attitude ignored, body rates + thrust used (PX4
+# mavlink_receiver: attitude ignored and roll and pitch rates given -> vehicle_rates_setpoint).
+ATTITUDE_TARGET_RATES_ONLY = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+
 # PX4's highest main mode (9 TERMINATION) and AUTO sub mode (10 VTOL_TAKEOFF): beyond them a
 # HEARTBEAT's custom_mode is not PX4's and is refused.
 PX4_MAIN_MAX, PX4_SUB_MAX = 9, 10
@@ -602,6 +606,14 @@ class CompanionLink:
         self._send(self.conn.mav.set_attitude_target_encode(
             t_ms, self.target_system, self.target_component, ATTITUDE_TARGET_IGNORE_RATES,
             tuple(quat_wxyz), 0.0, 0.0, 0.0, thrust))
+        self.counters["tx_setpoints"] += 1
+
+    def send_rates_target(self, t_ms: int, rates_frd, thrust: float) -> None:
+        """SET_ATTITUDE_TARGET, rates mode: body rates (p, q, r) rad/s + thrust [0,1], attitude
+        ignored; time_boot_ms = the state sample's time."""
+        self._send(self.conn.mav.set_attitude_target_encode(
+            t_ms, self.target_system, self.target_component, ATTITUDE_TARGET_RATES_ONLY,
+            (1.0, 0.0, 0.0, 0.0), rates_frd[0], rates_frd[1], rates_frd[2], thrust))
         self.counters["tx_setpoints"] += 1
 
     def command_long(self, command: int, params=(), timeout_s: float = 0.5, retries: int = 3) -> int:

@@ -16,7 +16,7 @@ import threading
 import time
 
 from companion.link import PX4_MAIN_OFFBOARD, CommandTimeout, LinkError, StateSample, mode_name
-from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS
+from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS, PILOT_END
 from companion.mav import mavlink
 
 _RAD2DEG = 180.0 / math.pi
@@ -104,7 +104,8 @@ class FlightLoop:
     position: PositionController; mission: Mission; writer: FlightLogWriter (or None);
     cfg: CompanionConfig. `run(pacer)` blocks until the flight ends; `stop()` ends it."""
 
-    def __init__(self, link, controller, position, mission, writer, cfg, vehicle=None):
+    def __init__(self, link, controller, position, mission, writer, cfg, vehicle=None,
+                 autonomous: bool = True):
         from companion.control import (AttitudeSetpoint, AxisState3, GroundContact, TorqueOutput,
                                        attitude_target)
         self._AxisState3, self._AttitudeSetpoint = AxisState3, AttitudeSetpoint
@@ -122,13 +123,25 @@ class FlightLoop:
         self.output_mode = cfg.output_mode
         # the observer's input: the torque rebuilt from the autopilot's motor outputs, or our command
         self.motor_model = None
-        if controller is not None and cfg.get("attitude.observer_input") == "motors":
+        # (rates mode: the observer's input is our rate command, the rate loop's input)
+        if (controller is not None and cfg.get("attitude.observer_input") == "motors"
+                and self.output_mode != "rates"):
             from companion.control.applied_torque import MotorOutputModel, is_fresh
             self.motor_model = MotorOutputModel(vehicle.mixer, self.thrust_max_n / 4.0)
             self._is_fresh = is_fresh
         self.observer_input_counts = {"motors": 0, "command": 0}
-        if self.output_mode == "torque" and controller is None:
-            raise ValueError("torque output needs an attitude controller (px4 flies attitude output)")
+        # hand-over (control/handover.py): the pilot arms and selects OFFBOARD; we track until then
+        self.autonomous = autonomous
+        self._plan = mission                   # the configured mission (a ground engagement flies it)
+        self.engagements = 0                   # switches to OFFBOARD by the pilot
+        from companion.control.applied_torque import MotorOutputModel as _Mom, is_fresh as _fresh
+        self._outputs = _Mom(vehicle.mixer, self.thrust_max_n / 4.0)   # measured thrust and torque
+        self._outputs_fresh = _fresh
+        self.mass_kg = float(vehicle.mass_kg + vehicle.payload_kg)
+        self.gravity = float(vehicle.gravity_mps2)
+        if self.output_mode in ("torque", "rates") and controller is None:
+            raise ValueError(f"{self.output_mode} output needs an attitude controller (px4 flies "
+                             f"attitude output)")
         self.rate_hz = float(cfg.get("loop.rate_hz"))
         self.nominal_dt = 1.0 / self.rate_hz
         self.deadline_s = cfg.get("loop.deadline_fraction") * self.nominal_dt
@@ -211,6 +224,8 @@ class FlightLoop:
             self.first_t = t
         self.last_sample = s
         roll, pitch, yaw = s.euler
+        if not self.autonomous:
+            self._pilot_watch(s, t)
         if self._start_mission and self.t0 is None:
             self.t0 = t
             self.position.reset()
@@ -224,9 +239,15 @@ class FlightLoop:
                                    f"mission time {self.mission.duration_s:.1f} s")
         w = self.writer
 
-        if self.t0 is not None and not self.takeover:
+        if self.t0 is not None and not self.takeover and self.autonomous:
             self._watch_mode(s, t)
-        if self.t0 is None:  # pre-flight stream: level, zero thrust, nothing integrates
+        if self.t0 is None and not self.autonomous:   # the pilot flies: track what the vehicle does
+            ref_pos, ref_vel, phase = s.pos_ned, (0.0, 0.0, 0.0), "pilot"
+            att_sp = self._AttitudeSetpoint(roll, pitch, yaw)
+            thrust_n, tau = self._measured_outputs(s)
+            torque = s.rates_frd if self.output_mode == "rates" else tau
+            diag = None
+        elif self.t0 is None:  # pre-flight stream: level, zero thrust, nothing integrates
             ref_pos, ref_vel, phase = s.pos_ned, (0.0, 0.0, 0.0), "idle"
             att_sp = self._AttitudeSetpoint(0.0, 0.0, yaw)
             thrust_n = 0.0
@@ -287,6 +308,10 @@ class FlightLoop:
             self.link.send_actuator_controls(s.t_ms * 1000, nr, np_, ny, thrust_norm)
             normalized = (nr, np_, ny, thrust_norm)
             self._last_setpoint = ("torque", normalized)
+        elif self.output_mode == "rates":    # torque holds the law's body-rate command, rad/s
+            self.link.send_rates_target(s.t_ms, torque, thrust_norm)
+            normalized = (torque[0], torque[1], torque[2], thrust_norm)
+            self._last_setpoint = ("rates", (torque, thrust_norm))
         else:
             quat, _ = self._attitude_target(att_sp[0], att_sp[1], att_sp[2], thrust_n, self.thrust_max_n)
             self.link.send_attitude_target(s.t_ms, quat, thrust_norm)
@@ -315,6 +340,56 @@ class FlightLoop:
         self.steps += 1
         if len(self.compute_s) < self._keep_compute:
             self.compute_s.append(compute_s)
+
+    def _measured_outputs(self, s: StateSample) -> tuple:
+        """(collective thrust N, applied torque N m) from this tick's motor outputs; the last
+        thrust estimate and zero torque when they are stale or not throttles."""
+        f = self._outputs.thrusts(s.motors) if self._outputs_fresh(s.motors_t_s, s.t_s,
+                                                                   self.nominal_dt) else None
+        if f is None:
+            return self._last_thrust_n, (0.0, 0.0, 0.0)
+        self._last_thrust_n = f[0] + f[1] + f[2] + f[3]
+        return self._last_thrust_n, self._outputs.torque(s.motors)
+
+    def _pilot_watch(self, s: StateSample, t: float) -> None:
+        """flight.autonomous off: in control exactly while the autopilot is armed in OFFBOARD (the
+        pilot's switch); from the measured state at the switch, yielding at the first sample
+        that shows another mode (control/handover.py)."""
+        engaged = s.main_mode == PX4_MAIN_OFFBOARD and s.armed
+        if engaged and self.t0 is None and not self.stop_requested.is_set():
+            from companion.control.handover import HoldHere, vertical_integrator_for
+            thrust_n, tau = self._measured_outputs(s)
+            self.t0 = t
+            self.engagements += 1
+            self.mission_done.clear()
+            self.position.reset()
+            on_ground = s.landed_flag is not False and s.landed
+            self.ground = self._GroundContact(s.pos_ned[2])
+            if on_ground:
+                self.mission = self._plan.from_home(s.pos_ned)
+            else:
+                self.ground.on_ground = False
+                self.mission = HoldHere(s.pos_ned, s.euler[2])
+                p = self.position.p
+                roll, pitch = s.euler[0], s.euler[1]
+                self.position.iz = vertical_integrator_for(
+                    thrust_n, math.cos(roll) * math.cos(pitch), s.vel_ned[2], self.mass_kg,
+                    self.gravity, p.kp_vel[1], p.integ_max_z_mps2)
+            if self.controller is not None:
+                self.controller.reset()
+                if self.output_mode == "torque" and not on_ground:
+                    for ax, u in zip(self.controller.axes, tau):   # steady: f = -g0 u_applied
+                        ax.z3_start = -ax.g0 * u
+                        ax.u_applied = u
+            x, y, z = s.pos_ned
+            self._event(t, "INFO", f"pilot switched to OFFBOARD: companion in control from the measured "
+                                   f"state at ({x:.2f}, {y:.2f}, {z:.2f}) m NED, thrust {thrust_n:.0f} N, "
+                                   + ("flying the mission" if on_ground else "holding this point"))
+        elif not engaged and self.t0 is not None:
+            self.t0 = None
+            why = mode_name(s.main_mode, s.sub_mode) if s.armed else "disarmed"
+            self._event(t, "INFO", f"pilot took control ({why}): companion yields, streaming setpoints "
+                                   f"that track the vehicle")
 
     def _feed_applied_torque(self, s: StateSample) -> None:
         """Observer input (control/applied_torque.py): the torque the mixer applied over the last
@@ -390,6 +465,8 @@ class FlightLoop:
         kind, val = self._last_setpoint
         if kind == "torque":
             self.link.send_actuator_controls(s.t_ms * 1000, *val)
+        elif kind == "rates":
+            self.link.send_rates_target(s.t_ms, val[0], val[1])
         else:
             self.link.send_attitude_target(s.t_ms, val[0], val[1])
 
@@ -625,3 +702,57 @@ class OffboardSequencer:
             self.disarm(force=not (s is not None and s.landed))
         finally:
             loop.stop(loop.end_reason or "interrupted")
+
+
+# ----------------------------------------------------------------------------- the pilot's flight
+class PilotSequencer:
+    """flight.autonomous off: the pilot arms and switches modes on the RC; the companion sends no
+    mode or arming command at all (FlightLoop._pilot_watch engages and yields on the pilot's
+    switches). The flight ends once the vehicle, armed at some point, is disarmed again (by the
+    pilot, or by the autopilot after landing). An abort (Ctrl-C, duration reached) changes
+    nothing in the air: the pilot has the vehicle; on the ground it ends the flight at once."""
+
+    def __init__(self, link, loop: FlightLoop, cfg):
+        self.link, self.loop = link, loop
+        self.error = ""
+        self.armed = False
+        self._thread = None
+        self._abort_said = False
+
+    def start(self) -> "PilotSequencer":
+        self._thread = threading.Thread(target=self._run, name="pilot-sequencer", daemon=True)
+        self._thread.start()
+        return self
+
+    def join(self, timeout_s: float | None = None) -> None:
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
+    def _run(self) -> None:
+        loop = self.loop
+        loop._event(0.0, "INFO", "flight.autonomous off: waiting for the pilot to arm and select "
+                                 "OFFBOARD; no mode or arming command will be sent")
+        while not loop.stop_requested.wait(0.01):
+            s = loop.last_sample
+            if s is None:
+                continue
+            if s.armed:
+                self.armed = True
+            elif self.armed:
+                loop.stop(PILOT_END)
+                return
+            if loop.abort_requested.is_set():
+                self.finish_after_abort()
+
+    def finish_after_abort(self) -> None:
+        if not self.armed:
+            self.loop.stop(self.loop.end_reason or "interrupted")
+        elif not self._abort_said:
+            self._abort_said = True
+            s = self.loop.last_sample
+            self.loop._event(s.t_s if s else 0.0, "WARNING",
+                             f"{self.loop.end_reason}: the pilot has the vehicle (no mode is switched "
+                             f"by the companion); the flight ends when it is disarmed")
+
+    def land_and_disarm(self, wall_timeout_s: float = 60.0) -> None:
+        self.finish_after_abort()

@@ -169,8 +169,10 @@ def cmd_run(args) -> int:
     fc = FlightController(af, ap_params)
     ep = MavlinkEndpoint(conn, fc, inject_fault=vehicle.inject_fault, tick_s=1.0 / args.rate_hz,
                          home_ned=sc.initial_pos_ned)
+    from .pilot import PilotSchedule
     loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,
-                   lockstep_timeout_s=args.lockstep_timeout)
+                   lockstep_timeout_s=args.lockstep_timeout,
+                   pilot=PilotSchedule(sc.pilot) if sc.pilot else None)
     signal.signal(signal.SIGINT, loop.request_stop)
     signal.signal(signal.SIGTERM, loop.request_stop)
     duration = args.duration   # 0: until stopped (SIGINT/SIGTERM, or --parent-pid gone)

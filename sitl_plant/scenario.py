@@ -15,6 +15,7 @@ import yaml
 from .config_errors import (ConfigError, located, yaml_error_location, as_number, as_str, as_vector, check_keys, join,
                             require_mapping)
 from .faults import FaultEvent, parse_schedule
+from .pilot import parse_pilot
 from .sensors import SensorConfig, sensor_config_from_mapping
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
@@ -35,6 +36,7 @@ DEFAULTS = {
         },
     },
     "faults": [],
+    "pilot": [],                                # the RC pilot's arm / mode switches (sitl_plant/pilot.py)
     "sensors": {"seed": 0, "noise": {}, "bias": {}},    # ideal sensors unless the scenario says
 }
 
@@ -61,6 +63,7 @@ class Scenario:
     faults: List[FaultEvent] = field(default_factory=list)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     source: str = ""
+    pilot: tuple = ()                           # PilotActions (sitl_plant/pilot.py)
 
     def liquid_at(self, t: float) -> float:
         """Liquid mass (kg) at time t with spraying (decreases linearly to 0)."""
@@ -103,7 +106,7 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
         spray_rate_kg_s=as_number(pay["spray_rate_kg_s"], "payload.spray_rate_kg_s", 0.0, 100.0),
         spray_start_s=as_number(pay["spray_start_s"], "payload.spray_start_s", 0.0),
         tank=t, faults=faults, sensors=sensor_config_from_mapping(d["sensors"], "sensors"),
-        source=source)
+        source=source, pilot=parse_pilot(d["pilot"]))
 
 
 def default_scenario() -> Scenario:

@@ -38,8 +38,10 @@ class RunStats:
 
 class SimLoop:
     def __init__(self, vehicle, fc: FlightController, endpoint: MavlinkEndpoint, rate_hz: float = 1000.0,
-                 lockstep: bool = True, lockstep_timeout_s: float = 2.0, clock=time.monotonic):
+                 lockstep: bool = True, lockstep_timeout_s: float = 2.0, clock=time.monotonic,
+                 pilot=None):
         self.vehicle, self.fc, self.ep = vehicle, fc, endpoint
+        self.pilot = pilot                      # PilotSchedule (sitl_plant/pilot.py) or None
         self.rate_hz = float(rate_hz)
         self.dt = 1.0 / self.rate_hz
         self.lockstep = lockstep
@@ -50,6 +52,18 @@ class SimLoop:
         self.stats = RunStats()
         self._fd = getattr(endpoint.conn, "fd", None)
         self._faults_seen = len(vehicle.faults.history)
+
+    def _pilot_acts(self, t: float) -> None:
+        """The scenario's RC pilot: arm / mode switch through the same checks as the commands."""
+        for a in self.pilot.due(t):
+            if a.kind == "arm":
+                res, _ = self.fc.request_arm(a.value, False, self.vehicle.landed)
+                what = "arm" if a.value else "disarm"
+            else:
+                res, _ = self.fc.request_mode(a.value)
+                what = f"mode {a.value.name}"
+            self.ep.statustext(SEV_INFO if res == 0 else SEV_WARNING,
+                               f"RC pilot: {what} {'accepted' if res == 0 else f'refused ({res})'}")
 
     def _announce_faults(self) -> None:
         """Scenario faults are physics, not something PX4 would detect: the simulator announces
@@ -104,6 +118,8 @@ class SimLoop:
             if t_end is not None and t >= t_end - 1e-9:
                 break
             ep.poll(t)
+            if self.pilot is not None:
+                self._pilot_acts(t)
             meas = v.measure()
             landed = v.landed
             closed = ep.emit(t, meas, landed)

@@ -21,7 +21,7 @@ def test_fly_realtime_against_an_external_plant_lands_after_duration(tmp_path):
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         p = subprocess.run([sys.executable, "-m", "companion", "fly", "--connect", f"udpin:127.0.0.1:{port}",
-                            "--mission", "hover-step", "--controller", "adrc", "--rate-hz", "250",
+                            "--mission", "hover-step", "--controller", "adrc", "--rate-hz", "250", "--autonomous", "always",
                             "--duration", "6", "--log-dir", str(tmp_path)],
                            capture_output=True, text=True, timeout=90)
     finally:

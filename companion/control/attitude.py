@@ -2,6 +2,8 @@
 
 Axis model (Eq. 18): x1 = Euler angle (roll, pitch, yaw; rad), x2 = body rate (p, q, r; rad/s)
 read as x1', u = body torque (N m), g0 = 1/J_axis. The yaw error is wrapped to +-pi.
+Rates mode (rate_loop_tau_s > 0, control/rate_loop_model.py): u = commanded body rate (rad/s),
+g0 = 1/tau, the observer models the autopilot's rate loop as a lag and the law gets f^ - g0 z2.
 Controller names: 'adrc' (ESO only), 'nneso-adrc' (network, classical gradient q = 1),
 'frbfnn-adrc' (network, mixed fractional gradient), 'px4' (None: the autopilot's own loops).
 
@@ -25,6 +27,7 @@ from .backstepping import check_eq60_gains, eq60_law, sound_law
 from .eso import DiscreteEso, RateEso
 from .frbfnn import RbfNetwork, default_centres
 from .ladrc import bandwidth_tuning, ladrc_law
+from .rate_loop_model import RateLoopEso, RateLoopRateEso
 from .output import TorqueOutput
 from .params import ControlParams, NetworkParams
 
@@ -71,13 +74,19 @@ class AxisController:
                  network: Optional[RbfNetwork] = None, fusion: str = "off", blend_lambda: float = 0.5,
                  online: bool = False, deriv_cutoff_hz: float = 20.0, gamma_limit: float = 1.0,
                  wrap: bool = False, period_s: float = 0.004, observer: str = "angle",
-                 weight_limit: float = 1000.0):
+                 weight_limit: float = 1000.0, rate_loop_tau_s: float = 0.0):
         # Keyword defaults are conveniences for tests/bench only; make_attitude_controller passes all.
         self.g0 = g0
         self.tuning = bandwidth_tuning(settle_time_s, k_eso)
         if observer not in ("angle", "rate"):
             raise ValueError(f"unknown observer {observer!r}")
-        self.eso = (RateEso if observer == "rate" else DiscreteEso)(g0, self.tuning.s_eso, period_s, wrap=wrap)
+        if rate_loop_tau_s > 0.0:   # rates mode: u is a body rate, g0 = 1/tau, known term -g0 x2
+            g0 = self.g0 = 1.0 / rate_loop_tau_s
+            cls = RateLoopRateEso if observer == "rate" else RateLoopEso
+        else:
+            cls = RateEso if observer == "rate" else DiscreteEso
+        self.lag = g0 if rate_loop_tau_s > 0.0 else 0.0   # coefficient of the known -x2 term
+        self.eso = cls(g0, self.tuning.s_eso, period_s, wrap=wrap)
         self.torque_max_nm = torque_max_nm
         if law not in ("ladrc", "backstepping", "backstepping-sound"):
             raise ValueError(f"unknown law {law!r}")
@@ -99,6 +108,7 @@ class AxisController:
     def reset(self) -> None:
         self.eso.reset()
         self.u_applied = 0.0
+        self.z3_start = 0.0            # z3 of the first step in the air (control/handover.py)
         self._started = False
         self._rate_prev = 0.0
         self._f_filt = 0.0
@@ -124,7 +134,8 @@ class AxisController:
         if dt != eso.period_s:
             eso.set_period(dt)
         if on_ground or not self._started:
-            eso.reset(angle, rate, 0.0)
+            eso.reset(angle, rate, 0.0 if on_ground else self.z3_start)
+            self.z3_start = 0.0
             self._rate_prev = rate
             self._f_filt = self._z3_prev = self._gamma_raw = 0.0
             self._started = not on_ground
@@ -137,7 +148,7 @@ class AxisController:
         if net is not None and self._started and not self.network_fault:
             if self.online:
                 a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
-                f_raw = (rate - self._rate_prev) / dt - self.g0 * u_prev
+                f_raw = (rate - self._rate_prev) / dt - self.g0 * u_prev + self.lag * self._rate_prev
                 self._f_filt += a * (f_raw - self._f_filt)
                 target = self._f_filt - self._z3_prev if self.fusion == "residual" else self._f_filt
                 net.update(target - self._gamma_raw)
@@ -164,12 +175,14 @@ class AxisController:
         err = angle_d - z1                          # x_d - z1
         if self.wrap:
             err = (err + math.pi) % (2.0 * math.pi) - math.pi
+        # rates mode: the rate loop's own -x2/tau is a known term, not a disturbance
+        f_law = f_hat - self.lag * z2 if self.lag else f_hat
         if self.law == "ladrc":
-            u = ladrc_law(self.tuning.kp, self.tuning.kd, self.g0, err, z2, f_hat)   # Eq. 30
+            u = ladrc_law(self.tuning.kp, self.tuning.kd, self.g0, err, z2, f_law)   # Eq. 30
         elif self.law == "backstepping":
-            u = eq60_law(self.k1, self.k2, self.k3, self.g0, -err, z2, f_hat)
+            u = eq60_law(self.k1, self.k2, self.k3, self.g0, -err, z2, f_law)
         else:
-            u = sound_law(self.k1, self.k2, self.g0, -err, z2, f_hat)
+            u = sound_law(self.k1, self.k2, self.g0, -err, z2, f_law)
         m = self.torque_max_nm
         if u != u:
             u = 0.0
@@ -221,7 +234,8 @@ class AttitudeController:
         return self.output.normalise(cmd.torque_nm)
 
 
-def _network_for(name: str, axis: int, cfg: ControlParams, model=None) -> RbfNetwork:
+def _network_for(name: str, axis: int, cfg: ControlParams, model=None,
+                 u_scale: float | None = None) -> RbfNetwork:
     n: NetworkParams = cfg.network
     if name == "nneso-adrc":
         upd = dict(q=1.0, step=n.classical_step, step_frac=0.0, nu=1.0)
@@ -230,13 +244,17 @@ def _network_for(name: str, axis: int, cfg: ControlParams, model=None) -> RbfNet
     upd.update(negative_weights=n.negative_weights, weight_floor=n.weight_floor)
     if model is not None:
         return model.network(AXES[axis], **upd)
-    scale = (n.input_scale[0], n.input_scale[1], n.input_scale[2], cfg.vehicle.torque_max_nm[axis])
+    u_max = cfg.vehicle.torque_max_nm[axis] if u_scale is None else u_scale   # rates mode: rate_max
+    scale = (n.input_scale[0], n.input_scale[1], n.input_scale[2], u_max)
     return RbfNetwork(default_centres(n.neurons, 4), scale, n.width, kernel=n.kernel, kappa=n.kappa, **upd)
 
 
-def make_attitude_controller(name: str, cfg: ControlParams,
-                             period_s: float = 0.004) -> Optional[AttitudeController]:
+def make_attitude_controller(name: str, cfg: ControlParams, period_s: float = 0.004,
+                             rate_loop=None) -> Optional[AttitudeController]:
     """Build the named controller from config. 'px4' -> None (the autopilot's own attitude loop).
+
+    rate_loop: None (torque mode) or (tau_s, rate_max_rad_s), per-axis triples, for rates mode
+    (control/rate_loop_model.py): u is then a body rate limited to +-rate_max.
 
     period_s is only the initial ESO period; the gains follow the dt passed to step().
     """
@@ -249,6 +267,9 @@ def make_attitude_controller(name: str, cfg: ControlParams,
     if use_net and n.fusion == "off":
         raise ValueError(f"controller {name!r} needs network.fusion 'residual' or 'blend', got 'off'")
     model = None
+    if use_net and n.model_file and rate_loop is not None:
+        raise ValueError("network.model_file holds a network trained on torque (its u input is "
+                         "N m); rates mode starts from an untrained network (model_file: null)")
     if use_net and n.model_file:
         from .model_file import load_model
         model = load_model(n.model_file)
@@ -256,13 +277,16 @@ def make_attitude_controller(name: str, cfg: ControlParams,
     for i in range(3):
         bs = (a.backstepping.k1[i], a.backstepping.k2[i], a.backstepping.k3[i])
         try:
+            u_max = v.torque_max_nm[i] if rate_loop is None else rate_loop[1][i]
             ax = AxisController(
                 g0=1.0 / v.inertia_kgm2[i], settle_time_s=a.ladrc.settle_time_s[i], k_eso=a.ladrc.k_eso,
-                torque_max_nm=v.torque_max_nm[i], law=a.law, bs_gains=bs,
-                network=_network_for(name, i, cfg, model) if use_net else None,
+                torque_max_nm=u_max, law=a.law, bs_gains=bs,
+                network=_network_for(name, i, cfg, model, None if rate_loop is None else u_max)
+                if use_net else None,
                 fusion=n.fusion if use_net else "off", blend_lambda=n.blend_lambda, online=n.online,
                 deriv_cutoff_hz=n.deriv_cutoff_hz, gamma_limit=n.gamma_limit, wrap=(i == 2),
-                period_s=period_s, observer=a.ladrc.observer, weight_limit=n.weight_limit)
+                period_s=period_s, observer=a.ladrc.observer, weight_limit=n.weight_limit,
+                rate_loop_tau_s=0.0 if rate_loop is None else rate_loop[0][i])
         except ValueError as e:
             raise ValueError(f"{AXES[i]} axis: {e}") from None
         axes.append(ax)

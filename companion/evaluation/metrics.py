@@ -42,7 +42,8 @@ FAULT_MIN_LEVEL = LOG_LEVELS["WARNING"]
 # The companion logs why a flight ended as an event "flight end: REASON" (companion/loop.py);
 # only these reasons are a flight flown to its end.
 END_EVENT_PREFIX = "flight end: "
-NORMAL_ENDS = ("mission complete", "duration reached")
+PILOT_END = "disarmed after the pilot's flight"   # flight.autonomous off: how a pilot's flight ends
+NORMAL_ENDS = ("mission complete", "duration reached", PILOT_END)
 CUT_SHORT = "flight cut short: "     # the failed entry of a cut-short flight: CUT_SHORT + reason
 
 
