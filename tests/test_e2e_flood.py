@@ -18,7 +18,7 @@ def test_a_seeded_flood_during_a_lockstep_flight_is_dropped_and_counted_and_the_
     port = free_port()
     comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--connect", f"udpin:127.0.0.1:{port}",
                              "--lockstep", "--mission", "hover-step", "--controller", "frbfnn-adrc",
-                             "--rate-hz", "250", "--scenario", "hover", "--log-dir", str(tmp_path)],
+                             "--rate-hz", "250", "--scenario", "hover", "--autonomous", "always", "--log-dir", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     plant = subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover", "--lockstep",
                               "--rate-hz", "250", "--connect", f"udpout:127.0.0.1:{port}"],

@@ -55,7 +55,7 @@ def _start(tmp_path):
     relay = Relay(relay_port, comp_port)
     comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--connect", f"udpin:127.0.0.1:{comp_port}",
                              "--lockstep", "--mission", "hover-step", "--controller", "frbfnn-adrc",
-                             "--rate-hz", "250", "--scenario", "scenario3", "--log-dir", str(tmp_path)],
+                             "--rate-hz", "250", "--scenario", "scenario3", "--autonomous", "always", "--log-dir", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     plant = subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", "scenario3", "--lockstep",
                               "--rate-hz", "250", "--lockstep-timeout", "0.2",
