@@ -76,13 +76,20 @@ class ConnectionSpec:
 
 
 _NET_KINDS = ("udpin", "udpout", "tcp", "tcpin")
+# termios rates a Linux UART (and PX4's SER_*_BAUD) offers from 9600 up; any other number is a
+# typo (pyserial would set it as a custom rate and the link would read garbage)
+SERIAL_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
+                     1000000, 1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000)
+SERIAL_DEFAULT_BAUD = 921600
 
 
 def parse_connection(text: str) -> ConnectionSpec:
     """Parse a connection string as users type it.
 
     `udpin:0.0.0.0:14540`, `udpout:127.0.0.1:14540`, `tcp:host:port`, `tcpin:0.0.0.0:port`,
-    serial `/dev/ttyTHS1,921600` (or `/dev/ttyTHS1` at 921600). Raises LinkError naming the problem.
+    serial `/dev/ttyTHS1,921600` (or `/dev/ttyTHS1` at 921600; any device path, also one with ':' as
+    /dev/serial/by-path/ names have; `COM3,57600` on Windows), the baud one of SERIAL_BAUD_RATES.
+    Raises LinkError naming the problem.
     """
     if not isinstance(text, str) or not text.strip():
         raise LinkError(f"connection string must be a non-empty string, got {text!r}")
@@ -92,9 +99,12 @@ def parse_connection(text: str) -> ConnectionSpec:
         if not device or any(c.isspace() for c in device):
             raise LinkError(f"serial device in {text!r} is not a device path")
         if baud == "":
-            return ConnectionSpec("serial", device=device, baud=921600)
+            return ConnectionSpec("serial", device=device, baud=SERIAL_DEFAULT_BAUD)
         if not baud.isdigit() or int(baud) <= 0:
             raise LinkError(f"serial baud rate in {text!r} must be a positive integer, got {baud!r}")
+        if int(baud) not in SERIAL_BAUD_RATES:
+            raise LinkError(f"serial baud rate {int(baud)} in {text!r} is not a standard rate; use one "
+                            f"of {', '.join(map(str, SERIAL_BAUD_RATES))} (the autopilot's SER_*_BAUD)")
         return ConnectionSpec("serial", device=device, baud=int(baud))
     kind, sep, rest = s.partition(":")
     if not sep or kind not in _NET_KINDS:
@@ -119,9 +129,9 @@ def open_connection(spec: ConnectionSpec, system_id: int, component_id: int,
     replayed input is rejected: `conn.signing_guard` (companion/signing.py) counts it; else None.
     """
     try:
-        if spec.kind == "serial":
-            conn = mavutil.mavlink_connection(spec.device, baud=spec.baud, source_system=system_id,
-                                              source_component=component_id)
+        if spec.kind == "serial":   # directly: mavlink_connection() takes a path with ':' for UDP
+            conn = mavutil.mavserial(spec.device, baud=spec.baud, source_system=system_id,
+                                     source_component=component_id)
         else:
             conn = mavutil.mavlink_connection(spec.pymavlink_device(), source_system=system_id,
                                               source_component=component_id)

@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     clock.add_argument("--realtime", dest="lockstep", action="store_false", help="pace by the wall clock")
     r.add_argument("--rate-hz", type=_tick_rate, default=1000.0,
                    help="ticks per simulated second, 1000/N for a whole N (default 1000)")
-    r.add_argument("--connect", default=mav.DEFAULT_CONNECT, help="pymavlink connection string")
+    r.add_argument("--connect", default=mav.DEFAULT_CONNECT, help="pymavlink connection string, or a serial device /dev/ttyX[,BAUD] (default baud 921600)")
     r.add_argument("--duration", type=_non_negative, default=0.0,
                    help="stop after this many simulated seconds (default 0: run until SIGINT or "
                         "SIGTERM, as PX4 SITL does, with either clock)")

@@ -24,14 +24,40 @@ PLANT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
 DEFAULT_CONNECT = "udpout:127.0.0.1:14540"
 
 
+# termios rates from 9600 up (PX4's SER_*_BAUD choices); another number is a typo
+SERIAL_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
+                     1000000, 1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000)
+
+
+def parse_serial(connect: str):
+    """(device, baud) for a serial connection string `/dev/ttyX[,BAUD]` or `COMn[,BAUD]` (baud
+    921600 when not given), None for any other (network) string. ValueError names a bad baud."""
+    s = connect.strip()
+    if not (s.startswith("/") or s.upper().startswith("COM")):
+        return None
+    device, _, baud = s.partition(",")
+    if not baud:
+        return device, 921600
+    if not baud.isdigit() or int(baud) not in SERIAL_BAUD_RATES:
+        raise ValueError(f"serial baud rate {baud!r} is not a standard rate; use one of "
+                         f"{', '.join(map(str, SERIAL_BAUD_RATES))}")
+    return device, int(baud)
+
+
 def open_link(connect: str = DEFAULT_CONNECT, source_system: int = PLANT_SYSTEM_ID,
               source_component: int = PLANT_COMPONENT_ID, signing_key: bytes | None = None):
-    """Open any pymavlink connection string as a MAVLink-2-only link (non-blocking where possible).
+    """Open any pymavlink connection string, or a serial device (parse_serial), as a
+    MAVLink-2-only link (non-blocking where possible).
     With `signing_key` (32 bytes) the link signs what it sends and rejects unsigned, badly signed
     and replayed input: ``conn.signing_guard`` (signing.SigningGuard), else None."""
     from . import signing
-    conn = mavutil.mavlink_connection(connect, source_system=source_system,
-                                      source_component=source_component, autoreconnect=True)
+    serial = parse_serial(connect)
+    if serial is not None:   # directly: mavlink_connection() takes a path with ':' for UDP
+        conn = mavutil.mavserial(serial[0], baud=serial[1], source_system=source_system,
+                                 source_component=source_component, autoreconnect=True)
+    else:
+        conn = mavutil.mavlink_connection(connect, source_system=source_system,
+                                          source_component=source_component, autoreconnect=True)
     force_mavlink2(conn)
     conn.signing_guard = signing.enable(conn.mav, signing_key) if signing_key is not None else None
     return conn
