@@ -7,6 +7,7 @@
                    [--signing-key HEX|@FILE]
     companion review LOG
     companion logs recover IN OUT
+    companion service install [--user] [--force] [--connect CONN] [--config FILE] [--unit-dir DIR]
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
 died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took control, landed).
@@ -132,6 +133,18 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("input", metavar="IN", help="the truncated MCAP flight log")
     rc.add_argument("output", metavar="OUT", help="the MCAP file to write (must not exist)")
     rc.add_argument("--verbose", action="store_true", help="full details of errors")
+
+    sv = sub.add_parser("service", help="the systemd service that runs `companion fly` (install)")
+    ssub = sv.add_subparsers(dest="service_command", required=True, parser_class=_Parser,
+                             metavar="SERVICE_COMMAND")
+    si = ssub.add_parser("install", help="write the systemd unit (docs/deploy.md \"The service\")")
+    si.add_argument("--user", action="store_true", help="a user unit (~/.config/systemd/user), no root")
+    si.add_argument("--force", action="store_true", help="replace an existing unit")
+    si.add_argument("--connect", metavar="CONN", help="the autopilot link, e.g. /dev/ttyTHS1,921600")
+    si.add_argument("--config", metavar="FILE", help="YAML the service flies with (checked now)")
+    si.add_argument("--unit-dir", metavar="DIR", help="write the unit here instead (packaging, tests)")
+    si.add_argument("--print", dest="print_only", action="store_true", help="print the unit, write nothing")
+    si.add_argument("--verbose", action="store_true", help="full details of errors")
     return p
 
 
@@ -230,12 +243,13 @@ class Flight:
 
     def __init__(self, cfg, scenario: str, link, plant: subprocess.Popen | None = None,
                  plant_log: Path | None = None, connect_timeout_s: float | None = None,
-                 log_file: Path | None = None, verbose: bool = False):
+                 log_file: Path | None = None, verbose: bool = False, journal: bool = False):
         from companion.config import build_control_params
         from companion.control import PositionController, make_attitude_controller
         self.cfg, self.scenario, self.link = cfg, scenario, link
         self.plant, self.plant_log = plant, plant_log
         self.log_file, self.verbose = log_file, verbose
+        self.journal = journal       # health reports on stderr too (the service's journal)
         self.connect_timeout_s = connect_timeout_s or cfg.get("link.connect_timeout_s")
         self.params = build_control_params(cfg)
         rate = cfg.get("loop.rate_hz")
@@ -338,6 +352,11 @@ class Flight:
         writer.event(0.0, "INFO", f"companion start: controller {cfg.controller}, output "
                                   f"{cfg.output_mode}, {cfg.get('loop.mode')} {cfg.get('loop.rate_hz')} Hz, "
                                   f"{network_status(cfg)}")
+        from companion.service.supervisor import ServiceSupervisor
+        supervisor = ServiceSupervisor(self.link, cfg, writer, journal=sys.stderr if self.journal else None)
+        loop.on_tick = supervisor.tick      # systemd watchdog + health, once per loop iteration
+        supervisor.start(f"{cfg.controller}, {cfg.output_mode}")
+        supervisor.ready()
         wall0 = time.monotonic()
         interrupted = False
         status = self.status = StatusLine(loop)
@@ -362,6 +381,7 @@ class Flight:
                 loop.stop("interrupted twice")
             lander.join(2.0)
         wall = time.monotonic() - wall0
+        supervisor.stopping(loop.end_reason or "stopped", loop)
         status.stop()
         status.show("flight over; evaluating the flight log...")
         seq.join(2.0)
@@ -612,12 +632,43 @@ def cmd_fly(args) -> int:
     extra["loop.mode"] = "lockstep" if args.lockstep else "realtime"
     cfg = _load(args, extra)
     check_log_dir(cfg.get("log.dir"))                # before connecting, long before arming
+    _rotate_logs(cfg)                                # the last flight's logs may have filled it
     link = make_link(cfg, cfg.get("link.connection"))
     try:
         link.start()
-        return Flight(cfg, args.scenario, link).fly()
+        return Flight(cfg, args.scenario, link, journal=True).fly()
     finally:
         link.close()
+        _rotate_logs(cfg)
+
+
+def _rotate_logs(cfg) -> None:
+    """Flight-log rotation by size, age and free disk (config log.rotation); says what it deleted."""
+    from companion.service.rotation import RotationPolicy, rotate_logs
+    res = rotate_logs(cfg.get("log.dir"), RotationPolicy.from_config(cfg.get("log.rotation")))
+    if res.deleted or res.errors:
+        print(f"companion: {res.summary()}", file=sys.stderr)
+
+
+def cmd_service(args) -> int:
+    from companion.config import load_config
+    from companion.link import parse_connection
+    from companion.service import unit
+    if args.connect:
+        parse_connection(args.connect)            # LinkError: one line, exit 2, nothing written
+    if args.config:                               # ConfigError: the service would not start
+        load_config(args.config, {"link.connection": args.connect} if args.connect else {})
+    text = unit.render_unit(unit.fly_command(args.connect, args.config), args.user)
+    if args.print_only:
+        print(text, end="")
+        return EXIT_OK
+    directory = Path(args.unit_dir) if args.unit_dir else unit.unit_dir(args.user)
+    try:
+        path = unit.install_unit(text, directory, force=args.force)
+    except unit.InstallError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"wrote {path}\n{unit.next_steps(args.user)}")
+    return EXIT_OK
 
 
 def cmd_review(args) -> int:
@@ -672,7 +723,7 @@ def main(argv=None) -> int:
         signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review,
-                "logs": cmd_logs}[args.command](args)
+                "logs": cmd_logs, "service": cmd_service}[args.command](args)
     except (ConfigError, LinkError, UsageError) as exc:
         where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
         print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)

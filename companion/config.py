@@ -4,7 +4,7 @@
 overlays the user's YAML and dotted-key overrides (from the CLI), and validates:
 - structure and types against default.yaml itself (unknown keys rejected; a float key takes an
   int; a fixed-length vector keeps its length; NaN/inf rejected);
-- ranges and choices of the shell's own sections (link, loop, output, controller, flight, log)
+- ranges and choices of the shell's own sections (link, loop, output, controller, flight, log, health)
   by the RULES table below;
 - the control core's sections (vehicle, attitude, network, position, mission) by building
   C's dataclasses (companion/control/params.py), whose own checks name the key.
@@ -240,6 +240,14 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "flight.hover_step.speed_mps": _gt0,
     "log.dir": _nonempty,
     "log.flush_interval_s": _gt0,
+    "log.rotation.max_total_mb": _ge0,
+    "log.rotation.max_age_days": _ge0,
+    "log.rotation.min_free_mb": _ge0,
+    "log.rotation.keep_newest": _between(1, 100000),
+    "health.period_s": _between(0.001, 10.0),
+    "health.deadline_miss_fraction": _between(0.0, 0.999),
+    "health.window_s": _gt0,
+    "health.clear_s": _ge0,
 }
 
 

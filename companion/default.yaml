@@ -119,3 +119,14 @@ mission:                              # paper path (design notes §8): take off 
 log:
   dir: logs                           # MCAP flight logs go here
   flush_interval_s: 1.0               # close an MCAP chunk at least this often (crash loses <= this)
+  rotation:                           # `companion fly`, at start and after each flight: oldest flights deleted first (0 = bound off)
+    max_total_mb: 8000.0              # all flight logs together at most this
+    max_age_days: 180.0               # flights older than this are deleted (a season; bring them home before)
+    min_free_mb: 1000.0               # delete oldest flights while the log disk has less free than this
+    keep_newest: 3                    # the newest N flights are never deleted, whatever the bounds say
+
+health:                               # HEARTBEAT system_status, STATUSTEXT and journal reports (docs/deploy.md "Health")
+  period_s: 0.1                       # evaluate this often (wall s)
+  deadline_miss_fraction: 0.05        # more than this fraction of a window's steps over their deadline: "deadline misses"
+  window_s: 1.0                       # the window of deadline_miss_fraction (wall s)
+  clear_s: 1.0                        # a condition is reported clear after it has been absent this long (wall s)

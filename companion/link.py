@@ -221,6 +221,7 @@ class CompanionLink:
         self.target_system = target_system
         self.target_component = target_component
         self.heartbeat_period_s = 1.0 / heartbeat_hz if heartbeat_hz > 0 else 0.0
+        self.system_status = mavlink.MAV_STATE_ACTIVE   # our HEARTBEAT's (companion/health.py sets it)
         self.conn = open_connection(self.spec, system_id, component_id, signing_key)
         self._send_lock = threading.Lock()
         self._cond = threading.Condition()
@@ -595,7 +596,11 @@ class CompanionLink:
     def send_heartbeat(self) -> None:
         self._send(self.conn.mav.heartbeat_encode(
             mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-            mavlink.MAV_STATE_ACTIVE))
+            self.system_status))
+
+    def send_statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT (MAV_SEVERITY, at most 50 characters: longer text is cut)."""
+        self._send(self.conn.mav.statustext_encode(severity, text.encode("utf-8", "replace")[:50]))
 
     def send_actuator_controls(self, t_usec: int, roll: float, pitch: float, yaw: float,
                                thrust: float) -> None:

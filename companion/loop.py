@@ -162,6 +162,7 @@ class FlightLoop:
         self._last_setpoint = None
         self.compute_s = []            # per-step compute times (bench/report), bounded below
         self._keep_compute = 200_000
+        self.on_tick = None            # called with the loop once per run() iteration (service watchdog, health)
 
     # --------------------------------------------------------------- control from other threads
     def start_mission(self) -> None:
@@ -412,6 +413,7 @@ class FlightLoop:
             pacer.timeout_s = min(pacer.timeout_s, self.max_sample_age_s)
         stalled = False
         n = 0
+        on_tick = self.on_tick
         while not self.stop_requested.is_set():
             s = pacer.wait(last_seq)
             if s is None:
@@ -430,6 +432,8 @@ class FlightLoop:
                     self._event(s.t_s, "INFO", "state samples resumed")
                 last_seq = self._last_seq = s.seq
                 self.step(s)
+            if on_tick is not None:
+                on_tick(self)
             n += 1
             if n % 64 == 0 or s is None:
                 self._forward_link_events()
