@@ -221,7 +221,7 @@ class CompanionLink:
         self.target_system = target_system
         self.target_component = target_component
         self.heartbeat_period_s = 1.0 / heartbeat_hz if heartbeat_hz > 0 else 0.0
-        self.system_status = mavlink.MAV_STATE_ACTIVE   # our HEARTBEAT's (companion/health.py sets it)
+        self.system_status = mavlink.MAV_STATE_BOOT   # our HEARTBEAT's, until companion/health.py sets it
         self.conn = open_connection(self.spec, system_id, component_id, signing_key)
         self._send_lock = threading.Lock()
         self._cond = threading.Condition()

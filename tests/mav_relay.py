@@ -1,5 +1,7 @@
 """A UDP relay between the plant and the companion that a test controls (a helper process, not a
-test module): `python tests/mav_relay.py LISTEN_PORT COMPANION_PORT`.
+test module): `python tests/mav_relay.py LISTEN_PORT COMPANION_PORT [COPY_PORT]`.
+With COPY_PORT, every datagram the companion sends is also copied to 127.0.0.1:COPY_PORT (a
+ground station's view of what PX4 forwards from the companion: tests/mav_listen.py).
 
 The plant sends to 127.0.0.1:LISTEN_PORT (`--connect udpout:127.0.0.1:LISTEN_PORT`); each datagram
 is forwarded to the companion at 127.0.0.1:COMPANION_PORT from the relay's second socket, and what
@@ -26,6 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 def main() -> int:
     listen_port, companion_port = int(sys.argv[1]), int(sys.argv[2])
+    copy_to = ("127.0.0.1", int(sys.argv[3])) if len(sys.argv) > 3 else None
     plant_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     plant_side.bind(("127.0.0.1", listen_port))
     comp_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -113,6 +116,11 @@ def main() -> int:
                 cmav.buf_index = 0
                 cmav.expected_length = mavlink.HEADER_LEN_V1 + 2
                 dest_sock, dest = plant_side, plant_addr
+                if copy_to is not None:
+                    try:
+                        comp_side.sendto(data, copy_to)
+                    except OSError:
+                        pass
             if not st["forwarding"] or dest is None:
                 st["dropped"] += 1
                 continue

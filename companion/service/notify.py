@@ -22,7 +22,10 @@ class SystemdNotifier:
         self.last_error = ""
         self._sock = None
         if self.enabled:
-            self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+            # non-blocking: a manager slow to read (its queue holds ~10 datagrams) must never
+            # stall the control loop; a datagram that does not fit is counted in `errors`
+            self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC
+                                       | socket.SOCK_NONBLOCK)
         # the watchdog is ours if WATCHDOG_USEC is set and WATCHDOG_PID (if set) is our pid
         usec, pid = env.get("WATCHDOG_USEC", ""), env.get("WATCHDOG_PID", "")
         mine = not pid or (pid.isdigit() and int(pid) == os.getpid())
