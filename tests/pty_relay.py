@@ -3,7 +3,8 @@
 Each program opens its own pty slave (`PtyRelay.paths`, e.g. /dev/pts/7 and /dev/pts/8) as a serial
 device, exactly as it would open /dev/ttyTHS1; the relay holds both masters and copies the bytes
 across, one thread per direction, paced at the line's rate (10 bits per byte: 8N1), so what does
-not fit the baud rate queues up as it would on a UART. A pty itself ignores its baud setting, so
+not fit the baud rate queues up as it would on a UART. A reader that lags (a loaded machine) is
+waited for up to 1 s, as flow control would; only then are bytes dropped and counted. A pty itself ignores its baud setting, so
 the relay reads each side's termios speed and reports it: that shows both programs set the rate
 they were told.
 
@@ -46,7 +47,7 @@ class PtyRelay:
             os.set_blocking(master, False)
         self.paths = tuple(os.ttyname(slave) for _, slave in self._pairs)
         self.bytes = [0, 0]          # forwarded side 0 -> 1, side 1 -> 0
-        self.dropped = [0, 0]        # a full receive buffer on the far side (UART overrun)
+        self.dropped = [0, 0]        # the far side's buffer stayed full for 1 s (an overrun)
         self.speeds = [set(), set()]  # the speeds seen on each side's termios while running
         self.last_speed = [None, None]
         self._stop = threading.Event()
@@ -90,14 +91,28 @@ class PtyRelay:
                 wire_free = max(wire_free, now) + len(part) * byte_s
                 if wire_free - now > 0.001:
                     time.sleep(wire_free - now)
-                try:
-                    n = os.write(m_out, part)
-                except BlockingIOError:
-                    n = 0
-                except OSError:
+                n = self._write(m_out, part)
+                if n < 0:
                     return
                 self.bytes[src] += n
                 self.dropped[src] += len(part) - n
+
+    @staticmethod
+    def _write(fd: int, data: bytes, wait_s: float = 1.0) -> int:
+        """Write all of data, waiting up to wait_s for a reader that lags (a loaded machine) as
+        flow control would; what still does not fit is dropped (an overrun). -1: fd closed."""
+        done, end = 0, time.monotonic() + wait_s
+        while done < len(data):
+            try:
+                done += os.write(fd, data[done:])
+            except BlockingIOError:
+                left = end - time.monotonic()
+                if left <= 0:
+                    break
+                select.select([], [fd], [], left)
+            except OSError:
+                return -1
+        return done
 
     def stats(self) -> dict:
         return {"bytes": list(self.bytes), "dropped": list(self.dropped),
