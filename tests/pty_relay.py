@@ -23,6 +23,7 @@ import select
 import termios
 import threading
 import time
+import tty
 
 CHUNK = 256          # bytes written at a time: at 921600 baud, 2.8 ms of line
 
@@ -43,8 +44,11 @@ class PtyRelay:
     def __init__(self, baud: int):
         self.baud = baud
         self._pairs = [pty.openpty(), pty.openpty()]     # (master, slave) each; we keep the slaves
-        for master, _ in self._pairs:                    # open so a closing program is no EIO
+        for master, slave in self._pairs:                # open so a closing program is no EIO
             os.set_blocking(master, False)
+            # raw from the start, as a UART is: bytes queued before a program opens its side are
+            # not cooked (CR -> NL, echo) by the default line discipline
+            tty.setraw(slave)
         self.paths = tuple(os.ttyname(slave) for _, slave in self._pairs)
         self.bytes = [0, 0]          # forwarded side 0 -> 1, side 1 -> 0
         self.dropped = [0, 0]        # the far side's buffer stayed full for 1 s (an overrun)
