@@ -1,6 +1,7 @@
 """End to end over a serial line: plant and companion as separate processes, each opening a
 pseudo-terminal as its serial device at 921600 baud, linked by a relay that carries the bytes at
-the line's rate (tests/pty_relay.py). A short hover-step flight in realtime, the MCAP log read
+the line's rate (tests/pty_relay.py). A short hover-step flight in lockstep (each tick waits for
+its setpoint, so a loaded machine slows the flight instead of failing it), the MCAP log read
 back: serial framing (MAVLink frames split across reads), the baud handling of both programs
 (the relay reads the speed each side set) and that the streams fit the line."""
 import re
@@ -17,11 +18,11 @@ def test_hover_over_a_921600_baud_serial_line(tmp_path):
     relay = PtyRelay(BAUD).start()
     plant_tty, companion_tty = relay.paths
     plant = subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover",
-                              "--realtime", "--rate-hz", "250", "--connect", f"{plant_tty},{BAUD}"],
+                              "--lockstep", "--rate-hz", "250", "--connect", f"{plant_tty},{BAUD}"],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         p = subprocess.run([sys.executable, "-m", "companion", "fly", "--connect", f"{companion_tty},{BAUD}",
-                            "--mission", "hover-step", "--rate-hz", "250", "--duration", "6",
+                            "--lockstep", "--mission", "hover-step", "--rate-hz", "250", "--duration", "6",
                             "--log-dir", str(tmp_path)],
                            capture_output=True, text=True, timeout=90)
     finally:
