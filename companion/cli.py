@@ -8,6 +8,7 @@ The flights themselves are companion.flight (fly_sitl, fly_connected); this modu
                    [--signing-key HEX|@FILE]
     companion review LOG
     companion logs recover IN OUT
+    companion service install [--user] [--force] [--connect CONN] [--config FILE] [--unit-dir DIR]
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
 died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took control, landed).
@@ -132,6 +133,18 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("input", metavar="IN", help="the truncated MCAP flight log")
     rc.add_argument("output", metavar="OUT", help="the MCAP file to write (must not exist)")
     rc.add_argument("--verbose", action="store_true", help="full details of errors")
+
+    sv = sub.add_parser("service", help="the systemd service that runs `companion fly` (install)")
+    ssub = sv.add_subparsers(dest="service_command", required=True, parser_class=_Parser,
+                             metavar="SERVICE_COMMAND")
+    si = ssub.add_parser("install", help="write the systemd unit (docs/deploy.md \"The service\")")
+    si.add_argument("--user", action="store_true", help="a user unit (~/.config/systemd/user), no root")
+    si.add_argument("--force", action="store_true", help="replace an existing unit")
+    si.add_argument("--connect", metavar="CONN", help="the autopilot link, e.g. /dev/ttyTHS1,921600")
+    si.add_argument("--config", metavar="FILE", help="YAML the service flies with (checked now)")
+    si.add_argument("--unit-dir", metavar="DIR", help="write the unit here instead (packaging, tests)")
+    si.add_argument("--print", dest="print_only", action="store_true", help="print the unit, write nothing")
+    si.add_argument("--verbose", action="store_true", help="full details of errors")
     return p
 
 
@@ -174,7 +187,31 @@ def cmd_fly(args) -> int:
         extra["link.connection"] = args.connect
     extra["loop.mode"] = "lockstep" if args.lockstep else "realtime"
     cfg = _load(args, extra)
-    return fly_connected(cfg, args.scenario, status_factory=StatusLine).exit_code
+    # the service's journal gets the health reports; rotation before and after (a season of
+    # flights must not fill the disk)
+    return fly_connected(cfg, args.scenario, status_factory=StatusLine, journal=True,
+                         rotate_logs=True).exit_code
+
+
+def cmd_service(args) -> int:
+    from companion.config import load_config
+    from companion.link import parse_connection
+    from companion.service import unit
+    if args.connect:
+        parse_connection(args.connect)            # LinkError: one line, exit 2, nothing written
+    if args.config:                               # ConfigError: the service would not start
+        load_config(args.config, {"link.connection": args.connect} if args.connect else {})
+    text = unit.render_unit(unit.fly_command(args.connect, args.config), args.user)
+    if args.print_only:
+        print(text, end="")
+        return EXIT_OK
+    directory = Path(args.unit_dir) if args.unit_dir else unit.unit_dir(args.user)
+    try:
+        path = unit.install_unit(text, directory, force=args.force)
+    except unit.InstallError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"wrote {path}\n{unit.next_steps(args.user)}")
+    return EXIT_OK
 
 
 def cmd_review(args) -> int:
@@ -214,7 +251,7 @@ def main(argv=None) -> int:
         signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review,
-                "logs": cmd_logs}[args.command](args)
+                "logs": cmd_logs, "service": cmd_service}[args.command](args)
     except (ConfigError, LinkError, UsageError, FlightSetupError) as exc:
         where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
         print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)

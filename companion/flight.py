@@ -107,10 +107,11 @@ class Flight:
     def __init__(self, cfg, scenario: str, link, plant: subprocess.Popen | None = None,
                  plant_log: Path | None = None, connect_timeout_s: float | None = None,
                  log_file: Path | None = None, verbose: bool = False, out=None, err=None,
-                 status_factory=None, autonomous: bool = True):
+                 status_factory=None, autonomous: bool = True, journal: bool = False):
         from companion.config import build_control_params
         from companion.control import PositionController, make_attitude_controller
         self.cfg, self.scenario, self.link = cfg, scenario, link
+        self.journal = journal             # health reports on stderr too (the service's journal)
         self.autonomous = autonomous       # False: the pilot arms and selects OFFBOARD (hand-over)
         self.out = out if out is not None else sys.stdout     # the report
         self.err = err if err is not None else sys.stderr     # warnings and errors
@@ -230,6 +231,11 @@ class Flight:
         writer.event(0.0, "INFO", f"companion start: controller {cfg.controller}, output "
                                   f"{cfg.output_mode}, {cfg.get('loop.mode')} {cfg.get('loop.rate_hz')} Hz, "
                                   f"{network_status(cfg)}")
+        from companion.service.supervisor import ServiceSupervisor
+        supervisor = ServiceSupervisor(self.link, cfg, writer, journal=self.err if self.journal else None)
+        loop.on_tick = supervisor.tick      # systemd watchdog + health, once per loop iteration
+        supervisor.start(f"{cfg.controller}, {cfg.output_mode}")
+        supervisor.ready()
         wall0 = time.monotonic()
         interrupted = False
         status = self.status = self.status_factory(loop)
@@ -254,6 +260,7 @@ class Flight:
                 loop.stop("interrupted twice")
             lander.join(2.0)
         wall = time.monotonic() - wall0
+        supervisor.stopping(loop.end_reason or "stopped", loop)
         status.stop()
         status.show("flight over; evaluating the flight log...")
         seq.join(2.0)
@@ -514,15 +521,29 @@ def fly_sitl(cfg, scenario: str = "scenario3", *, plant_timeout_s: float = 30.0,
     return result
 
 
-def fly_connected(cfg, scenario: str = "external", *, out=None, err=None,
-                  status_factory=None) -> FlightResult:
+def fly_connected(cfg, scenario: str = "external", *, out=None, err=None, status_factory=None,
+                  journal: bool = False, rotate_logs: bool = False) -> FlightResult:
     """Fly against an autopilot on the config's `link.connection` (a real PX4 or a plant started
-    elsewhere): realtime or lockstep as the config says."""
+    elsewhere): realtime or lockstep as the config says. journal: health reports on `err` too
+    (the service's journal); rotate_logs: apply log.rotation before and after the flight."""
     check_log_dir(cfg.get("log.dir"))                # before connecting, long before arming
+    err_stream = err if err is not None else sys.stderr
+    if rotate_logs:
+        _rotate_logs(cfg, err_stream)                # the last flight's logs may have filled it
     link = make_link(cfg, cfg.get("link.connection"))
     try:
         link.start()
         return Flight(cfg, scenario, link, out=out, err=err, status_factory=status_factory,
-                      autonomous=cfg.autonomous(sitl=False)).fly()
+                      autonomous=cfg.autonomous(sitl=False), journal=journal).fly()
     finally:
         link.close()
+        if rotate_logs:
+            _rotate_logs(cfg, err_stream)
+
+
+def _rotate_logs(cfg, err) -> None:
+    """Flight-log rotation by size, age and free disk (config log.rotation); says what it deleted."""
+    from companion.service.rotation import RotationPolicy, rotate_logs
+    res = rotate_logs(cfg.get("log.dir"), RotationPolicy.from_config(cfg.get("log.rotation")))
+    if res.deleted or res.errors:
+        print(f"companion: {res.summary()}", file=err)
