@@ -50,7 +50,7 @@ def test_health_statustexts_reach_an_independent_listener_and_systemd_is_notifie
         env = {**os.environ, "NOTIFY_SOCKET": str(tmp_path / "notify.sock"), "WATCHDOG_USEC": "2000000"}
         p = subprocess.run([sys.executable, "-m", "companion", "fly", "--connect",
                             f"udpin:127.0.0.1:{companion_port}", "--config", str(cfg),
-                            "--mission", "hover-step", "--rate-hz", "250", "--duration", "4",
+                            "--mission", "hover-step", "--rate-hz", "250", "--duration", "4", "--autonomous", "always",
                             "--log-dir", str(tmp_path)],
                            capture_output=True, text=True, timeout=90, env=env)
     finally:

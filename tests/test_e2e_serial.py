@@ -22,7 +22,7 @@ def test_hover_over_a_921600_baud_serial_line(tmp_path):
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         p = subprocess.run([sys.executable, "-m", "companion", "fly", "--connect", f"{companion_tty},{BAUD}",
-                            "--lockstep", "--mission", "hover-step", "--rate-hz", "250", "--duration", "6",
+                            "--lockstep", "--autonomous", "always", "--mission", "hover-step", "--rate-hz", "250", "--duration", "6",
                             "--log-dir", str(tmp_path)],
                            capture_output=True, text=True, timeout=90)
     finally:
