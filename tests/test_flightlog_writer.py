@@ -1,16 +1,25 @@
-"""Flight-log writer: round trip through the reader, schemas, metadata, drop policy, log_path."""
+"""Flight-log writer: round trip through the reader, metadata, drop policy, log_path.
+(Each channel decoded by its embedded schema alone: tests/test_flightlog_protobuf.py.)"""
 import datetime as dt
 import json
 import math
 import re
+import struct
 
 import pytest
 
 from companion.flightlog import FlightLogError, FlightLogWriter, log_path, open_log, run_metadata
-from companion.flightlog.schemas import LOG_LEVELS, TOPICS
+from companion.flightlog.schemas import LOG_LEVELS
 
-AXES = {a: {"z1": 0.1, "z2": 0.2, "z3": 0.3, "nn": 0.4, "u": 0.5, "u_sat": 0.45, "x_d": 0.05}
-        for a in ("roll", "pitch", "yaw")}
+AXES = {a: {"z1": 0.1, "z2": 0.2, "z3": 0.3, "nn": 0.4, "u": 0.5, "u_sat": 0.45, "u_obs": 0.44,
+            "x_d": 0.05} for a in ("roll", "pitch", "yaw")}
+STREAMS = {"/vehicle/state", "/setpoint", "/control/axes", "/command", "/motors", "/timing",
+           "/tick", "/vehicle/pose", "/tf", "/events"}
+
+
+def f32(x):
+    """x as the float32 the log stores."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
 
 
 def write_flight(path, n=50, dt_s=0.004, **kw):
@@ -32,51 +41,35 @@ def write_flight(path, n=50, dt_s=0.004, **kw):
     return w
 
 
-def _check(value, schema, where):
-    """Minimal JSON-Schema check (type, properties, items) -- enough to catch drift between
-    the schemas and what the writer emits."""
-    types = schema.get("type")
-    types = [types] if isinstance(types, str) else types
-    py = {"object": dict, "array": list, "string": str, "integer": int, "null": type(None)}
-    if types:
-        ok = any(
-            (isinstance(value, (int, float)) and not isinstance(value, bool)) if t == "number"
-            else isinstance(value, py[t]) and not isinstance(value, bool)
-            for t in types)
-        assert ok, f"{where}: {value!r} is not {types}"
-    if isinstance(value, dict):
-        props = schema.get("properties", {})
-        for k, v in value.items():
-            assert k in props, f"{where}: field {k!r} not in schema"
-            _check(v, props[k], f"{where}.{k}")
-    if isinstance(value, list) and "items" in schema:
-        for i, v in enumerate(value):
-            _check(v, schema["items"], f"{where}[{i}]")
-
-
 def test_round_trip_values_and_times(tmp_path):
     p = tmp_path / "f.mcap"
     w = write_flight(p)
     assert w.dropped == 0 and w.encode_errors == 0
     log = open_log(p)
     assert log.complete and log.problem is None
-    assert set(log.topics()) == set(TOPICS)
-    st = log.arrays("/vehicle/state", ["euler.roll", "euler_deg.roll", "pos_ned.z", "rates_frd.q"])
+    assert set(log.topics()) == STREAMS
+    assert log.count("/tick") == 50                 # one wide message per tick
+    st = log.arrays("/vehicle/state", ["euler.roll", "pos_ned.z", "rates_frd.q", "quat.w"])
     assert len(st["t"]) == 50
-    assert st["t"][0] == pytest.approx(10.0) and st["t"][-1] == pytest.approx(10.0 + 49 * 0.004)
-    assert st["euler.roll"][7] == pytest.approx(0.07)
-    assert st["euler_deg.roll"][7] == pytest.approx(math.degrees(0.07))
-    assert st["pos_ned.z"][0] == -3.0 and st["rates_frd.q"][0] == 0.2
-    sp = log.arrays("/setpoint", ["pitch_d", "pos_ned_d.z", "phase", "thrust_n"])
-    assert sp["pitch_d"][0] == -0.04 and sp["pos_ned_d.z"][0] == -3.5
-    assert sp["phase"][0] == "path" and sp["thrust_n"][0] == 98.1
-    ax = log.arrays("/control/axes", ["pitch.u_sat", "yaw.nn"])
-    assert ax["pitch.u_sat"][0] == 0.45 and ax["yaw.nn"][0] == 0.4
-    cmd = log.arrays("/command", ["normalized.thrust", "torque_nm.roll", "mode"])
-    assert cmd["normalized.thrust"][0] == 0.2 and cmd["torque_nm.roll"][0] == 0.5
-    assert cmd["mode"][0] == "actuator"
-    assert log.arrays("/motors", ["outputs"])["outputs"][3].tolist() == [0.2, 0.21, 0.22, 0.23]
+    assert st["t"][0] == 10.0 and st["t"][-1] == pytest.approx(10.0 + 49 * 0.004, abs=1e-9)
+    assert st["euler.roll"][7] == f32(0.07)
+    assert st["pos_ned.z"][0] == -3.0 and st["rates_frd.q"][0] == f32(0.2)
+    sp = log.arrays("/setpoint", ["pitch_d", "pos_ned_d.z", "vel_ned_d.x", "phase", "thrust_n"])
+    assert sp["pitch_d"][0] == f32(-0.04) and sp["pos_ned_d.z"][0] == -3.5
+    assert sp["vel_ned_d.x"][0] == 0.0
+    assert sp["phase"][0] == "path" and sp["thrust_n"][0] == f32(98.1)
+    ax = log.arrays("/control/axes", ["pitch.u_sat", "yaw.nn", "roll.u_obs", "roll.x_d"])
+    assert ax["yaw.nn"][0] == f32(0.4) and ax["roll.u_obs"][0] == f32(0.44)
+    # u_sat and x_d are stored once, as the command's torque and the setpoint's attitude
+    assert ax["pitch.u_sat"][0] == f32(-0.5) and ax["roll.x_d"][0] == f32(0.03)
+    cmd = log.arrays("/command", ["normalized.thrust", "torque_nm.roll", "mode", "thrust_n"])
+    assert cmd["normalized.thrust"][0] == f32(0.2) and cmd["torque_nm.roll"][0] == 0.5
+    assert cmd["mode"][0] == "actuator" and cmd["thrust_n"][0] == f32(98.1)
+    assert log.arrays("/motors", ["outputs"])["outputs"][3].tolist() == [
+        f32(x) for x in (0.2, 0.21, 0.22, 0.23)]
     assert log.arrays("/timing", ["missed"])["missed"][-1] == 24
+    whole = dict(log.messages("/tick"))[10.0]
+    assert set(whole) == {"state", "setpoint", "axes", "command", "motors", "timing"}
     ev = list(log.messages("/events"))
     assert [(m["level"], m["message"]) for _, m in ev] == [
         (LOG_LEVELS["INFO"], "armed"), (LOG_LEVELS["WARNING"], "fault reported: motor 2")]
@@ -107,22 +100,9 @@ def test_attachment_added_at_close(tmp_path):
     assert log.attachments == {"config.yaml": b"a: 1\n", "network_adapted.json": b'{"w": [1]}'}
 
 
-def test_every_message_matches_its_schema(tmp_path):
-    p = tmp_path / "f.mcap"
-    write_flight(p, n=3)
-    log = open_log(p)
-    for topic, (name, schema) in TOPICS.items():
-        msgs = list(log.messages(topic))
-        assert msgs, topic
-        for t, m in msgs:
-            _check(m, schema, f"{topic}@{t}")
-            ts = m["timestamp"]
-            assert ts["sec"] + ts["nsec"] * 1e-9 == pytest.approx(t, abs=1e-9)
-
-
 def test_foxglove_pose_and_tf(tmp_path):
     p = tmp_path / "f.mcap"
-    w = FlightLogWriter(p, {})
+    w = FlightLogWriter(p, {}, display_rate_hz=2.0)  # a display sample each 0.5 s
     q = (math.cos(0.25), 0.0, 0.0, math.sin(0.25))  # yaw 0.5 rad
     w.vehicle_state(1.0, q, (0, 0, 0), (1.0, 2.0, -3.0), (0, 0, 0), (0, 0, 0.5))
     w.vehicle_state(1.5, q, (0, 0, 0), (1.0, 2.0, -3.0), (0, 0, 0), (0, 0, 0.5))
@@ -133,7 +113,8 @@ def test_foxglove_pose_and_tf(tmp_path):
     assert pose["frame_id"] == "ned"
     assert pose["pose"]["position"] == {"x": 1.0, "y": 2.0, "z": -3.0}
     assert pose["pose"]["orientation"] == pytest.approx(
-        {"x": 0.0, "y": 0.0, "z": math.sin(0.25), "w": math.cos(0.25)})
+        {"x": 0.0, "y": 0.0, "z": math.sin(0.25), "w": math.cos(0.25)}, rel=1e-7)
+    assert pose["timestamp"] == {"sec": 1, "nsec": 0}
     tfs = [m for _, m in log.messages("/tf")]
     body = [m for m in tfs if m["child_frame_id"] == "base_link"]
     enu = [m for m in tfs if m["parent_frame_id"] == "enu"]
@@ -146,14 +127,25 @@ def test_foxglove_pose_and_tf(tmp_path):
     assert north_in_enu == pytest.approx((0.0, 1.0, 0.0))
 
 
-def test_non_finite_values_become_null(tmp_path):
+def test_display_views_are_decimated(tmp_path):
+    p = tmp_path / "f.mcap"
+    with FlightLogWriter(p, {}) as w:                 # default 25 Hz
+        for i in range(1000):                         # 1 s at 1 kHz
+            w.vehicle_state(i * 1e-3, (1, 0, 0, 0), (0, 0, 0), (0, 0, -1), (0, 0, 0), (0, 0, 0))
+    log = open_log(p)
+    assert log.count("/vehicle/state") == 1000
+    assert log.count("/vehicle/pose") == 25
+
+
+def test_non_finite_values_stay_non_finite(tmp_path):
     p = tmp_path / "f.mcap"
     w = FlightLogWriter(p, {})
-    w.setpoint(1.0, float("nan"), 0.0, float("inf"), 1.0, None, None, "takeoff")
+    w.setpoint(1.0, float("nan"), 0.0, float("-inf"), 1e300, None, None, "takeoff")
     w.close()
     log = open_log(p)
     (_, m), = log.messages("/setpoint")
-    assert m["roll_d"] is None and m["yaw_d"] is None and m["pos_ned_d"] is None
+    assert math.isnan(m["roll_d"]) and m["yaw_d"] == -math.inf and m["pos_ned_d"] is None
+    assert m["thrust_n"] == math.inf        # beyond float32's range
     a = log.arrays("/setpoint", ["roll_d", "pos_ned_d.x"])
     assert math.isnan(a["roll_d"][0]) and math.isnan(a["pos_ned_d.x"][0])
 
@@ -171,7 +163,7 @@ def test_bad_sample_is_reported_not_fatal(tmp_path):
     assert e["level"] == LOG_LEVELS["ERROR"] and "motors" in e["message"]
 
 
-def test_full_queue_drops_oldest_telemetry_counts_and_keeps_events(tmp_path):
+def test_full_queue_drops_newest_ticks_counts_and_keeps_events(tmp_path):
     p = tmp_path / "f.mcap"
     w = FlightLogWriter(p, {}, queue_size=1)
     n = 20000
@@ -184,7 +176,8 @@ def test_full_queue_drops_oldest_telemetry_counts_and_keeps_events(tmp_path):
     kept = log.count("/timing")
     assert w.dropped > 0                      # a writer cannot encode 20k items that fast
     assert kept + w.dropped == n              # every item is either written or counted
-    assert log.arrays("/timing", [])["t"][-1] == pytest.approx((n - 1) * 1e-3)  # newest kept
+    t = log.arrays("/timing", [])["t"]
+    assert t[0] == 0.0 and (t[1:] > t[:-1]).all()   # the first tick, then later ones, in order
     texts = [m["message"] for _, m in log.messages("/events")]
     assert [t for t in texts if t.startswith("e")] == [f"e{i}" for i in range(0, n, 1000)]
     drops = [t for t in texts if "dropped" in t]
@@ -209,6 +202,8 @@ def test_cannot_create_raises_naming_file(tmp_path):
 def test_invalid_arguments(tmp_path):
     with pytest.raises(ValueError, match="flush_interval_s"):
         FlightLogWriter(tmp_path / "a.mcap", {}, flush_interval_s=0)
+    with pytest.raises(ValueError, match="display_rate_hz"):
+        FlightLogWriter(tmp_path / "a.mcap", {}, display_rate_hz=0)
 
 
 def test_log_path_format_and_no_overwrite(tmp_path):
@@ -249,7 +244,12 @@ def test_any_floats_round_trip(tmp_path_factory, vals, t, phase):
     got = [a[k][0] for k in ("roll_d", "pitch_d", "yaw_d", "thrust_n",
                              "pos_ned_d.x", "pos_ned_d.y", "pos_ned_d.z")]
     for v, g in zip(vals, got):
-        assert (math.isnan(g) if not math.isfinite(v) else g == v)
+        if math.isnan(v):
+            assert math.isnan(g)
+        elif abs(v) > 3.4028234663852886e38:           # beyond float32: inf, or its max
+            assert g in (math.copysign(math.inf, v), math.copysign(3.4028234663852886e38, v))
+        else:
+            assert g == f32(v)
     assert a["phase"][0] == phase
 
 

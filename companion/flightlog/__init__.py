@@ -1,4 +1,4 @@
-"""The companion's flight log: MCAP writer (background thread), schemas, reader (docs/flightlog.md)."""
+"""The companion's flight log: MCAP writer (a writer process), protobuf schemas, reader (docs/flightlog.md)."""
 from .reader import FlightLog, open_log
 from .writer import FlightLogError, FlightLogWriter, log_path, run_metadata
 

@@ -1,22 +1,33 @@
-"""JSON Schemas of the flight log's channels (MCAP schema encoding ``jsonschema``, message
-encoding ``json``).
+"""Schemas of the flight log's channels: protobuf, embedded in the MCAP file as a
+FileDescriptorSet (schema encoding ``protobuf``), so Foxglove decodes every channel from the file
+alone (docs/flightlog.md).
 
-Three Foxglove well-known schemas, written here from their documented fields so Foxglove opens the
-file without setup (foxglove.PoseInFrame, foxglove.FrameTransform, foxglove.Log), and our own
-``frbfnn.*`` schemas for plots. Units: SI, angles in rad unless a field says ``_deg``.
+- ``/tick`` ``frbfnn.Tick``: ONE message per control tick, everything the loop logged that tick
+  (state, setpoint, controller internals, command, motors, timing) as nested sub-messages. Our own
+  schema, built here as a FileDescriptorProto from ``TICK_MESSAGES`` (the one definition; the
+  writer's encoder is derived from it, ``tick_encoding.py``). Telemetry floats are ``float``
+  (32 bit): the state and the sent controls are float32 on the MAVLink wire already, the
+  internals keep 7 significant digits.
+- ``/vehicle/pose`` ``foxglove.PoseInFrame``, ``/tf`` ``foxglove.FrameTransform``, ``/events``
+  ``foxglove.Log``: Foxglove's well-known schemas from ``foxglove-schemas-protobuf``. Pose and tf
+  are views of the state for the 3D panel, written at a display rate, not every tick.
 
-Frames (docs/flightlog.md): poses are published unchanged in the world frame ``ned`` (x north,
-y east, z down) and the body frame ``base_link`` is FRD. Both are right-handed, so Foxglove's 3D
-panel draws them correctly, just "upside down" if the display frame is ``ned``. ``/tf`` also
-carries a fixed transform ``enu`` -> ``ned`` so choosing ``enu`` as the display frame gives the
-usual z-up view.
+Frames: poses are published unchanged in the world frame ``ned`` (x north, y east, z down), the
+body frame ``base_link`` is FRD; ``/tf`` also carries a fixed ``enu`` -> ``ned`` transform so the
+display frame ``enu`` gives the usual z-up view.
+
+Old logs (JSON messages with ``jsonschema`` schemas, one topic per kind) are still read:
+``LEGACY_JSON_TOPICS`` names their schemas.
 """
 from __future__ import annotations
 
-import json
+from google.protobuf import descriptor_pb2
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
-SCHEMA_ENCODING = "jsonschema"
-MESSAGE_ENCODING = "json"
+SCHEMA_ENCODING = "protobuf"
+MESSAGE_ENCODING = "protobuf"
 
 # Foxglove level numbers (foxglove.Log / LogLevel enum).
 LOG_LEVELS = {"UNKNOWN": 0, "DEBUG": 1, "INFO": 2, "WARNING": 3, "ERROR": 4, "FATAL": 5}
@@ -25,172 +36,116 @@ WORLD_FRAME = "ned"
 BODY_FRAME = "base_link"
 ENU_FRAME = "enu"
 
+TICK_TOPIC = "/tick"
+TICK_SCHEMA = "frbfnn.Tick"
+PROTO_FILE = "frbfnn/flightlog.proto"
 
-def _num() -> dict:
-    return {"type": "number"}
-
-
-def _opt_num() -> dict:
-    """A number that may be null (a non-finite float is written as null)."""
-    return {"type": ["number", "null"]}
-
-
-def _obj(fields, *, nullable: bool = False, desc: str = "") -> dict:
-    props = {f: _opt_num() for f in fields}
-    s: dict = {"type": ["object", "null"] if nullable else "object", "properties": props}
-    if desc:
-        s["description"] = desc
-    return s
-
-
-_TIME = {
-    "type": "object",
-    "title": "time",
-    "properties": {
-        "sec": {"type": "integer", "minimum": 0},
-        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-    },
-    "description": "Vehicle time since boot (same as the MCAP log_time)",
+# ---- frbfnn.Tick, field by field ----------------------------------------------------------
+# message name -> [(field name, number, type, comment)]; type: 'float', 'fixed32', 'string',
+# 'repeated float' (packed) or another message name of this table. Units: SI, rad.
+TICK_MESSAGES: dict[str, list[tuple[str, int, str, str]]] = {
+    "Vector3": [("x", 1, "float", ""), ("y", 2, "float", ""), ("z", 3, "float", "")],
+    "QuaternionWXYZ": [("w", 1, "float", ""), ("x", 2, "float", ""), ("y", 3, "float", ""),
+                       ("z", 4, "float", "")],
+    "Euler": [("roll", 1, "float", "rad"), ("pitch", 2, "float", "rad"),
+              ("yaw", 3, "float", "rad")],
+    "Rates": [("p", 1, "float", "rad/s"), ("q", 2, "float", "rad/s"), ("r", 3, "float", "rad/s")],
+    "VehicleState": [("quat", 1, "QuaternionWXYZ", "body FRD -> world NED, Hamilton"),
+                     ("euler", 2, "Euler", "rad"), ("rates_frd", 3, "Rates", "body rates"),
+                     ("pos_ned", 4, "Vector3", "m"), ("vel_ned", 5, "Vector3", "m/s")],
+    "Setpoint": [("roll_d", 1, "float", "rad"), ("pitch_d", 2, "float", "rad"),
+                 ("yaw_d", 3, "float", "rad"), ("thrust_n", 4, "float", "N"),
+                 ("pos_ned_d", 5, "Vector3", "m, absent if none"),
+                 ("vel_ned_d", 6, "Vector3", "m/s, absent if none"),
+                 ("phase", 7, "string", "mission phase")],
+    # u_sat (6) and x_d (8) are not stored: they are the tick's command.torque_nm and
+    # setpoint attitude; the reader puts them back into its /control/axes stream.
+    "Axis": [("z1", 1, "float", "ESO angle estimate (Eqs. 17-30)"),
+             ("z2", 2, "float", "ESO rate estimate"), ("z3", 3, "float", "ESO total disturbance"),
+             ("nn", 4, "float", "network output (Eqs. 31-42)"), ("u", 5, "float", "law, unsaturated"),
+             ("u_obs", 7, "float", "torque the observer was fed for the last period")],
+    "ControlAxes": [("roll", 1, "Axis", ""), ("pitch", 2, "Axis", ""), ("yaw", 3, "Axis", "")],
+    "Normalized": [("roll", 1, "float", ""), ("pitch", 2, "float", ""), ("yaw", 3, "float", ""),
+                   ("thrust", 4, "float", "SET_ACTUATOR_CONTROL_TARGET controls[0..3] as sent")],
+    # thrust_n (2) is not stored: it is the tick's setpoint.thrust_n (the reader copies it).
+    "Command": [("torque_nm", 1, "Euler", "body torque, N m (roll, pitch, yaw)"),
+                ("normalized", 3, "Normalized", "as sent"), ("mode", 4, "string", "output mode")],
+    "Motors": [("outputs", 1, "repeated float", "ACTUATOR_OUTPUT_STATUS throttles 0..1")],
+    "Timing": [("period_s", 1, "float", "measured period"), ("compute_s", 2, "float", "step time"),
+               ("missed", 3, "fixed32", "deadlines missed so far (cumulative)")],
+    "Tick": [("state", 1, "VehicleState", ""), ("setpoint", 2, "Setpoint", ""),
+             ("axes", 3, "ControlAxes", "absent when the controller did not run"),
+             ("command", 4, "Command", ""), ("motors", 5, "Motors", ""),
+             ("timing", 6, "Timing", "")],
 }
-_VEC3 = _obj("xyz")
-_QUAT_XYZW = _obj("xyzw", desc="Quaternion (x, y, z, w)")
-_XYZ_NED = _obj("xyz", desc="NED components")
+
+# The reader's streams (the topics of the old one-topic-per-kind layout) -> Tick field.
+TICK_STREAMS = {"/vehicle/state": "state", "/setpoint": "setpoint", "/control/axes": "axes",
+                "/command": "command", "/motors": "motors", "/timing": "timing"}
+
+_FD = descriptor_pb2.FieldDescriptorProto
+_SCALAR = {"float": _FD.TYPE_FLOAT, "fixed32": _FD.TYPE_FIXED32, "string": _FD.TYPE_STRING}
 
 
-def _schema(title: str, props: dict, desc: str) -> dict:
+def tick_file_descriptor() -> descriptor_pb2.FileDescriptorProto:
+    """frbfnn/flightlog.proto as a FileDescriptorProto (proto3)."""
+    f = descriptor_pb2.FileDescriptorProto(name=PROTO_FILE, package="frbfnn", syntax="proto3")
+    for name, fields in TICK_MESSAGES.items():
+        m = f.message_type.add(name=name)
+        for fname, number, ftype, _ in fields:
+            fd = m.field.add(name=fname, number=number, label=_FD.LABEL_OPTIONAL)
+            if ftype.startswith("repeated "):
+                fd.label = _FD.LABEL_REPEATED
+                ftype = ftype.split()[1]
+            if ftype in _SCALAR:
+                fd.type = _SCALAR[ftype]
+            else:
+                fd.type = _FD.TYPE_MESSAGE
+                fd.type_name = f".frbfnn.{ftype}"
+    return f
+
+
+def _file_set(file_descriptor) -> bytes:
+    """A FileDescriptorSet of ``file_descriptor`` (a protobuf FileDescriptor) and its imports,
+    dependencies first."""
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            add(dep)
+        fds.file.add().ParseFromString(fd.serialized_pb)
+
+    add(file_descriptor)
+    return fds.SerializeToString()
+
+
+def tick_schema_bytes() -> bytes:
+    fds = descriptor_pb2.FileDescriptorSet()
+    fds.file.append(tick_file_descriptor())
+    return fds.SerializeToString()
+
+
+# topic -> (schema name, FileDescriptorSet bytes). Every channel of a flight log, in order.
+def topics() -> dict[str, tuple[str, bytes]]:
     return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": title,
-        "description": desc,
-        "type": "object",
-        "properties": {"timestamp": _TIME, **props},
+        TICK_TOPIC: (TICK_SCHEMA, tick_schema_bytes()),
+        "/vehicle/pose": (PoseInFrame.DESCRIPTOR.full_name, _file_set(PoseInFrame.DESCRIPTOR.file)),
+        "/tf": (FrameTransform.DESCRIPTOR.full_name, _file_set(FrameTransform.DESCRIPTOR.file)),
+        "/events": (Log.DESCRIPTOR.full_name, _file_set(Log.DESCRIPTOR.file)),
     }
 
 
-POSE_IN_FRAME = _schema(
-    "foxglove.PoseInFrame",
-    {
-        "frame_id": {"type": "string"},
-        "pose": {
-            "type": "object",
-            "properties": {"position": _VEC3, "orientation": _QUAT_XYZW},
-        },
-    },
-    "A timestamped pose in a named coordinate frame",
-)
+TOPIC_SCHEMAS = {TICK_TOPIC: TICK_SCHEMA, "/vehicle/pose": "foxglove.PoseInFrame",
+                 "/tf": "foxglove.FrameTransform", "/events": "foxglove.Log"}
 
-FRAME_TRANSFORM = _schema(
-    "foxglove.FrameTransform",
-    {
-        "parent_frame_id": {"type": "string"},
-        "child_frame_id": {"type": "string"},
-        "translation": _VEC3,
-        "rotation": _QUAT_XYZW,
-    },
-    "A transform between two reference frames in 3D space",
-)
-
-LOG = _schema(
-    "foxglove.Log",
-    {
-        "level": {
-            "type": "integer",
-            "description": "UNKNOWN 0, DEBUG 1, INFO 2, WARNING 3, ERROR 4, FATAL 5",
-            "oneOf": [{"title": k, "const": v} for k, v in LOG_LEVELS.items()],
-        },
-        "message": {"type": "string"},
-        "name": {"type": "string"},
-        "file": {"type": "string"},
-        "line": {"type": "integer", "minimum": 0},
-    },
-    "A log message",
-)
-
-VEHICLE_STATE = _schema(
-    "frbfnn.VehicleState",
-    {
-        "quat": _obj("wxyz", desc="body FRD -> world NED, Hamilton (w, x, y, z)"),
-        "euler": _obj(("roll", "pitch", "yaw"), desc="rad"),
-        "euler_deg": _obj(("roll", "pitch", "yaw"), desc="deg (for plots)"),
-        "rates_frd": _obj("pqr", desc="body rates, rad/s"),
-        "pos_ned": _obj("xyz", desc="m"),
-        "vel_ned": _obj("xyz", desc="m/s"),
-    },
-    "Vehicle state as the companion received it",
-)
-
-SETPOINT = _schema(
-    "frbfnn.Setpoint",
-    {
-        "roll_d": _opt_num(),
-        "pitch_d": _opt_num(),
-        "yaw_d": _opt_num(),
-        "att_d_deg": _obj(("roll", "pitch", "yaw"), desc="desired attitude, deg (for plots)"),
-        "thrust_n": _opt_num(),
-        "pos_ned_d": _obj("xyz", nullable=True, desc="desired position, m (null if none)"),
-        "vel_ned_d": _obj("xyz", nullable=True, desc="desired velocity, m/s (null if none)"),
-        "phase": {"type": "string", "description": "mission phase"},
-    },
-    "Desired attitude (rad), collective thrust (N), position/velocity reference, mission phase",
-)
-
-_AXIS_FIELDS = ("z1", "z2", "z3", "nn", "u", "u_sat", "u_obs", "x_d")
-_AXIS = _obj(
-    _AXIS_FIELDS,
-    nullable=True,
-    desc="ESO states z1..z3, network output nn, law u (unsaturated), u_sat, torque the observer "
-         "was fed for the last period u_obs (applied, from the motor outputs, or u_sat), reference x_d",
-)
-CONTROL_AXES = _schema(
-    "frbfnn.ControlAxes",
-    {"roll": _AXIS, "pitch": _AXIS, "yaw": _AXIS},
-    "Per-axis controller internals (paper Eqs. 17-30 observer, 31-42 network)",
-)
-
-COMMAND = _schema(
-    "frbfnn.Command",
-    {
-        "torque_nm": _obj(("roll", "pitch", "yaw"), desc="body torque, N m"),
-        "thrust_n": _opt_num(),
-        "normalized": _obj(
-            ("roll", "pitch", "yaw", "thrust"),
-            desc="SET_ACTUATOR_CONTROL_TARGET controls[0..3] as sent",
-        ),
-        "mode": {"type": "string"},
-    },
-    "What the companion sent",
-)
-
-MOTORS = _schema(
-    "frbfnn.Motors",
-    {"outputs": {"type": "array", "items": _opt_num(), "description": "motor throttle 0..1"}},
-    "ACTUATOR_OUTPUT_STATUS from the autopilot",
-)
-
-TIMING = _schema(
-    "frbfnn.Timing",
-    {
-        "period_s": _opt_num(),
-        "compute_s": _opt_num(),
-        "missed": {"type": "integer", "description": "deadlines missed since the start (cumulative)"},
-    },
-    "Control loop timing",
-)
-
-# topic -> (schema name, schema dict). Every channel of a flight log, in registration order.
-TOPICS: dict[str, tuple[str, dict]] = {
-    "/vehicle/state": ("frbfnn.VehicleState", VEHICLE_STATE),
-    "/vehicle/pose": ("foxglove.PoseInFrame", POSE_IN_FRAME),
-    "/tf": ("foxglove.FrameTransform", FRAME_TRANSFORM),
-    "/setpoint": ("frbfnn.Setpoint", SETPOINT),
-    "/control/axes": ("frbfnn.ControlAxes", CONTROL_AXES),
-    "/command": ("frbfnn.Command", COMMAND),
-    "/motors": ("frbfnn.Motors", MOTORS),
-    "/timing": ("frbfnn.Timing", TIMING),
-    "/events": ("foxglove.Log", LOG),
+# The JSON layout written before the protobuf one (read, never written): topic -> schema name.
+LEGACY_JSON_TOPICS = {
+    "/vehicle/state": "frbfnn.VehicleState", "/vehicle/pose": "foxglove.PoseInFrame",
+    "/tf": "foxglove.FrameTransform", "/setpoint": "frbfnn.Setpoint",
+    "/control/axes": "frbfnn.ControlAxes", "/command": "frbfnn.Command",
+    "/motors": "frbfnn.Motors", "/timing": "frbfnn.Timing", "/events": "foxglove.Log",
 }
-
-
-def schema_bytes(schema: dict) -> bytes:
-    """The schema text stored in the MCAP Schema record."""
-    return json.dumps(schema, separators=(",", ":")).encode()
