@@ -1,18 +1,30 @@
-"""Flight-log speed figures: caller-side cost per call (us) and the writer's sustained rate.
+"""Flight-log figures: size per flight second, the caller's cost per tick, the writer's sustained
+rate and CPU, the loop's step with and without logging, read-back time.
 
-    python bench/bench_flightlog.py [--calls N]
+    python bench/bench_flightlog.py [--json-log OLD.mcap] [--ticks N] [--steps N]
 
-1. Caller cost: N calls of each logging method with the queue large enough that nothing drops;
-   the time is what the control loop pays (the writer thread runs concurrently, as in flight).
-2. Sustained: a 250 Hz-like tick (state + setpoint + axes + command + motors + timing = 8 MCAP
-   messages) pushed as fast as possible; messages written per wall second until close().
-3. Read-back: open_log() + flight_metrics() time for the file from (2).
-4. Jitter: wake-up lateness of a 250 Hz paced loop logging one tick per period, with and
-   without the writer thread (it shares the GIL with the loop).
+Each figure is a function returning numbers (bench/run.py calls them):
+- ``log_size(json_log)``: re-writes the content of a JSON-format flight log (the format before
+  protobuf, e.g. a default ``companion sitl`` flight at 1 kHz) through today's writer: KB per
+  flight second of both files, same content.
+- ``caller_cost(ticks)``: what the control thread pays per tick for the loop's six logging
+  calls (state, setpoint, axes, command, motors, timing), median of 5 runs, us.
+- ``sustained(ticks)``: ticks pushed as fast as the writer takes them (queue large enough that
+  none drop), until close() has written the file: ticks/s, and the CPU the writing cost per tick
+  in the writer process (measured after it has exited: RUSAGE_CHILDREN) and in this process.
+- ``loop_step(steps, rate_hz)``: a real FlightLoop (frbfnn-adrc, real CompanionLink sending
+  every setpoint over UDP) paced at rate_hz, with a writer and with none: wall time of step()
+  (median / p99, us) and this process's CPU per step (us); logging's share of the loop's CPU.
+- ``read_back(path)``: open_log + flight_metrics of a log, s.
+Figures taken while others load the machine are noisy: rerun on a quiet one.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
+import resource
+import socket
 import statistics
 import tempfile
 import time
@@ -20,120 +32,215 @@ from pathlib import Path
 
 from companion.evaluation import flight_metrics
 from companion.flightlog import FlightLogWriter, open_log
+from companion.flightlog.reader import scan_log
 
-AXES = {a: {"z1": 0.1, "z2": 0.2, "z3": 0.3, "nn": 0.4, "u": 0.5, "u_sat": 0.45, "x_d": 0.05}
-        for a in ("roll", "pitch", "yaw")}
-Q, W, P, V, E = (1.0, 0.0, 0.0, 0.0), (0.1, 0.2, 0.3), (1.0, 2.0, -3.0), (0.4, 0.5, 0.6), (0.01, 0.02, 0.5)
+Q, W, P, V, E = (0.999, 0.01, -0.02, 0.03), (0.1, 0.2, 0.3), (1.0, 2.0, -3.0), (0.4, 0.5, 0.6), \
+    (0.01, 0.02, 0.5)
+_LOG_STREAMS = ("/vehicle/state", "/setpoint", "/control/axes", "/command", "/motors", "/timing",
+                "/events")
 
 
-def tick(w: FlightLogWriter, t: float) -> None:
-    w.vehicle_state(t, Q, W, P, V, E)
+def tick(w: FlightLogWriter, t: float, i: int = 0) -> None:
+    """The six calls FlightLoop.step makes per tick (the axes dict built as the loop builds it)."""
+    s = 1e-4 * (i % 97)
+    w.vehicle_state(t, Q, (0.1 + s, 0.2, 0.3), P, V, (0.01 + s, 0.02, 0.5))
     w.setpoint(t, 0.03, -0.04, 0.5, 98.1, P, (0.0, 0.0, 0.0), "path")
-    w.control_axes(t, AXES)
-    w.command(t, (0.5, -0.5, 0.1), 98.1, (0.01, -0.01, 0.02, 0.2), "actuator")
+    w.control_axes(t, {name: {"z1": 0.1 + s, "z2": 0.2, "z3": 0.3, "nn": 0.4, "u": 0.5,
+                              "u_sat": 0.45, "u_obs": 0.44, "x_d": 0.05}
+                       for name in ("roll", "pitch", "yaw")})
+    w.command(t, (0.5, -0.5, 0.1), 98.1, (0.01, -0.01, 0.02, 0.2), "torque")
     w.motors(t, (0.2, 0.21, 0.22, 0.23))
-    w.timing(t, 0.004, 0.0007, 0)
+    w.timing(t, 0.001, 0.0001 + s * 1e-3, 0)
 
 
-def caller_cost(tmp: Path, n: int) -> None:
-    calls = {
-        "vehicle_state": lambda w, t: w.vehicle_state(t, Q, W, P, V, E),
-        "setpoint": lambda w, t: w.setpoint(t, 0.03, -0.04, 0.5, 98.1, P, None, "path"),
-        "control_axes": lambda w, t: w.control_axes(t, AXES),
-        "command": lambda w, t: w.command(t, (0.5, -0.5, 0.1), 98.1, (0, 0, 0, 0.2), "act"),
-        "motors": lambda w, t: w.motors(t, (0.2, 0.21, 0.22, 0.23)),
-        "timing": lambda w, t: w.timing(t, 0.004, 0.0007, 0),
-        "event": lambda w, t: w.event(t, "INFO", "x"),
-    }
-    # lambda overhead measured separately and subtracted
-    def empty(w, t):
-        return None
-    print(f"caller-side cost per call (median of 5 x {n} calls, lambda overhead subtracted):")
-    base = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for i in range(n):
-            empty(None, i * 1e-3)
-        base.append((time.perf_counter() - t0) / n)
-    b = statistics.median(base)
-    for name, fn in calls.items():
-        w = FlightLogWriter(tmp / f"cost_{name}.mcap", {}, queue_size=10 * n)
-        runs = []
+def caller_cost(ticks: int = 20000) -> dict:
+    runs = []
+    with tempfile.TemporaryDirectory() as d:
         for r in range(5):
+            w = FlightLogWriter(Path(d) / f"cost{r}.mcap", {}, queue_size=ticks + 10)
             t0 = time.perf_counter()
-            for i in range(n):
-                fn(w, r * n * 1e-3 + i * 1e-3)
-            runs.append((time.perf_counter() - t0) / n)
+            for i in range(ticks):
+                tick(w, i * 1e-3, i)
+            runs.append((time.perf_counter() - t0) / ticks)
+            w.close()
+            assert w.dropped == 0
+    return {"tick_us": statistics.median(runs) * 1e6}
+
+
+def sustained(ticks: int = 100000) -> dict:
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "sustained.mcap"
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu0 = time.process_time()
+        w = FlightLogWriter(path, {"run": {"scenario": "bench", "controller": "bench"}},
+                            queue_size=ticks + 10)
+        t0 = time.perf_counter()
+        for i in range(ticks):
+            tick(w, i * 1e-3, i)
+        t_enqueue = time.perf_counter() - t0
         w.close()
-        print(f"  {name:14s} {(statistics.median(runs) - b) * 1e6:6.2f} us   (dropped {w.dropped})")
+        wall = time.perf_counter() - t0
+        cpu = time.process_time() - cpu0
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        child = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
+        return {"ticks": ticks, "dropped": w.dropped, "wall_s": wall, "enqueue_s": t_enqueue,
+                "ticks_per_s": ticks / wall, "messages": w.messages_written,
+                "mb": path.stat().st_size / 1e6,
+                "writer_process_cpu_us_per_tick": child / ticks * 1e6,
+                "this_process_cpu_us_per_tick": cpu / ticks * 1e6}
 
 
-def sustained(tmp: Path, ticks: int) -> Path:
-    path = tmp / "sustained.mcap"
-    w = FlightLogWriter(path, {"run": {"scenario": "bench", "controller": "bench"}},
-                        queue_size=ticks * 6 + 10)
-    t0 = time.perf_counter()
-    for i in range(ticks):
-        tick(w, i * 0.004)
-    t_enqueue = time.perf_counter() - t0
-    w.close()
-    t_total = time.perf_counter() - t0
-    n = w.messages_written
-    print(f"sustained: {ticks} ticks -> {n} MCAP messages, {path.stat().st_size / 1e6:.2f} MB")
-    print(f"  enqueue {t_enqueue:.3f} s ({t_enqueue / ticks * 1e6:.1f} us per 6-call tick), "
-          f"written by close() after {t_total:.3f} s")
-    print(f"  writer sustained rate: {n / t_total:,.0f} messages/s "
-          f"= {ticks / t_total:,.0f} ticks/s (a 250 Hz loop needs 250 ticks/s)")
-    return path
+def loop_step(steps: int = 5000, rate_hz: float = 1000.0, controller: str = "frbfnn-adrc") -> dict:
+    from companion.config import build_control_params, parse_config
+    from companion.control import Mission, PositionController, make_attitude_controller
+    from companion.link import CompanionLink, StateSample, quat_from_euler
+    from companion.loop import FlightLoop
+
+    def sample(k: int, dt_ms: int) -> StateSample:
+        t_ms = 1000 + k * dt_ms
+        roll = 0.01 * math.sin(0.01 * k)
+        return StateSample(seq=k + 1, t_ms=t_ms, t_s=t_ms * 1e-3, euler=(roll, -roll, 0.0),
+                           rates_frd=(0.01, -0.01, 0.0), quat_wxyz=quat_from_euler(roll, -roll, 0.0),
+                           pos_ned=(0.0, 0.0, -2.0), vel_ned=(0.0, 0.0, 0.0), pos_t_s=t_ms * 1e-3,
+                           motors=(0.6,) * 4, motors_t_s=t_ms * 1e-3, armed=True, main_mode=6,
+                           sub_mode=0, system_status=4, landed_state=2, rx_ns=time.monotonic_ns())
+
+    out = {}
+    period = 1.0 / rate_hz
+    dt_ms = max(1, int(round(1000 / rate_hz)))
+    for with_log in (False, True):
+        sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sink.bind(("127.0.0.1", 0))
+        sink.setblocking(False)
+        cfg = parse_config({}, {"controller.name": controller, "loop.rate_hz": rate_hz})
+        params = build_control_params(cfg)
+        link = CompanionLink(f"udpout:127.0.0.1:{sink.getsockname()[1]}", heartbeat_hz=1.0)
+        with tempfile.TemporaryDirectory() as d:
+            w = FlightLogWriter(Path(d) / "loop.mcap", {}) if with_log else None
+            loop = FlightLoop(link, make_attitude_controller(controller, params, period),
+                              PositionController(params), Mission(params), w, cfg, params.vehicle)
+            loop.start_mission()
+            samples = [sample(k, dt_ms) for k in range(steps)]
+            step_s = []
+            cpu0 = time.process_time()
+            t_next = time.perf_counter() + period
+            for k in range(steps):
+                delay = t_next - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)           # paced like a flight: the writer works meanwhile
+                t0 = time.perf_counter()
+                loop.step(samples[k])
+                step_s.append(time.perf_counter() - t0)
+                t_next += period
+                if k % 256 == 0:
+                    with contextlib.suppress(BlockingIOError):
+                        while sink.recv(4096):
+                            pass
+            cpu = time.process_time() - cpu0
+            if w is not None:
+                w.close()
+        link.close()
+        sink.close()
+        st = sorted(step_s[200:])
+        key = "with" if with_log else "without"
+        out[key] = {"median_us": st[len(st) // 2] * 1e6, "p99_us": st[int(0.99 * (len(st) - 1))] * 1e6,
+                    "process_cpu_us_per_step": cpu / steps * 1e6}
+    a, b = out["with"]["process_cpu_us_per_step"], out["without"]["process_cpu_us_per_step"]
+    out["logging_share_of_loop_cpu"] = (a - b) / a if a > 0 else math.nan
+    return out
 
 
-def read_back(path: Path) -> None:
+def log_size(json_log) -> dict:
+    """Re-write the content of a JSON-format log through today's writer; KB per flight second."""
+    json_log = Path(json_log)
+    with tempfile.TemporaryDirectory() as d:
+        dst = Path(d) / "rewritten.mcap"
+        w = FlightLogWriter(dst, {"run": {"scenario": "rewrite"}}, queue_size=1 << 18)
+        span = [math.inf, -math.inf]
+
+        def xyz(v):
+            return None if v is None else (v["x"], v["y"], v["z"])
+
+        def rpy(v):
+            return v["roll"], v["pitch"], v["yaw"]
+
+        def on(topic, t_ns, m):
+            t = t_ns / 1e9
+            span[0], span[1] = min(span[0], t), max(span[1], t)
+            if topic == "/vehicle/state":
+                q, r = m["quat"], m["rates_frd"]
+                w.vehicle_state(t, (q["w"], q["x"], q["y"], q["z"]), (r["p"], r["q"], r["r"]),
+                                xyz(m["pos_ned"]), xyz(m["vel_ned"]), rpy(m["euler"]))
+            elif topic == "/setpoint":
+                w.setpoint(t, m["roll_d"], m["pitch_d"], m["yaw_d"], m["thrust_n"],
+                           xyz(m["pos_ned_d"]), xyz(m["vel_ned_d"]), m["phase"])
+            elif topic == "/control/axes":
+                w.control_axes(t, m)
+            elif topic == "/command":
+                n = m["normalized"]
+                w.command(t, rpy(m["torque_nm"]), m["thrust_n"],
+                          (n["roll"], n["pitch"], n["yaw"], n["thrust"]), m["mode"])
+            elif topic == "/motors":
+                w.motors(t, m["outputs"])
+            elif topic == "/timing":
+                w.timing(t, m["period_s"], m["compute_s"], m["missed"])
+            elif topic == "/events":
+                w.event(t, m["level"], m["message"])
+
+        scan_log(json_log, on, _LOG_STREAMS)
+        w.close()
+        flight_s = span[1] - span[0]
+        return {"flight_s": flight_s, "json_kb_per_s": json_log.stat().st_size / flight_s / 1e3,
+                "protobuf_kb_per_s": dst.stat().st_size / flight_s / 1e3,
+                "dropped": w.dropped, "encode_errors": w.encode_errors}
+
+
+def read_back(path) -> dict:
     t0 = time.perf_counter()
     log = open_log(path)
     t1 = time.perf_counter()
-    m = flight_metrics(log)
+    m = flight_metrics(path)
     t2 = time.perf_counter()
-    print(f"read-back: open_log {t1 - t0:.3f} s, flight_metrics {t2 - t1:.3f} s "
-          f"({m['duration_s']:.1f} s of vehicle time)")
-
-
-def loop_jitter(tmp: Path, seconds: float = 5.0, rate_hz: float = 250.0) -> None:
-    """Wake-up lateness of a paced loop that logs one tick per period, with and without a
-    writer (the writer thread shares the GIL with the loop)."""
-    period = 1.0 / rate_hz
-    for with_log in (False, True):
-        w = FlightLogWriter(tmp / "jitter.mcap", {}) if with_log else None
-        late = []
-        t_next = time.perf_counter() + period
-        for i in range(int(seconds * rate_hz)):
-            while time.perf_counter() < t_next - 0.0005:
-                time.sleep(0.0002)
-            while time.perf_counter() < t_next:
-                pass
-            late.append(time.perf_counter() - t_next)
-            if w is not None:
-                tick(w, i * period)
-            t_next += period
-        if w is not None:
-            w.close()
-        late.sort()
-        print(f"  {'with' if with_log else 'without'} writer: wake-up lateness median "
-              f"{late[len(late) // 2] * 1e6:.0f} us, p99 {late[int(0.99 * len(late))] * 1e6:.0f} us, "
-              f"max {late[-1] * 1e6:.0f} us")
+    return {"open_log_s": t1 - t0, "flight_metrics_s": t2 - t1, "vehicle_s": m["duration_s"],
+            "ticks": log.count("/timing")}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--calls", type=int, default=20000)
-    ap.add_argument("--ticks", type=int, default=22500, help="default: 90 s at 250 Hz")
-    ap.add_argument("--jitter-s", type=float, default=5.0)
+    ap.add_argument("--json-log", help="a JSON-format flight log (1 kHz) for the size figure")
+    ap.add_argument("--ticks", type=int, default=100000, help="sustained-rate ticks")
+    ap.add_argument("--calls", type=int, default=20000, help="caller-cost ticks per run")
+    ap.add_argument("--steps", type=int, default=5000, help="loop steps per variant")
+    ap.add_argument("--rate-hz", type=float, default=1000.0)
     args = ap.parse_args()
+    if args.json_log:
+        s = log_size(args.json_log)
+        print(f"log size, same content ({s['flight_s']:.1f} s flight): JSON "
+              f"{s['json_kb_per_s']:.0f} KB per flight s -> protobuf {s['protobuf_kb_per_s']:.1f} "
+              f"KB per flight s (target <= 150)")
+    c = caller_cost(args.calls)
+    print(f"caller cost on the control thread: {c['tick_us']:.2f} us per tick (6 calls)")
+    s = sustained(args.ticks)
+    print(f"writer sustained: {s['ticks_per_s']:,.0f} ticks/s ({s['ticks']} ticks, {s['mb']:.1f} MB, "
+          f"{s['messages']} messages, dropped {s['dropped']}); CPU per tick: writer process "
+          f"{s['writer_process_cpu_us_per_tick']:.1f} us, control process "
+          f"{s['this_process_cpu_us_per_tick']:.1f} us")
+    lp = loop_step(args.steps, args.rate_hz)
+    for k in ("without", "with"):
+        r = lp[k]
+        print(f"loop step {k:7s} logging at {args.rate_hz:g} Hz: median {r['median_us']:.1f} us, "
+              f"p99 {r['p99_us']:.1f} us, process CPU {r['process_cpu_us_per_step']:.1f} us/step")
+    print(f"logging's share of the loop's CPU: {100 * lp['logging_share_of_loop_cpu']:.1f} % "
+          f"(target <= 10 %)")
     with tempfile.TemporaryDirectory() as d:
-        tmp = Path(d)
-        caller_cost(tmp, args.calls)
-        read_back(sustained(tmp, args.ticks))
-        print(f"250 Hz paced loop, {args.jitter_s:g} s:")
-        loop_jitter(tmp, args.jitter_s)
+        p = Path(d) / "rb.mcap"
+        with FlightLogWriter(p, {"run": {"scenario": "bench", "controller": "bench"}},
+                             queue_size=92_500 + 10) as w:
+            for i in range(92_500):               # the default flight: 92.5 s at 1 kHz
+                tick(w, i * 1e-3, i)
+        r = read_back(p)
+        print(f"read-back of 92.5 s at 1 kHz ({p.stat().st_size / 1e6:.1f} MB): open_log "
+              f"{r['open_log_s']:.2f} s, flight_metrics {r['flight_metrics_s']:.2f} s")
 
 
 if __name__ == "__main__":

@@ -80,7 +80,8 @@ def test_angle_error_wraps(tmp_path):
     samples = [dict(t=i * 0.01, roll=-math.pi + 0.01, pitch=0.0, sp_roll=math.pi - 0.01,
                     sp_pitch=0.0, q_roll=0.0) for i in range(5)]
     m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
-    assert m["rms_roll_err_deg"] == pytest.approx(math.degrees(0.02))
+    # angles are float32 in the log: near pi they resolve 2.4e-7 rad = 1.4e-5 deg
+    assert m["rms_roll_err_deg"] == pytest.approx(math.degrees(0.02), abs=5e-5)
 
 
 def test_position_rms_only_in_path_phase(tmp_path):

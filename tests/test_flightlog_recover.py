@@ -74,8 +74,8 @@ def test_recover_rewrites_a_cut_log_as_a_clean_indexed_mcap(full_log, tmp_path, 
     s, meta, att = summary_of(out)              # the seeking reader needs the summary: it is there
     assert s is not None and s.statistics is not None and s.chunk_indexes
     assert s.statistics.message_count == rec.messages > 0
-    assert {c.topic for c in s.channels.values()} == set(truncated.topics())
-    assert {sc.name for sc in s.schemas.values()} >= {"frbfnn.VehicleState", "foxglove.Log"}
+    assert {c.topic for c in s.channels.values()} == set(truncated.mcap_topics())
+    assert {sc.name for sc in s.schemas.values()} >= {"frbfnn.Tick", "foxglove.Log"}
     assert meta["run"] == {"scenario": "recover"} and "wall_time" in meta
     assert meta["recovery"]["source_complete"] == "false"
     assert att == ATTACH
@@ -83,6 +83,7 @@ def test_recover_rewrites_a_cut_log_as_a_clean_indexed_mcap(full_log, tmp_path, 
     assert back.complete and back.problem is None
     for topic in truncated.topics():                # every message that survived, no more
         assert [m for m in back.messages(topic)] == [m for m in truncated.messages(topic)], topic
+    for topic in truncated.mcap_topics():
         assert rec.counts[topic] == truncated.count(topic)
     t = [t for topic in truncated.topics() for t, _ in truncated.messages(topic)]
     assert rec.last_s == pytest.approx(max(t), abs=1e-6)
@@ -92,7 +93,7 @@ def test_recover_rewrites_a_cut_log_as_a_clean_indexed_mcap(full_log, tmp_path, 
 def test_recover_of_a_complete_log_keeps_everything(full_log, tmp_path):
     rec = recover_log(full_log, tmp_path / "same.mcap")
     assert rec.complete and rec.share == 1.0
-    assert rec.counts["/vehicle/state"] == 6000 and rec.counts["/events"] == 12
+    assert rec.counts["/tick"] == 6000 and rec.counts["/events"] == 12
 
 
 def test_recover_refuses_what_is_not_mcap_and_its_own_input(full_log, tmp_path):
@@ -156,11 +157,13 @@ def test_disk_full_stops_the_log_once_and_the_loop_keeps_stepping():
     for i in range(1, n + 1):                            # 16 s of vehicle time at 250 Hz
         loop.step(sample(i, 1000 + 4 * i))
         if i % 250 == 0:
-            time.sleep(0.02)                             # give the writer thread its turns
+            time.sleep(0.02)                             # let the writer process flush
     deadline = time.monotonic() + 5
     while not writer.failed and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert writer.failed and f.failures >= 1
+    # the file was written (and failed) in the writer process: its copy of f counted the failures
+    assert writer.failed and isinstance(writer.error, OSError)
+    assert writer.error.errno == errno.ENOSPC
     assert len(said) == 1 and "No space left on device" in said[0] and "control continues" in said[0]
     assert loop.steps == n and len(link.sent) >= n      # control went on: every step sent a setpoint
     loop.step(sample(n + 1, 1000 + 4 * (n + 1)))         # logging calls are now no-ops

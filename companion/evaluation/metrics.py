@@ -353,11 +353,11 @@ class _FlightMetrics:
 
 def scan_flight(path) -> tuple:
     """One streaming pass over a log file: (metrics dict, LogInfo, events [(t, dict)])."""
-    from companion.flightlog.reader import decode_message, scan_log
+    from companion.flightlog.reader import scan_log
     acc = _FlightMetrics(path)
 
-    def on_message(topic, t_ns, data):
-        acc.feed(topic, t_ns / 1e9, decode_message(path, topic, t_ns, data))
+    def on_message(topic, t_ns, msg):
+        acc.feed(topic, t_ns / 1e9, msg)
 
     info = scan_log(path, on_message, METRIC_TOPICS)
     return acc.result(info.metadata, info.path, info.complete), info, acc.events

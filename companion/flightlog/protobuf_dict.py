@@ -42,23 +42,26 @@ def _is_repeated(f) -> bool:
     return rep if isinstance(rep, bool) else f.label == FieldDescriptor.LABEL_REPEATED
 
 
-def to_dict_function(desc):
-    """The converter of one message type (cached on the descriptor's full name)."""
-    return _compile(desc, {})
+def to_dict_function(desc, only=None):
+    """The converter of one message type; ``only``: just these top-level fields."""
+    return _compile(desc, {}, only)
 
 
-def _compile(desc, done: dict):
+def _compile(desc, done: dict, only=None):
     if desc.full_name == _TIMESTAMP:
         return lambda m: {"sec": m.seconds, "nsec": m.nanos}
-    if desc.full_name in done:
+    if desc.full_name in done and only is None:
         return done[desc.full_name]
     scalars, subs, rep_scalars, rep_subs = [], [], [], []
     cell = []
 
     def conv(m):
         return cell[0](m)
-    done[desc.full_name] = conv
+    if only is None:
+        done[desc.full_name] = conv
     for f in desc.fields:
+        if only is not None and f.name not in only:
+            continue
         if f.type == FieldDescriptor.TYPE_MESSAGE:
             sub = _compile(f.message_type, done)
             (rep_subs if _is_repeated(f) else subs).append((f.name, sub))

@@ -90,6 +90,10 @@ class FlightLog:
             out.append(topic)
         return out
 
+    def mcap_topics(self) -> list[str]:
+        """The file's MCAP channels' topics (``/tick``, not the streams it carries)."""
+        return list(self._channels)
+
     def count(self, topic: str) -> int:
         self._check_topic(topic)
         if self._ticks and topic in TICK_STREAMS:
@@ -271,6 +275,11 @@ def _scan(f, size: int, path: Path, info: LogInfo, on_message, want, raw: bool) 
             streams = [(s, f) for s, f in TICK_STREAMS.items() if want is None or s in want]
             whole = want is None or TICK_TOPIC in want
             if streams or whole:
+                if not whole:              # decode only the sub-messages asked for (+ sources)
+                    need = {f for _, f in streams}
+                    need |= {"setpoint", "command"} if "axes" in need else set()
+                    need |= {"setpoint"} if "command" in need else set()
+                    decode = make_decoder(path, ch.topic, ch.message_encoding, schema, need)
                 wanted[ch.id] = _tick_sink(decode, streams, whole)
         elif want is None or ch.topic in want:
             wanted[ch.id] = _sink(ch.topic, decode)
@@ -285,7 +294,7 @@ def _scan(f, size: int, path: Path, info: LogInfo, on_message, want, raw: bool) 
         def sink(t_ns, data):
             m = complete_tick(decode(t_ns, data))
             for stream, field in streams:
-                sub = m[field]
+                sub = m.get(field)
                 if sub is not None:
                     on_message(stream, t_ns, sub)
             if whole:
@@ -416,8 +425,9 @@ def complete_tick(m: dict) -> dict:
     return m
 
 
-def make_decoder(path, topic: str, message_encoding: str, schema):
-    """``decode(t_ns, data) -> dict`` for one channel, from its schema record alone."""
+def make_decoder(path, topic: str, message_encoding: str, schema, only=None):
+    """``decode(t_ns, data) -> dict`` for one channel, from its schema record alone;
+    ``only``: decode just these top-level fields (a protobuf message)."""
     if message_encoding == "json":
         return lambda t_ns, data: decode_message(path, topic, t_ns, data)
     from .protobuf_dict import message_class, to_dict_function
@@ -426,7 +436,7 @@ def make_decoder(path, topic: str, message_encoding: str, schema):
     except Exception as e:
         raise FlightLogError(f"{path}: schema {getattr(schema, 'name', None)!r} of {topic!r} "
                              f"is not a protobuf FileDescriptorSet that defines it: {e}") from None
-    to_dict = to_dict_function(cls.DESCRIPTOR)
+    to_dict = to_dict_function(cls.DESCRIPTOR, only)
 
     def decode(t_ns, data):
         m = cls()

@@ -7,7 +7,7 @@ adds what a killed writer never wrote: chunk and message indexes, statistics, th
 and the footer. Kept: the header's profile and library, every schema, channel, metadata record and
 attachment that survived, and every message of every complete chunk, in file order. The pass
 stops at the first record that is cut off or corrupt; what came before is kept. The messages of a
-cut-off last chunk are lost (a zstd block of our 128 KiB chunks decodes only whole), but its fixed
+cut-off last chunk are lost (a chunk's zstd frame decodes only whole), but its fixed
 fields survive, so its ``message_end_time`` still counts as the last time the source shows.
 A ``recovery`` metadata record says what was done (source file, why it was incomplete, counts).
 """

@@ -6,7 +6,7 @@ Layout (little endian): a 64-byte header (``write_index`` u64 at 0, ``read_index
 dropped tick is written to (never committed). Slot ``i`` (tick number ``i``, counted from 0) is at
 ``64 + (i % n) * SLOT_SIZE`` and holds, in the leaf order of ``frbfnn.Tick``:
 
-    seq u64 (i + 1), crc32 u32 (of bytes 12..end), present u32 (bits below), t f64 (s)
+    seq u64 (i + 1), check u32 (adler32 of bytes 12..end), present u32 (bits below), t f64 (s)
     STATE     quat w x y z, euler roll pitch yaw, rates p q r, pos x y z, vel x y z   16 f64
     SETPOINT  roll_d pitch_d yaw_d thrust_n, pos_d x y z, vel_d x y z; phase code u16,
               has_pos u8, has_vel u8                                              10 f64
@@ -58,10 +58,11 @@ def slot_offset(i: int, n_slots: int) -> int:
     return HEADER_SIZE + (i % n_slots) * SLOT_SIZE
 
 
-def commit(buf, off: int, seq: int, present: int, t: float) -> None:
-    """Seal the slot at ``off`` (producer side)."""
-    PRESENT_T.pack_into(buf, off + 12, present, t)
-    SEQ_CRC.pack_into(buf, off, seq, zlib.crc32(memoryview(buf)[off + CRC_FROM: off + SLOT_SIZE]))
+def commit(view: memoryview, off: int, seq: int, present: int, t: float) -> None:
+    """Seal the slot at ``off`` of ``view`` (a memoryview of the ring; producer side). The
+    check is adler32: a torn slot is what it must catch, and it is ~3x cheaper than crc32."""
+    PRESENT_T.pack_into(view, off + 12, present, t)
+    SEQ_CRC.pack_into(view, off, seq, zlib.adler32(view[off + CRC_FROM: off + SLOT_SIZE]))
 
 
 class RingReader:
@@ -87,7 +88,7 @@ class RingReader:
         off = slot_offset(self.read, self.n)
         raw = bytes(self.buf[off: off + SLOT_SIZE])
         seq, crc = SEQ_CRC.unpack_from(raw, 0)
-        if seq != self.read + 1 or zlib.crc32(memoryview(raw)[CRC_FROM:]) != crc:
+        if seq != self.read + 1 or zlib.adler32(memoryview(raw)[CRC_FROM:]) != crc:
             self.stuck += 1
             return None
         self.stuck = 0

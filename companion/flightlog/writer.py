@@ -116,18 +116,34 @@ def _level_number(level) -> int:
 
 
 
-_NAN3 = (math.nan, math.nan, math.nan)
-_AXIS_NAN = (math.nan,) * 8
-_AXIS_NAMES = ("roll", "pitch", "yaw")
-_MOTOR_S = {n: struct.Struct(f"<B7x{n}d") for n in range(_r.MAX_MOTORS + 1)}
+_NAN = math.nan
+_NAN3 = (_NAN, _NAN, _NAN)
+_AXIS_NAN = (_NAN,) * 8
+_MOTOR_S = {n: struct.Struct(f"<B7x{n}d").pack_into for n in range(_r.MAX_MOTORS + 1)}
 _FRAME = struct.Struct("!i")   # multiprocessing.Connection's framing: length, then the pickle
+# the hot path's names, bound once
+_STATE, _SETPOINT, _AXES, _COMMAND, _MOTORS, _TIMING = (
+    _r.STATE, _r.SETPOINT, _r.AXES, _r.COMMAND, _r.MOTORS, _r.TIMING)
+_STATE_OFF, _SETPOINT_OFF, _AXES_OFF, _COMMAND_OFF, _MOTORS_OFF, _TIMING_OFF = (
+    _r.STATE_OFF, _r.SETPOINT_OFF, _r.AXES_OFF, _r.COMMAND_OFF, _r.MOTORS_OFF, _r.TIMING_OFF)
+_pack_state, _pack_setpoint, _pack_axes = (_r.STATE_S.pack_into, _r.SETPOINT_S.pack_into,
+                                           _r.AXES_S.pack_into)
+_pack_command, _pack_timing = _r.COMMAND_S.pack_into, _r.TIMING_S.pack_into
+_U64, _commit = _r.U64, _r.commit
 
 
-def _axis_values(a) -> tuple:
+def _axis(a) -> tuple:
+    """One axis's values in ring order (a missing key -> NaN; a None value raises TypeError
+    in the pack, and _axis_nan() is used instead)."""
     if a is None:
         return _AXIS_NAN
     g = a.get
-    return tuple(math.nan if g(k) is None else g(k) for k in _r.AXIS_FIELDS)
+    return (g("z1", _NAN), g("z2", _NAN), g("z3", _NAN), g("nn", _NAN), g("u", _NAN),
+            g("u_sat", _NAN), g("u_obs", _NAN), g("x_d", _NAN))
+
+
+def _axis_nan(a) -> tuple:
+    return tuple(_NAN if v is None else v for v in _axis(a))
 
 
 class FlightLogWriter:
@@ -179,6 +195,7 @@ class FlightLogWriter:
         self._late_attachments: list[tuple[str, bytes]] = []
         self._n = queue_size
         self._buf = mmap.mmap(-1, _r.ring_bytes(queue_size))
+        self._view = memoryview(self._buf)
         self._scratch = _r.HEADER_SIZE + queue_size * _r.SLOT_SIZE
         self._w = 0                # ticks committed
         self._open = False         # a slot is being filled
@@ -209,6 +226,8 @@ class FlightLogWriter:
         self._monitor.start()
 
     # ---- caller side: a pack_into per call, no encoding -----------------------------------
+    # Each call: the open slot if it is this tick's and lacks this kind (the common case, tested
+    # inline), else _slot() seals it and opens the next. A failing pack (bad input) is _bad().
     def _slot(self, t, kind: int) -> int:
         """Offset of the slot for tick ``t`` (sealing the open one if ``t`` is another tick or
         the kind is already there); the scratch slot if the ring is full."""
@@ -221,9 +240,9 @@ class FlightLogWriter:
         self._t = float(t)
         self._open = True
         self._present = 0
-        if self._w - _r.U64.unpack_from(self._buf, 8)[0] >= self._n:
+        if self._w - _U64.unpack_from(self._buf, 8)[0] >= self._n:
             self.dropped += 1
-            _r.U64.pack_into(self._buf, 16, self.dropped)
+            _U64.pack_into(self._buf, 16, self.dropped)
             self._off = self._scratch
         else:
             self._off = _r.slot_offset(self._w, self._n)
@@ -233,9 +252,9 @@ class FlightLogWriter:
         self._open = False
         if self._off == self._scratch or not self._present:
             return
-        _r.commit(self._buf, self._off, self._w + 1, self._present, self._t)
+        _commit(self._view, self._off, self._w + 1, self._present, self._t)
         self._w += 1
-        _r.U64.pack_into(self._buf, 0, self._w)
+        _U64.pack_into(self._buf, 0, self._w)
 
     def _bad(self, kind: int, t, e: Exception) -> None:
         """A sample that cannot be logged (e.g. None where a sequence belongs): skipped, counted,
@@ -259,11 +278,13 @@ class FlightLogWriter:
         if self.failed:
             return
         try:
-            _r.STATE_S.pack_into(self._buf, self._slot(t, _r.STATE) + _r.STATE_OFF, *quat_wxyz,
-                                 *euler, *rates_frd, *pos_ned, *vel_ned)
-            self._present |= _r.STATE
+            off = (self._off if self._open and t == self._t and not self._present & _STATE
+                   else self._slot(t, _STATE))
+            _pack_state(self._buf, off + _STATE_OFF, *quat_wxyz, *euler, *rates_frd, *pos_ned,
+                        *vel_ned)
+            self._present |= _STATE
         except Exception as e:
-            self._bad(_r.STATE, t, e)
+            self._bad(_STATE, t, e)
 
     def setpoint(self, t, roll_d, pitch_d, yaw_d, thrust_n, pos_ned_d, vel_ned_d,
                  phase: str) -> None:
@@ -272,29 +293,38 @@ class FlightLogWriter:
         if self.failed:
             return
         try:
-            _r.SETPOINT_S.pack_into(
-                self._buf, self._slot(t, _r.SETPOINT) + _r.SETPOINT_OFF, roll_d, pitch_d, yaw_d,
-                thrust_n, *(_NAN3 if pos_ned_d is None else pos_ned_d),
-                *(_NAN3 if vel_ned_d is None else vel_ned_d), self._code(phase),
-                pos_ned_d is not None, vel_ned_d is not None)
-            self._present |= _r.SETPOINT
+            off = (self._off if self._open and t == self._t and not self._present & _SETPOINT
+                   else self._slot(t, _SETPOINT))
+            code = self._codes.get(phase) or self._code(phase)
+            _pack_setpoint(self._buf, off + _SETPOINT_OFF, roll_d, pitch_d, yaw_d, thrust_n,
+                           *(_NAN3 if pos_ned_d is None else pos_ned_d),
+                           *(_NAN3 if vel_ned_d is None else vel_ned_d), code,
+                           pos_ned_d is not None, vel_ned_d is not None)
+            self._present |= _SETPOINT
         except Exception as e:
-            self._bad(_r.SETPOINT, t, e)
+            self._bad(_SETPOINT, t, e)
 
     def control_axes(self, t, axes: dict) -> None:
-        """{'roll'|'pitch'|'yaw': {'z1','z2','z3','nn','u','u_sat','u_obs','x_d'}}
-        (a missing key -> NaN, a missing axis -> absent)."""
+        """{'roll'|'pitch'|'yaw': {'z1','z2','z3','nn','u','u_obs', 'u_sat','x_d'}} (a missing
+        key -> NaN, a missing axis -> absent). u_sat and x_d are not stored: they are the
+        tick's command torque and setpoint attitude (the reader gives those back)."""
         if self.failed:
             return
         try:
+            off = (self._off if self._open and t == self._t and not self._present & _AXES
+                   else self._slot(t, _AXES))
             g = axes.get
             r, p, y = g("roll"), g("pitch"), g("yaw")
-            _r.AXES_S.pack_into(self._buf, self._slot(t, _r.AXES) + _r.AXES_OFF,
-                                *_axis_values(r), *_axis_values(p), *_axis_values(y),
-                                (r is not None) | (p is not None) << 1 | (y is not None) << 2)
-            self._present |= _r.AXES
+            try:
+                _pack_axes(self._buf, off + _AXES_OFF, *_axis(r), *_axis(p), *_axis(y),
+                           (r is not None) | (p is not None) << 1 | (y is not None) << 2)
+            except TypeError:              # a None value: NaN
+                _pack_axes(self._buf, off + _AXES_OFF, *_axis_nan(r), *_axis_nan(p),
+                           *_axis_nan(y),
+                           (r is not None) | (p is not None) << 1 | (y is not None) << 2)
+            self._present |= _AXES
         except Exception as e:
-            self._bad(_r.AXES, t, e)
+            self._bad(_AXES, t, e)
 
     def command(self, t, torque_nm, thrust_n, normalized, mode: str) -> None:
         """What was sent: torque (N m, roll/pitch/yaw), thrust (N), the 4 normalised controls
@@ -302,22 +332,25 @@ class FlightLogWriter:
         if self.failed:
             return
         try:
-            _r.COMMAND_S.pack_into(self._buf, self._slot(t, _r.COMMAND) + _r.COMMAND_OFF,
-                                   *torque_nm, thrust_n, *normalized, self._code(mode))
-            self._present |= _r.COMMAND
+            off = (self._off if self._open and t == self._t and not self._present & _COMMAND
+                   else self._slot(t, _COMMAND))
+            code = self._codes.get(mode) or self._code(mode)
+            _pack_command(self._buf, off + _COMMAND_OFF, *torque_nm, thrust_n, *normalized, code)
+            self._present |= _COMMAND
         except Exception as e:
-            self._bad(_r.COMMAND, t, e)
+            self._bad(_COMMAND, t, e)
 
     def motors(self, t, outputs) -> None:
         """ACTUATOR_OUTPUT_STATUS motor throttles (0..1), at most 16."""
         if self.failed:
             return
         try:
-            _MOTOR_S[len(outputs)].pack_into(self._buf, self._slot(t, _r.MOTORS) + _r.MOTORS_OFF,
-                                             len(outputs), *outputs)
-            self._present |= _r.MOTORS
+            off = (self._off if self._open and t == self._t and not self._present & _MOTORS
+                   else self._slot(t, _MOTORS))
+            _MOTOR_S[len(outputs)](self._buf, off + _MOTORS_OFF, len(outputs), *outputs)
+            self._present |= _MOTORS
         except Exception as e:
-            self._bad(_r.MOTORS, t, e)
+            self._bad(_MOTORS, t, e)
 
     def timing(self, t, period_s, compute_s, missed: int) -> None:
         """Loop timing: measured period (s), compute time (s), deadlines missed so far
@@ -325,11 +358,12 @@ class FlightLogWriter:
         if self.failed:
             return
         try:
-            _r.TIMING_S.pack_into(self._buf, self._slot(t, _r.TIMING) + _r.TIMING_OFF,
-                                  period_s, compute_s, missed)
-            self._present |= _r.TIMING
+            off = (self._off if self._open and t == self._t and not self._present & _TIMING
+                   else self._slot(t, _TIMING))
+            _pack_timing(self._buf, off + _TIMING_OFF, period_s, compute_s, missed)
+            self._present |= _TIMING
         except Exception as e:
-            self._bad(_r.TIMING, t, e)
+            self._bad(_TIMING, t, e)
 
     def event(self, t, level, text: str) -> None:
         """A foxglove.Log event (level 'DEBUG'|'INFO'|'WARNING'|'ERROR'|'FATAL' or 0..5).
@@ -387,6 +421,7 @@ class FlightLogWriter:
         self._monitor.join()
         os.waitpid(self.pid, 0)
         os.close(self._status)
+        self._view.release()
         self._buf.close()
         self.messages_written = self._stats.get("messages_written", 0)
         self.encode_errors += self._stats.get("encode_errors", 0)
