@@ -8,13 +8,15 @@ Each figure is a function returning numbers (bench/run.py calls them):
   protobuf, e.g. a default ``companion sitl`` flight at 1 kHz) through today's writer: KB per
   flight second of both files, same content.
 - ``caller_cost(ticks)``: what the control thread pays per tick for the loop's six logging
-  calls (state, setpoint, axes, command, motors, timing), median of 5 runs, us.
+  calls (state, setpoint, axes, command, motors, timing): CPU time of the calling thread (so a
+  loaded machine's waits do not count), median of 5 runs, us.
 - ``sustained(ticks)``: ticks pushed as fast as the writer takes them (queue large enough that
   none drop), until close() has written the file: ticks/s, and the CPU the writing cost per tick
   in the writer process (measured after it has exited: RUSAGE_CHILDREN) and in this process.
 - ``loop_step(steps, rate_hz)``: a real FlightLoop (frbfnn-adrc, real CompanionLink sending
   every setpoint over UDP) paced at rate_hz, with a writer and with none: wall time of step()
-  (median / p99, us) and this process's CPU per step (us); logging's share of the loop's CPU.
+  (median / p99, us), this process's CPU per step and the writer process's (us); logging's share
+  of the loop's CPU = (CPU per step with - without) / with, for this process.
 - ``read_back(path)``: open_log + flight_metrics of a log, s.
 Figures taken while others load the machine are noisy: rerun on a quiet one.
 """
@@ -58,10 +60,10 @@ def caller_cost(ticks: int = 20000) -> dict:
     with tempfile.TemporaryDirectory() as d:
         for r in range(5):
             w = FlightLogWriter(Path(d) / f"cost{r}.mcap", {}, queue_size=ticks + 10)
-            t0 = time.perf_counter()
+            t0 = time.thread_time()            # this thread's CPU: what the control thread pays
             for i in range(ticks):
                 tick(w, i * 1e-3, i)
-            runs.append((time.perf_counter() - t0) / ticks)
+            runs.append((time.thread_time() - t0) / ticks)
             w.close()
             assert w.dropped == 0
     return {"tick_us": statistics.median(runs) * 1e6}
@@ -122,6 +124,7 @@ def loop_step(steps: int = 5000, rate_hz: float = 1000.0, controller: str = "frb
             loop.start_mission()
             samples = [sample(k, dt_ms) for k in range(steps)]
             step_s = []
+            ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu0 = time.process_time()
             t_next = time.perf_counter() + period
             for k in range(steps):
@@ -139,12 +142,15 @@ def loop_step(steps: int = 5000, rate_hz: float = 1000.0, controller: str = "frb
             cpu = time.process_time() - cpu0
             if w is not None:
                 w.close()
+            ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            child = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
         link.close()
         sink.close()
         st = sorted(step_s[200:])
         key = "with" if with_log else "without"
         out[key] = {"median_us": st[len(st) // 2] * 1e6, "p99_us": st[int(0.99 * (len(st) - 1))] * 1e6,
-                    "process_cpu_us_per_step": cpu / steps * 1e6}
+                    "process_cpu_us_per_step": cpu / steps * 1e6,
+                    "writer_process_cpu_us_per_step": child / steps * 1e6}
     a, b = out["with"]["process_cpu_us_per_step"], out["without"]["process_cpu_us_per_step"]
     out["logging_share_of_loop_cpu"] = (a - b) / a if a > 0 else math.nan
     return out
@@ -229,7 +235,9 @@ def main() -> None:
     for k in ("without", "with"):
         r = lp[k]
         print(f"loop step {k:7s} logging at {args.rate_hz:g} Hz: median {r['median_us']:.1f} us, "
-              f"p99 {r['p99_us']:.1f} us, process CPU {r['process_cpu_us_per_step']:.1f} us/step")
+              f"p99 {r['p99_us']:.1f} us, CPU per step: this process "
+              f"{r['process_cpu_us_per_step']:.1f} us, writer process "
+              f"{r['writer_process_cpu_us_per_step']:.1f} us")
     print(f"logging's share of the loop's CPU: {100 * lp['logging_share_of_loop_cpu']:.1f} % "
           f"(target <= 10 %)")
     with tempfile.TemporaryDirectory() as d:

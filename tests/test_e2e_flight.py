@@ -135,14 +135,14 @@ def test_log_reads_with_the_mcap_library_directly(flights):
         reader = make_reader(f)
         summary = reader.get_summary()
         topics = {ch.topic for ch in summary.channels.values()}
-        assert set(TOPICS) | {"/control/axes"} <= topics
+        assert topics == {"/tick", "/vehicle/pose", "/tf", "/events"}   # one /tick per tick
         counts = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
-        assert counts["/vehicle/state"] == counts["/command"] > 14 * RATE_HZ
+        assert counts["/tick"] > 14 * RATE_HZ
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         assert meta["run"]["controller"] == "frbfnn-adrc" and "network" in meta["run"]
         assert "untrained" in meta["run"]["network"] and "online-adapted" in meta["run"]["network"]
         last = None
-        for _, channel, message in reader.iter_messages(topics=["/vehicle/state"]):
+        for _, channel, message in reader.iter_messages(topics=["/tick"]):
             assert last is None or message.log_time >= last
             last = message.log_time
         assert last is not None and math.isclose(last / 1e9, 15.4, abs_tol=1.5)

@@ -41,6 +41,8 @@ from mcap.writer import CompressionType, Writer
 
 from . import ring as _r
 from .schemas import LOG_LEVELS, MESSAGE_ENCODING, SCHEMA_ENCODING, topics
+from .writer_process import _media as _media_type
+from .writer_process import child_main   # imported here: nothing is imported after the fork
 
 # Defaults for the writer (the one place they live; config may override flush_interval_s).
 DEFAULT_FLUSH_INTERVAL_S = 1.0
@@ -97,14 +99,6 @@ def run_metadata(scenario: str, controller: str, config_yaml: str = "",
     }
     run.update({str(k): str(v) for k, v in (extra or {}).items()})
     return {"run": run, "config": {"yaml": config_yaml}}
-
-
-def _media_type(name: str) -> str:
-    ext = os.path.splitext(name)[1].lower()
-    return {
-        ".yaml": "application/yaml", ".yml": "application/yaml", ".json": "application/json",
-        ".txt": "text/plain", ".csv": "text/csv",
-    }.get(ext, "application/octet-stream")
 
 
 def _level_number(level) -> int:
@@ -210,7 +204,6 @@ class FlightLogWriter:
         st_r, st_w = os.pipe()
         pid = os.fork()
         if pid == 0:  # the writer process: never returns
-            from .writer_process import child_main
             child_main(self._buf, queue_size, mcap, file, channels, ctl_r, st_w,
                        self.flush_interval_s, source_name, 1.0 / display_rate_hz,
                        keep_fds={ctl_r, st_w})

@@ -19,6 +19,8 @@ import signal
 import struct
 import time
 
+import mcap.writer as _mcap_writer
+import zstandard
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
@@ -43,7 +45,6 @@ class _ChunkCompressor:
     zstd: every reader (Foxglove, mcap) decodes them."""
 
     def __init__(self):
-        import zstandard
         self._c = zstandard.ZstdCompressor(compression_params=zstandard.ZstdCompressionParameters(
             window_log=20, chain_log=16, hash_log=16, search_log=1, min_match=3,
             target_length=8, strategy=zstandard.STRATEGY_BTOPT))
@@ -55,8 +56,7 @@ class _ChunkCompressor:
 def use_chunk_compressor() -> None:
     """mcap 1.x's Writer compresses a chunk with ``zstandard.compress`` (level 3, no other
     choice): give it ours instead. Done in the writer process only, after the fork."""
-    import mcap.writer
-    mcap.writer.zstandard = _ChunkCompressor()
+    _mcap_writer.zstandard = _ChunkCompressor()
 
 
 def child_main(buf, n_slots, mcap, file, channels, ctl_fd, status_fd, flush_interval_s,
@@ -117,6 +117,7 @@ class _Writer:
         self.late: list[tuple[str, bytes]] = []
         self.closing = False
         self.parent_gone = False
+        self.eof = False
         self.failed = False
         self.messages_written = 0
         self.encode_errors = 0
@@ -189,14 +190,16 @@ class _Writer:
 
     # ---- the control pipe -------------------------------------------------------------
     def _read_pipe(self, timeout: float) -> None:
-        if self.parent_gone:
+        if self.eof:
             return
         r, _, _ = select.select([self.ctl], [], [], timeout)
         if not r:
             return
         data = os.read(self.ctl, 1 << 16)
-        if not data:                        # the control process is gone: finish the file
-            self.parent_gone = self.closing = True
+        if not data:                        # end of the pipe: after "close", or a dead parent
+            if not self.closing:
+                self.parent_gone = self.closing = True
+            self.eof = True
             return
         self.inbox += data
         while len(self.inbox) >= 4:
@@ -350,5 +353,6 @@ class _Writer:
 
 
 def _media(name: str) -> str:
-    from .writer import _media_type
-    return _media_type(name)
+    ext = os.path.splitext(name)[1].lower()
+    return {".yaml": "application/yaml", ".yml": "application/yaml", ".json": "application/json",
+            ".txt": "text/plain", ".csv": "text/csv"}.get(ext, "application/octet-stream")
