@@ -95,17 +95,9 @@ def sustained(ticks: int = 100000) -> dict:
 def loop_step(steps: int = 5000, rate_hz: float = 1000.0, controller: str = "frbfnn-adrc") -> dict:
     from companion.config import build_control_params, parse_config
     from companion.control import Mission, PositionController, make_attitude_controller
-    from companion.link import CompanionLink, StateSample, quat_from_euler
+    from companion.link import CompanionLink
     from companion.loop import FlightLoop
-
-    def sample(k: int, dt_ms: int) -> StateSample:
-        t_ms = 1000 + k * dt_ms
-        roll = 0.01 * math.sin(0.01 * k)
-        return StateSample(seq=k + 1, t_ms=t_ms, t_s=t_ms * 1e-3, euler=(roll, -roll, 0.0),
-                           rates_frd=(0.01, -0.01, 0.0), quat_wxyz=quat_from_euler(roll, -roll, 0.0),
-                           pos_ned=(0.0, 0.0, -2.0), vel_ned=(0.0, 0.0, 0.0), pos_t_s=t_ms * 1e-3,
-                           motors=(0.6,) * 4, motors_t_s=t_ms * 1e-3, armed=True, main_mode=6,
-                           sub_mode=0, system_status=4, landed_state=2, rx_ns=time.monotonic_ns())
+    from bench_loop import hover_sample as sample     # bench/ is on the path of its scripts
 
     out = {}
     period = 1.0 / rate_hz
