@@ -59,7 +59,7 @@ def caller_cost(ticks: int = 20000) -> dict:
     runs = []
     with tempfile.TemporaryDirectory() as d:
         for r in range(5):
-            w = FlightLogWriter(Path(d) / f"cost{r}.mcap", {}, queue_size=ticks + 10)
+            w = FlightLogWriter(Path(d) / f"cost{r}.mcap", {}, queue_size=6 * ticks + 10)  # old JSON writer: items, not ticks
             t0 = time.thread_time()            # this thread's CPU: what the control thread pays
             for i in range(ticks):
                 tick(w, i * 1e-3, i)
@@ -75,7 +75,7 @@ def sustained(ticks: int = 100000) -> dict:
         ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu0 = time.process_time()
         w = FlightLogWriter(path, {"run": {"scenario": "bench", "controller": "bench"}},
-                            queue_size=ticks + 10)
+                            queue_size=6 * ticks + 10)  # old JSON writer: items, not ticks
         t0 = time.perf_counter()
         for i in range(ticks):
             tick(w, i * 1e-3, i)
@@ -235,7 +235,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "rb.mcap"
         with FlightLogWriter(p, {"run": {"scenario": "bench", "controller": "bench"}},
-                             queue_size=92_500 + 10) as w:
+                             queue_size=6 * 92_500 + 10) as w:
             for i in range(92_500):               # the default flight: 92.5 s at 1 kHz
                 tick(w, i * 1e-3, i)
         r = read_back(p)
