@@ -83,15 +83,16 @@ class TickEncoder:
         self._msg = msg
         self._cache: dict = {}
 
-    def compiled(self, key, shape: dict):
+    def compiled(self, key, shape):
+        """``shape``: the shape dict, or a function returning it (called on a cache miss only)."""
         c = self._cache.get(key)
         if c is None:
-            fmt, tmpl, _ = _compile(self._msg, shape)
+            fmt, tmpl, _ = _compile(self._msg, shape() if callable(shape) else shape)
             slots = [i for i, v in enumerate(tmpl) if v is None]
             c = self._cache[key] = (struct.Struct("<" + fmt), tmpl, slots)
         return c
 
-    def encode(self, key, shape: dict, values) -> bytes:
+    def encode(self, key, shape, values) -> bytes:
         st, tmpl, slots = self.compiled(key, shape)
         if len(values) != len(slots):
             raise ValueError(f"{self._msg} shape {key!r} takes {len(slots)} values, "

@@ -48,6 +48,9 @@ from .writer_process import child_main   # imported here: nothing is imported af
 DEFAULT_FLUSH_INTERVAL_S = 1.0
 DEFAULT_QUEUE_SIZE = 16_384    # ticks the ring holds (16 s at 1 kHz; 11 MB of shared memory)
 CHUNK_SIZE_BYTES = 1024 * 1024  # chunks also close at every flush (1 s): ~300 KB at 1 kHz
+# chunk compression: "small" = zstd's optimal parser, 3-byte matches (~0.42 of the size, ~30 us
+# of writer-process CPU per 1 kHz tick); "fast" = zstd level 3 (~0.54, a few us)
+COMPRESSIONS = ("small", "fast")
 DISPLAY_RATE_HZ = 25.0          # /vehicle/pose and /tf: the 3D panel's views of the state
 _EVENT_TEXT_MAX = 3000          # an event frame stays below PIPE_BUF: written whole or not at all
 
@@ -146,6 +149,7 @@ class FlightLogWriter:
     metadata: {record name: {key: value}} written as MCAP Metadata records (values str()-ed);
     attachments: {file name: bytes} (e.g. ``config.yaml``, the network model file).
     queue_size: ticks the shared ring holds before it drops (disk stall).
+    compression: "small" (default) or "fast" chunk compression (``COMPRESSIONS``).
     on_error: called once, from a waiting thread, with a one-line text if writing fails.
     fileobj: write there instead of opening ``path`` (tests inject failing files; inherited by
     the forked writer process).
@@ -156,13 +160,16 @@ class FlightLogWriter:
                  attachments: Mapping[str, bytes] | None = None,
                  flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
                  queue_size: int = DEFAULT_QUEUE_SIZE, source_name: str = "companion",
-                 on_error=None, fileobj=None, display_rate_hz: float = DISPLAY_RATE_HZ):
+                 on_error=None, fileobj=None, display_rate_hz: float = DISPLAY_RATE_HZ,
+                 compression: str = "small"):
         if not flush_interval_s > 0:
             raise ValueError(f"flush_interval_s must be > 0, got {flush_interval_s!r}")
         if queue_size < 1:
             raise ValueError(f"queue_size must be >= 1, got {queue_size!r}")
         if not display_rate_hz > 0:
             raise ValueError(f"display_rate_hz must be > 0, got {display_rate_hz!r}")
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression must be one of {COMPRESSIONS}, got {compression!r}")
         self.path = Path(path)
         self.flush_interval_s = float(flush_interval_s)
         self._on_error = on_error
@@ -190,6 +197,8 @@ class FlightLogWriter:
         self._n = queue_size
         self._buf = mmap.mmap(-1, _r.ring_bytes(queue_size))
         self._view = memoryview(self._buf)
+        for page in range(0, len(self._buf), mmap.PAGESIZE):
+            self._buf[page] = 0    # touch every page now, not one fault per page in flight
         self._scratch = _r.HEADER_SIZE + queue_size * _r.SLOT_SIZE
         self._w = 0                # ticks committed
         self._open = False         # a slot is being filled
@@ -206,7 +215,7 @@ class FlightLogWriter:
         if pid == 0:  # the writer process: never returns
             child_main(self._buf, queue_size, mcap, file, channels, ctl_r, st_w,
                        self.flush_interval_s, source_name, 1.0 / display_rate_hz,
-                       keep_fds={ctl_r, st_w})
+                       keep_fds={ctl_r, st_w}, small=compression == "small")
         os.close(ctl_r)
         os.close(st_w)
         self.pid = pid

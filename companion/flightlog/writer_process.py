@@ -60,12 +60,13 @@ def use_chunk_compressor() -> None:
 
 
 def child_main(buf, n_slots, mcap, file, channels, ctl_fd, status_fd, flush_interval_s,
-               source_name, display_period_s, keep_fds) -> None:
+               source_name, display_period_s, keep_fds, small: bool = True) -> None:
     """Entry point after the fork; never returns."""
     code = 0
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        use_chunk_compressor()
+        if small:
+            use_chunk_compressor()
         keep = set(keep_fds) | {0, 1, 2}
         try:
             keep.add(file.fileno())
@@ -277,30 +278,23 @@ class _Writer:
         present, t = v[2], v[3]
         t_ns = _t_ns(t)
         self.last_t = t_ns / 1e9
-        shape: dict = {}
         vals: list = []
         key = [present]
+        phase = mode = b""
         if present & _r.STATE:
-            shape["state"] = {"quat": {}, "euler": {}, "rates_frd": {}, "pos_ned": {},
-                              "vel_ned": {}}
             vals += v[4:20]
         if present & _r.SETPOINT:
             has_pos, has_vel = v[31], v[32]
             phase = self._string(v[30])
-            sp = {"phase": len(phase)}
             vals += v[20:24]
             if has_pos:
-                sp["pos_ned_d"] = {}
                 vals += v[24:27]
             if has_vel:
-                sp["vel_ned_d"] = {}
                 vals += v[27:30]
             vals.append(phase)
-            shape["setpoint"] = sp
             key += [has_pos, has_vel, len(phase)]
         if present & _r.AXES:
             mask = v[57]
-            shape["axes"] = {a: {} for a in _AXIS_SHAPES[mask]}
             for i in range(3):           # z1 z2 z3 nn u, u_obs (u_sat, x_d: see schemas)
                 if mask >> i & 1:
                     b = 33 + 8 * i
@@ -309,20 +303,38 @@ class _Writer:
             key.append(mask)
         if present & _r.COMMAND:
             mode = self._string(v[66])
-            shape["command"] = {"torque_nm": {}, "normalized": {}, "mode": len(mode)}
             vals += v[58:61]             # torque; thrust_n is the setpoint's (see schemas)
             vals += v[62:66]
             vals.append(mode)
             key.append(len(mode))
         if present & _r.MOTORS:
             k = v[67]
-            shape["motors"] = {"outputs": k}
             vals += v[68:68 + k]
             key.append(k)
         if present & _r.TIMING:
-            shape["timing"] = {}
             missed = v[86]
             vals += (v[84], v[85], 0 if missed < 0 else min(missed, 0xFFFFFFFF))
+
+        def shape() -> dict:             # only when this shape is new
+            sh: dict = {}
+            if present & _r.STATE:
+                sh["state"] = {"quat": {}, "euler": {}, "rates_frd": {}, "pos_ned": {},
+                               "vel_ned": {}}
+            if present & _r.SETPOINT:
+                sh["setpoint"] = {"phase": len(phase)}
+                if v[31]:
+                    sh["setpoint"]["pos_ned_d"] = {}
+                if v[32]:
+                    sh["setpoint"]["vel_ned_d"] = {}
+            if present & _r.AXES:
+                sh["axes"] = {a: {} for a in _AXIS_SHAPES[v[57]]}
+            if present & _r.COMMAND:
+                sh["command"] = {"torque_nm": {}, "normalized": {}, "mode": len(mode)}
+            if present & _r.MOTORS:
+                sh["motors"] = {"outputs": v[67]}
+            if present & _r.TIMING:
+                sh["timing"] = {}
+            return sh
         self._add(TICK_TOPIC, t_ns, self.enc.encode(tuple(key), shape, vals))
         if present & _r.STATE and self.last_t >= self.next_display_t:
             self.next_display_t = self.last_t + self.display_period_s
