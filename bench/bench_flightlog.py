@@ -92,17 +92,20 @@ def sustained(ticks: int = 100000) -> dict:
                 "this_process_cpu_us_per_tick": cpu / ticks * 1e6}
 
 
-def loop_step(steps: int = 5000, rate_hz: float = 1000.0, controller: str = "frbfnn-adrc") -> dict:
+def loop_step(steps: int = 3000, rate_hz: float = 1000.0, controller: str = "frbfnn-adrc",
+              rounds: int = 3) -> dict:
+    """Alternating rounds (without, with, without, with...) so that a machine whose load drifts
+    biases neither side; CPU summed over the rounds, step times pooled."""
     from companion.config import build_control_params, parse_config
     from companion.control import Mission, PositionController, make_attitude_controller
     from companion.link import CompanionLink
     from companion.loop import FlightLoop
     from bench_loop import hover_sample as sample     # bench/ is on the path of its scripts
 
-    out = {}
+    acc = {False: ([], 0.0, 0.0), True: ([], 0.0, 0.0)}
     period = 1.0 / rate_hz
     dt_ms = max(1, int(round(1000 / rate_hz)))
-    for with_log in (False, True):
+    for with_log in [False, True] * rounds:
         sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sink.bind(("127.0.0.1", 0))
         sink.setblocking(False)
@@ -138,11 +141,15 @@ def loop_step(steps: int = 5000, rate_hz: float = 1000.0, controller: str = "frb
             child = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
         link.close()
         sink.close()
-        st = sorted(step_s[200:])
-        key = "with" if with_log else "without"
-        out[key] = {"median_us": st[len(st) // 2] * 1e6, "p99_us": st[int(0.99 * (len(st) - 1))] * 1e6,
-                    "process_cpu_us_per_step": cpu / steps * 1e6,
-                    "writer_process_cpu_us_per_step": child / steps * 1e6}
+        prev = acc[with_log]
+        acc[with_log] = (prev[0] + step_s[200:], prev[1] + cpu, prev[2] + child)
+    out = {}
+    for with_log, (step_s, cpu, child) in acc.items():
+        st = sorted(step_s)
+        n = steps * rounds
+        out["with" if with_log else "without"] = {
+            "median_us": st[len(st) // 2] * 1e6, "p99_us": st[int(0.99 * (len(st) - 1))] * 1e6,
+            "process_cpu_us_per_step": cpu / n * 1e6, "writer_process_cpu_us_per_step": child / n * 1e6}
     a, b = out["with"]["process_cpu_us_per_step"], out["without"]["process_cpu_us_per_step"]
     out["logging_share_of_loop_cpu"] = (a - b) / a if a > 0 else math.nan
     return out
@@ -208,7 +215,7 @@ def main() -> None:
     ap.add_argument("--json-log", help="a JSON-format flight log (1 kHz) for the size figure")
     ap.add_argument("--ticks", type=int, default=100000, help="sustained-rate ticks")
     ap.add_argument("--calls", type=int, default=20000, help="caller-cost ticks per run")
-    ap.add_argument("--steps", type=int, default=5000, help="loop steps per variant")
+    ap.add_argument("--steps", type=int, default=3000, help="loop steps per round and variant")
     ap.add_argument("--rate-hz", type=float, default=1000.0)
     args = ap.parse_args()
     if args.json_log:
