@@ -71,9 +71,13 @@ def test_review_of_a_crashed_log_says_incomplete(tmp_path):
     p = tmp_path / "crash.mcap"
     w = write(p, close=False)
     import time
-    time.sleep(0.2)            # let the writer thread flush a chunk, then "crash": copy the file
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(p.read_bytes())
+    end = time.monotonic() + 30          # the writer process flushes within ~1 ms; a loaded
+    while True:                          # machine may delay it: "crash" = copy the file once
+        cut.write_bytes(p.read_bytes())  # it holds the flushed ticks (the last one is still open)
+        if open_log(cut).count("/vehicle/state") >= 49 or time.monotonic() > end:
+            break
+        time.sleep(0.05)
     w.close()
     text = review(cut)
     assert "INCOMPLETE:" in text
