@@ -132,6 +132,49 @@ def test_never_nan(x, target, mode, kernel, nu, q):
     assert all(math.isfinite(w) for w in n.weights) and math.isfinite(n.bias)
 
 
+def _bits(n: RbfNetwork) -> list[str]:
+    return [v.hex() for v in (*n.weights, n.bias, *n.phi)]
+
+
+_weights = st.floats(-2.0, 2.0) | st.sampled_from([0.0, -0.0, 1e-3, -1e-3, 5e-4, -5e-4, 1e-12])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_weights, min_size=10, max_size=10), _weights,
+       st.lists(st.lists(st.floats(-3.0, 3.0), min_size=4, max_size=4), min_size=1, max_size=6),
+       st.lists(st.floats(-50.0, 50.0) | st.sampled_from([math.nan, math.inf, -math.inf]),
+                min_size=6, max_size=6),
+       st.sampled_from(["abs", "sign", "real-part"]), st.sampled_from([0.0, 1e-3, 0.5]),
+       st.sampled_from([(0.5, 0.9), (0.0, 0.9), (1.0, 1.0), (0.3, 0.5), (0.7, 0.05)]))
+def test_fused_adapt_forward_is_bit_identical_to_update_then_forward(w0, b0, xs, errors, mode, floor, qnu):
+    """The hot path (adapt_forward) must give exactly the reference update() + forward(): every
+    weight, the bias, the activations and the output to the last bit, and min/max of the weights."""
+    q, nu = qnu
+    kw = dict(negative_weights=mode, weight_floor=floor, q=q, nu=nu, step=0.02, step_frac=0.1,
+              weights=w0, bias=b0, width=0.8)
+    ref, fast = net(**kw), net(**kw)
+    x_prev = (0.1, -0.2, 3.0, 20.0)
+    assert ref.forward(x_prev).hex() == fast.forward(x_prev).hex()
+    for k, e in enumerate(errors):
+        x = [v * s for v, s in zip(xs[k % len(xs)], SCALE)]
+        ref.update(e)
+        g_ref = ref.forward(x)
+        g_fast = fast.adapt_forward(e, x)
+        assert g_fast.hex() == g_ref.hex()
+        assert _bits(fast) == _bits(ref)
+        assert (fast.w_lo, fast.w_hi) == (min(ref.weights), max(ref.weights))
+
+
+def test_fused_adapt_forward_other_kernels_fall_back_to_the_reference():
+    for kw in (dict(kernel="cosine"), dict(centres=default_centres(5, 3), input_scale=(1.0, 2.0, 3.0))):
+        ref, fast = net(q=0.5, nu=0.9, step_frac=0.1, **kw), net(q=0.5, nu=0.9, step_frac=0.1, **kw)
+        x = (0.3, -0.1, 2.0, 10.0)[:len(ref.inv_scale)]
+        ref.forward(x), fast.forward(x)
+        ref.update(1.5)
+        assert fast.adapt_forward(1.5, x) == ref.forward(x)
+        assert fast.weights == ref.weights and fast.bias == ref.bias
+
+
 # ---- model file
 
 def _saved(tmp_path):

@@ -63,6 +63,9 @@ class AttitudeCommand(NamedTuple):
     diag: tuple         # AxisDiag per axis
 
 
+_new_tuple = tuple.__new__    # NamedTuple(...) without its Python-level __new__ (hot path)
+
+
 class AxisController:
     """One axis: discrete ESO + law (+ network). Plain floats."""
 
@@ -75,6 +78,7 @@ class AxisController:
         # Keyword defaults are conveniences for tests/bench only; make_attitude_controller passes all.
         self.g0 = g0
         self.tuning = bandwidth_tuning(settle_time_s, k_eso)
+        self._kp, self._kd = self.tuning.kp, self.tuning.kd
         if observer not in ("angle", "rate"):
             raise ValueError(f"unknown observer {observer!r}")
         self.eso = (RateEso if observer == "rate" else DiscreteEso)(g0, self.tuning.s_eso, period_s, wrap=wrap)
@@ -87,6 +91,9 @@ class AxisController:
         self.k1, self.k2, self.k3 = bs_gains
         self.network = network if fusion != "off" else None
         self.fusion = fusion
+        self._residual = fusion == "residual"
+        self._lpf_dt = 0.0              # dt of the cached online-target LPF coefficient _lpf_a
+        self._lpf_a = 0.0
         self.blend_lambda = blend_lambda
         self.online = online and self.network is not None
         self.cutoff_hz = deriv_cutoff_hz
@@ -136,16 +143,20 @@ class AxisController:
         net = self.network
         if net is not None and self._started and not self.network_fault:
             if self.online:
-                a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
+                if dt != self._lpf_dt:                  # the LPF coefficient, recomputed only when dt changes
+                    self._lpf_dt = dt
+                    self._lpf_a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
                 f_raw = (rate - self._rate_prev) / dt - self.g0 * u_prev
-                self._f_filt += a * (f_raw - self._f_filt)
-                target = self._f_filt - self._z3_prev if self.fusion == "residual" else self._f_filt
-                net.update(target - self._gamma_raw)
-            g = net.forward((angle, rate, z3, u_prev))
+                self._f_filt += self._lpf_a * (f_raw - self._f_filt)
+                target = self._f_filt - self._z3_prev if self._residual else self._f_filt
+                g = net.adapt_forward(target - self._gamma_raw, (angle, rate, z3, u_prev))
+                w_lo, w_hi = net.w_lo, net.w_hi         # min(w), max(w), found by the same pass
+            else:
+                g = net.forward((angle, rate, z3, u_prev))
+                w_lo, w_hi = min(net.weights), max(net.weights)
             wl = self.weight_limit
-            w = net.weights
-            if not (-1e300 < g < 1e300) or not (-wl <= net.bias <= wl and -wl <= min(w)
-                                                and max(w) <= wl):
+            if not (-1e300 < g < 1e300) or not (-wl <= net.bias <= wl and -wl <= w_lo and w_hi <= wl):
+                w = net.weights
                 self.network_fault = (f"network output {g!r}" if not -1e300 < g < 1e300 else
                                       f"network weights beyond {wl:g} (bias {net.bias:.3g}, "
                                       f"range {min(w):.3g}..{max(w):.3g})")
@@ -155,7 +166,7 @@ class AxisController:
                 self._gamma_raw = g
                 lim = self.gamma_limit
                 gamma = lim if g > lim else -lim if g < -lim else g
-                f_hat = z3 + gamma if self.fusion == "residual" else \
+                f_hat = z3 + gamma if self._residual else \
                     self.blend_lambda * z3 + (1.0 - self.blend_lambda) * gamma
         else:
             f_hat = z3
@@ -165,7 +176,7 @@ class AxisController:
         if self.wrap:
             err = (err + math.pi) % (2.0 * math.pi) - math.pi
         if self.law == "ladrc":
-            u = ladrc_law(self.tuning.kp, self.tuning.kd, self.g0, err, z2, f_hat)   # Eq. 30
+            u = ladrc_law(self._kp, self._kd, self.g0, err, z2, f_hat)   # Eq. 30
         elif self.law == "backstepping":
             u = eq60_law(self.k1, self.k2, self.k3, self.g0, -err, z2, f_hat)
         else:
@@ -175,7 +186,7 @@ class AxisController:
             u = 0.0
         u_sat = m if u > m else -m if u < -m else u
         self.u_applied = u_sat                      # the observer sees the saturated u
-        return u_sat, AxisDiag(z1, z2, z3, gamma, f_hat, u, u_prev)
+        return u_sat, _new_tuple(AxisDiag, (z1, z2, z3, gamma, f_hat, u, u_prev))   # AxisDiag(...), C-fast
 
 
 class AttitudeController:
@@ -214,7 +225,7 @@ class AttitudeController:
         ur, dr = r.step(att[0], att[3], sp[0], dt, on_ground)
         up, dp = p.step(att[1], att[4], sp[1], dt, on_ground)
         uy, dy = y.step(att[2], att[5], sp[2], dt, on_ground)
-        return AttitudeCommand((ur, up, uy), (dr, dp, dy))
+        return _new_tuple(AttitudeCommand, ((ur, up, uy), (dr, dp, dy)))
 
     def normalised(self, cmd: AttitudeCommand) -> tuple[float, float, float]:
         """Normalised roll, pitch, yaw controls in [-1, 1] for SET_ACTUATOR_CONTROL_TARGET."""

@@ -12,6 +12,12 @@ Gamma(2-nu) folded into h_nu. P(w) is w^(1-nu), which is complex for w < 0; `neg
 |w| is floored at `weight_floor` inside P: with floor 0 and q = 0, P(0) = 0 and a weight starting at 0
 never moves; the floor (or any q > 0) lets it leave 0. sign(0) is read as +1.
 q = 1 is the classical RBF network (NNESO baseline).
+
+Hot path: `adapt_forward(e, x)` is `update(e)` then `forward(x)` in one pass over the neurons, with
+the same floating-point operations in the same order (bit-identical; tests/test_control_frbfnn.py
+checks it). P(w) costs one pow per weight per step: every weight moves every step under online
+adaptation (phi_i > 0), so a cache of |w|^(1-nu) would never hit; the saving is in the loop, not
+the power (docs/control.md, "Step cost").
 """
 from __future__ import annotations
 
@@ -19,6 +25,7 @@ import math
 from typing import Optional, Sequence
 
 _PRIMES = (2, 3, 5, 7, 11, 13, 17, 19, 23, 29)
+_INF = math.inf
 
 
 def _radical_inverse(i: int, base: int) -> float:
@@ -57,7 +64,8 @@ class RbfNetwork:
 
     __slots__ = ("centres", "inv_scale", "width", "kernel", "kappa", "weights", "bias",
                  "q", "step", "step_frac", "nu", "negative_weights", "weight_floor",
-                 "_phi", "_inv_w2", "_cnorm", "_expo")
+                 "_phi", "_inv_w2", "_cnorm", "_expo", "_cti", "_neg", "_pfl", "_fast4",
+                 "_qh", "_fh", "_nk", "w_lo", "w_hi")
 
     def __init__(self, centres: Sequence[Sequence[float]], input_scale: Sequence[float],
                  width: float, kernel: str = "gaussian", kappa: float = 1e-6,
@@ -92,6 +100,15 @@ class RbfNetwork:
         self._inv_w2 = 1.0 / (self.width * self.width)
         self._cnorm = [math.sqrt(sum(v * v for v in c)) for c in self.centres]
         self._expo = 1.0 - self.nu
+        # hoisted for the hot path: (index, centre...) rows; P's factor for w < 0 and P at the floor
+        self._cti = tuple((i, *c) for i, c in enumerate(self.centres))
+        self._neg = {"abs": 1.0, "sign": -1.0,
+                     "real-part": math.cos(math.pi * self._expo)}[negative_weights]
+        self._pfl = fractional_power(self.weight_floor, self._expo, "abs", self.weight_floor)
+        self._fast4 = self.kernel == "gaussian" and n_in == 4
+        self._qh = self.q * self.step                    # as update() computes them
+        self._fh = (1.0 - self.q) * self.step_frac
+        self._nk = -self._inv_w2                          # -(d2) k == d2 (-k) exactly
 
     @property
     def input_scale(self) -> list[float]:
@@ -104,20 +121,25 @@ class RbfNetwork:
 
     def forward(self, x: Sequence[float]) -> float:
         """gamma(x) (Eq. 31); remembers the activations for the next `update`."""
-        xs = [xi * si for xi, si in zip(x, self.inv_scale)]
         phi = self._phi
         w = self.weights
         out = self.bias
-        if self.kernel == "gaussian" and len(xs) == 4:    # unrolled hot path for the paper's 4 inputs
-            k = self._inv_w2
-            x0, x1, x2, x3 = xs
+        if self._fast4:                                   # unrolled hot path for the paper's 4 inputs
+            s = self.inv_scale
+            x0, x1, x2, x3 = x[0] * s[0], x[1] * s[1], x[2] * s[2], x[3] * s[3]
+            nk = self._nk
             exp = math.exp
-            for i, c in enumerate(self.centres):
-                d0, d1, d2, d3 = x0 - c[0], x1 - c[1], x2 - c[2], x3 - c[3]
-                p = exp(-(d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * k)
+            for i, c0, c1, c2, c3 in self._cti:
+                d0 = x0 - c0
+                d1 = x1 - c1
+                d2 = x2 - c2
+                d3 = x3 - c3
+                p = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)
                 phi[i] = p
                 out += w[i] * p
-        elif self.kernel == "gaussian":
+            return out
+        xs = [xi * si for xi, si in zip(x, self.inv_scale)]
+        if self.kernel == "gaussian":
             k = self._inv_w2
             for i, c in enumerate(self.centres):
                 d2 = 0.0
@@ -156,3 +178,70 @@ class RbfNetwork:
         for i in range(len(w)):
             w[i] += error * (qh + fh * fractional_power(w[i], expo, nw, fl)) * phi[i]
         self.bias += error * (qh + fh * fractional_power(self.bias, expo, nw, fl))
+
+    def adapt_forward(self, error: float, x: Sequence[float]) -> float:
+        """`update(error)` then `forward(x)` in one pass over the neurons; bit-identical to the
+        two calls (the same operations in the same order), about half their cost. Also leaves
+        w_lo, w_hi = min and max of the updated weights (equal to min()/max() whenever the
+        weights are finite; a non-finite weight makes the output non-finite)."""
+        if not (self._fast4 and -_INF < error < _INF):  # NaN/inf: update() ignores it
+            self.update(error)
+            self.w_lo, self.w_hi = min(self.weights), max(self.weights)
+            return self.forward(x)
+        qh, fh, nk = self._qh, self._fh, self._nk
+        w = self.weights
+        phi = self._phi
+        s = self.inv_scale
+        x0, x1, x2, x3 = x[0] * s[0], x[1] * s[1], x[2] * s[2], x[3] * s[3]
+        exp = math.exp
+        if fh == 0.0:                                     # classical gradient (q = 1, nneso-adrc)
+            g = error * qh
+            out = self.bias = self.bias + g
+            lo, hi = math.inf, -math.inf
+            for i, c0, c1, c2, c3 in self._cti:
+                wi = w[i] + g * phi[i]
+                if wi < lo:
+                    lo = wi
+                if wi > hi:
+                    hi = wi
+                d0 = x0 - c0
+                d1 = x1 - c1
+                d2 = x2 - c2
+                d3 = x3 - c3
+                p = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)
+                phi[i] = p
+                w[i] = wi
+                out += wi * p
+            self.w_lo, self.w_hi = lo, hi
+            return out
+        expo, fl, neg, pfl = self._expo, self.weight_floor, self._neg, self._pfl
+        nfl = -fl
+        b = self.bias
+        out = self.bias = b + error * (qh + fh * fractional_power(b, expo, self.negative_weights, fl))
+        lo, hi = math.inf, -math.inf
+        for i, c0, c1, c2, c3 in self._cti:
+            wi = w[i]
+            # P(w_i) as fractional_power(wi, expo, negative_weights, fl), its branches reordered
+            if wi > fl:
+                p = wi ** expo
+            elif wi < nfl:
+                p = (-wi) ** expo * neg
+            elif wi < 0.0:                                # -fl <= wi < 0: |w| floored to fl
+                p = pfl * neg
+            else:
+                p = pfl                                   # 0 <= wi <= fl (or NaN: w stays NaN anyway)
+            wi += error * (qh + fh * p) * phi[i]
+            if wi < lo:
+                lo = wi
+            if wi > hi:
+                hi = wi
+            d0 = x0 - c0
+            d1 = x1 - c1
+            d2 = x2 - c2
+            d3 = x3 - c3
+            p = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)
+            phi[i] = p
+            w[i] = wi
+            out += wi * p
+        self.w_lo, self.w_hi = lo, hi
+        return out
