@@ -7,9 +7,11 @@
                    [--signing-key HEX|@FILE]
     companion review LOG
     companion logs recover IN OUT
+    companion bench [--controller C] [--rate-hz R] [--config FILE] [--seconds S] [--json PATH]
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
 died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took control, landed).
+`companion bench`: 0 headroom >= 2x, 1 under 2x, 2 bad input.
 """
 from __future__ import annotations
 
@@ -60,6 +62,8 @@ start here:
                                          paper's ~92 s mission (scenario3, frbfnn-adrc), results
   companion sitl --mission hover-step --scenario hover      a 15 s test flight
   companion review logs/<file>.mcap      metrics and events of one flight log
+  companion bench                        on the companion computer, before the first flight:
+                                         control and loop step time against the loop period
   companion COMMAND --help               the options of one command
 
 every default lives in companion/default.yaml; --config FILE overlays it. Exit codes: 0 flown and
@@ -125,6 +129,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("log", help="MCAP flight log")
     r.add_argument("--verbose", action="store_true", help="full details of errors")
 
+    b = sub.add_parser("bench", help="time this machine's control and loop step against the loop period")
+    b.add_argument("--controller", choices=CONTROLLERS, help="attitude controller (default: config)")
+    b.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+    b.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
+    b.add_argument("--seconds", type=_positive_float, default=3.0, metavar="S",
+                   help="wall seconds of loop steps at the rate (default 3)")
+    b.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    b.add_argument("--verbose", action="store_true", help="full details of errors")
+
     lg = sub.add_parser("logs", help="flight-log tools (recover)")
     lsub = lg.add_subparsers(dest="logs_command", required=True, parser_class=_Parser,
                              metavar="LOGS_COMMAND")
@@ -142,7 +155,8 @@ _OPTION_KEYS = (("controller", "controller.name"), ("output", "output.mode"), ("
 
 
 def _overrides(args) -> dict:
-    return {key: getattr(args, opt) for opt, key in _OPTION_KEYS if getattr(args, opt) is not None}
+    return {key: getattr(args, opt, None) for opt, key in _OPTION_KEYS
+            if getattr(args, opt, None) is not None}
 
 
 def network_status(cfg) -> str:
@@ -615,9 +629,41 @@ def cmd_fly(args) -> int:
     link = make_link(cfg, cfg.get("link.connection"))
     try:
         link.start()
+        check_s = cfg.get("loop.headroom_check_s")
+        if check_s > 0 and cfg.get("loop.mode") == "realtime":
+            _warn_headroom(cfg, check_s)
         return Flight(cfg, args.scenario, link).fly()
     finally:
         link.close()
+
+
+def _warn_headroom(cfg, seconds: float) -> None:
+    """Time this machine's loop step now, for `seconds`, at the configured rate and controller
+    (companion/benchmark.py); one warning line when the headroom is under 2x. Measured at start,
+    not stored: the figure depends on the config, the software and what else runs right now."""
+    from companion.benchmark import headroom_warning
+    try:
+        text = headroom_warning(cfg, seconds)
+    except OSError as exc:                   # no loopback socket: say so, fly anyway
+        text = f"companion: warning: headroom check not run ({exc})"
+    if text:
+        print(text, file=sys.stderr, flush=True)
+
+
+def cmd_bench(args) -> int:
+    from companion.benchmark import MIN_HEADROOM, run_bench, write_json
+    cfg = _load(args, {})
+    try:
+        result = run_bench(cfg, loop_s=args.seconds)
+    except OSError as exc:
+        raise UsageError(f"bench: {exc}") from None
+    print(result.report())
+    if args.json:
+        try:
+            write_json(result, args.json)
+        except OSError as exc:
+            raise UsageError(f"--json {args.json}: {exc.strerror or exc}") from None
+    return EXIT_OK if result.headroom >= MIN_HEADROOM else EXIT_FLIGHT_FAILED
 
 
 def cmd_review(args) -> int:
@@ -672,7 +718,7 @@ def main(argv=None) -> int:
         signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review,
-                "logs": cmd_logs}[args.command](args)
+                "logs": cmd_logs, "bench": cmd_bench}[args.command](args)
     except (ConfigError, LinkError, UsageError) as exc:
         where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
         print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)

@@ -230,6 +230,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "loop.mode": _one_of(LOOP_MODES),
     "loop.spin_s": _between(0.0, 0.01),
     "loop.deadline_fraction": _gt0,
+    "loop.headroom_check_s": _between(0.0, 10.0),
     "output.mode": _one_of(OUTPUT_MODES),
     "controller.name": _one_of(CONTROLLERS),
     "flight.mission": _one_of(MISSIONS),

@@ -31,6 +31,7 @@ loop:
   mode: lockstep                      # lockstep: one step per state sample | realtime: monotonic clock at rate_hz
   spin_s: 0.0001                      # realtime pacer: busy-wait the last 100 us before a deadline
   deadline_fraction: 1.0              # a step whose compute time exceeds this fraction of the period is a missed deadline
+  headroom_check_s: 0.3               # `companion fly` (realtime): time the loop step this long at start, warn under 2x headroom; 0 = off
 
 output:
   mode: torque                        # torque: SET_ACTUATOR_CONTROL_TARGET | attitude: SET_ATTITUDE_TARGET (autopilot's own attitude loop)
