@@ -1,7 +1,8 @@
 """Per-step cost of the control core (prints figures; no assertions).
 
-Run: python bench/bench_control.py [--steps 20000] [--repeats 3]
-Figures: median over repeats of microseconds per step.
+Run: python bench/bench_control.py [--steps 20000] [--repeats 3] [--clock wall|cpu]
+Figures: median over repeats of microseconds per step (wall clock, or this thread's CPU time:
+the comparable figure while other processes load the machine).
 """
 from __future__ import annotations
 
@@ -26,19 +27,40 @@ def load_params() -> ControlParams:
     return build_control_params(load_config(None))
 
 
-def timeit(fn, steps: int, repeats: int) -> float:
+CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}
+
+
+def timeit(fn, steps: int, repeats: int, clock: str = "wall") -> float:
+    """Median over repeats of us per step. clock 'cpu' (this thread's CPU time) is the figure to
+    compare on a shared machine: other processes' load stretches wall time, not CPU time."""
+    now = CLOCKS[clock]
     out = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = now()
         fn(steps)
-        out.append((time.perf_counter() - t0) / steps * 1e6)
+        out.append((now() - t0) / steps * 1e6)
     return statistics.median(out)
+
+
+def attitude_step_us(name: str = "frbfnn-adrc", steps: int = 20000, repeats: int = 3,
+                     clock: str = "wall") -> float:
+    """Median over repeats of us per 3-axis attitude step of `name` (default config; bench/run.py)."""
+    p = load_params()
+    ctl = make_attitude_controller(name, p)
+    sp = AttitudeSetpoint(0.1, -0.05, 0.2)
+
+    def run(n):
+        for k in range(n):
+            s = math.sin(k * 1e-3)
+            ctl.step(AxisState3(0.01 * s, -0.01 * s, 0.2, 0.1 * s, 0.05, 0.0), sp, 0.001)
+    return timeit(run, steps, repeats, clock)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--clock", choices=sorted(CLOCKS), default="wall")
     a = ap.parse_args(argv)
     p = load_params()
     T = 0.001
@@ -50,16 +72,6 @@ def main(argv=None) -> int:
         for k in range(n):
             eso.update(0.01 * math.sin(k * 1e-3), u)
             u = ladrc_law(tun.kp, tun.kd, eso.g0, 0.1 - eso.z1, eso.z2, eso.z3)
-
-    def attitude(name):
-        ctl = make_attitude_controller(name, p)
-        sp = AttitudeSetpoint(0.1, -0.05, 0.2)
-
-        def run(n):
-            for k in range(n):
-                s = math.sin(k * 1e-3)
-                ctl.step(AxisState3(0.01 * s, -0.01 * s, 0.2, 0.1 * s, 0.05, 0.0), sp, T)
-        return run
 
     def position(n):
         pc = PositionController(p)
@@ -73,13 +85,13 @@ def main(argv=None) -> int:
         for k in range(n):
             m.reference(0.0045 * k)
 
-    print(f"python {sys.version.split()[0]}, {a.steps} steps, median of {a.repeats}; network online="
+    print(f"python {sys.version.split()[0]}, {a.steps} steps, median of {a.repeats}, {a.clock} clock; network online="
           f"{p.network.online}, fusion={p.network.fusion}, neurons={p.network.neurons}")
-    print(f"{'ESO + LADRC law, one axis':45s} {timeit(eso_ladrc, a.steps, a.repeats):8.2f} us/step")
+    print(f"{'ESO + LADRC law, one axis':45s} {timeit(eso_ladrc, a.steps, a.repeats, a.clock):8.2f} us/step")
     for name in ("adrc", "nneso-adrc", "frbfnn-adrc"):
-        print(f"{'3-axis attitude step ' + name:45s} {timeit(attitude(name), a.steps, a.repeats):8.2f} us/step")
-    print(f"{'position step':45s} {timeit(position, a.steps, a.repeats):8.2f} us/step")
-    print(f"{'mission reference(t)':45s} {timeit(mission, a.steps, a.repeats):8.2f} us/call")
+        print(f"{'3-axis attitude step ' + name:45s} {attitude_step_us(name, a.steps, a.repeats, a.clock):8.2f} us/step")
+    print(f"{'position step':45s} {timeit(position, a.steps, a.repeats, a.clock):8.2f} us/step")
+    print(f"{'mission reference(t)':45s} {timeit(mission, a.steps, a.repeats, a.clock):8.2f} us/call")
     return 0
 
 
