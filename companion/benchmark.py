@@ -163,8 +163,11 @@ class LoopbackAutopilot:
         self.sock.close()
 
 
-def loop_step_times(cfg, steps: int, log_dir: str | None = None) -> list[float]:
-    """Wall seconds from a tick's first datagram to the end of its FlightLoop.step (see module doc)."""
+def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = True,
+                    paced: bool = True) -> list[float]:
+    """Wall seconds from a tick's first datagram to the end of its FlightLoop.step (see module doc).
+    log=False flies without a flight log, paced=False runs the ticks back to back (both for
+    bench/bench_loop.py's CPU accounting; the on-board figure is logged and paced)."""
     from companion.config import build_control_params
     from companion.control import PositionController, make_attitude_controller
     from companion.flightlog import FlightLogWriter, log_path, run_metadata
@@ -196,9 +199,10 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None) -> list[float]:
             raise OSError("loopback: the link sent nothing on 127.0.0.1")
         ap.send_status()
         d = tmp.name if tmp is not None else log_dir
-        writer = FlightLogWriter(log_path(d, "bench", cfg.controller),
-                                 run_metadata("bench", cfg.controller, cfg.to_yaml()),
-                                 flush_interval_s=cfg.get("log.flush_interval_s"))
+        if log:
+            writer = FlightLogWriter(log_path(d, "bench", cfg.controller),
+                                     run_metadata("bench", cfg.controller, cfg.to_yaml()),
+                                     flush_interval_s=cfg.get("log.flush_interval_s"))
         loop = FlightLoop(link, make_attitude_controller(cfg.controller, params, 1.0 / rate),
                           PositionController(params), make_mission(cfg, params), writer, cfg,
                           vehicle=params.vehicle)
@@ -207,7 +211,8 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None) -> list[float]:
         dt_ms = 1000.0 / rate
         seq, clock = 0, time.perf_counter_ns
         for k in range(steps + _WARMUP_STEPS):
-            pacer.wait_deadline()
+            if paced:
+                pacer.wait_deadline()
             t0 = clock()
             ap.send_tick(k, 1000 + int(round(k * dt_ms)))
             s = link.wait_sample(seq, 0.5)

@@ -1,0 +1,215 @@
+"""Issue 7's table in one command: every figure beside its target, the floors measured in the same run.
+
+    python bench/run.py [--quick] [--json PATH] [--only NAME ...]
+
+--quick: shorter flights and fewer repetitions (the table in about a minute, noisier);
+--json PATH: where the figures go (default bench/results.json); --only: run only these parts
+(floors control sitl log_share realtime). Prints figures only, no assertions; a part that fails
+or whose bench function is not on this branch is reported as n/a with the reason.
+
+Glue only: each figure comes from a function of a bench script (bench_control, bench_loop,
+bench_lockstep, bench_plant) or, where it needs a whole flight, from the real CLI run as a
+subprocess (its output and its log):
+- floors: raw UDP and bare pymavlink exchanges between two processes
+  (bench_lockstep.udp_floor / pymavlink_floor) and the plant's physics step
+  (bench_plant.bench_advance, scenario 3);
+- control: bench_control.attitude_step_us (frbfnn-adrc, 3 axes, online adaptation), wall and CPU;
+- sitl: `companion sitl` (scenario 3, lockstep, 1 kHz, logging) as a process: vehicle s per wall s
+  of the whole process, its step timing line, log bytes per flight second;
+- log_share: bench_loop.log_cpu_share (process CPU per loopback tick with and without the log);
+- realtime: bench_loop.pacer_floor (the empty loop) then bench_loop.realtime_flight (companion
+  fly against sitl-plant run --realtime).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parent
+ROOT = BENCH.parent
+sys.path[:0] = [str(ROOT), str(BENCH)]
+
+PARTS = ("floors", "control", "sitl", "log_share", "realtime")
+
+
+class NotAvailable(Exception):
+    """A bench function this figure needs is not on this branch."""
+
+
+def bench_fn(module: str, name: str):
+    fn = getattr(importlib.import_module(module), name, None)
+    if fn is None:
+        raise NotAvailable(f"bench/{module}.py has no {name}()")
+    return fn
+
+
+# ----------------------------------------------------------------------------- the parts
+def floors(quick: bool) -> dict:
+    n = 2000 if quick else 10000
+    out = {}
+    for key, fn in (("udp_exchange_us", "udp_floor"), ("pymavlink_exchange_us", "pymavlink_floor")):
+        try:
+            out[key] = float(bench_fn("bench_lockstep", fn)(n=n, spin=True))
+        except NotAvailable as exc:
+            out[key] = None
+            out[key + "_why"] = str(exc)
+    from sitl_plant.airframe import load_airframe
+    us, _ = bench_fn("bench_plant", "bench_advance")(load_airframe(), "scenario3", 1.0 if quick else 3.0)
+    out["physics_step_us"] = us
+    return out
+
+
+def control(quick: bool) -> dict:
+    f = bench_fn("bench_control", "attitude_step_us")
+    steps = 5000 if quick else 20000
+    return {"wall_us": f("frbfnn-adrc", steps, 3, "wall"), "cpu_us": f("frbfnn-adrc", steps, 3, "cpu")}
+
+
+_END = re.compile(r"^end: .*?; (\d+) steps, ([\d.]+) s vehicle time in ([\d.]+) s wall.*?"
+                  r"step compute median (\d+) us, p99 (\d+) us, missed deadlines (\d+)", re.M)
+
+
+def sitl(quick: bool) -> dict:
+    """`companion sitl` (scenario 3, lockstep 1 kHz, logging) as a process, timed whole."""
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [sys.executable, "-m", "companion", "sitl", "--scenario", "scenario3", "--log-dir", d]
+        if quick:
+            cmd += ["--duration", "10"]
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=1800)
+        wall = time.perf_counter() - t0
+        m = _END.search(p.stdout)
+        log = re.search(r"^flight log: (.+\.mcap)$", p.stdout, re.M)
+        if p.returncode != 0 or m is None or log is None:
+            raise RuntimeError(f"companion sitl exit {p.returncode}: "
+                               + " | ".join((p.stdout + p.stderr).strip().splitlines()[-4:]))
+        steps, vehicle_s = int(m.group(1)), float(m.group(2))
+        size = Path(log.group(1)).stat().st_size
+    return {"command": " ".join(["companion"] + cmd[3:-2]), "process_wall_s": wall,
+            "vehicle_s": vehicle_s, "steps": steps, "speed": vehicle_s / wall,
+            "wall_us_per_step": wall / steps * 1e6, "loop_wall_s": float(m.group(3)),
+            "step_median_us": float(m.group(4)), "step_p99_us": float(m.group(5)),
+            "missed": int(m.group(6)), "log_bytes": size, "log_kb_per_s": size / 1024 / vehicle_s}
+
+
+def log_share(quick: bool) -> dict:
+    return bench_fn("bench_loop", "log_cpu_share")(steps=1000 if quick else 5000)
+
+
+def realtime(quick: bool) -> dict:
+    seconds = 10.0 if quick else 60.0
+    floor = bench_fn("bench_loop", "pacer_floor")(1000.0, min(seconds, 10.0))
+    flight = bench_fn("bench_loop", "realtime_flight")(seconds, 1000.0)
+    return {"seconds": seconds, "floor": floor, "flight": flight}
+
+
+# ----------------------------------------------------------------------------- the table
+def _ratio(a, b):
+    return a / b if a is not None and b else None
+
+
+def rows(r: dict) -> list[tuple]:
+    """(figure, value text, target text, verdict True/False/None) for every figure of the issue."""
+    fl, c, s, ls, rt = (r.get(k) or {} for k in PARTS)
+    out = []
+
+    def row(name, value, target, ok, fmt="{:.1f}"):
+        text = "n/a" if value is None else (fmt.format(*value) if isinstance(value, tuple) else fmt.format(value))
+        out.append((name, text, target, ok if value is not None else None))
+
+    row("control step frbfnn-adrc 3 axes online, median wall / CPU, us",
+        (c["wall_us"], c["cpu_us"]) if c else None, "<= 12", c and c["wall_us"] <= 12.0, "{:.1f} / {:.1f}")
+    row("loop step in a lockstep flight (CLI 'step compute') med/p99, us",
+        (s["step_median_us"], s["step_p99_us"]) if s else None, "<= 40 / <= 150",
+        s and s["step_median_us"] <= 40 and s["step_p99_us"] <= 150, "{:.0f} / {:.0f}")
+    row("lockstep scenario 3 1 kHz logging, vehicle s / wall s (process)",
+        s.get("speed"), ">= 10", s and s["speed"] >= 10, "{:.2f}x")
+    floor_us = (fl.get("pymavlink_exchange_us") or 0) + (fl.get("physics_step_us") or 0) \
+        if fl.get("pymavlink_exchange_us") else None
+    per = _ratio(s.get("wall_us_per_step"), floor_us)
+    row("  wall per step / (pymavlink exchange + physics step) floor",
+        (s["wall_us_per_step"], floor_us, per) if per else None, "<= 1.5x", per and per <= 1.5,
+        "{:.0f} us / {:.0f} us = {:.1f}x")
+    row("log size per flight second at 1 kHz, KB", s.get("log_kb_per_s"), "<= 150",
+        s and s["log_kb_per_s"] <= 150, "{:.0f}")
+    row("logging's share of the loop's CPU (loopback ticks), %",
+        100 * ls["log_share"] if ls else None, "<= 10", ls and ls["log_share"] <= 0.10, "{:.0f}")
+    f, fe = rt.get("flight") or {}, rt.get("floor") or {}
+    pe = _ratio(f.get("period_error_p99_us"), fe.get("period_error_p99_us"))
+    row(f"realtime 1 kHz {rt.get('seconds', 0):g} s: period error p99 vs empty loop, us",
+        (f["period_error_p99_us"], fe["period_error_p99_us"], pe) if pe else None, "<= 1.2x floor",
+        pe and pe <= 1.2, "{:.0f} vs floor {:.0f} = {:.2f}x")
+    label = "  missed deadlines per 1000 periods vs empty loop"
+    if f.get("deadlines") and fe.get("deadlines") and f.get("missed") is not None:
+        per_k = 1000 * f["missed"] / f["deadlines"]
+        floor_k = 1000 * fe["missed"] / fe["deadlines"]
+        row(label, (per_k, floor_k), "<= 1.2x floor", per_k <= 1.2 * floor_k, "{:.2f} vs {:.2f}")
+    else:
+        row(label, None, "<= 1.2x floor", None)
+    est = 60 * s["process_wall_s"] * (92.5 / s["vehicle_s"]) / (os.cpu_count() or 1) / 60 if s else None
+    row("3x4x5 campaign, min (ESTIMATE: 60 x sitl flight / cores)", est, "<= 10", None, "{:.1f}")
+    return out
+
+
+def floor_rows(fl: dict) -> list[tuple]:
+    return [(name, "n/a" if fl.get(k) is None else f"{fl[k]:.1f}", fl.get(k + "_why", "floor"))
+            for name, k in (("raw UDP exchange between two processes, us", "udp_exchange_us"),
+                            ("bare pymavlink exchange between two processes, us", "pymavlink_exchange_us"),
+                            ("physics step (scenario 3, advance 1 ms), us", "physics_step_us"))]
+
+
+def print_table(r: dict) -> None:
+    print(f"\nissue 7 figures ({'quick' if r['quick'] else 'full'} run; {r['machine']}; load average "
+          f"{r['load_before'][0]:.1f} before, {r['load_after'][0]:.1f} after)")
+    table = rows(r)
+    w = max(len(t[0]) for t in table) + 2
+    print(f"{'figure':<{w}} {'measured':>34}  {'target':<14} verdict")
+    for name, value, target, ok in table:
+        print(f"{name:<{w}} {value:>34}  {target:<14} {'ok' if ok else 'n/a' if ok is None else 'MISS'}")
+    print("floors (same run):")
+    for name, value, note in floor_rows(r.get("floors") or {}):
+        print(f"  {name:<{w - 2}} {value:>34}  {note}")
+    for k, why in r.get("errors", {}).items():
+        print(f"n/a {k}: {why}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short flights: the table in about a minute")
+    ap.add_argument("--json", metavar="PATH", default=str(BENCH / "results.json"))
+    ap.add_argument("--only", nargs="+", choices=PARTS, metavar="PART", help=f"any of {', '.join(PARTS)}")
+    a = ap.parse_args(argv)
+    r = {"quick": a.quick, "machine": f"python {platform.python_version()}, {platform.machine()}, "
+                                      f"{os.cpu_count()} CPUs", "load_before": os.getloadavg(),
+         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "errors": {}}
+    parts = {"floors": floors, "control": control, "sitl": sitl, "log_share": log_share, "realtime": realtime}
+    for name in a.only or PARTS:
+        t0 = time.perf_counter()
+        print(f"measuring {name}...", file=sys.stderr, flush=True)
+        try:
+            r[name] = parts[name](a.quick)
+        except (NotAvailable, RuntimeError, OSError, subprocess.SubprocessError, ValueError) as exc:
+            r[name] = None
+            r["errors"][name] = f"{type(exc).__name__}: {exc}"
+        print(f"  {name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+    r["load_after"] = os.getloadavg()
+    r["table"] = [dict(zip(("figure", "measured", "target", "ok"), t)) for t in rows(r)]
+    print_table(r)
+    Path(a.json).write_text(json.dumps(r, indent=2, default=lambda o: None if o is math.nan else str(o)) + "\n",
+                            encoding="utf-8")
+    print(f"figures written to {a.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
