@@ -215,9 +215,10 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = Tru
                 pacer.wait_deadline()
             t0 = clock()
             ap.send_tick(k, 1000 + int(round(k * dt_ms)))
-            s = link.wait_sample(seq, 0.5)
+            s = link.wait_sample(seq, 2.0)
             if s is None:
-                raise OSError("loopback: no state sample within 0.5 s")
+                raise OSError(f"loopback: no state sample within 2 s at tick {k} (link counters "
+                              f"{link.counters}, rejected: {link.rejected_summary()})")
             seq = s.seq
             loop.step(s)
             out.append((clock() - t0) * 1e-9)
