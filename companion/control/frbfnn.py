@@ -184,36 +184,18 @@ class RbfNetwork:
         two calls (the same operations in the same order), about half their cost. Also leaves
         w_lo, w_hi = min and max of the updated weights (equal to min()/max() whenever the
         weights are finite; a non-finite weight makes the output non-finite)."""
-        if not (self._fast4 and -_INF < error < _INF):  # NaN/inf: update() ignores it
+        qh, fh, nk = self._qh, self._fh, self._nk
+        # the reference path for other kernels, a NaN/inf error (update() ignores it) and the
+        # classical gradient alone (fh = 0: nneso-adrc; no P to inline)
+        if not (self._fast4 and fh != 0.0 and -_INF < error < _INF):
             self.update(error)
             self.w_lo, self.w_hi = min(self.weights), max(self.weights)
             return self.forward(x)
-        qh, fh, nk = self._qh, self._fh, self._nk
         w = self.weights
         phi = self._phi
         s = self.inv_scale
         x0, x1, x2, x3 = x[0] * s[0], x[1] * s[1], x[2] * s[2], x[3] * s[3]
         exp = math.exp
-        if fh == 0.0:                                     # classical gradient (q = 1, nneso-adrc)
-            g = error * qh
-            out = self.bias = self.bias + g
-            lo, hi = math.inf, -math.inf
-            for i, c0, c1, c2, c3 in self._cti:
-                wi = w[i] + g * phi[i]
-                if wi < lo:
-                    lo = wi
-                if wi > hi:
-                    hi = wi
-                d0 = x0 - c0
-                d1 = x1 - c1
-                d2 = x2 - c2
-                d3 = x3 - c3
-                p = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)
-                phi[i] = p
-                w[i] = wi
-                out += wi * p
-            self.w_lo, self.w_hi = lo, hi
-            return out
         expo, fl, neg, pfl = self._expo, self.weight_floor, self._neg, self._pfl
         nfl = -fl
         b = self.bias
