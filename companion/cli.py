@@ -7,7 +7,7 @@
                    [--signing-key HEX|@FILE]
     companion review LOG
     companion logs recover IN OUT
-    companion bench [--controller C] [--rate-hz R] [--config FILE] [--seconds S] [--json PATH]
+    companion bench [--controller frbfnn-adrc] [--rate-hz R] [--config FILE] [--seconds S] [--json PATH]
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
 died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took control, landed).
@@ -645,8 +645,8 @@ def _warn_headroom(cfg, seconds: float) -> None:
     from companion.benchmark import headroom_warning
     try:
         text = headroom_warning(cfg, seconds)
-    except OSError as exc:                   # no loopback socket: say so, fly anyway
-        text = f"companion: warning: headroom check not run ({exc})"
+    except Exception as exc:   # advisory only: say why, fly anyway (Flight reports a bad controller)
+        text = f"companion: warning: headroom check not run ({type(exc).__name__}: {exc})"
     if text:
         print(text, file=sys.stderr, flush=True)
 

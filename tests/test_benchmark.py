@@ -53,3 +53,12 @@ def test_fly_warns_at_start_only_when_the_headroom_is_under_2x(monkeypatch, caps
     monkeypatch.setattr(benchmark, "run_bench", lambda cfg, loop_s, control_steps: _result(450.0))
     cli._warn_headroom(cfg, 0.1)
     assert capsys.readouterr().err == ""
+
+
+def test_a_failing_headroom_check_warns_and_lets_fly_go_on(monkeypatch, capsys):
+    def broken(cfg, loop_s, control_steps):
+        raise ValueError("network.model_file: no such file")
+    monkeypatch.setattr(benchmark, "run_bench", broken)
+    cli._warn_headroom(load_config(None), 0.1)
+    assert capsys.readouterr().err.strip() == ("companion: warning: headroom check not run "
+                                               "(ValueError: network.model_file: no such file)")
