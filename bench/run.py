@@ -198,7 +198,7 @@ def main(argv=None) -> int:
         print(f"measuring {name}...", file=sys.stderr, flush=True)
         try:
             r[name] = parts[name](a.quick)
-        except (NotAvailable, RuntimeError, OSError, subprocess.SubprocessError, ValueError) as exc:
+        except Exception as exc:    # one part failing (a changed bench script, a flight) leaves the rest
             r[name] = None
             r["errors"][name] = f"{type(exc).__name__}: {exc}"
         print(f"  {name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
