@@ -183,6 +183,17 @@ def print_table(r: dict) -> None:
         print(f"n/a {k}: {why}")
 
 
+def _strict(v):
+    """NaN/inf -> None, so the file is strict JSON."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _strict(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_strict(x) for x in v]
+    return v
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short flights: the table in about a minute")
@@ -205,8 +216,7 @@ def main(argv=None) -> int:
     r["load_after"] = os.getloadavg()
     r["table"] = [dict(zip(("figure", "measured", "target", "ok"), t)) for t in rows(r)]
     print_table(r)
-    Path(a.json).write_text(json.dumps(r, indent=2, default=lambda o: None if o is math.nan else str(o)) + "\n",
-                            encoding="utf-8")
+    Path(a.json).write_text(json.dumps(_strict(r), indent=2, default=str) + "\n", encoding="utf-8")
     print(f"figures written to {a.json}")
     return 0
 
