@@ -11,8 +11,9 @@ Part 3 (--log-share): process CPU time (every thread: loop, link reader, log wri
 loopback ticks (companion/benchmark.py: real MAVLink datagrams in, setpoint out) with the flight
 log and without it; share = (with - without) / with.
 Part 4 (--realtime S): `companion fly` (realtime pacing) against `sitl-plant run --realtime` for
-S s of mission: period error |period - 1/rate| p99 and missed deadlines from its log and report,
-beside the empty-loop floor (the same MonotonicPacer, no work) measured just before.
+S s of mission: period error |period - 1/rate| p99 and missed deadlines (periods with no step,
+sum of round(period x rate) - 1) from its log's /timing, beside the empty-loop floor (the same
+MonotonicPacer, no work, the same two figures) measured just before.
 
     python bench/bench_loop.py [--steps 5000] [--rate-hz 1000] [--sitl] [--log-share] [--realtime 60]
 """
@@ -108,6 +109,12 @@ def _period_errors_us(periods_s, rate_hz: float) -> list[float]:
     return sorted(abs(p - nominal) * 1e6 for p in periods_s)
 
 
+def _skipped(periods_s, rate_hz: float) -> int:
+    """Deadlines with no step: sum over periods of round(period / nominal) - 1 (the same rule for
+    the empty loop and the flight)."""
+    return sum(max(0, round(p * rate_hz) - 1) for p in periods_s)
+
+
 def _p99(sorted_values):
     return sorted_values[int(0.99 * (len(sorted_values) - 1))] if sorted_values else math.nan
 
@@ -128,7 +135,7 @@ def pacer_floor(rate_hz: float = 1000.0, seconds: float = 10.0, spin_s: float | 
     periods = [(b - a) * 1e-9 for a, b in zip(woke, woke[1:])]
     err = _period_errors_us(periods, rate_hz)
     return {"period_error_p99_us": _p99(err), "period_error_median_us": statistics.median(err),
-            "missed": pacer.missed, "steps": n, "deadlines": n}
+            "missed": _skipped(periods, rate_hz), "pacer_missed": pacer.missed, "steps": n, "deadlines": n}
 
 
 def realtime_flight(seconds: float = 60.0, rate_hz: float = 1000.0, controller: str = "frbfnn-adrc",
@@ -160,14 +167,14 @@ def realtime_flight(seconds: float = 60.0, rate_hz: float = 1000.0, controller: 
         out = p.stdout + p.stderr
         m = re.search(r"^flight log: (.+\.mcap)$", p.stdout, re.M)
         missed = re.search(r"missed deadlines (\d+)", p.stdout)
-        res = {"exit": p.returncode, "missed": int(missed.group(1)) if missed else None,
+        res = {"exit": p.returncode, "missed_cli": int(missed.group(1)) if missed else None,
                "output": out.strip().splitlines()[-6:]}
         if m:
             t = open_log(m.group(1)).arrays("/timing", ["period_s"])
             periods = [v for v in t["period_s"][1:] if v > 0]
             err = _period_errors_us(periods, rate_hz)
             res.update(period_error_p99_us=_p99(err), period_error_median_us=statistics.median(err),
-                       steps=len(periods) + 1,
+                       steps=len(periods) + 1, missed=_skipped(periods, rate_hz),
                        deadlines=int(round((t["t"][-1] - t["t"][0]) * rate_hz)) + 1)
     return res
 
