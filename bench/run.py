@@ -82,9 +82,8 @@ _END = re.compile(r"^end: .*?; (\d+) steps, ([\d.]+) s vehicle time in ([\d.]+) 
 def sitl(quick: bool) -> dict:
     """`companion sitl` (scenario 3, lockstep 1 kHz, logging) as a process, timed whole."""
     with tempfile.TemporaryDirectory() as d:
-        cmd = [sys.executable, "-m", "companion", "sitl", "--scenario", "scenario3", "--log-dir", d]
-        if quick:
-            cmd += ["--duration", "10"]
+        args = ["sitl", "--scenario", "scenario3"] + (["--duration", "10"] if quick else [])
+        cmd = [sys.executable, "-m", "companion", *args, "--log-dir", d]
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=1800)
         wall = time.perf_counter() - t0
@@ -95,7 +94,7 @@ def sitl(quick: bool) -> dict:
                                + " | ".join((p.stdout + p.stderr).strip().splitlines()[-4:]))
         steps, vehicle_s = int(m.group(1)), float(m.group(2))
         size = Path(log.group(1)).stat().st_size
-    return {"command": " ".join(["companion"] + cmd[3:-2]), "process_wall_s": wall,
+    return {"command": " ".join(["companion", *args]), "process_wall_s": wall,
             "vehicle_s": vehicle_s, "steps": steps, "speed": vehicle_s / wall,
             "wall_us_per_step": wall / steps * 1e6, "loop_wall_s": float(m.group(3)),
             "step_median_us": float(m.group(4)), "step_p99_us": float(m.group(5)),
