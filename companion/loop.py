@@ -84,8 +84,9 @@ class MonotonicPacer:
 class RealtimeSampler:
     """Realtime pacing with a link: at each deadline, the newest sample (None if none is newer).
 
-    gil_switch_s: the interpreter's thread switch interval while it paces (sys.setswitchinterval,
-    process-wide; None leaves it). A loop thread waking from its sleep waits for the GIL until the
+    gil_switch_s: set as the interpreter's thread switch interval when it is built
+    (sys.setswitchinterval: process-wide, for the rest of the flying process; None leaves it as
+    it is). A loop thread waking from its sleep waits for the GIL until the
     thread holding it (the log writer, the link reader) is made to drop it, which takes up to
     that interval: CPython's default of 5 ms is five 1 kHz periods (docs/companion.md, "Realtime
     pacing")."""
