@@ -11,8 +11,7 @@ warns when the headroom is under 2x (docs/companion.md, "Headroom").
   CompanionLink; its reader thread parses them, and `FlightLoop.step` runs the mission, position
   and attitude control, sends the setpoint over UDP and logs to a real flight log (a temporary
   directory). Timed from the first datagram sent to the end of the step, paced at the configured
-  rate by the realtime pacer with the realtime thread switch interval (loop.gil_switch_s), so the
-  log writer and the reader thread share the CPU as in flight.
+  rate by the realtime pacer, so the log writer and the reader thread share the CPU as in flight.
 headroom = period / p99 loop step: how many times the slow steps (1 in 100) fit the period.
 """
 from __future__ import annotations
@@ -185,9 +184,6 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = Tru
     tmp = tempfile.TemporaryDirectory(prefix="companion-bench-") if log_dir is None else None
     writer = None
     out: list[float] = []
-    switch_s = sys.getswitchinterval()
-    if paced:       # as `companion fly` paces (RealtimeSampler's gil_switch_s)
-        sys.setswitchinterval(cfg.get("loop.gil_switch_s"))
     try:
         link.start()
         # udpout: the link sends first (its heartbeat), which tells the loopback where it listens
@@ -229,7 +225,6 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = Tru
             if k % 64 == 0:
                 ap.drain()
     finally:
-        sys.setswitchinterval(switch_s)
         if writer is not None:
             writer.close()
         link.close()

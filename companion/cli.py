@@ -346,8 +346,7 @@ class Flight:
             pacer = LockstepPacer(self.link, cfg.get("link.sample_timeout_s"))
         else:
             pacer = RealtimeSampler(self.link, MonotonicPacer(cfg.get("loop.rate_hz"),
-                                                              cfg.get("loop.spin_s")),
-                                    gil_switch_s=cfg.get("loop.gil_switch_s"))
+                                                              cfg.get("loop.spin_s")))
         seq = OffboardSequencer(self.link, loop, cfg)
         watchdog = threading.Thread(target=self._watch_plant, args=(loop,), daemon=True)
         writer.event(0.0, "INFO", f"companion start: controller {cfg.controller}, output "

@@ -231,7 +231,6 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "loop.spin_s": _between(0.0, 0.01),
     "loop.deadline_fraction": _gt0,
     "loop.headroom_check_s": _between(0.0, 10.0),
-    "loop.gil_switch_s": _between(1e-5, 0.1),
     "output.mode": _one_of(OUTPUT_MODES),
     "controller.name": _one_of(CONTROLLERS),
     "flight.mission": _one_of(MISSIONS),

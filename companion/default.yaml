@@ -30,7 +30,6 @@ loop:
   rate_hz: 1000.0                     # control rate; the plant's --rate-hz in SITL
   mode: lockstep                      # lockstep: one step per state sample | realtime: monotonic clock at rate_hz
   spin_s: 0.0001                      # realtime pacer: busy-wait the last 100 us before a deadline
-  gil_switch_s: 0.0002                # realtime: Python's thread switch interval (default 5 ms): how long the woken loop can wait for the GIL
   deadline_fraction: 1.0              # a step whose compute time exceeds this fraction of the period is a missed deadline
   headroom_check_s: 0.3               # `companion fly` (realtime): time the loop step this long at start, warn under 2x headroom; 0 = off
 

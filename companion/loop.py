@@ -12,7 +12,6 @@ after the mission and the autopilot's "landed", disarm.
 from __future__ import annotations
 
 import math
-import sys
 import threading
 import time
 
@@ -82,21 +81,12 @@ class MonotonicPacer:
 
 
 class RealtimeSampler:
-    """Realtime pacing with a link: at each deadline, the newest sample (None if none is newer).
-
-    gil_switch_s: set as the interpreter's thread switch interval when it is built
-    (sys.setswitchinterval: process-wide, for the rest of the flying process; None leaves it as
-    it is). A loop thread waking from its sleep waits for the GIL until the
-    thread holding it (the log writer, the link reader) is made to drop it, which takes up to
-    that interval: CPython's default of 5 ms is five 1 kHz periods (docs/companion.md, "Realtime
-    pacing")."""
+    """Realtime pacing with a link: at each deadline, the newest sample (None if none is newer)."""
     kind = "realtime"
 
-    def __init__(self, link, pacer: MonotonicPacer, gil_switch_s: float | None = None):
+    def __init__(self, link, pacer: MonotonicPacer):
         self.link = link
         self.pacer = pacer
-        if gil_switch_s is not None:
-            sys.setswitchinterval(gil_switch_s)
 
     @property
     def missed(self) -> int:

@@ -63,15 +63,3 @@ def test_a_failing_headroom_check_warns_and_lets_fly_go_on(monkeypatch, capsys):
     assert capsys.readouterr().err.strip() == ("companion: warning: headroom check not run "
                                                "(ValueError: network.model_file: no such file)")
 
-
-def test_realtime_sampler_sets_the_thread_switch_interval_only_when_given():
-    import sys
-    from companion.loop import MonotonicPacer, RealtimeSampler
-    before = sys.getswitchinterval()
-    try:
-        RealtimeSampler(None, MonotonicPacer(1000.0))
-        assert sys.getswitchinterval() == before
-        RealtimeSampler(None, MonotonicPacer(1000.0), gil_switch_s=0.0003)
-        assert abs(sys.getswitchinterval() - 0.0003) < 1e-9
-    finally:
-        sys.setswitchinterval(before)
