@@ -533,12 +533,28 @@ def fly_connected(cfg, scenario: str = "external", *, out=None, err=None, status
     link = make_link(cfg, cfg.get("link.connection"))
     try:
         link.start()
+        check_s = cfg.get("loop.headroom_check_s")
+        if check_s > 0 and cfg.get("loop.mode") == "realtime":
+            _warn_headroom(cfg, check_s, err_stream)
         return Flight(cfg, scenario, link, out=out, err=err, status_factory=status_factory,
                       autonomous=cfg.autonomous(sitl=False), journal=journal).fly()
     finally:
         link.close()
         if rotate_logs:
             _rotate_logs(cfg, err_stream)
+
+
+def _warn_headroom(cfg, seconds: float, err=None) -> None:
+    """Time this machine's loop step now, for `seconds`, at the configured rate and controller
+    (companion/benchmark.py); one warning line when the headroom is under 2x. Measured at start,
+    not stored: the figure depends on the config, the software and what else runs right now."""
+    from companion.benchmark import headroom_warning
+    try:
+        text = headroom_warning(cfg, seconds)
+    except Exception as exc:   # advisory only: say why, fly anyway (Flight reports a bad controller)
+        text = f"companion: warning: headroom check not run ({type(exc).__name__}: {exc})"
+    if text:
+        print(text, file=err if err is not None else sys.stderr, flush=True)
 
 
 def _rotate_logs(cfg, err) -> None:
