@@ -173,7 +173,7 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = Tru
     from companion.flightlog import FlightLogWriter, log_path, run_metadata
     from companion.link import CompanionLink
     from companion.loop import FlightLoop, MonotonicPacer
-    from companion.cli import make_mission
+    from companion.flight import make_mission
     rate = float(cfg.get("loop.rate_hz"))
     params = build_control_params(cfg)
     ap = LoopbackAutopilot()
