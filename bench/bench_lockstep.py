@@ -1,93 +1,210 @@
-"""Lockstep speed: fly a hover against `python -m sitl_plant run --lockstep` in a separate process
-and print simulated seconds per wall second (and the plant's own figure).
+"""Lockstep wire speed: the companion's own link against `python -m sitl_plant run --lockstep` in
+a separate process, and the floors it is measured against, between two processes over UDP on
+127.0.0.1 (blocking reads; --spin adds busy-polled ones):
 
-    python bench/bench_lockstep.py [--sim-s 10] [--attitude-us 1000 4000] [--rate-hz 1000]
+- `exchange(...)`: the companion's receive/parse/send path (CompanionLink.poll_sample, the
+  streams Flight requests, SET_ACTUATOR_CONTROL_TARGET back) with a trivial PD law in place of the
+  controller and no flight log, against the real plant (its physics included): us per exchange;
+- `pymavlink_floor()`: a bare pymavlink exchange of the same messages (one datagram of the tick's
+  state messages, parse_buffer, one setpoint back), no physics: us per round trip;
+- `udp_floor()`: raw UDP datagrams of the same sizes, no MAVLink: us per round trip.
 
---attitude-us sets ATTITUDE/LOCAL_POSITION_NED intervals: 1000 at 1 kHz = one exchange per physics tick.
+    python bench/bench_lockstep.py [--sim-s 5] [--rate-hz 1000] [--signing] [--n 5000] [--spin]
+
+Prints figures only (no assertions); every function returns its numbers (bench/run.py).
 """
+from __future__ import annotations
+
 import argparse
 import math
-import select
-import signal
+import os
+import socket
 import subprocess
 import sys
+import threading
 import time
+from pathlib import Path
 
-from sitl_plant.autopilot.mav import force_mavlink2, mavutil
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from companion.link import CompanionLink, ConnectionSpec, request_state_streams  # noqa: E402
+from companion.mav import mavlink  # noqa: E402
 
 HOVER = 26.8 * 9.8 / 480.0
 RP_MAX = 2 * 0.74 / math.sqrt(2) * 120.0
+SIGNING_KEY = bytes(range(32))
 
 
-def fly(sim_s: float, attitude_us: int, rate_hz: float) -> None:
-    conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=1, source_component=191)
-    force_mavlink2(conn)
-    port = conn.port.getsockname()[1]
-    proc = subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover", "--lockstep",
-                             "--rate-hz", str(rate_hz), "--connect", f"udpout:127.0.0.1:{port}",
-                             "--duration", "0"], stdout=subprocess.PIPE, text=True)
-    mav = conn.mav
-    lp = None
-    armed_at = None
-    phase = "intervals"
-    t_ms = 0
-    wall0 = sim0 = None
-    exchanges = 0
+def _pd(s):
+    """Hover at 2 m with a PD law (plain floats; stands in for the controller)."""
+    kp, kd = 2.28 * 36 / RP_MAX, 2.28 * 9.6 / RP_MAX
+    roll, pitch, yaw = s.euler
+    p, q, r = s.rates_frd
+    thrust = HOVER * (1 + (1.5 * (s.pos_ned[2] + 2.0) + 2.0 * s.vel_ned[2]) / 9.8) if s.armed else 0.0
+    return (-kp * roll - kd * p, -kp * pitch - kd * q, -yaw - r, min(max(thrust, 0.0), 1.0))
+
+
+def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
+             scenario: str = "hover") -> dict:
+    """Fly a hover through the companion's link against the plant; measure sim_s vehicle seconds
+    once hovering. -> {us_per_exchange, sim_s_per_wall_s, exchanges, plant: its exit line}."""
+    key = SIGNING_KEY if signing else None
+    link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0), signing_key=key)
+    port = link.conn.port.getsockname()[1]
+    link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
+    cmd = [sys.executable, "-m", "sitl_plant", "run", "--scenario", scenario, "--lockstep",
+           "--rate-hz", str(int(rate_hz)), "--connect", f"udpout:127.0.0.1:{port}",
+           "--parent-pid", str(os.getpid())]
+    if signing:
+        cmd += ["--signing-key", SIGNING_KEY.hex()]
+    plant = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = {}
     try:
+        link.start()
+        if not link.wait_heartbeat(20.0):
+            raise RuntimeError("no HEARTBEAT from the plant")
+        request_state_streams(link, rate_hz)
+
+        def sequence():    # OFFBOARD + arm from another thread (their ACKs come via poll_sample)
+            link.set_mode_offboard()
+            link.arm(True)
+        seq = None
+        last, wall0, t0, n = 0, None, None, 0
         while True:
-            select.select([conn.port], [], [], 0.5)
-            data = conn.recv()
-            if not data:
-                continue
-            for m in mav.parse_buffer(data) or ():
-                typ = m.get_type()
-                if typ == "HEARTBEAT" and phase == "intervals":
-                    for mid in (30, 32):
-                        mav.command_long_send(1, 1, 511, 0, mid, attitude_us, 0, 0, 0, 0, 0)
-                    phase = "stream"
-                elif typ == "LOCAL_POSITION_NED":
-                    lp = m
-                elif typ == "ATTITUDE" and phase != "intervals":
-                    t_ms = m.time_boot_ms
-                    thrust = 0.0
-                    if lp is not None and armed_at is not None:
-                        thrust = HOVER * (1 + (1.5 * (lp.z + 2.0) + 2.0 * lp.vz) / 9.8)
-                    kp, kd = 2.28 * 36 / RP_MAX, 2.28 * 9.6 / RP_MAX
-                    mav.set_actuator_control_target_send(t_ms * 1000, 0, 1, 1, [
-                        -kp * m.roll - kd * m.rollspeed, -kp * m.pitch - kd * m.pitchspeed,
-                        -m.yaw - m.yawspeed, min(max(thrust, 0.0), 1.0), 0, 0, 0, 0])
-                    exchanges += 1
-                    if phase == "stream" and t_ms >= 1000:
-                        mav.command_long_send(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0)
-                        mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-                        phase, armed_at = "fly", t_ms
-                    elif phase == "fly" and t_ms >= armed_at + 3000 and wall0 is None:
-                        wall0, sim0, exchanges = time.perf_counter(), t_ms, 0   # measure from here (hovering)
-                    elif wall0 is not None and t_ms >= sim0 + sim_s * 1000:
-                        wall = time.perf_counter() - wall0
-                        sim = (t_ms - sim0) / 1000
-                        print(f"attitude interval {attitude_us} us, rate {rate_hz:g} Hz: {sim:.1f} sim s in "
-                              f"{wall:.2f} wall s = {sim / wall:.2f} sim s/wall s, "
-                              f"{exchanges / wall:.0f} exchanges/s, {1e6 * wall / exchanges:.0f} us/exchange, "
-                              f"z = {lp.z:.2f} m")
-                        return
+            s = link.poll_sample(last, 2.0)
+            if s is None:
+                raise RuntimeError("lockstep stalled")
+            last = s.seq
+            roll, pitch, yaw, thrust = _pd(s)
+            link.send_actuator_controls(s.t_ms * 1000, roll, pitch, yaw, thrust)
+            n += 1
+            if seq is None and s.t_s >= 0.6:
+                seq = threading.Thread(target=sequence, daemon=True)
+                seq.start()
+            elif wall0 is None and s.armed and s.pos_ned[2] < -1.5 and s.t_s > 4.0:
+                wall0, t0, n = time.perf_counter(), s.t_s, 0     # hovering: measure from here
+            elif wall0 is not None and s.t_s - t0 >= sim_s:
+                wall = time.perf_counter() - wall0
+                out = {"us_per_exchange": 1e6 * wall / n, "sim_s_per_wall_s": (s.t_s - t0) / wall,
+                       "exchanges": n, "z_m": s.pos_ned[2]}
+                break
     finally:
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=10)
-        for line in out.splitlines():
-            if "speed" in line:
-                print("   plant:", line.replace("sitl-plant: ", ""))
-        conn.close()
+        link.close()
+        plant.terminate()
+        text, _ = plant.communicate(timeout=10)
+        out["plant"] = " ".join(line.replace("sitl-plant: ", "") for line in text.splitlines()
+                                if "speed" in line)
+    return out
+
+
+# ------------------------------------------------------------------ floors (two bare processes)
+def _tick_datagram(mav, t_ms: int) -> bytes:
+    """One tick as the plant sends it to the companion (one datagram, the closing message last)."""
+    msgs = (mav.local_position_ned_encode(t_ms, 1.0, 2.0, -2.0, 0.1, 0.2, 0.0),
+            mav.actuator_output_status_encode(t_ms * 1000, 15, [0.5, 0.5, 0.5, 0.5] + [0.0] * 28),
+            mav.attitude_quaternion_encode(t_ms, 1.0, 0.0, 0.0, 0.0, 0.01, 0.02, 0.03))
+    return b"".join(m.pack(mav) for m in msgs)
+
+
+def _recv(sock, spin: bool) -> bytes:
+    """The next datagram: blocking (the default; on this VM a blocked reader is woken sooner than
+    a spinning one gets the CPU back once the cores are shared) or busy-polled."""
+    if not spin:
+        return sock.recv(65535)
+    while True:
+        try:
+            return sock.recv(65535)
+        except BlockingIOError:
+            pass
+
+
+def _peer(kind: str, port: int, spin: bool) -> None:
+    """The far end of a floor: answers each datagram with one tick."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.setblocking(not spin)
+    dest = ("127.0.0.1", port)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    raw = _tick_datagram(mav, 1)
+    sock.sendto(b"hello", dest)
+    t_ms = 0
+    while True:
+        data = _recv(sock, spin)
+        if data == b"stop":
+            return
+        if kind == "udp":
+            sock.sendto(raw, dest)
+        else:
+            for m in mav.parse_buffer(data) or ():
+                t_ms = m.time_usec // 1000 + 1
+            sock.sendto(_tick_datagram(mav, t_ms), dest)
+
+
+def _floor(kind: str, n: int, spin: bool) -> float:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    peer = subprocess.Popen([sys.executable, __file__, "--_peer", kind, str(port), "spin" if spin else "block"])
+    try:
+        sock.settimeout(20.0)
+        _, addr = sock.recvfrom(100)
+        sock.settimeout(None)
+        sock.setblocking(not spin)
+        mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+        setpoint = mav.set_actuator_control_target_encode(0, 0, 1, 1, [0.0] * 8).pack(mav)
+        t0 = None
+        for i in range(n + 200):                       # the first 200 warm up
+            if i == 200:
+                t0 = time.perf_counter()
+            if kind == "udp":
+                sock.sendto(setpoint, addr)
+            else:
+                sock.sendto(mav.set_actuator_control_target_encode(i * 1000, 0, 1, 1, (
+                    0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0)).pack(mav), addr)
+            data = _recv(sock, spin)
+            if kind != "udp":
+                mav.parse_buffer(data)
+        us = (time.perf_counter() - t0) / n * 1e6
+        sock.sendto(b"stop", addr)
+    finally:
+        try:
+            peer.wait(5)
+        except subprocess.TimeoutExpired:
+            peer.kill()
+        sock.close()
+    return us
+
+
+def pymavlink_floor(n: int = 5000, spin: bool = False) -> float:
+    """us per round trip: one tick's state messages and one setpoint, each packed and parsed by
+    pymavlink (parse_buffer), two processes (blocking reads, or busy-polled with spin)."""
+    return _floor("mavlink", n, spin)
+
+
+def udp_floor(n: int = 5000, spin: bool = False) -> float:
+    """us per round trip of raw UDP datagrams of the same sizes, two processes."""
+    return _floor("udp", n, spin)
 
 
 def main() -> None:
+    if len(sys.argv) == 5 and sys.argv[1] == "--_peer":
+        return _peer(sys.argv[2], int(sys.argv[3]), sys.argv[4] == "spin")
     ap = argparse.ArgumentParser()
-    ap.add_argument("--sim-s", type=float, default=10.0)
-    ap.add_argument("--attitude-us", type=int, nargs="+", default=[1000, 4000])
+    ap.add_argument("--sim-s", type=float, default=5.0)
     ap.add_argument("--rate-hz", type=float, default=1000.0)
+    ap.add_argument("--signing", action="store_true", help="also measure with MAVLink 2 signing")
+    ap.add_argument("--n", type=int, default=5000, help="round trips per floor")
+    ap.add_argument("--spin", action="store_true", help="also measure the floors busy-polled")
     a = ap.parse_args()
-    for us in a.attitude_us:
-        fly(a.sim_s, us, a.rate_hz)
+    for spin in ((False, True) if a.spin else (False,)):
+        how = "busy-polled" if spin else "blocking"
+        print(f"raw UDP floor ({how}):   {udp_floor(a.n, spin):7.1f} us per round trip")
+        print(f"pymavlink floor ({how}): {pymavlink_floor(a.n, spin):7.1f} us per round trip")
+    for signed in ((False, True) if a.signing else (False,)):
+        r = exchange(a.sim_s, a.rate_hz, signing=signed)
+        print(f"lockstep exchange{' signed' if signed else ''}: {r['us_per_exchange']:7.1f} us per exchange, "
+              f"{r['sim_s_per_wall_s']:.2f} sim s/wall s ({r['exchanges']} exchanges, z = {r['z_m']:.2f} m)")
+        print(f"   plant: {r['plant']}")
 
 
 if __name__ == "__main__":

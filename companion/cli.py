@@ -291,18 +291,13 @@ class Flight:
                               f"within {self.connect_timeout_s} s")
 
     def _request_streams(self) -> None:
-        from companion.mav import mavlink
+        from companion.link import request_state_streams
         cfg = self.cfg
         rate = cfg.get("link.stream_rate_hz") or cfg.get("loop.rate_hz")
         to, n = cfg.get("link.command_timeout_s"), cfg.get("link.command_retries")
-        for mid, hz in ((mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, rate),
-                        (mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, rate),
-                        (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 10.0),
-                        (mavlink.MAVLINK_MSG_ID_ATTITUDE, rate)):
-            r = self.link.set_message_interval(mid, hz, to, n)
-            if r != mavlink.MAV_RESULT_ACCEPTED:
-                print(f"companion: warning: autopilot answered {r} to SET_MESSAGE_INTERVAL({mid})",
-                      file=sys.stderr)
+        for mid, r in request_state_streams(self.link, rate, to, n):
+            print(f"companion: warning: autopilot answered {r} to SET_MESSAGE_INTERVAL({mid})",
+                  file=sys.stderr)
 
     def fly(self) -> int:
         from companion.flightlog import FlightLogError

@@ -51,6 +51,21 @@ STATUSTEXT_LEVELS = {0: "FATAL", 1: "FATAL", 2: "FATAL", 3: "ERROR", 4: "WARNING
                      6: "INFO", 7: "DEBUG"}
 
 
+# poll_sample (lockstep): its claim on the socket lasts this long after each call (wall s); the
+# reader thread reads again once the loop stops calling
+POLL_CLAIM_S = 0.05
+
+
+def euler_from_quat(w: float, x: float, y: float, z: float) -> tuple:
+    """Unit quaternion [w, x, y, z] body -> NED -> ZYX Euler (roll, pitch, yaw) rad, as PX4's
+    matrix::Eulerf (pitch clamped to +-pi/2 at the gimbal-lock edge)."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
 class LinkError(Exception):
     """A link problem the user can act on (bad connection string, no autopilot, ...)."""
 
@@ -132,6 +147,37 @@ def open_connection(spec: ConnectionSpec, system_id: int, component_id: int,
     conn.mav.robust_parsing = True   # garbage becomes BAD_DATA, never an exception
     conn.signing_guard = signing.enable(conn.mav, signing_key) if signing_key is not None else None
     return conn
+
+
+# --------------------------------------------------------------------------- streams
+def state_streams(rate_hz: float) -> tuple:
+    """(message id, rate Hz) the companion asks the autopilot for, in this order (0 = the
+    autopilot's default, -1 = off). One state message per tick, ATTITUDE_QUATERNION (attitude and
+    body rates; it closes a sample), with position/velocity and the motor outputs at the same
+    rate; ATTITUDE and the streams the companion does not read switched off on this link."""
+    return ((mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, rate_hz),
+            (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, rate_hz),
+            (mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, rate_hz),
+            (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 10.0),
+            (mavlink.MAVLINK_MSG_ID_ATTITUDE, -1),
+            (mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, -1),
+            (mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, -1))
+
+
+def request_state_streams(link, rate_hz: float, timeout_s: float = 0.5, retries: int = 3) -> list:
+    """Ask for state_streams(rate_hz) (SET_MESSAGE_INTERVAL each); samples are closed by
+    ATTITUDE_QUATERNION once the autopilot accepted it at rate_hz, else (an autopilot without the
+    stream) by ATTITUDE. -> [(message id, MAV_RESULT)] of the requests that were not accepted."""
+    refused = []
+    for mid, hz in state_streams(rate_hz):
+        r = link.set_message_interval(mid, hz, timeout_s, retries)
+        if r != mavlink.MAV_RESULT_ACCEPTED:
+            refused.append((mid, r))
+        elif mid == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            link.sample_msg_id = mid
+    if link.sample_msg_id != mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+        link.set_message_interval(mavlink.MAVLINK_MSG_ID_ATTITUDE, rate_hz, timeout_s, retries)
+    return refused
 
 
 # --------------------------------------------------------------------------- state snapshot
@@ -243,7 +289,11 @@ class CompanionLink:
         # also an event. A handler exception counts as "handler_error".
         self.rejected = dict.fromkeys(REJECT_KINDS, 0)
         self.set_input_limits(input_limits)
-        self._att_t_ms = None          # time of the last accepted ATTITUDE (ms)
+        # the message that closes a state sample (one per autopilot tick): ATTITUDE, or
+        # ATTITUDE_QUATERNION (request_state_streams: one state message per tick carrying the
+        # quaternion and the rates; ATTITUDE switched off)
+        self.sample_msg_id = mavlink.MAVLINK_MSG_ID_ATTITUDE
+        self._att_t_ms = None          # time of the last accepted sample message (ms)
         self._att_candidate_ms = None  # an out-of-sequence time that the next sample may confirm
         self._dispatch = {
             mavlink.MAVLINK_MSG_ID_ATTITUDE: self._on_attitude,
@@ -255,6 +305,19 @@ class CompanionLink:
             mavlink.MAVLINK_MSG_ID_STATUSTEXT: self._on_statustext,
             mavlink.MAVLINK_MSG_ID_COMMAND_ACK: self._on_command_ack,
         }
+        # socket reading (the reader thread, or the lockstep loop itself: poll_sample)
+        conn = self.conn
+        self._fd = conn.fd if getattr(conn, "fd", None) is not None else None
+        self._mav = conn.mav
+        self._parse = conn.mav.parse_buffer   # after signing.enable (it wraps parse_buffer)
+        self._datagrams = self.spec.kind in ("udpin", "udpout")
+        # udpin: pymavlink's recv() makes every sender a destination of our setpoints; we read the
+        # socket ourselves and learn only addresses that sent a message from the autopilot
+        server = self.spec.kind == "udpin" and getattr(conn, "udp_server", False)
+        self._server_port = conn.port if server else None
+        self._clients = conn.clients if server else None
+        self._rx_lock = threading.Lock()      # held by whichever thread is reading the socket
+        self._caller_reads_until_ns = 0       # poll_sample's claim on the socket (monotonic ns)
         # MAVLink 2 signing: rejections counted by kind as counters["signing_rejected_<kind>"]
         self.signing = self.conn.signing_guard
         if self.signing is not None:
@@ -288,84 +351,96 @@ class CompanionLink:
 
     # ----------------------------------------------------------------- reading
     def _reader(self) -> None:
-        conn = self.conn
-        fd = conn.fd if getattr(conn, "fd", None) is not None else None
-        mav = conn.mav
-        parse = mav.parse_buffer
-        datagrams = self.spec.kind in ("udpin", "udpout")
-        # udpin: pymavlink's recv() makes every sender a destination of our setpoints; we read the
-        # socket ourselves and learn only addresses that sent a message from the autopilot
-        server = self.spec.kind == "udpin" and getattr(conn, "udp_server", False)
-        port = conn.port if server else None
-        clients = conn.clients if server else None
+        fd = self._fd
+        while not self._stop.is_set():
+            # the lockstep loop reads the socket itself (poll_sample): stay out of its way while
+            # it keeps doing so, take over again once it stops (then, or between flights)
+            left_ns = self._caller_reads_until_ns - time.monotonic_ns()
+            if left_ns > 0:
+                self._stop.wait(left_ns * 1e-9)
+                continue
+            with self._rx_lock:
+                if self._caller_reads_until_ns > time.monotonic_ns():
+                    continue
+                if fd is not None:
+                    try:
+                        ready, _, _ = select.select([fd], [], [], 0.05)
+                    except (OSError, ValueError):
+                        return
+                    if not ready:
+                        continue
+                if self._drain() is None:
+                    return
+            if fd is None:
+                time.sleep(0.0005)
+
+    def _drain(self):
+        """Read every datagram that is ready (non-blocking) and dispatch its messages, in the
+        calling thread (the reader thread, or the lockstep loop in poll_sample: never both, the
+        caller holds _rx_lock). -> number of datagrams read, None once the link is closed."""
+        conn, mav, parse = self.conn, self._mav, self._parse
+        port, clients = self._server_port, self._clients
+        datagrams = self._datagrams
         dispatch = self._dispatch
         counters = self.counters
         target_sys, target_comp = self.target_system, self.target_component
-        while not self._stop.is_set():
-            if fd is not None:
-                try:
-                    ready, _, _ = select.select([fd], [], [], 0.05)
-                except (OSError, ValueError):
-                    return
-                if not ready:
-                    continue
-            got = False
-            while True:  # drain every datagram that is ready, then go back to select
-                addr = None
-                try:
-                    if port is not None:
-                        try:
-                            data, addr = port.recvfrom(65535)
-                        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-                            data = b""
-                    else:
-                        data = conn.recv(4096)
-                except OSError:
-                    if self._stop.is_set():
-                        return
-                    data = b""
-                if not data:
-                    break
-                try:
-                    msgs = parse(data)
-                except Exception as exc:   # robust_parsing should make this impossible
-                    counters["bad_data"] += 1
-                    self._handler_error("parser", exc)
-                    msgs = None
-                if datagrams and mav.buf_len():
-                    # a MAVLink packet never spans UDP datagrams: a partial one left over is
-                    # garbage and must not swallow the next datagram's packets
-                    counters["bad_data"] += 1
-                    mav.buf = bytearray()
-                    mav.buf_index = 0
-                    mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-                if not msgs:
-                    continue
-                for m in msgs:
-                    mid = m.get_msgId()
-                    if mid < 0:
-                        counters["bad_data"] += 1
-                        continue
-                    counters["rx"] += 1
-                    handler = dispatch.get(mid)
-                    if handler is None:
-                        continue
-                    if m.get_srcSystem() != target_sys or m.get_srcComponent() != target_comp:
-                        counters["ignored_source"] += 1
-                        continue
-                    if not got:   # first message of this batch: the link is alive
-                        got = True
-                        self._last_rx_ns = time.monotonic_ns()
+        got = False
+        n = 0
+        while True:  # drain every datagram that is ready
+            addr = None
+            try:
+                if port is not None:
                     try:
-                        accepted = handler(m) is not False
-                    except Exception as exc:   # never let one message end the reader
-                        accepted = False
-                        self._handler_error(m.get_type(), exc)
-                    if accepted and addr is not None and addr not in clients:
-                        clients.add(addr)     # a sender of valid autopilot messages: a peer
-                        conn.clients_last_alive[addr] = time.time()
-            if fd is None:
-                time.sleep(0.0005)
+                        data, addr = port.recvfrom(65535)
+                    except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                        data = b""
+                else:
+                    data = conn.recv(4096)
+            except OSError:
+                if self._stop.is_set():
+                    return None
+                data = b""
+            if not data:
+                return n
+            n += 1
+            try:
+                msgs = parse(data)
+            except Exception as exc:   # robust_parsing should make this impossible
+                counters["bad_data"] += 1
+                self._handler_error("parser", exc)
+                msgs = None
+            if datagrams and mav.buf_len():
+                # a MAVLink packet never spans UDP datagrams: a partial one left over is
+                # garbage and must not swallow the next datagram's packets
+                counters["bad_data"] += 1
+                mav.buf = bytearray()
+                mav.buf_index = 0
+                mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+            if not msgs:
+                continue
+            for m in msgs:
+                mid = m.get_msgId()
+                if mid < 0:
+                    counters["bad_data"] += 1
+                    continue
+                counters["rx"] += 1
+                handler = dispatch.get(mid)
+                if handler is None:
+                    continue
+                if m.get_srcSystem() != target_sys or m.get_srcComponent() != target_comp:
+                    counters["ignored_source"] += 1
+                    continue
+                if not got:   # first message of this batch: the link is alive
+                    got = True
+                    self._last_rx_ns = time.monotonic_ns()
+                try:
+                    accepted = handler(m) is not False
+                except Exception as exc:   # never let one message end the reader
+                    accepted = False
+                    self._handler_error(m.get_type(), exc)
+                if accepted and addr is not None and addr not in clients:
+                    clients.add(addr)     # a sender of valid autopilot messages: a peer
+                    conn.clients_last_alive[addr] = time.time()
 
     # ----------------------------------------------------------------- inbound validation
     def set_input_limits(self, limits: dict | None) -> None:
@@ -398,6 +473,8 @@ class CompanionLink:
         return ", ".join(parts) if parts else "none"
 
     def _on_attitude(self, m) -> None:
+        if self.sample_msg_id != mavlink.MAVLINK_MSG_ID_ATTITUDE:
+            return None          # not our sample message (ATTITUDE_QUATERNION closes samples)
         roll, pitch, yaw = m.roll, m.pitch, m.yaw
         p, q, r = m.rollspeed, m.pitchspeed, m.yawspeed
         a, w = self.max_angle, self.max_rate
@@ -407,6 +484,15 @@ class CompanionLink:
         if not (-w <= p <= w and -w <= q <= w and -w <= r <= w):
             return self._reject("attitude_value", f"rates {p!r}, {q!r}, {r!r} rad/s")
         t_ms = m.time_boot_ms
+        if self._quat is not None and self._quat_t_ms == t_ms:
+            quat = self._quat
+        else:
+            quat = quat_from_euler(roll, pitch, yaw)
+        return self._close_sample(t_ms, (roll, pitch, yaw), (p, q, r), quat, "ATTITUDE")
+
+    def _close_sample(self, t_ms: int, euler, rates, quat, name: str):
+        """Publish one state sample at vehicle time t_ms (the sample message's own stamp) after
+        the time check; the latest position, motors and status go with it."""
         last = self._att_t_ms
         if last is not None and not 0 < t_ms - last <= self.max_jump_ms:
             # backwards, repeated or a jump: refused, unless the next sample confirms the new
@@ -415,17 +501,13 @@ class CompanionLink:
             if cand is None or not 0 < t_ms - cand <= self.max_jump_ms:
                 self._att_candidate_ms = t_ms
                 return self._reject("attitude_time", f"time_boot_ms {t_ms} after {last}")
-            self._event("WARNING", f"link: ATTITUDE time base moved from {last} ms to {t_ms} ms")
+            self._event("WARNING", f"link: {name} time base moved from {last} ms to {t_ms} ms")
         self._att_t_ms = t_ms
         self._att_candidate_ms = None
         self._t_s = t_s = t_ms * 1e-3
-        if self._quat is not None and self._quat_t_ms == t_ms:
-            quat = self._quat
-        else:
-            quat = quat_from_euler(roll, pitch, yaw)
         sample = StateSample(
-            seq=self._seq + 1, t_ms=t_ms, t_s=t_s, euler=(roll, pitch, yaw),
-            rates_frd=(p, q, r), quat_wxyz=quat, pos_ned=self._pos,
+            seq=self._seq + 1, t_ms=t_ms, t_s=t_s, euler=euler,
+            rates_frd=rates, quat_wxyz=quat, pos_ned=self._pos,
             vel_ned=self._vel, pos_t_s=self._pos_t_s, motors=self._motors,
             motors_t_s=self._motors_t_s, armed=self._armed,
             main_mode=self._main_mode, sub_mode=self._sub_mode, system_status=self._system_status,
@@ -435,14 +517,25 @@ class CompanionLink:
             self._latest = sample
             self.counters["samples"] += 1
             self._cond.notify_all()
+        return None
 
     def _on_attitude_quaternion(self, m) -> None:
         q1, q2, q3, q4 = m.q1, m.q2, m.q3, m.q4
         n2 = q1 * q1 + q2 * q2 + q3 * q3 + q4 * q4
         if not 0.98 <= n2 <= 1.02:      # |q| within 1 %; NaN/inf fail the test
             return self._reject("quaternion", f"|q|^2 = {n2!r}")
-        self._quat = (q1, q2, q3, q4)
-        self._quat_t_ms = m.time_boot_ms
+        if self.sample_msg_id != mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            self._quat = (q1, q2, q3, q4)       # goes with the ATTITUDE of the same tick
+            self._quat_t_ms = m.time_boot_ms
+            return None
+        p, q, r = m.rollspeed, m.pitchspeed, m.yawspeed
+        w = self.max_rate
+        if not (-w <= p <= w and -w <= q <= w and -w <= r <= w):
+            return self._reject("attitude_value", f"rates {p!r}, {q!r}, {r!r} rad/s")
+        k = 1.0 / math.sqrt(n2)
+        quat = (q1 * k, q2 * k, q3 * k, q4 * k)
+        return self._close_sample(m.time_boot_ms, euler_from_quat(*quat), (p, q, r), quat,
+                                  "ATTITUDE_QUATERNION")
 
     def _on_local_position(self, m) -> None:
         x, y, z, vx, vy, vz = m.x, m.y, m.z, m.vx, m.vy, m.vz
@@ -548,6 +641,44 @@ class CompanionLink:
             latest = self._latest
             return latest if latest is not None and latest.seq > after_seq else None
 
+    def poll_sample(self, after_seq: int, timeout_s: float,
+                    claim_s: float = POLL_CLAIM_S) -> StateSample | None:
+        """Lockstep: read the socket in the calling thread (select(), then non-blocking reads)
+        until a sample newer than `after_seq` arrives; None after timeout_s (wall s) or on close.
+        No thread hand-over: the reader thread's condition-variable wake-up and GIL hand-off cost
+        more than the whole wire (bench/bench_lockstep.py). While calls keep coming (each claims
+        the socket for claim_s) the reader thread stays parked; every message is dispatched and
+        validated exactly as the reader thread does (COMMAND_ACKs included)."""
+        latest = self._latest
+        if latest is not None and latest.seq > after_seq:
+            return latest
+        clock = time.monotonic_ns
+        now = clock()
+        end = now + int(timeout_s * 1e9)
+        claim_ns = int(claim_s * 1e9)
+        fd, stop = self._fd, self._stop
+        self._caller_reads_until_ns = now + claim_ns
+        with self._rx_lock:
+            while not stop.is_set():
+                if self._drain() is None:
+                    return None
+                latest = self._latest
+                if latest is not None and latest.seq > after_seq:
+                    return latest
+                now = clock()
+                if now >= end:
+                    return None
+                self._caller_reads_until_ns = now + claim_ns
+                wait_s = min(end - now, claim_ns // 2) * 1e-9
+                if fd is None:
+                    time.sleep(min(wait_s, 0.0005))
+                    continue
+                try:
+                    select.select([fd], [], [], wait_s)
+                except (OSError, ValueError):
+                    return None
+        return None
+
     def wait_heartbeat(self, timeout_s: float) -> bool:
         """Wait for the autopilot's first HEARTBEAT; True if one arrived."""
         return self._heartbeat_seen.wait(timeout_s)
@@ -634,8 +765,9 @@ class CompanionLink:
 
     def set_message_interval(self, msg_id: int, rate_hz: float, timeout_s: float = 0.5,
                              retries: int = 3) -> int:
-        """MAV_CMD_SET_MESSAGE_INTERVAL (511): stream msg_id at rate_hz (0 → autopilot default)."""
-        interval_us = 0.0 if rate_hz == 0 else 1e6 / rate_hz
+        """MAV_CMD_SET_MESSAGE_INTERVAL (511): stream msg_id at rate_hz (0 → autopilot default,
+        < 0 → off)."""
+        interval_us = 0.0 if rate_hz == 0 else -1.0 if rate_hz < 0 else 1e6 / rate_hz
         return self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us),
                                  timeout_s, retries)
 

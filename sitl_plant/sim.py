@@ -8,7 +8,8 @@ recv_match), keeps handling commands while waiting, and after lockstep_timeout_s
 without an answer reports it (STATUSTEXT) and runs free at real-time pace until setpoints return.
 Lockstep waits only at ticks that closed a sample: with ATTITUDE at 250 Hz and rate_hz 1000 the
 physics makes 4 steps per exchange (set ATTITUDE's interval to the tick for a 1:1 lockstep).
-With the ATTITUDE stream switched off there is no sample to wait on: lockstep paces in real time.
+With ATTITUDE switched off, ATTITUDE_QUATERNION closes samples (the companion's choice: one
+state message per tick); with both off there is no sample to wait on: lockstep paces in real time.
 Realtime: ticks paced by the wall clock, the latest setpoint is used.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ import select
 import time
 from dataclasses import dataclass
 
-from .autopilot.endpoint import ATTITUDE, MavlinkEndpoint
+from .autopilot.endpoint import MavlinkEndpoint
 from .autopilot.flight_controller import SEV_INFO, SEV_WARNING, FlightController
 
 MAX_REALTIME_LAG_S = 0.5   # realtime pacing: if this far behind the wall clock, stop trying to catch up
@@ -78,6 +79,8 @@ class SimLoop:
         """Lockstep: block (handling all traffic) until a setpoint stamped >= t ms. False on timeout."""
         ep = self.ep
         t_ms = int(round(t * 1000.0))
+        if ep.latest_setpoint_ms >= t_ms:
+            return True
         start = self.clock()
         while not self.stop_requested:
             if ep.latest_setpoint_ms >= t_ms:
@@ -110,7 +113,7 @@ class SimLoop:
             if self.lockstep and self.free_running and ep.counters["setpoints_received"] > resume_mark:
                 self.free_running = False
                 ep.statustext(SEV_INFO, "lockstep: setpoints back, lockstep resumed")
-            if not self.free_running and ep.intervals[ATTITUDE] is not None:
+            if not self.free_running and ep.closing_stream() is not None:
                 if closed:
                     stats.exchanges += 1
                     if not self._wait_for_setpoint(t):
@@ -120,7 +123,7 @@ class SimLoop:
                         pace_wall0, pace_t0 = self.clock(), t
                         ep.statustext(SEV_WARNING, f"lockstep: no setpoint {self.lockstep_timeout_s:g} s, free-running")
             else:
-                # real-time pacing (realtime mode, lockstep that lost its partner, or ATTITUDE off)
+                # real-time pacing (realtime mode, lockstep that lost its partner, or no sample stream)
                 while not self.stop_requested:
                     lag = (pace_wall0 + (t - pace_t0)) - self.clock()
                     if lag <= 0.0:
@@ -141,6 +144,7 @@ class SimLoop:
                 next_report += report_period_s
                 stats.wall_s, stats.sim_s = self.clock() - wall0, v.t
                 report(stats)
+        ep.flush()
         stats.wall_s = self.clock() - wall0
         stats.sim_s = v.t
         return stats

@@ -245,3 +245,39 @@ def test_sys_status_prearm_bit_follows_the_arming_checks(link):
     assert s.onboard_control_sensors_present & prearm
     assert not s.onboard_control_sensors_health & prearm
     assert link.fc.request_arm(True, False, False)[0] != modes.RESULT_ACCEPTED
+
+
+def test_a_tick_leaves_in_one_datagram_closed_by_attitude():
+    lk = Link()
+    assert lk.tick(0.25) is True                  # everything is due at the first tick
+    datagrams = []
+    while select.select([lk.gcs.port], [], [], 0.2)[0]:
+        datagrams.append(lk.gcs.recv())
+    assert len(datagrams) == 1                    # one sendto per tick, not one per message
+    msgs = lk.gcs.mav.parse_buffer(datagrams[0])
+    types = [m.get_type() for m in msgs]
+    assert len(types) == 10 and types[-1] == "ATTITUDE" and types[-2] == "ATTITUDE_QUATERNION"
+
+
+def test_command_answers_leave_at_the_end_of_poll(link):
+    # not held back until the next tick's datagram: nothing else is sent in between
+    link.gcs.mav.command_long_send(1, 1, 511, 0, 32, 2000, 0, 0, 0, 0, 0)
+    select.select([link.ep.conn.port], [], [], 0.5)
+    link.ep.poll(link.t)
+    acks = [m for m in link.recv_all(0.2) if m.get_type() == "COMMAND_ACK"]
+    assert [a.result for a in acks] == [mavlink.MAV_RESULT_ACCEPTED]
+
+
+def test_with_attitude_off_attitude_quaternion_closes_the_tick(link):
+    ok = mavlink.MAV_RESULT_ACCEPTED
+    assert link.command(511, 30, -1) == ok
+    assert link.ep.closing_stream() == 31
+    assert link.command(511, 31, 4000) == ok          # every 4th tick at 1 kHz
+    closed = [k for k in range(1, 14) if link.tick(k / 1000.0)]
+    assert closed == [1, 4, 8, 12]                    # due since the command (t = 0), then every 4 ms
+    msgs = link.recv_all()
+    state = [m for m in msgs if m.get_type() in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED")]
+    assert state[-1].get_type() == "ATTITUDE_QUATERNION" and state[-1].time_boot_ms == 12
+    assert link.command(511, 31, -1) == ok
+    assert link.ep.closing_stream() is None           # nothing to wait on: lockstep paces in real time
+    assert link.tick(0.016) is False

@@ -245,3 +245,68 @@ def test_garbage_datagrams_never_stop_the_reader(garbage):
     finally:
         ap.close()
         link.close()
+
+
+# ----------------------------------------------------------------- one state message per tick
+def test_attitude_quaternion_closes_samples_when_chosen(pair):
+    link, ap = pair
+    link.sample_msg_id = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+    ap.send(ap.mav.local_position_ned_encode(1234, 1.0, 2.0, -3.0, 0.1, 0.2, -0.3))
+    ap.send(ap.mav.attitude_encode(1234, 0.1, -0.2, 0.3, 0.01, 0.02, 0.03))   # not the sample message
+    assert link.wait_sample(0, 0.1) is None
+    q = quat_from_euler(0.1, -0.2, 0.3)
+    ap.send(ap.mav.attitude_quaternion_encode(1235, *[c * 1.001 for c in q], 0.04, 0.05, 0.06))
+    s = link.wait_sample(0, 2.0)
+    assert s is not None and s.seq == 1 and s.t_ms == 1235
+    assert s.quat_wxyz == pytest.approx(q, abs=1e-6)                    # normalised
+    assert math.fsum(c * c for c in s.quat_wxyz) == pytest.approx(1.0, abs=1e-12)
+    assert s.euler == pytest.approx((0.1, -0.2, 0.3), abs=1e-6)         # roll, pitch, yaw from q
+    assert s.rates_frd == pytest.approx((0.04, 0.05, 0.06))
+    assert s.pos_ned == pytest.approx((1.0, 2.0, -3.0))
+    # the same validation as ATTITUDE: a bad rate, a time going backwards
+    ap.send(ap.mav.attitude_quaternion_encode(1236, *q, 0.0, 99.0, 0.0))
+    ap.send(ap.mav.attitude_quaternion_encode(1200, *q, 0.0, 0.0, 0.0))
+    assert link.wait_sample(1, 0.2) is None
+    assert link.rejected["attitude_value"] == 1 and link.rejected["attitude_time"] == 1
+
+
+def test_poll_sample_reads_in_the_callers_thread_and_still_routes_acks(pair):
+    import threading
+    link, ap = pair
+    result = {}
+    t = threading.Thread(target=lambda: result.setdefault("r", link.arm(True, timeout_s=2.0, retries=0)))
+    t.start()
+    cmd = ap.receive("COMMAND_LONG")
+    ap.send(ap.mav.command_ack_encode(cmd.command, mavlink.MAV_RESULT_ACCEPTED))
+    ap.send(ap.mav.attitude_encode(10, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    s = link.poll_sample(0, 2.0)
+    assert s is not None and s.t_ms == 10
+    t.join(2.0)
+    assert result["r"] == mavlink.MAV_RESULT_ACCEPTED
+    assert link._caller_reads_until_ns > time.monotonic_ns()   # the reader thread stays parked
+    ap.send(ap.mav.attitude_encode(11, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert link.poll_sample(1, 2.0).t_ms == 11
+    assert link.poll_sample(2, 0.05) is None                  # timeout: no newer sample
+    time.sleep(0.1)                                           # the claim lapses: the thread reads again
+    ap.send(ap.mav.attitude_encode(12, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert link.wait_sample(2, 2.0).t_ms == 12
+
+
+def test_request_state_streams_switches_to_attitude_quaternion(pair):
+    import threading
+    from companion.link import request_state_streams, state_streams
+    link, ap = pair
+    done = {}
+    t = threading.Thread(target=lambda: done.setdefault("refused", request_state_streams(link, 500.0)))
+    t.start()
+    asked = []
+    for _ in state_streams(500.0):
+        cmd = ap.receive("COMMAND_LONG")
+        asked.append((int(cmd.param1), cmd.param2))
+        refuse = int(cmd.param1) == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+        ap.send(ap.mav.command_ack_encode(cmd.command, mavlink.MAV_RESULT_UNSUPPORTED if refuse
+                                          else mavlink.MAV_RESULT_ACCEPTED))
+    t.join(5.0)
+    assert asked[0] == (31, 2000.0) and (30, -1.0) in asked and (32, 2000.0) in asked
+    assert done["refused"] == [(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, mavlink.MAV_RESULT_UNSUPPORTED)]
+    assert link.sample_msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION

@@ -3,7 +3,9 @@ command handling (each COMMAND_LONG answered by COMMAND_ACK), offboard setpoints
 TIMESYNC, and counters of bad input. No clock of its own: the sim loop passes simulated time t.
 
 Tick contract (docs/architecture.md): every message due at t carries time_boot_ms = round(t*1000)
-(time_usec = round(t*1e6)); ATTITUDE is sent LAST in a tick and so closes a state sample.
+(time_usec = round(t*1e6)); ATTITUDE is sent LAST in a tick and so closes a state sample (with
+ATTITUDE switched off, ATTITUDE_QUATERNION, sent last of the rest, closes it). A tick's messages
+leave in one datagram.
 """
 from __future__ import annotations
 
@@ -20,11 +22,12 @@ HEARTBEAT, SYS_STATUS, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED = 0, 1,
 ATTITUDE_TARGET, HIGHRES_IMU, AUTOPILOT_VERSION, HOME_POSITION = 83, 105, 148, 242
 EXTENDED_SYS_STATE, ACTUATOR_OUTPUT_STATUS = 245, 375
 
-# default stream intervals, s (docs/architecture.md); order = send order, ATTITUDE last
+# default stream intervals, s (docs/architecture.md); order = send order: ATTITUDE_QUATERNION,
+# then ATTITUDE last (the sample-closing messages)
 DEFAULT_INTERVALS_S = {
     HEARTBEAT: 1.0, SYS_STATUS: 1.0, EXTENDED_SYS_STATE: 1.0, HOME_POSITION: 2.0,
-    HIGHRES_IMU: 0.02, LOCAL_POSITION_NED: 1.0 / 30.0, ATTITUDE_QUATERNION: 0.02,
-    ACTUATOR_OUTPUT_STATUS: 0.1, ATTITUDE_TARGET: 0.1, ATTITUDE: 0.02,
+    HIGHRES_IMU: 0.02, LOCAL_POSITION_NED: 1.0 / 30.0, ACTUATOR_OUTPUT_STATUS: 0.1,
+    ATTITUDE_TARGET: 0.1, ATTITUDE_QUATERNION: 0.02, ATTITUDE: 0.02,
 }
 REQUESTABLE = set(DEFAULT_INTERVALS_S) | {AUTOPILOT_VERSION}
 
@@ -36,8 +39,37 @@ FAILURE_TYPE_TO_FAULT = {0: ("clear", None), 1: ("off", None), 2: ("stuck", None
 HOME_LAT_E7, HOME_LON_E7, HOME_ALT_MM = 473977420, 85455940, 488000   # PX4 SITL default home
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
+# one tick's messages leave in one write (one UDP datagram, as PX4 fills its UDP buffer); a
+# write is flushed early before it would grow past this (below a 1500-byte Ethernet MTU)
+MAX_DATAGRAM_BYTES = 1400
 COUNTER_NAMES = ("bad_data", "wrong_target", "setpoints_rejected", "setpoints_clamped", "setpoints_received",
                  "commands_received", "commands_unsupported", "link_errors", "lockstep_timeouts")
+
+
+class PacketBatch:
+    """pymavlink's MAVLink.file for the endpoint: packets are collected (already signed, each
+    whole) and handed to the link in one write by flush(), one UDP datagram instead of one per
+    message (each sendto wakes the receiver: the costliest part of a tick, docs/mavlink.md)."""
+
+    def __init__(self, conn, max_bytes: int = MAX_DATAGRAM_BYTES):
+        self.conn = conn
+        self.max_bytes = int(max_bytes)
+        self._parts: list = []
+        self._len = 0
+
+    def write(self, buf) -> None:
+        if self._len and self._len + len(buf) > self.max_bytes:
+            self.flush()
+        self._parts.append(buf)
+        self._len += len(buf)
+
+    def flush(self) -> None:
+        if not self._parts:
+            return
+        data = self._parts[0] if len(self._parts) == 1 else b"".join(self._parts)
+        self._parts.clear()
+        self._len = 0
+        self.conn.write(data)
 
 
 class MavlinkEndpoint:
@@ -45,6 +77,9 @@ class MavlinkEndpoint:
                  home_ned=(0.0, 0.0, 0.0)):
         self.conn = conn
         self.mav = conn.mav
+        # everything sent goes through one batch, flushed at the end of each emit() and poll()
+        self.batch = PacketBatch(conn)
+        self.mav.file = self.batch
         self.fc = fc
         self.inject_fault = inject_fault          # callable(motor 1..4, kind, magnitude) or None
         self.tick_s = float(tick_s)
@@ -93,7 +128,12 @@ class MavlinkEndpoint:
             if self._datagram_link and self.mav.buf_len() > 0:
                 self._bad_input("bad_data", "link: truncated packet dropped")
                 self._reset_parser()
+        self.batch.flush()     # answers (COMMAND_ACK, PARAM_VALUE, ...) leave now
         return n
+
+    def flush(self) -> None:
+        """Send whatever is queued (statustexts sent between ticks, before closing the link)."""
+        self.batch.flush()
 
     def _reset_parser(self) -> None:
         mav = self.mav
@@ -290,22 +330,35 @@ class MavlinkEndpoint:
     def statustext(self, severity: int, text: str) -> None:
         self.mav.statustext_send(severity, text.encode("ascii", "replace")[:50])
 
+    def closing_stream(self):
+        """The message that closes a state sample: ATTITUDE while it streams, else
+        ATTITUDE_QUATERNION while that does, else None (nothing to wait on in lockstep)."""
+        if self.intervals[ATTITUDE] is not None:
+            return ATTITUDE
+        if self.intervals[ATTITUDE_QUATERNION] is not None:
+            return ATTITUDE_QUATERNION
+        return None
+
     def emit(self, t: float, meas, landed: bool) -> bool:
-        """Send every stream due at simulated time t (ATTITUDE last). -> True if ATTITUDE was sent."""
+        """Send every stream due at simulated time t (ATTITUDE last), in one datagram.
+        -> True if the tick closed a state sample (closing_stream() was sent)."""
         self.t, self.meas, self.landed = t, meas, landed
         while self.fc.events:
             self.statustext(*self.fc.events.pop(0))
         eps = 1e-9
-        sent_attitude = False
+        closer = self.closing_stream()
+        closed = False
+        next_due = self.next_due
         for msg_id, interval in self.intervals.items():
-            if interval is None or self.next_due[msg_id] > t + eps:
+            if interval is None or next_due[msg_id] > t + eps:
                 continue
             self._send(msg_id, t)
-            nd = self.next_due[msg_id] + interval
-            self.next_due[msg_id] = nd if nd > t + eps else t + interval
-            if msg_id == ATTITUDE:
-                sent_attitude = True
-        return sent_attitude
+            nd = next_due[msg_id] + interval
+            next_due[msg_id] = nd if nd > t + eps else t + interval
+            if msg_id == closer:
+                closed = True
+        self.batch.flush()     # the whole tick in one datagram, its closing message last
+        return closed
 
     def _send(self, msg_id: int, t: float) -> None:
         mav, fc, m = self.mav, self.fc, self.meas
