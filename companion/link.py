@@ -21,6 +21,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from companion import signing
+from companion.datagram import DatagramParser
 from companion.mav import mavlink, mavutil
 from companion.control.output import euler_to_quat as quat_from_euler
 
@@ -41,6 +42,10 @@ ATTITUDE_TARGET_IGNORE_RATES = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_
 # PX4's highest main mode (9 TERMINATION) and AUTO sub mode (10 VTOL_TAKEOFF): beyond them a
 # HEARTBEAT's custom_mode is not PX4's and is refused.
 PX4_MAIN_MAX, PX4_SUB_MAX = 9, 10
+
+# the messages of every tick (decoded by companion.mav.DatagramParser)
+STREAM_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+              mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, mavlink.MAVLINK_MSG_ID_ATTITUDE)
 
 # what CompanionLink.rejected counts (docs/companion.md "Inbound validation")
 REJECT_KINDS = ("attitude_value", "attitude_time", "quaternion", "position_value", "position_time",
@@ -309,7 +314,9 @@ class CompanionLink:
         conn = self.conn
         self._fd = conn.fd if getattr(conn, "fd", None) is not None else None
         self._mav = conn.mav
-        self._parse = conn.mav.parse_buffer   # after signing.enable (it wraps parse_buffer)
+        # the per-tick stream decoded by DatagramParser, the rest (and everything while signing)
+        # by mav.parse_buffer, which signing.enable wraps
+        self._parse = DatagramParser(conn.mav, STREAM_IDS).parse
         self._datagrams = self.spec.kind in ("udpin", "udpout")
         # udpin: pymavlink's recv() makes every sender a destination of our setpoints; we read the
         # socket ourselves and learn only addresses that sent a message from the autopilot
@@ -473,8 +480,6 @@ class CompanionLink:
         return ", ".join(parts) if parts else "none"
 
     def _on_attitude(self, m) -> None:
-        if self.sample_msg_id != mavlink.MAVLINK_MSG_ID_ATTITUDE:
-            return None          # not our sample message (ATTITUDE_QUATERNION closes samples)
         roll, pitch, yaw = m.roll, m.pitch, m.yaw
         p, q, r = m.rollspeed, m.pitchspeed, m.yawspeed
         a, w = self.max_angle, self.max_rate
@@ -483,6 +488,8 @@ class CompanionLink:
             return self._reject("attitude_value", f"angles {roll!r}, {pitch!r}, {yaw!r} rad")
         if not (-w <= p <= w and -w <= q <= w and -w <= r <= w):
             return self._reject("attitude_value", f"rates {p!r}, {q!r}, {r!r} rad/s")
+        if self.sample_msg_id != mavlink.MAVLINK_MSG_ID_ATTITUDE:
+            return None          # validated, but ATTITUDE_QUATERNION closes the samples
         t_ms = m.time_boot_ms
         if self._quat is not None and self._quat_t_ms == t_ms:
             quat = self._quat
@@ -649,15 +656,15 @@ class CompanionLink:
         more than the whole wire (bench/bench_lockstep.py). While calls keep coming (each claims
         the socket for claim_s) the reader thread stays parked; every message is dispatched and
         validated exactly as the reader thread does (COMMAND_ACKs included)."""
+        clock = time.monotonic_ns
+        now = clock()
+        claim_ns = int(claim_s * 1e9)
+        self._caller_reads_until_ns = now + claim_ns
         latest = self._latest
         if latest is not None and latest.seq > after_seq:
             return latest
-        clock = time.monotonic_ns
-        now = clock()
         end = now + int(timeout_s * 1e9)
-        claim_ns = int(claim_s * 1e9)
         fd, stop = self._fd, self._stop
-        self._caller_reads_until_ns = now + claim_ns
         with self._rx_lock:
             while not stop.is_set():
                 if self._drain() is None:

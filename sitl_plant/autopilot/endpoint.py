@@ -14,6 +14,7 @@ import math
 from . import modes
 from .flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
 from . import signing
+from .datagram import DatagramParser
 from .mav import PLANT_COMPONENT_ID, PLANT_SYSTEM_ID, mavlink, mavutil
 from .setpoints import validate_actuator_controls, validate_attitude_target
 
@@ -30,6 +31,7 @@ DEFAULT_INTERVALS_S = {
     ATTITUDE_TARGET: 0.1, ATTITUDE_QUATERNION: 0.02, ATTITUDE: 0.02,
 }
 REQUESTABLE = set(DEFAULT_INTERVALS_S) | {AUTOPILOT_VERSION}
+SETPOINT_IDS = (mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
 FORCE_MAGIC = 21196                       # MAV_CMD_COMPONENT_ARM_DISARM param2: force
 BAD_INPUT_TEXT_PERIOD_S = 1.0             # STATUSTEXT about bad input at most this often (sim s)
@@ -80,6 +82,8 @@ class MavlinkEndpoint:
         # everything sent goes through one batch, flushed at the end of each emit() and poll()
         self.batch = PacketBatch(conn)
         self.mav.file = self.batch
+        # the setpoint of every tick decoded by DatagramParser, the rest by mav.parse_buffer
+        self._parse = DatagramParser(self.mav, SETPOINT_IDS).parse
         self.fc = fc
         self.inject_fault = inject_fault          # callable(motor 1..4, kind, magnitude) or None
         self.tick_s = float(tick_s)
@@ -117,7 +121,7 @@ class MavlinkEndpoint:
             if not data:
                 break
             try:
-                msgs = self.mav.parse_buffer(data)
+                msgs = self._parse(data)
             except Exception:                 # pymavlink raising on hostile bytes: count, never crash
                 msgs = None
                 self._bad_input("bad_data", "link: unparsable bytes dropped")

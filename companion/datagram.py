@@ -1,0 +1,77 @@
+"""Fast decoding of the per-tick MAVLink stream, one UDP datagram at a time.
+
+The plant has its own copy of this module (sitl_plant/autopilot/datagram.py): the two programs
+never import each other. tests/test_datagram.py runs the same tests against both copies; keep
+them equal below this docstring.
+"""
+from __future__ import annotations
+
+from companion.mav import mavlink
+
+
+class DatagramParser:
+    """`parse(data)`: the messages in one datagram, as `mav.parse_buffer(data)` returns them, but
+    decoded here for unsigned MAVLink 2 packets of the ids given (the per-tick stream), about 4x
+    faster than pymavlink's generic decode (`python bench/bench_lockstep.py`, "parse one tick").
+    It uses pymavlink's own message classes, payload formats and CRC_EXTRA, checks the length
+    and the X.25 CRC (fastcrc, pymavlink's own dependency) and hands everything else to
+    `mav.parse_buffer` from the first packet it does not take: other ids, MAVLink 1, signed
+    packets, a bad CRC, a truncated packet, garbage, bytes the parser already holds, and every
+    datagram while the link signs (so all validation, BAD_DATA and signing checks stay pymavlink's).
+    """
+
+    def __init__(self, mav, msg_ids):
+        from fastcrc import crc16
+        self.mav = mav
+        self._crc = crc16.mcrf4xx
+        self._types = {}
+        for mid in msg_ids:
+            cls = mavlink.mavlink_map[mid]
+            arrays = sum(cls.lengths) != len(cls.lengths)
+            self._types[mid] = (cls, bytes([cls.crc_extra]), cls.unpacker, cls.unpacker.size,
+                                cls.orders, cls.lengths, arrays)
+
+    def parse(self, data):
+        mav = self.mav
+        if mav.signing.secret_key is not None or len(mav.buf) - mav.buf_index:
+            return mav.parse_buffer(data)
+        types, crc16, header = self._types, self._crc, mavlink.MAVLink_header
+        out = []
+        i, n = 0, len(data)
+        while i < n:
+            if n - i < 12 or data[i] != 0xFD or data[i + 2]:   # not a whole unsigned v2 header
+                break
+            plen = data[i + 1]
+            end = i + plen + 12
+            mid = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+            t = types.get(mid)
+            if t is None or end > n:
+                break
+            cls, extra, unpacker, size, orders, lengths, arrays = t
+            crc = data[end - 2] | data[end - 1] << 8
+            if crc16(bytes(data[i + 1:end - 2]) + extra) != crc:
+                break
+            payload = bytes(data[i + 10:end - 2])
+            if plen < size:                       # MAVLink 2 trims trailing zeros
+                payload += bytes(size - plen)
+            v = unpacker.unpack(payload[:size])
+            if not arrays:
+                fields = [v[o] for o in orders]
+            else:
+                fields = []
+                for o in orders:
+                    L = lengths[o]
+                    tip = sum(lengths[:o])
+                    fields.append(v[tip] if L == 1 or isinstance(v[tip], bytes) else list(v[tip:tip + L]))
+            m = cls(*fields)
+            m._msgbuf = buf = bytearray(data[i:end])
+            m._payload = buf[6:-2]                # as pymavlink's decode sets it
+            m._crc = crc
+            m._header = header(mid, 0, data[i + 3], plen, data[i + 4], data[i + 5], data[i + 6])
+            out.append(m)
+            i = end
+        if i < n:
+            rest = mav.parse_buffer(data[i:] if i else data)
+            if rest:
+                out.extend(rest)
+        return out or None
