@@ -75,3 +75,59 @@ class DatagramParser:
             if rest:
                 out.extend(rest)
         return out or None
+
+
+class PacketEncoder:
+    """`send(msg_id, *args)`: mav.send(<message msg_id>(*args)) for the ids given (arguments in
+    pymavlink's order), byte for byte what pymavlink packs (payload zero-trimmed, header, X.25 CRC
+    with CRC_EXTRA, sequence number), without building a message object; about 3x faster
+    (`python bench/bench_lockstep.py`). While the link signs, pymavlink packs and signs."""
+
+    def __init__(self, mav, msg_ids):
+        import inspect
+        import struct
+        from fastcrc import crc16
+        self.mav = mav
+        self._crc = crc16.mcrf4xx
+        self._header = struct.Struct("<BBBBBBBHB").pack
+        self._crc_bytes = struct.Struct("<H").pack
+        self._types = {}
+        for mid in msg_ids:
+            cls = mavlink.mavlink_map[mid]
+            src = [0] * len(cls.orders)        # wire position -> argument index
+            for i, w in enumerate(cls.orders):
+                src[w] = i
+            fields = tuple((i, cls.lengths[w]) for w, i in enumerate(src))
+            simple = all(n == 1 for _, n in fields)
+            # the extension fields' defaults, for calls that leave them out (as pymavlink's do)
+            params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+            defaults = tuple(q.default for q in params)
+            self._types[mid] = (cls, cls.unpacker.pack, bytes([cls.crc_extra]), fields, simple,
+                                defaults)
+
+    def send(self, msg_id: int, *args) -> None:
+        mav = self.mav
+        cls, pack, extra, fields, simple, defaults = self._types[msg_id]
+        if mav.signing.sign_outgoing:
+            mav.send(cls(*args))
+            return
+        if len(args) < len(defaults):
+            args = args + defaults[len(args):]
+        if simple:
+            payload = pack(*[args[i] for i, _ in fields])
+        else:
+            flat = []
+            for i, n in fields:
+                if n == 1:
+                    flat.append(args[i])
+                else:
+                    flat.extend(args[i][:n])
+            payload = pack(*flat)
+        payload = payload.rstrip(b"\x00") or payload[:1]      # MAVLink 2 trims trailing zeros
+        body = self._header(253, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                            msg_id & 0xFFFF, msg_id >> 16) + payload
+        buf = body + self._crc_bytes(self._crc(body[1:] + extra))
+        mav.file.write(buf)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(buf)

@@ -21,7 +21,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from companion import signing
-from companion.datagram import DatagramParser
+from companion.datagram import DatagramParser, PacketEncoder
 from companion.mav import mavlink, mavutil
 from companion.control.output import euler_to_quat as quat_from_euler
 
@@ -46,6 +46,9 @@ PX4_MAIN_MAX, PX4_SUB_MAX = 9, 10
 # the messages of every tick (decoded by companion.mav.DatagramParser)
 STREAM_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
               mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, mavlink.MAVLINK_MSG_ID_ATTITUDE)
+
+# the setpoints of every tick (packed by companion.datagram.PacketEncoder)
+SETPOINT_IDS = (mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
 # what CompanionLink.rejected counts (docs/companion.md "Inbound validation")
 REJECT_KINDS = ("attitude_value", "attitude_time", "quaternion", "position_value", "position_time",
@@ -317,6 +320,7 @@ class CompanionLink:
         # the per-tick stream decoded by DatagramParser, the rest (and everything while signing)
         # by mav.parse_buffer, which signing.enable wraps
         self._parse = DatagramParser(conn.mav, STREAM_IDS).parse
+        self._encode = PacketEncoder(conn.mav, SETPOINT_IDS).send
         self._datagrams = self.spec.kind in ("udpin", "udpout")
         # udpin: pymavlink's recv() makes every sender a destination of our setpoints; we read the
         # socket ourselves and learn only addresses that sent a message from the autopilot
@@ -729,17 +733,19 @@ class CompanionLink:
                                thrust: float) -> None:
         """SET_ACTUATOR_CONTROL_TARGET group 0: normalised roll, pitch, yaw [-1,1], thrust [0,1];
         time_usec = the state sample's time (lockstep contract)."""
-        self._send(self.conn.mav.set_actuator_control_target_encode(
-            t_usec, 0, self.target_system, self.target_component,
-            (roll, pitch, yaw, thrust, 0.0, 0.0, 0.0, 0.0)))
+        with self._send_lock:
+            self._encode(mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, t_usec, 0,
+                         self.target_system, self.target_component,
+                         (roll, pitch, yaw, thrust, 0.0, 0.0, 0.0, 0.0))
         self.counters["tx_setpoints"] += 1
 
     def send_attitude_target(self, t_ms: int, quat_wxyz, thrust: float) -> None:
         """SET_ATTITUDE_TARGET: attitude quaternion [w,x,y,z] + thrust [0,1], body rates ignored;
         time_boot_ms = the state sample's time."""
-        self._send(self.conn.mav.set_attitude_target_encode(
-            t_ms, self.target_system, self.target_component, ATTITUDE_TARGET_IGNORE_RATES,
-            tuple(quat_wxyz), 0.0, 0.0, 0.0, thrust))
+        with self._send_lock:
+            self._encode(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, t_ms, self.target_system,
+                         self.target_component, ATTITUDE_TARGET_IGNORE_RATES, tuple(quat_wxyz),
+                         0.0, 0.0, 0.0, thrust)
         self.counters["tx_setpoints"] += 1
 
     def command_long(self, command: int, params=(), timeout_s: float = 0.5, retries: int = 3) -> int:

@@ -118,3 +118,54 @@ def test_a_short_payload_is_zero_extended_and_extensions_read():
     out = companion_datagram.DatagramParser(receiver(), IDS).parse(data)
     assert out[0].repr_offset_q == [0.0, 0.5, 0.0, 0.0] and out[0].rollspeed == 0.0
     assert struct.unpack("<I", bytes(out[0].get_msgbuf()[10:14]))[0] == 3
+
+
+class Sink:
+    def __init__(self):
+        self.out = []
+
+    def write(self, buf):
+        self.out.append(bytes(buf))
+
+
+def senders(sign=False):
+    a = mavlink.MAVLink(Sink(), srcSystem=1, srcComponent=1)
+    b = mavlink.MAVLink(Sink(), srcSystem=1, srcComponent=1)
+    if sign:
+        for m in (a, b):
+            companion_signing.enable(m, KEY)
+    return a, b
+
+
+def args_for(vals, t):
+    a = vals
+    return [(31, (t, *a[:7])), (32, (t, *a[:6])), (375, (t * 1000, 15, list(a[:4]) + [0.0] * 28)),
+            (30, (t, *a[:6])), (139, (t * 1000, 0, 1, 1, list(a[:8]))),
+            (82, (t, 1, 1, 7, list(a[:4]), a[4], a[5], a[6], a[7]))]
+
+
+@BOTH
+@given(vals=st.lists(floats, min_size=8, max_size=8), t=st.integers(0, 2**32 - 1), seq=st.integers(0, 255))
+@settings(max_examples=150, deadline=None)
+def test_encoded_packets_are_pymavlinks_byte_for_byte(D, vals, t, seq):
+    ref, mine = senders()
+    ref.seq = mine.seq = seq
+    enc = D.PacketEncoder(mine, IDS)
+    for mid, args in args_for(vals, t):
+        ref.send(mavlink.mavlink_map[mid](*args))
+        enc.send(mid, *args)
+    assert mine.file.out == ref.file.out
+    assert (mine.seq, mine.total_packets_sent, mine.total_bytes_sent) == \
+           (ref.seq, ref.total_packets_sent, ref.total_bytes_sent)
+
+
+@BOTH
+def test_a_signing_link_encodes_signed_packets(D):
+    _, mine = senders(sign=True)
+    enc = D.PacketEncoder(mine, IDS)
+    for mid, args in args_for([0.25] * 8, 5):
+        enc.send(mid, *args)
+    rx = receiver()
+    companion_signing.enable(rx, KEY)
+    out = D.DatagramParser(rx, IDS).parse(b"".join(mine.file.out))
+    assert len(out) == 6 and all(m._signed for m in out)

@@ -14,7 +14,7 @@ import math
 from . import modes
 from .flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
 from . import signing
-from .datagram import DatagramParser
+from .datagram import DatagramParser, PacketEncoder
 from .mav import PLANT_COMPONENT_ID, PLANT_SYSTEM_ID, mavlink, mavutil
 from .setpoints import validate_actuator_controls, validate_attitude_target
 
@@ -31,6 +31,7 @@ DEFAULT_INTERVALS_S = {
     ATTITUDE_TARGET: 0.1, ATTITUDE_QUATERNION: 0.02, ATTITUDE: 0.02,
 }
 REQUESTABLE = set(DEFAULT_INTERVALS_S) | {AUTOPILOT_VERSION}
+TICK_IDS = (ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ACTUATOR_OUTPUT_STATUS)  # PacketEncoder
 SETPOINT_IDS = (mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
 FORCE_MAGIC = 21196                       # MAV_CMD_COMPONENT_ARM_DISARM param2: force
@@ -84,6 +85,7 @@ class MavlinkEndpoint:
         self.mav.file = self.batch
         # the setpoint of every tick decoded by DatagramParser, the rest by mav.parse_buffer
         self._parse = DatagramParser(self.mav, SETPOINT_IDS).parse
+        self._encode = PacketEncoder(self.mav, TICK_IDS).send
         self.fc = fc
         self.inject_fault = inject_fault          # callable(motor 1..4, kind, magnitude) or None
         self.tick_s = float(tick_s)
@@ -378,12 +380,12 @@ class MavlinkEndpoint:
         elif m is None:
             return
         elif msg_id == ATTITUDE:
-            mav.attitude_send(ms, m.roll, m.pitch, m.yaw, *m.rates_frd)
+            self._encode(ATTITUDE, ms, m.roll, m.pitch, m.yaw, *m.rates_frd)
         elif msg_id == ATTITUDE_QUATERNION:
             q = m.quat
-            mav.attitude_quaternion_send(ms, q[0], q[1], q[2], q[3], *m.rates_frd)
+            self._encode(ATTITUDE_QUATERNION, ms, q[0], q[1], q[2], q[3], *m.rates_frd)
         elif msg_id == LOCAL_POSITION_NED:
-            mav.local_position_ned_send(ms, *m.pos_ned, *m.vel_ned)
+            self._encode(LOCAL_POSITION_NED, ms, *m.pos_ned, *m.vel_ned)
         elif msg_id == HIGHRES_IMU:
             a, g = m.accel_frd, m.rates_frd
             mav.highres_imu_send(us, a[0], a[1], a[2], g[0], g[1], g[2], 0.0, 0.0, 0.0,
@@ -414,7 +416,7 @@ class MavlinkEndpoint:
             mav.home_position_send(HOME_LAT_E7, HOME_LON_E7, HOME_ALT_MM, h[0], h[1], h[2],
                                    [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, us)
         elif msg_id == ACTUATOR_OUTPUT_STATUS:
-            mav.actuator_output_status_send(us, 0b1111, list(fc.out_throttle) + [0.0] * 28)
+            self._encode(ACTUATOR_OUTPUT_STATUS, us, 0b1111, list(fc.out_throttle) + [0.0] * 28)
         elif msg_id == ATTITUDE_TARGET:
             q_sp = fc.out_q_sp
             mask = 0 if q_sp is not None else 128
