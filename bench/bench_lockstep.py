@@ -7,7 +7,9 @@ a separate process, and the floors it is measured against, between two processes
   controller and no flight log, against the real plant (its physics included): us per exchange;
 - `pymavlink_floor()`: a bare pymavlink exchange of the same messages (one datagram of the tick's
   state messages, parse_buffer, one setpoint back), no physics: us per round trip;
-- `udp_floor()`: raw UDP datagrams of the same sizes, no MAVLink: us per round trip.
+- `wire_floor()`: the same through the programs' own codec (PacketEncoder, DatagramParser);
+- `udp_floor()`: raw UDP datagrams of the same sizes, no MAVLink: us per round trip;
+- `tick_codec_us()`: in-process pack/parse of one tick, pymavlink against the programs' codec.
 
     python bench/bench_lockstep.py [--sim-s 5] [--rate-hz 1000] [--signing] [--n 5000] [--spin]
 
@@ -118,6 +120,14 @@ def _recv(sock, spin: bool) -> bytes:
             pass
 
 
+class _Parts:
+    def __init__(self):
+        self.parts = []
+
+    def write(self, buf):
+        self.parts.append(buf)
+
+
 def _peer(kind: str, port: int, spin: bool) -> None:
     """The far end of a floor: answers each datagram with one tick."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -126,6 +136,12 @@ def _peer(kind: str, port: int, spin: bool) -> None:
     dest = ("127.0.0.1", port)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     raw = _tick_datagram(mav, 1)
+    from companion.datagram import DatagramParser, PacketEncoder
+    out = _Parts()
+    mav.file = out
+    enc = PacketEncoder(mav, (31, 32, 375))
+    parse = DatagramParser(mav, (139,)).parse
+    act = [0.5, 0.5, 0.5, 0.5] + [0.0] * 28
     sock.sendto(b"hello", dest)
     t_ms = 0
     while True:
@@ -134,6 +150,14 @@ def _peer(kind: str, port: int, spin: bool) -> None:
             return
         if kind == "udp":
             sock.sendto(raw, dest)
+        elif kind == "codec":
+            for m in parse(data) or ():
+                t_ms = m.time_usec // 1000 + 1
+            enc.send(32, t_ms, 1.0, 2.0, -2.0, 0.1, 0.2, 0.0)
+            enc.send(375, t_ms * 1000, 15, act)
+            enc.send(31, t_ms, 1.0, 0.0, 0.0, 0.0, 0.01, 0.02, 0.03)
+            sock.sendto(b"".join(out.parts), dest)
+            out.parts.clear()
         else:
             for m in mav.parse_buffer(data) or ():
                 t_ms = m.time_usec // 1000 + 1
@@ -151,18 +175,29 @@ def _floor(kind: str, n: int, spin: bool) -> float:
         sock.settimeout(None)
         sock.setblocking(not spin)
         mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+        mav.robust_parsing = True
         setpoint = mav.set_actuator_control_target_encode(0, 0, 1, 1, [0.0] * 8).pack(mav)
+        from companion.datagram import DatagramParser, PacketEncoder
+        out = _Parts()
+        mav.file = out
+        enc = PacketEncoder(mav, (139,))
+        parse = DatagramParser(mav, (31, 32, 375)).parse
         t0 = None
         for i in range(n + 200):                       # the first 200 warm up
             if i == 200:
                 t0 = time.perf_counter()
             if kind == "udp":
                 sock.sendto(setpoint, addr)
+            elif kind == "codec":
+                enc.send(139, i * 1000, 0, 1, 1, (0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0))
+                sock.sendto(out.parts.pop(), addr)
             else:
                 sock.sendto(mav.set_actuator_control_target_encode(i * 1000, 0, 1, 1, (
                     0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0)).pack(mav), addr)
             data = _recv(sock, spin)
-            if kind != "udp":
+            if kind == "codec":
+                parse(data)
+            elif kind != "udp":
                 mav.parse_buffer(data)
         us = (time.perf_counter() - t0) / n * 1e6
         sock.sendto(b"stop", addr)
@@ -181,9 +216,53 @@ def pymavlink_floor(n: int = 5000, spin: bool = False) -> float:
     return _floor("mavlink", n, spin)
 
 
+def wire_floor(n: int = 5000, spin: bool = False) -> float:
+    """us per round trip of the same exchange through the programs' own codec (PacketEncoder,
+    DatagramParser), no physics and no control: the wire part of the lockstep floor."""
+    return _floor("codec", n, spin)
+
+
 def udp_floor(n: int = 5000, spin: bool = False) -> float:
     """us per round trip of raw UDP datagrams of the same sizes, two processes."""
     return _floor("udp", n, spin)
+
+
+def tick_codec_us(n: int = 3000) -> dict:
+    """In-process us to pack and to parse one tick's state messages (position, motors, quaternion)
+    and one setpoint: pymavlink's encode/pack and parse_buffer against PacketEncoder and
+    DatagramParser (the programs' hot path). Best of 3."""
+    from companion.datagram import DatagramParser, PacketEncoder
+
+    class Sink:
+        def write(self, buf):
+            pass
+    tx = mavlink.MAVLink(Sink(), srcSystem=1, srcComponent=1)
+    enc = PacketEncoder(tx, (31, 32, 375, 139))
+    data = _tick_datagram(tx, 5)
+    setpoint = tx.set_actuator_control_target_encode(5000, 0, 1, 1, [0.1] * 8).pack(tx)
+
+    def best(fn):
+        out = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for i in range(n):
+                fn(i)
+            out.append((time.perf_counter() - t0) / n * 1e6)
+        return min(out)
+    rx = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    rx.robust_parsing = True
+    fast = DatagramParser(rx, (31, 32, 375, 139)).parse
+    act = [0.5, 0.5, 0.5, 0.5] + [0.0] * 28
+    return {
+        "pack_tick_pymavlink_us": best(lambda i: _tick_datagram(tx, i)),
+        "pack_tick_encoder_us": best(lambda i: (enc.send(32, i, 1.0, 2.0, -2.0, 0.1, 0.2, 0.0),
+                                                enc.send(375, i * 1000, 15, act),
+                                                enc.send(31, i, 1.0, 0.0, 0.0, 0.0, 0.01, 0.02, 0.03))),
+        "parse_tick_pymavlink_us": best(lambda i: rx.parse_buffer(data)),
+        "parse_tick_parser_us": best(lambda i: fast(data)),
+        "parse_setpoint_pymavlink_us": best(lambda i: rx.parse_buffer(setpoint)),
+        "parse_setpoint_parser_us": best(lambda i: fast(setpoint)),
+    }
 
 
 def main() -> None:
@@ -196,10 +275,13 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=5000, help="round trips per floor")
     ap.add_argument("--spin", action="store_true", help="also measure the floors busy-polled")
     a = ap.parse_args()
+    for k, v in tick_codec_us().items():
+        print(f"{k:30s} {v:7.1f} us")
     for spin in ((False, True) if a.spin else (False,)):
         how = "busy-polled" if spin else "blocking"
         print(f"raw UDP floor ({how}):   {udp_floor(a.n, spin):7.1f} us per round trip")
         print(f"pymavlink floor ({how}): {pymavlink_floor(a.n, spin):7.1f} us per round trip")
+        print(f"wire floor, our codec ({how}): {wire_floor(a.n, spin):7.1f} us per round trip")
     for signed in ((False, True) if a.signing else (False,)):
         r = exchange(a.sim_s, a.rate_hz, signing=signed)
         print(f"lockstep exchange{' signed' if signed else ''}: {r['us_per_exchange']:7.1f} us per exchange, "

@@ -1,7 +1,10 @@
-"""Bench of the bare plant physics: µs per advance(1 ms) step, simulated s per wall s.
+"""Bench of the bare plant physics: µs per advance(1 ms) step, simulated s per wall s, and the
+plant's whole tick without the wire (measure + built-in autopilot + advance), the physics part
+of the lockstep floor.
 
 Run: python bench/bench_plant.py [--seconds 5]
-Prints figures only (no assertions). Median of 3 runs.
+Prints figures only (no assertions). Median of 3 runs. `advance_us()` and `plant_tick_us()`
+return the numbers (bench/run.py).
 """
 from __future__ import annotations
 
@@ -39,6 +42,44 @@ def bench_advance(af, scenario_name, sim_seconds):
         v.advance(0.001)
     wall = time.perf_counter() - t0
     return wall / n * 1e6, sim_seconds / wall
+
+
+def plant_tick_us(scenario_name: str = "scenario3", sim_seconds: float = 2.0, runs: int = 3) -> float:
+    """Median us per 1 ms plant tick in flight, in-process, no wire: Vehicle.measure, the built-in
+    autopilot's step on a direct actuator setpoint (the companion's torque mode) and advance."""
+    from sitl_plant.autopilot import modes
+    from sitl_plant.autopilot.flight_controller import FlightController
+    from sitl_plant.autopilot.setpoints import validate_actuator_controls
+    af = load_airframe()
+    out = []
+    for _ in range(runs):
+        v = flying_vehicle(af, scenario_name)
+        fc = FlightController(af)
+        s = af.hover_throttle(v.total_mass)
+        fc.on_actuator_setpoint(0.0, validate_actuator_controls((0.0, 0.0, 0.0, s), 0)[0])
+        fc.request_mode(modes.OFFBOARD)
+        fc.request_arm(True, True, False)
+        assert fc.armed and fc.mode == modes.OFFBOARD
+        n = int(sim_seconds / 0.001)
+        t0 = time.perf_counter()
+        for i in range(n):
+            t = v.t
+            meas = v.measure()
+            sp, _ = validate_actuator_controls((0.0, 0.0, 0.0, s, 0, 0, 0, 0), int(t * 1000))
+            fc.on_actuator_setpoint(t, sp)
+            thr = fc.step(t, 0.001, meas.quat, meas.rates_frd, meas.pos_ned, meas.vel_ned, v.landed,
+                          v.total_mass)
+            v.set_armed(True)
+            v.set_throttle(thr)
+            v.advance(0.001)
+        out.append((time.perf_counter() - t0) / n * 1e6)
+    return statistics.median(out)
+
+
+def advance_us(scenario_name: str = "scenario3", sim_seconds: float = 2.0, runs: int = 3) -> float:
+    """Median us per advance(1 ms) (RK4 physics only)."""
+    af = load_airframe()
+    return statistics.median(bench_advance(af, scenario_name, sim_seconds)[0] for _ in range(runs))
 
 
 def bench_rk4(af, n=20000):
@@ -95,6 +136,7 @@ def main():
     print(f"3 gaussian draws: random.Random.gauss {tr:.2f} us, numpy Generator.normal(size=3) {tn:.2f} us,"
           f" numpy blocks of 4096 {tb:.2f} us")
     print(f"vehicle.measure() with noise on every channel: {bench_measure(af):.1f} us")
+    print(f"plant tick (measure + autopilot + advance), scenario3: {plant_tick_us(sim_seconds=a.seconds):6.1f} us")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ link:
     max_speed_m_s: 100.0              # |LOCAL_POSITION_NED vx, vy, vz|
     max_time_jump_s: 5.0              # an ATTITUDE more than this after the last (or not after it) needs a second to confirm it
   offboard_prestream_s: 0.5           # stream setpoints this long (vehicle time) before DO_SET_MODE OFFBOARD (PX4 needs >= 2 Hz)
-  stream_rate_hz: 0.0                 # ATTITUDE / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
+  stream_rate_hz: 0.0                 # ATTITUDE_QUATERNION / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
   signing_key: null                   # MAVLink 2 signing: 64 hex digits or "@FILE" (quote it); null = unsigned (docs/companion.md "Signing")
 
 loop:
