@@ -43,7 +43,7 @@ ATTITUDE_TARGET_IGNORE_RATES = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_
 # HEARTBEAT's custom_mode is not PX4's and is refused.
 PX4_MAIN_MAX, PX4_SUB_MAX = 9, 10
 
-# the messages of every tick (decoded by companion.mav.DatagramParser)
+# the messages of every tick (decoded by companion.datagram.DatagramParser)
 STREAM_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
               mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, mavlink.MAVLINK_MSG_ID_ATTITUDE)
 
@@ -190,14 +190,15 @@ def request_state_streams(link, rate_hz: float, timeout_s: float = 0.5, retries:
 
 # --------------------------------------------------------------------------- state snapshot
 class StateSample:
-    """One autopilot state sample, closed by an ATTITUDE message (plain floats, SI units).
+    """One autopilot state sample, closed by the sample message (ATTITUDE or ATTITUDE_QUATERNION:
+    CompanionLink.sample_msg_id; plain floats, SI units).
 
-    t_s: vehicle time since boot of the ATTITUDE (s); euler (roll, pitch, yaw) rad;
+    t_s: vehicle time since boot of the sample message (s); euler (roll, pitch, yaw) rad;
     rates_frd (p, q, r) rad/s; quat_wxyz; pos_ned m / vel_ned m/s from the latest
     LOCAL_POSITION_NED (pos_t_s its time); motors: latest ACTUATOR_OUTPUT_STATUS outputs
     (motors_t_s its time, s; NaN before the first);
     armed, main_mode, sub_mode, system_status from the latest autopilot HEARTBEAT;
-    landed_state MAV_LANDED_STATE; rx_ns: monotonic arrival time of the ATTITUDE.
+    landed_state MAV_LANDED_STATE; rx_ns: monotonic arrival time of the sample message.
     """
     __slots__ = ("seq", "t_ms", "t_s", "euler", "rates_frd", "quat_wxyz", "pos_ned", "vel_ned",
                  "pos_t_s", "motors", "motors_t_s", "armed", "main_mode", "sub_mode", "system_status",
