@@ -2,7 +2,7 @@
 a separate process, and the floors it is measured against, between two processes over UDP on
 127.0.0.1 (blocking reads; --spin adds busy-polled ones):
 
-- `exchange(...)`: the companion's receive/parse/send path (CompanionLink.poll_sample, the
+- `exchange(...)`: the companion's receive/parse/send path (CompanionLink's reader thread, the
   streams Flight requests, SET_ACTUATOR_CONTROL_TARGET back) with a trivial PD law in place of the
   controller and no flight log, against the real plant (its physics included): us per exchange;
 - `pymavlink_floor()`: a bare pymavlink exchange of the same messages (one datagram of the tick's
@@ -67,13 +67,13 @@ def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
             raise RuntimeError("no HEARTBEAT from the plant")
         request_state_streams(link, rate_hz)
 
-        def sequence():    # OFFBOARD + arm from another thread (their ACKs come via poll_sample)
+        def sequence():    # OFFBOARD + arm from another thread (the loop keeps streaming)
             link.set_mode_offboard()
             link.arm(True)
         seq = None
         last, wall0, t0, n = 0, None, None, 0
         while True:
-            s = link.poll_sample(last, 2.0)
+            s = link.wait_sample(last, 2.0)
             if s is None:
                 raise RuntimeError("lockstep stalled")
             last = s.seq

@@ -59,11 +59,6 @@ STATUSTEXT_LEVELS = {0: "FATAL", 1: "FATAL", 2: "FATAL", 3: "ERROR", 4: "WARNING
                      6: "INFO", 7: "DEBUG"}
 
 
-# poll_sample (lockstep): its claim on the socket lasts this long after each call (wall s); the
-# reader thread reads again once the loop stops calling
-POLL_CLAIM_S = 0.05
-
-
 def euler_from_quat(w: float, x: float, y: float, z: float) -> tuple:
     """Unit quaternion [w, x, y, z] body -> NED -> ZYX Euler (roll, pitch, yaw) rad, as PX4's
     matrix::Eulerf (pitch clamped to +-pi/2 at the gimbal-lock edge)."""
@@ -314,7 +309,7 @@ class CompanionLink:
             mavlink.MAVLINK_MSG_ID_STATUSTEXT: self._on_statustext,
             mavlink.MAVLINK_MSG_ID_COMMAND_ACK: self._on_command_ack,
         }
-        # socket reading (the reader thread, or the lockstep loop itself: poll_sample)
+        # socket reading (the reader thread)
         conn = self.conn
         self._fd = conn.fd if getattr(conn, "fd", None) is not None else None
         self._mav = conn.mav
@@ -328,8 +323,6 @@ class CompanionLink:
         server = self.spec.kind == "udpin" and getattr(conn, "udp_server", False)
         self._server_port = conn.port if server else None
         self._clients = conn.clients if server else None
-        self._rx_lock = threading.Lock()      # held by whichever thread is reading the socket
-        self._caller_reads_until_ns = 0       # poll_sample's claim on the socket (monotonic ns)
         # MAVLink 2 signing: rejections counted by kind as counters["signing_rejected_<kind>"]
         self.signing = self.conn.signing_guard
         if self.signing is not None:
@@ -365,31 +358,21 @@ class CompanionLink:
     def _reader(self) -> None:
         fd = self._fd
         while not self._stop.is_set():
-            # the lockstep loop reads the socket itself (poll_sample): stay out of its way while
-            # it keeps doing so, take over again once it stops (then, or between flights)
-            left_ns = self._caller_reads_until_ns - time.monotonic_ns()
-            if left_ns > 0:
-                self._stop.wait(left_ns * 1e-9)
-                continue
-            with self._rx_lock:
-                if self._caller_reads_until_ns > time.monotonic_ns():
-                    continue
-                if fd is not None:
-                    try:
-                        ready, _, _ = select.select([fd], [], [], 0.05)
-                    except (OSError, ValueError):
-                        return
-                    if not ready:
-                        continue
-                if self._drain() is None:
+            if fd is not None:
+                try:
+                    ready, _, _ = select.select([fd], [], [], 0.05)
+                except (OSError, ValueError):
                     return
+                if not ready:
+                    continue
+            if self._drain() is None:
+                return
             if fd is None:
                 time.sleep(0.0005)
 
     def _drain(self):
-        """Read every datagram that is ready (non-blocking) and dispatch its messages, in the
-        calling thread (the reader thread, or the lockstep loop in poll_sample: never both, the
-        caller holds _rx_lock). -> number of datagrams read, None once the link is closed."""
+        """Read every datagram that is ready (non-blocking) and dispatch its messages (reader
+        thread). -> number of datagrams read, None once the link is closed."""
         conn, mav, parse = self.conn, self._mav, self._parse
         port, clients = self._server_port, self._clients
         datagrams = self._datagrams
@@ -652,44 +635,6 @@ class CompanionLink:
                 self._latest is not None and self._latest.seq > after_seq), timeout_s)
             latest = self._latest
             return latest if latest is not None and latest.seq > after_seq else None
-
-    def poll_sample(self, after_seq: int, timeout_s: float,
-                    claim_s: float = POLL_CLAIM_S) -> StateSample | None:
-        """Lockstep: read the socket in the calling thread (select(), then non-blocking reads)
-        until a sample newer than `after_seq` arrives; None after timeout_s (wall s) or on close.
-        No thread hand-over: the reader thread's condition-variable wake-up and GIL hand-off cost
-        more than the whole wire (bench/bench_lockstep.py). While calls keep coming (each claims
-        the socket for claim_s) the reader thread stays parked; every message is dispatched and
-        validated exactly as the reader thread does (COMMAND_ACKs included)."""
-        clock = time.monotonic_ns
-        now = clock()
-        claim_ns = int(claim_s * 1e9)
-        self._caller_reads_until_ns = now + claim_ns
-        latest = self._latest
-        if latest is not None and latest.seq > after_seq:
-            return latest
-        end = now + int(timeout_s * 1e9)
-        fd, stop = self._fd, self._stop
-        with self._rx_lock:
-            while not stop.is_set():
-                if self._drain() is None:
-                    return None
-                latest = self._latest
-                if latest is not None and latest.seq > after_seq:
-                    return latest
-                now = clock()
-                if now >= end:
-                    return None
-                self._caller_reads_until_ns = now + claim_ns
-                wait_s = min(end - now, claim_ns // 2) * 1e-9
-                if fd is None:
-                    time.sleep(min(wait_s, 0.0005))
-                    continue
-                try:
-                    select.select([fd], [], [], wait_s)
-                except (OSError, ValueError):
-                    return None
-        return None
 
     def wait_heartbeat(self, timeout_s: float) -> bool:
         """Wait for the autopilot's first HEARTBEAT; True if one arrived."""

@@ -27,21 +27,17 @@ FAILSAFE_PREFIX = "failsafe"    # end reasons of an autopilot take-over
 
 # ----------------------------------------------------------------------------- pacers
 class LockstepPacer:
-    """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE).
-
-    The loop's own thread reads the socket (`link.poll_sample`: busy-poll, no thread hand-over)
-    when the link offers it, else waits for the link's reader thread (`wait_sample`)."""
+    """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE)."""
     kind = "lockstep"
 
     def __init__(self, link, timeout_s: float):
         self.link = link
         self.timeout_s = timeout_s
         self.missed = 0   # lockstep never misses a deadline: the plant waits for us
-        self._next = getattr(link, "poll_sample", None) or link.wait_sample
 
     def wait(self, last_seq: int) -> StateSample | None:
         """The next sample after last_seq, or None after timeout_s wall seconds."""
-        return self._next(last_seq, self.timeout_s)
+        return self.link.wait_sample(last_seq, self.timeout_s)
 
 
 class MonotonicPacer:

@@ -270,28 +270,6 @@ def test_attitude_quaternion_closes_samples_when_chosen(pair):
     assert link.rejected["attitude_value"] == 1 and link.rejected["attitude_time"] == 1
 
 
-def test_poll_sample_reads_in_the_callers_thread_and_still_routes_acks(pair):
-    import threading
-    link, ap = pair
-    result = {}
-    t = threading.Thread(target=lambda: result.setdefault("r", link.arm(True, timeout_s=2.0, retries=0)))
-    t.start()
-    cmd = ap.receive("COMMAND_LONG")
-    ap.send(ap.mav.command_ack_encode(cmd.command, mavlink.MAV_RESULT_ACCEPTED))
-    ap.send(ap.mav.attitude_encode(10, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    s = link.poll_sample(0, 2.0)
-    assert s is not None and s.t_ms == 10
-    t.join(2.0)
-    assert result["r"] == mavlink.MAV_RESULT_ACCEPTED
-    assert link._caller_reads_until_ns > time.monotonic_ns()   # the reader thread stays parked
-    ap.send(ap.mav.attitude_encode(11, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    assert link.poll_sample(1, 2.0).t_ms == 11
-    assert link.poll_sample(2, 0.05) is None                  # timeout: no newer sample
-    time.sleep(0.1)                                           # the claim lapses: the thread reads again
-    ap.send(ap.mav.attitude_encode(12, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    assert link.wait_sample(2, 2.0).t_ms == 12
-
-
 def test_request_state_streams_switches_to_attitude_quaternion(pair):
     import threading
     from companion.link import request_state_streams, state_streams
