@@ -1,4 +1,4 @@
-"""Fast decoding of the per-tick MAVLink stream, one UDP datagram at a time.
+"""Fast decoding and encoding of the per-tick MAVLink stream (one UDP datagram at a time).
 
 The companion has its own copy of this module (companion/datagram.py): the two programs never
 import each other. tests/test_datagram.py runs the same tests against both copies; keep them
@@ -11,8 +11,8 @@ from .mav import mavlink
 
 class DatagramParser:
     """`parse(data)`: the messages in one datagram, as `mav.parse_buffer(data)` returns them, but
-    decoded here for unsigned MAVLink 2 packets of the ids given (the per-tick stream), about 4x
-    faster than pymavlink's generic decode (`python bench/bench_lockstep.py`, "parse one tick").
+    decoded here for unsigned MAVLink 2 packets of the ids given (the per-tick stream), 2-4x
+    faster than pymavlink's generic decode (`python bench/bench_lockstep.py`: parse_tick_*).
     It uses pymavlink's own message classes, payload formats and CRC_EXTRA, checks the length
     and the X.25 CRC (fastcrc, pymavlink's own dependency) and hands everything else to
     `mav.parse_buffer` from the first packet it does not take: other ids, MAVLink 1, signed
@@ -80,8 +80,8 @@ class DatagramParser:
 class PacketEncoder:
     """`send(msg_id, *args)`: mav.send(<message msg_id>(*args)) for the ids given (arguments in
     pymavlink's order), byte for byte what pymavlink packs (payload zero-trimmed, header, X.25 CRC
-    with CRC_EXTRA, sequence number), without building a message object; about 3x faster
-    (`python bench/bench_lockstep.py`). While the link signs, pymavlink packs and signs."""
+    with CRC_EXTRA, sequence number), without building a message object; 3-4x faster
+    (`python bench/bench_lockstep.py`: pack_tick_*). While the link signs, pymavlink packs and signs."""
 
     def __init__(self, mav, msg_ids):
         import inspect
