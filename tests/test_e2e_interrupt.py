@@ -22,8 +22,10 @@ def _airborne(path) -> bool:
 
 
 def test_sigint_in_flight_lands_disarms_and_closes_the_log(tmp_path):
+    # 1 kHz, not 250 Hz: at 250 Hz lockstep now flies the whole 92 s mission in ~16 s wall (5.8x),
+    # faster than this loop's re-reads of the growing log noticed the vehicle in the air
     p = subprocess.Popen([sys.executable, "-m", "companion", "sitl", "--mission", "paper", "--scenario",
-                          "scenario1", "--controller", "adrc", "--rate-hz", "250", "--log-dir", str(tmp_path)],
+                          "scenario1", "--controller", "adrc", "--rate-hz", "1000", "--log-dir", str(tmp_path)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         path = None
