@@ -174,19 +174,19 @@ class Flight:
                               f"within {self.connect_timeout_s} s")
 
     def _request_streams(self) -> None:
+        from companion.link import request_state_streams
         from companion.mav import mavlink
         cfg = self.cfg
         rate = cfg.get("link.stream_rate_hz") or cfg.get("loop.rate_hz")
         to, n = cfg.get("link.command_timeout_s"), cfg.get("link.command_retries")
-        streams = ((mavlink.MAVLINK_MSG_ID_HEARTBEAT, PILOT_HEARTBEAT_HZ),) if not self.autonomous else ()
-        for mid, hz in streams + ((mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, rate),
-                        (mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, rate),
-                        (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 10.0),
-                        (mavlink.MAVLINK_MSG_ID_ATTITUDE, rate)):
-            r = self.link.set_message_interval(mid, hz, to, n)
+        refused = []
+        if not self.autonomous:     # the pilot's mode switches must be seen within a few ticks
+            r = self.link.set_message_interval(mavlink.MAVLINK_MSG_ID_HEARTBEAT, PILOT_HEARTBEAT_HZ, to, n)
             if r != mavlink.MAV_RESULT_ACCEPTED:
-                print(f"companion: warning: autopilot answered {r} to SET_MESSAGE_INTERVAL({mid})",
-                      file=self.err)
+                refused.append((mavlink.MAVLINK_MSG_ID_HEARTBEAT, r))
+        for mid, r in refused + request_state_streams(self.link, rate, to, n):
+            print(f"companion: warning: autopilot answered {r} to SET_MESSAGE_INTERVAL({mid})",
+                  file=self.err)
 
     def fly(self) -> FlightResult:
         """Connect, fly the mission, close the log, evaluate it; the record of how it ended."""
