@@ -42,6 +42,10 @@ MODULES: dict[str, list[str]] = {
     "companion/control/attitude.py": ["tests/test_control_attitude.py", "tests/test_control_eso.py",
                                       "tests/test_control_applied_torque.py"],
     "companion/control/frbfnn.py": ["tests/test_control_frbfnn.py"],
+    "companion/control/ground.py": ["tests/test_control_ground.py"],
+    "companion/control/applied_torque.py": ["tests/test_control_applied_torque.py"],
+    "companion/control/mission.py": ["tests/test_control_mission.py", "tests/test_control_position.py",
+                                     "tests/test_control_ground.py"],
     # plant pure cores
     "sitl_plant/autopilot/mixer.py": ["tests/test_autopilot_mixer.py"],
     "sitl_plant/autopilot/attitude_control.py": ["tests/test_autopilot_control.py"],
@@ -55,6 +59,12 @@ MODULES: dict[str, list[str]] = {
     "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],
     "companion/config.py": ["tests/test_config.py"],
+    "companion/control/params.py": ["tests/test_control_params.py", "tests/test_config.py"],
+    "sitl_plant/autopilot/params.py": ["tests/test_autopilot_params.py"],
+    "sitl_plant/autopilot/modes.py": ["tests/test_autopilot_modes.py"],
+    "sitl_plant/airframe.py": ["tests/test_plant_config.py"],
+    "sitl_plant/scenario.py": ["tests/test_plant_config.py"],
+    "sitl_plant/config_errors.py": ["tests/test_plant_config.py", "tests/test_autopilot_params.py"],
 }
 
 KILLED = {1, 3, 36, 24, -24, 152, 255, 37, -9, -11}  # mutmut: killed, timeout, type check, crash

@@ -125,3 +125,47 @@ def test_observer_is_unbiased_only_when_fed_the_applied_torque(feed_applied, max
         assert err < max_z3_error
     else:
         assert err > 0.1          # the shed torque, (|u| - 2)/2/J, read as disturbance
+
+
+# ------------------------------------------------------------------ by hand, round numbers
+# arm 0.5 m, k = 0.02 m, r = 0.2, outputs 1000..2000 (PWM-like), F_max = 100 N:
+# raw (1000, 1500, 2000, 1250) -> sigma (0, 0.5, 1, 0.25) -> w/w_max = 0.8 sigma + 0.2 =
+# (0.2, 0.6, 1.0, 0.4) -> F = 100 (w/w_max)^2 = (4, 36, 100, 16) N
+ROUND = MixerParams(arm_m=0.5, yaw_moment_per_thrust_m=0.02, idle_speed_fraction=0.2,
+                    output_range=(1000.0, 2000.0))
+
+
+def test_thrusts_and_torque_by_hand():
+    m = MotorOutputModel(ROUND, 100.0)
+    assert m.thrusts((1000.0, 1500.0, 2000.0, 1250.0)) == pytest.approx((4.0, 36.0, 100.0, 16.0), rel=1e-12)
+    # roll l (F2 + F3 - F1 - F4) = 0.5 * 116, pitch l (F1 + F3 - F2 - F4) = 0.5 * 52,
+    # yaw k (F1 + F2 - F3 - F4) = 0.02 * -76
+    assert m.torque((1000.0, 1500.0, 2000.0, 1250.0)) == pytest.approx((58.0, 26.0, -1.52), rel=1e-12)
+    # F1 and F4 swapped: (16, 36, 100, 4) -> roll 0.5 * 116, pitch 0.5 * 76, yaw 0.02 * -52
+    assert m.torque((1250.0, 1500.0, 2000.0, 1000.0)) == pytest.approx((58.0, 38.0, -1.04), rel=1e-12)
+
+
+def test_a_fifth_output_is_ignored_and_three_are_not_enough():
+    m = MotorOutputModel(ROUND, 100.0)
+    assert m.thrusts((1000.0, 1500.0, 2000.0, 1250.0, 5000.0)) == m.thrusts((1000.0, 1500.0, 2000.0, 1250.0))
+    assert m.thrusts((1000.0, 1500.0, 2000.0)) is None
+    assert m.thrusts(()) is None
+
+
+def test_output_tolerance_edges():
+    m = MotorOutputModel(ROUND, 100.0)
+    # 5 % of the range either side is clipped to the range, beyond it is not a throttle
+    assert m.thrusts((950.0, 2050.0, 1000.0, 2000.0)) == pytest.approx((4.0, 100.0, 4.0, 100.0), rel=1e-12)
+    assert m.thrusts((949.0, 1500.0, 1500.0, 1500.0)) is None
+    assert m.thrusts((1500.0, 2051.0, 1500.0, 1500.0)) is None
+    assert m.thrusts((1500.0, 1500.0, 1500.0, -math.inf)) is None
+
+
+def test_is_fresh_within_half_a_period():
+    assert is_fresh(1.0, 1.0, 0.001)
+    assert is_fresh(1.0005, 1.0, 0.001) and is_fresh(0.9995, 1.0, 0.001)     # exactly half
+    assert is_fresh(1.0005009, 1.0, 0.001)                                  # + 1 us slack
+    assert not is_fresh(1.000502, 1.0, 0.001) and not is_fresh(0.999498, 1.0, 0.001)
+    assert is_fresh(1.004, 1.0, 0.01)                                       # 4 ms of a 10 ms period
+    assert not is_fresh(math.nan, 1.0, 0.001) and not is_fresh(math.inf, 1.0, 0.001)
+    assert not is_fresh(-math.inf, 1.0, 0.001)

@@ -47,6 +47,21 @@ def test_no_hold_after_lift_off_whatever_the_land_detector_says():
         assert not g.update(flag, 0.0, 0.0)
 
 
+def test_liftoff_thresholds_are_strict_and_configurable():
+    assert (LIFTOFF_HEIGHT_M, LIFTOFF_CLIMB_MPS) == (0.05, 0.2)
+    g = GroundContact(start_down_m=-1.0, liftoff_height_m=0.5, liftoff_climb_mps=1.0)
+    assert g.update(None, -1.5, 0.0)             # exactly 0.5 m up: not yet
+    assert g.update(None, -1.0, -1.0)            # exactly 1 m/s up: not yet
+    assert g.update(None, -1.4, 0.9)             # sinking: ground
+    assert g.update(True, -1.0, 0.0)             # landed flag True holds
+    assert not g.update(None, -1.0, -1.01)       # faster than 1 m/s up
+    g = GroundContact(start_down_m=-1.0, liftoff_height_m=0.5, liftoff_climb_mps=1.0)
+    assert not g.update(None, -1.51, 0.0)        # higher than 0.5 m above the start
+    g = GroundContact(start_down_m=2)            # start_down_m as given, any number
+    assert g.start_down_m == 2.0 and g.on_ground
+    assert g.update(None, 1.96, 0.0) and not g.update(None, 1.94, 0.0)
+
+
 # ----------------------------------------------------------------------------- attitude hold
 def _ground_run(ctl, sp, steps, att, on_ground):
     """The ground holds the vehicle at att (angles rad, rates 0) whatever torque is commanded."""

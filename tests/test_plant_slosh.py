@@ -189,3 +189,78 @@ def test_spray_drains_mass_to_zero():
     assert v.liquid_mass == 0.0
     assert v.total_mass == pytest.approx(26.8)
     assert not v.model.slosh.active
+
+
+# ------------------------------------------------------------------ pure functions, by hand
+from sitl_plant.slosh import MIN_LIQUID_KG, mode  # noqa: E402
+
+
+def test_fill_height_uses_density_and_both_lengths():
+    assert fill_height(6.0, 0.2, 0.3) == pytest.approx(0.1)             # 6 / (1000 * 0.06)
+    assert fill_height(6.0, 0.2, 0.3, density_kg_m3=500.0) == pytest.approx(0.2)
+
+
+def test_mode_per_axis_uses_its_own_length_by_hand():
+    # l_x = 0.2, l_y = 0.4, h = 0.1, g = 9.8: x: pi h / l = pi/2, y: pi/4
+    sp = slosh_params(8.0, 0.2, 0.4, G, 0.07)
+    assert sp.fill_height_m == pytest.approx(0.1) and sp.liquid_kg == 8.0 and sp.damping_ratio == 0.07
+    tx, ty = math.tanh(math.pi / 2), math.tanh(math.pi / 4)
+    assert sp.x.omega_rad_s == pytest.approx(math.sqrt(math.pi * G / 0.2 * tx), rel=1e-12)
+    assert sp.y.omega_rad_s == pytest.approx(math.sqrt(math.pi * G / 0.4 * ty), rel=1e-12)
+    assert sp.x.mass_kg == pytest.approx(8.0 * 8 * 0.2 / (math.pi ** 3 * 0.1) * tx, rel=1e-12)
+    assert sp.y.mass_kg == pytest.approx(8.0 * 8 * 0.4 / (math.pi ** 3 * 0.1) * ty, rel=1e-12)
+    assert (sp.x.limit_m, sp.y.limit_m) == (0.1, 0.2)
+    # the numbers: omega_x = sqrt(153.94 * 0.9172) = 11.88 rad/s, m1_x / m_L = 1.6 / 3.1006 * 0.9172 = 0.473, m1_x = 3.79 kg
+    assert sp.x.omega_rad_s == pytest.approx(11.882, abs=1e-3)
+    assert sp.x.mass_kg == pytest.approx(3.786, abs=1e-3)
+
+
+def test_mode_g_scales_omega_squared():
+    a, b = mode(8.0, 0.25, 0.1, 9.8), mode(8.0, 0.25, 0.1, 2 * 9.8)
+    assert b.omega_rad_s ** 2 == pytest.approx(2 * a.omega_rad_s ** 2, rel=1e-12)
+    assert b.mass_kg == a.mass_kg
+
+
+def test_mode_empty_below_min_liquid_or_zero_height():
+    assert mode(0.0, 0.3, 0.1, G) == mode(MIN_LIQUID_KG / 2, 0.3, 0.1, G)
+    assert mode(0.0, 0.3, 0.1, G).omega_rad_s == 0.0 and mode(0.0, 0.3, 0.1, G).limit_m == 0.15
+    empty = mode(5.0, 0.3, 0.0, G)
+    assert (empty.omega_rad_s, empty.mass_kg, empty.limit_m) == (0.0, 0.0, 0.15)
+    assert mode(5.0, 0.3, -0.1, G).mass_kg == 0.0
+    at_min = mode(MIN_LIQUID_KG, 0.3, 0.1, G)           # exactly the threshold: a (tiny) load
+    assert at_min.omega_rad_s > 0.0 and at_min.mass_kg > 0.0
+
+
+def test_active_threshold_and_negative_liquid():
+    assert slosh_params(MIN_LIQUID_KG, 0.25, 0.25, G, 0.05).active
+    assert not slosh_params(MIN_LIQUID_KG * 0.999, 0.25, 0.25, G, 0.05).active
+    neg = slosh_params(-2.0, 0.25, 0.25, G, 0.05)
+    assert neg.liquid_kg == 0.0 and neg.fill_height_m == 0.0 and not neg.active
+    assert neg.x.mass_kg == 0.0 and neg.x.limit_m == 0.125
+
+
+def test_slosh_accel_by_hand():
+    # -2 * 0.1 * 5 * 2 - 25 * 0.03 - 1.5 = -2 - 0.75 - 1.5
+    assert slosh_accel(0.03, 2.0, 5.0, 0.1, 1.5) == pytest.approx(-4.25)
+    assert slosh_accel(-0.02, -1.0, 4.0, 0.2, -0.5) == pytest.approx(1.6 + 0.32 + 0.5)
+
+
+def test_static_displacement_pendulum_and_tilt_by_hand():
+    assert static_displacement(2.0, 4.0) == pytest.approx(-0.125)
+    assert static_displacement(-2.0, 4.0) == pytest.approx(0.125)
+    assert pendulum_length(7.0, 9.8) == pytest.approx(0.2)
+    # tilt = atan(|delta| / L_p), L_p = 0.2 m
+    assert surface_tilt(0.2, 7.0, 9.8) == pytest.approx(math.pi / 4)
+    assert surface_tilt(-0.2, 7.0, 9.8) == pytest.approx(math.pi / 4)
+    assert surface_tilt(0.1, 7.0, 9.8) == pytest.approx(math.atan(0.5))
+
+
+def test_clamp_bounce_each_wall_and_non_finite():
+    assert clamp_bounce(0.125, 1.0, 0.125) == (0.125, 1.0)            # exactly at the wall: kept
+    assert clamp_bounce(-0.125, -1.0, 0.125) == (-0.125, -1.0)
+    assert clamp_bounce(0.2, 0.0, 0.125) == (0.125, 0.0)
+    assert clamp_bounce(-0.2, 0.0, 0.125) == (-0.125, 0.0)
+    assert clamp_bounce(-0.2, 2.0, 0.125) == (-0.125, 2.0)            # already moving back in
+    assert clamp_bounce(0.2, 2.0, 0.125) == (0.125, pytest.approx(-0.6))
+    assert clamp_bounce(0.0, float("inf"), 0.125) == (0.0, 0.0)
+    assert clamp_bounce(float("-inf"), 0.0, 0.125) == (0.0, 0.0)

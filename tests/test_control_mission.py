@@ -1,0 +1,111 @@
+"""Mission reference by hand: minimum-jerk segments, holds, phases, the take-off from home."""
+import math
+
+import pytest
+
+from companion.control.mission import PHASES, START_TOLERANCE_M, Mission
+from companion.control.params import MissionParams
+
+# take-off 2 m at 1 m/s peak, a 3-4-5 leg at 2.5 m/s, land 2 m at 0.5 m/s, 1 s holds:
+# T = 1.875 d / v: take-off 3.75 s (+1 s hold), leg 3.75 s (+1 s), landing 7.5 s; 17 s in all.
+MP = MissionParams(waypoints_ned=((0.0, 0.0, -2.0), (3.0, 4.0, -2.0)), takeoff_speed_mps=1.0,
+                   cruise_speed_mps=2.5, land_speed_mps=0.5, hold_s=1.0, yaw_rad=0.3)
+
+
+def test_duration_and_phase_times_by_hand():
+    m = Mission(MP)
+    assert m.duration_s == pytest.approx(17.0)
+    assert m.phase_times() == pytest.approx({"takeoff": 0.0, "path": 4.75, "land": 9.5, "done": 17.0})
+    assert PHASES == ("takeoff", "path", "land", "done")
+
+
+def test_reference_at_mid_segment_is_half_way_at_peak_speed():
+    m = Mission(MP)
+    # tau = 1/2: s = 10/8 - 15/16 + 6/32 = 1/2; s' T = 30/4 - 60/8 + 30/16 = 1.875
+    r = m.reference(1.875)
+    assert r.pos_ned == pytest.approx((0.0, 0.0, -1.0)) and r.vel_ned == pytest.approx((0.0, 0.0, -1.0))
+    assert (r.yaw, r.phase) == (0.3, "takeoff")
+    r = m.reference(9.5 + 3.75)
+    assert r.pos_ned == pytest.approx((3.0, 4.0, -1.0)) and r.vel_ned == pytest.approx((0.0, 0.0, 0.5))
+    assert r.phase == "land"
+
+
+def test_reference_at_a_quarter_of_the_leg():
+    # tau = 1/4: s = 10/64 - 15/256 + 6/1024 = 0.103515625; s' T = 30/16 - 60/64 + 30/256 = 1.0546875
+    r = Mission(MP).reference(4.75 + 0.9375)
+    s, ds = 0.103515625, 1.0546875 / 3.75
+    assert r.pos_ned == pytest.approx((3 * s, 4 * s, -2.0), rel=1e-12)
+    assert r.vel_ned == pytest.approx((3 * ds, 4 * ds, 0.0), rel=1e-12)
+    assert r.phase == "path"
+
+
+def test_holds_and_ends_of_segments():
+    m = Mission(MP)
+    for t, pos, phase in [(-1.0, (0, 0, 0), "takeoff"), (0.0, (0, 0, 0), "takeoff"),
+                          (3.75, (0, 0, -2), "takeoff"), (4.5, (0, 0, -2), "takeoff"),
+                          (4.75, (0, 0, -2), "path"), (9.0, (3, 4, -2), "path"),
+                          (16.999, (3, 4, -1e-9), "land"), (17.0, (3, 4, 0), "done"),
+                          (100.0, (3, 4, 0), "done")]:
+        r = m.reference(t)
+        assert r.pos_ned == pytest.approx(pos, abs=1e-6), t
+        assert r.phase == phase, t
+        assert r.yaw == 0.3
+    assert m.reference(4.0).vel_ned == (0.0, 0.0, 0.0)          # holding
+    assert m.reference(17.0).vel_ned == (0.0, 0.0, 0.0)
+    assert m.reference(-1.0) == m.reference(0.0)
+
+
+def test_takeoff_from_beside_the_first_waypoint_climbs_then_transits():
+    # home 1 m north of the first waypoint: climb 2 m (3.75 s, no hold), fly 1 m at 2.5 m/s
+    # (0.75 s) and hold 1 s; the leg then starts at 5.5 s
+    m = Mission(MP, home_ned=(1.0, 0.0, 0.0))
+    assert m.phase_times()["path"] == pytest.approx(5.5)
+    assert m.duration_s == pytest.approx(17.75)
+    r = m.reference(1.875)
+    assert r.pos_ned == pytest.approx((1.0, 0.0, -1.0)) and r.phase == "takeoff"
+    r = m.reference(3.75 + 0.375)                    # half-way through the transit
+    assert r.pos_ned == pytest.approx((0.5, 0.0, -2.0)) and r.vel_ned == pytest.approx((-2.5, 0.0, 0.0))
+    assert r.phase == "takeoff"
+    assert m.reference(3.75).pos_ned == pytest.approx((1.0, 0.0, -2.0))
+    assert m.reference(17.75).pos_ned == pytest.approx((3.0, 4.0, 0.0))   # lands at home's height
+
+
+def test_start_tolerance_edge():
+    assert START_TOLERANCE_M == 0.01
+    at = Mission(MP, home_ned=(0.01, 0.0, 0.0))          # exactly at the tolerance: straight up
+    assert at.reference(0.0).pos_ned == (0.0, 0.0, 0.0)
+    assert at.duration_s == pytest.approx(17.0)
+    past = Mission(MP, home_ned=(0.0, 0.0101, 0.0))      # just past it: climb from home
+    assert past.reference(0.0).pos_ned == (0.0, 0.0101, 0.0)
+    assert past.duration_s > 17.0
+
+
+def test_home_at_the_waypoint_height_has_a_zero_length_takeoff():
+    m = Mission(MP, home_ned=(0.0, 0.0, -2.0))
+    # take-off 0 s + 1 s hold, leg 3.75 + 1 s, landing 0 m: 0 s
+    assert m.duration_s == pytest.approx(5.75)
+    r = m.reference(0.5)
+    assert r.pos_ned == (0.0, 0.0, -2.0) and r.vel_ned == (0.0, 0.0, 0.0) and r.phase == "takeoff"
+    assert m.reference(5.75).phase == "done"
+
+
+def test_from_home_and_the_control_params_form():
+    class Cfg:
+        mission = MP
+    a = Mission(Cfg()).from_home((1.0, 0.0, 0.0))
+    b = Mission(MP, (1.0, 0.0, 0.0))
+    assert a.duration_s == b.duration_s and a.reference(2.0) == b.reference(2.0)
+    assert a.cfg is MP and a.yaw == 0.3
+
+
+def test_hover_step_by_hand():
+    m = Mission.hover_step(altitude_m=2.0, step_ned=(1.0, 0.0, -1.0), hold_s=3.0, speed_mps=1.0, yaw_rad=0.2)
+    # take-off 2 m: 3.75 + 3 s; step sqrt(2) m: 1.875 sqrt(2) + 3 s; landing 3 m: 5.625 s
+    assert m.duration_s == pytest.approx(3.75 + 3 + 1.875 * math.sqrt(2) + 3 + 5.625)
+    assert m.reference(6.75 + 1.875 * math.sqrt(2)).pos_ned == pytest.approx((1.0, 0.0, -3.0))
+    assert m.reference(1.0).yaw == 0.2
+    d = Mission.hover_step()
+    assert d.duration_s == pytest.approx(3.75 + 3 + 1.875 + 3 + 3.75)
+    assert d.reference(3.75).pos_ned == pytest.approx((0.0, 0.0, -2.0))
+    assert d.reference(6.75 + 1.875).pos_ned == pytest.approx((1.0, 0.0, -2.0))
+    assert d.reference(0.0).yaw == 0.0
