@@ -178,3 +178,99 @@ def test_unreadable_model_file(tmp_path):
     bad.write_text("{not json")
     with pytest.raises(ModelFileError, match="not valid JSON"):
         load_model(str(bad))
+
+
+# ---- by hand: centres, P(w) at its edges, the forward pass for any input count, the update
+
+def test_default_centres_are_halton_points_by_hand():
+    # point 3 in base 2: 0.11b = 0.75 -> 0.5; point 5 in base 3: 12_3 -> 2/3 + 1/9 = 7/9 -> 5/9
+    c = default_centres(5, 2)
+    assert c[2][0] == pytest.approx(0.5) and c[4][1] == pytest.approx(2 * 7 / 9 - 1)
+    assert c[3] == pytest.approx([2 * 0.125 - 1, 2 * 4 / 9 - 1])       # point 4: 0.001b, 11_3
+    assert len(default_centres(3, 10)[0]) == 10                        # ten primes: ten inputs
+    with pytest.raises(ValueError, match="^default centres support at most 10 inputs$"):
+        default_centres(3, 11)
+
+
+def test_fractional_power_at_zero_and_at_the_floor():
+    assert fractional_power(0.0, 0.0, "abs", 0.0) == 1.0        # 0^0 = 1 (nu = 1: the classical step)
+    assert fractional_power(0.0, 0.25, "abs", 0.0) == 0.0
+    # sign(0) is read as +1: a zero weight lifted to the floor keeps a positive P in every mode
+    for mode in ("abs", "sign", "real-part"):
+        assert fractional_power(0.0, 0.25, mode, 0.0625) == pytest.approx(0.5)
+    assert fractional_power(-0.01, 0.25, "sign", 0.0625) == pytest.approx(-0.5)
+    assert fractional_power(0.01, 0.5, "abs", 0.0) == pytest.approx(0.1)    # above 0, below no floor
+
+
+def test_update_ignores_non_finite_errors():
+    for bad in (math.nan, math.inf, -math.inf):
+        n = RbfNetwork([[0, 0, 0, 0]], (1, 1, 1, 1), width=1.0, weights=[0.3], bias=0.1, q=0.5,
+                       step=0.1, step_frac=0.1, nu=0.5)
+        n.forward((0.0, 0.0, 0.0, 0.0))
+        n.update(bad)
+        assert n.weights == [0.3] and n.bias == 0.1
+
+
+def test_update_with_a_unit_fractional_step_is_eq41():
+    # q = 0, step_frac = 1: w <- w + e P(w) phi, b <- b + e P(b); nu = 0.5, w = b = 0.25 -> P = 0.5
+    n = RbfNetwork([[0, 0, 0, 0]], (1, 1, 1, 1), width=1.0, weights=[0.25], bias=0.25, q=0.0, step=0.3,
+                   step_frac=1.0, nu=0.5)
+    n.forward((1.0, 0.0, 0.0, 0.0))                 # phi = e^-1
+    n.update(2.0)
+    assert n.weights[0] == pytest.approx(0.25 + 2.0 * 0.5 * math.exp(-1.0), rel=1e-12)
+    assert n.bias == pytest.approx(0.25 + 2.0 * 0.5, rel=1e-12)
+
+
+def test_update_before_any_forward_moves_only_the_bias():
+    n = RbfNetwork([[0, 0, 0, 0], [1, 1, 1, 1]], (1, 1, 1, 1), width=1.0, weights=[0.5, -0.5], q=1.0, step=0.1)
+    assert n.phi == [0.0, 0.0]
+    n.update(2.0)
+    assert n.weights == [0.5, -0.5] and n.bias == pytest.approx(0.2)
+
+
+def test_keyword_defaults():
+    n = RbfNetwork([[0, 0, 0, 0]], (1, 1, 1, 1), width=1.0)
+    assert (n.kernel, n.kappa, n.weights, n.bias) == ("gaussian", 1e-6, [0.0], 0.0)
+    assert (n.q, n.step, n.step_frac, n.nu, n.negative_weights, n.weight_floor) == (1.0, 0.01, 0.0, 1.0, "abs", 0.0)
+    assert n.input_scale == [1.0, 1.0, 1.0, 1.0] and n.width == 1.0
+
+
+def test_gaussian_four_inputs_each_component_by_hand():
+    c = [0.1, 0.2, 0.3, 0.4]
+    n = RbfNetwork([c], (1, 2, 4, 8), width=2.0, weights=[3.0], bias=-0.5)
+    x = (0.6, 1.0, 2.0, 4.0)                       # scaled: (0.6, 0.5, 0.5, 0.5)
+    d2 = 0.5 ** 2 + 0.3 ** 2 + 0.2 ** 2 + 0.1 ** 2   # 0.39
+    assert n.forward(x) == pytest.approx(-0.5 + 3.0 * math.exp(-d2 / 4.0), rel=1e-12)
+    assert n.phi == pytest.approx([math.exp(-d2 / 4.0)], rel=1e-12)
+
+
+@pytest.mark.parametrize("dim", [1, 3, 5])
+def test_gaussian_any_input_count_by_hand(dim):
+    # two centres, c0 = (0.1, 0.2, ...), c1 = 0; x = (1, 1, ...); width 2; weights 2 and -1
+    c0 = [0.1 * (k + 1) for k in range(dim)]
+    n = RbfNetwork([c0, [0.0] * dim], [1.0] * dim, width=2.0, weights=[2.0, -1.0], bias=0.25)
+    x = [1.0] * dim
+    d0 = sum((1.0 - v) ** 2 for v in c0)
+    p0, p1 = math.exp(-d0 / 4.0), math.exp(-dim / 4.0)
+    assert n.forward(x) == pytest.approx(0.25 + 2.0 * p0 - p1, rel=1e-12)
+    assert n.phi == pytest.approx([p0, p1], rel=1e-12)
+    n.update(1.0)                                   # classical: w_i += 0.01 e phi_i
+    assert n.weights == pytest.approx([2.0 + 0.01 * p0, -1.0 + 0.01 * p1], rel=1e-12)
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(centres=[[0, 0, 0]]), "centres must be a non-empty list of 4-vectors"),
+    (dict(centres=[[0, 0, 0, 0], [0, 0, 0]]), "centres must be a non-empty list of 4-vectors"),
+    (dict(centres=[]), "centres must be a non-empty list of 4-vectors"),
+    (dict(input_scale=(1, 1, 0, 1)), "input_scale entries must be > 0, got [1, 1, 0, 1]"),
+    (dict(input_scale=(1, 1, math.nan, 1)), "input_scale entries must be > 0, got [1, 1, nan, 1]"),
+    (dict(kernel="laplace"), "kernel must be 'gaussian' or 'cosine', got 'laplace'"),
+    (dict(negative_weights="complex"), "negative_weights must be 'real-part', 'abs' or 'sign', got 'complex'"),
+    (dict(weights=[1.0, 2.0]), "2 weights for 1 centres"),
+])
+def test_constructor_refuses_with_the_reason(kw, msg):
+    args = dict(centres=[[0, 0, 0, 0]], input_scale=(1, 1, 1, 1), width=1.0)
+    args.update(kw)
+    with pytest.raises(ValueError) as e:
+        RbfNetwork(**args)
+    assert str(e.value) == msg
