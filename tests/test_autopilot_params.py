@@ -84,3 +84,86 @@ def test_an_unknown_key_is_a_config_error_naming_it(d, key):
     with pytest.raises(ConfigError) as e:
         params_from_mapping({**d, key: 1.0})
     assert e.value.key == f"autopilot.{key}"
+
+
+# ------------------------------------------------------------------ by hand (issue 12): the table itself
+# The properties above take their ranges from _SPEC, so they cannot see a wrong range there; these
+# literal ranges (PX4's parameter reference, rates in deg/s) and defaults can.
+LITERAL = [
+    ("COM_OF_LOSS_T", 0.1, 60.0, 1.0), ("COM_DISARM_LAND", 0.0, 60.0, 2.0), ("MPC_LAND_SPEED", 0.1, 5.0, 0.7),
+    ("MPC_TILTMAX_AIR", 1.0, 60.0, 20.0), ("MC_ROLL_P", 0.0, 20.0, 4.5), ("MC_PITCH_P", 0.0, 20.0, 4.5),
+    ("MC_YAW_P", 0.0, 20.0, 1.5), ("MC_YAW_WEIGHT", 0.0, 1.0, 0.4), ("MC_ROLLRATE_P", 0.0, 10.0, 0.25),
+    ("MC_ROLLRATE_I", 0.0, 10.0, 0.25), ("MC_ROLLRATE_D", 0.0, 1.0, 0.004), ("MC_PITCHRATE_P", 0.0, 10.0, 0.25),
+    ("MC_PITCHRATE_I", 0.0, 10.0, 0.25), ("MC_PITCHRATE_D", 0.0, 1.0, 0.004), ("MC_YAWRATE_P", 0.0, 10.0, 1.2),
+    ("MC_YAWRATE_I", 0.0, 10.0, 0.3), ("MC_ROLLRATE_MAX", 1.0, 1800.0, math.degrees(1.5)),
+    ("MC_PITCHRATE_MAX", 1.0, 1800.0, math.degrees(1.5)), ("MC_YAWRATE_MAX", 1.0, 1800.0, math.degrees(0.8)),
+]
+
+
+def test_param_table_order_and_defaults_by_hand():
+    table = AutopilotParams().param_table()
+    assert [n for n, _ in table] == [n for n, *_ in LITERAL] == list(PARAM_NAMES)
+    for (name, value), (_, _, _, want) in zip(table, LITERAL):
+        assert value == pytest.approx(want, rel=1e-12), name
+        assert isinstance(value, float)
+
+
+@pytest.mark.parametrize("name, lo, hi, _default", LITERAL)
+def test_each_range_end_is_accepted_and_one_step_past_it_refused(name, lo, hi, _default):
+    for v in (lo, hi):
+        assert dict(params_from_mapping({name: v}).param_table())[name] == pytest.approx(v, rel=1e-12)
+    for v, word in ((lo - 1e-6 * max(1.0, abs(lo)), ">="), (hi + 1e-6 * hi, "<=")):
+        with pytest.raises(ConfigError) as e:
+            params_from_mapping({name: v})
+        assert e.value.key == f"autopilot.{name}" and f"out of range: must be {word}" in e.value.problem
+
+
+def test_each_name_lands_on_its_own_attribute_and_axis():
+    p = params_from_mapping({"MC_ROLLRATE_P": 0.1, "MC_PITCHRATE_I": 0.2, "MC_YAWRATE_P": 0.3,
+                             "MC_PITCHRATE_D": 0.01, "MC_ROLLRATE_MAX": 90.0, "MC_YAW_WEIGHT": 0.7,
+                             "MC_YAW_P": 2.5, "COM_DISARM_LAND": 5, "MPC_LAND_SPEED": 1.5,
+                             "MPC_TILTMAX_AIR": 30})
+    g = p.gains
+    assert g.rate_p == (0.1, 0.25, 0.3) and g.rate_i == (0.25, 0.2, 0.3) and g.rate_d == (0.004, 0.01, 0.0)
+    assert g.rate_max == pytest.approx((math.pi / 2, 1.5, 0.8), rel=1e-12) and g.yaw_weight == 0.7
+    assert g.att_p == (4.5, 4.5, 2.5)
+    assert (p.COM_OF_LOSS_T, p.COM_DISARM_LAND, p.MPC_LAND_SPEED, p.MPC_TILTMAX_AIR) == (1.0, 5.0, 1.5, 30.0)
+    two = params_from_mapping({"MC_ROLL_P": 1.0, "MC_YAW_P": 2.0})   # two axes of one tuple
+    assert two.gains.att_p == (1.0, 4.5, 2.0)
+
+
+def test_mapping_errors_name_their_path():
+    with pytest.raises(ConfigError) as e:
+        params_from_mapping([1], "ap.yaml")
+    assert (e.value.key, e.value.problem) == ("ap.yaml", "expected a mapping, got list")
+    assert params_from_mapping(None) == AutopilotParams()
+    with pytest.raises(ConfigError) as e:
+        params_from_mapping({"MC_ROLL_P": 99}, "ap.yaml")
+    assert e.value.key == "ap.yaml.MC_ROLL_P"
+
+
+def test_load_from_a_file_and_its_errors(tmp_path):
+    assert load_autopilot_params(None) == AutopilotParams()
+    f = tmp_path / "ap.yaml"
+    f.write_text("COM_OF_LOSS_T: 0.5\nMC_YAWRATE_MAX: 45\n")
+    p = load_autopilot_params(f)
+    assert p.COM_OF_LOSS_T == 0.5 and p.gains.rate_max[2] == pytest.approx(math.pi / 4)
+    assert load_autopilot_params(str(f)) == p
+    f.write_text("")
+    assert load_autopilot_params(f) == AutopilotParams()
+    f.write_text("MC_ROLL_P: 30\n")
+    with pytest.raises(ConfigError) as e:
+        load_autopilot_params(f)
+    assert e.value.key == f"{f}.MC_ROLL_P"
+    with pytest.raises(ConfigError) as e:
+        load_autopilot_params(tmp_path / "none.yaml")
+    assert (e.value.key, e.value.problem) == (str(tmp_path / "none.yaml"), "cannot read: No such file or directory")
+    f.write_bytes(b"\xff\xfe\x00MC")
+    with pytest.raises(ConfigError) as e:
+        load_autopilot_params(f)
+    assert e.value.key == str(f) and e.value.problem.startswith("not a text file: ")
+    f.write_text("COM_OF_LOSS_T: 1\n  MC_ROLL_P: [1\n")
+    with pytest.raises(ConfigError) as e:
+        load_autopilot_params(f)
+    assert e.value.key == "" and e.value.problem.startswith("not valid YAML: ")
+    assert e.value.where == f"{f}:2:12" and "line 2" in e.value.details
