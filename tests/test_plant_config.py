@@ -179,3 +179,272 @@ def test_a_start_below_the_ground_is_a_config_error(data, pos):
     with pytest.raises(ConfigError, match="below the ground") as e:
         scenario_from_mapping(data)
     assert e.value.key == "initial.pos_ned"
+
+
+# ------------------------------------------------------------------ by hand (issue 12)
+import dataclasses  # noqa: E402
+
+from sitl_plant import config_errors as ce  # noqa: E402
+from sitl_plant.airframe import MOTOR_LAYOUT, with_changes  # noqa: E402
+
+ROUND_AF = {"mass_kg": 20.0, "gravity_m_s2": 10.0, "inertia_kg_m2": [1.0, 2.0, 3.0], "arm_length_m": math.sqrt(2.0),
+            "drag_torque_coeff": 1e-4, "motor_gain_rad_s": 80.0, "motor_idle_rad_s": 20.0,
+            "motor_time_constant_s": 0.02, "rotor_inertia_kg_m2": 0.01, "yaw_torque_limit_nm": 4.0,
+            "max_thrust_n": 100.0, "max_step_s": 0.001, "rotor_reaction_torque": False}
+
+
+def test_airframe_derived_numbers_by_hand():
+    af = airframe_from_mapping(ROUND_AF)
+    assert af.inertia_kg_m2 == (1.0, 2.0, 3.0) and af.rotor_reaction_torque is False
+    assert af.omega_max_rad_s == 100.0                       # C_R + omega_b
+    assert af.thrust_coeff == pytest.approx(0.01)            # K / 100^2
+    assert af.yaw_moment_per_thrust_m == pytest.approx(0.01)  # C_m / c_T
+    assert af.moment_arm_m == pytest.approx(1.0)             # d / sqrt(2)
+    assert af.idle_thrust_n == pytest.approx(4.0)            # 0.01 * 20^2
+    assert af.roll_pitch_torque_max_nm == pytest.approx(200.0)
+    assert af.yaw_torque_physical_max_nm == pytest.approx(2.0)
+    assert af.hover_speed_rad_s(40.0) == pytest.approx(100.0)   # sqrt(40 * 10 / 4 / 0.01)
+    assert af.hover_throttle(40.0) == pytest.approx(1.0)         # (100 - 20) / 80
+    assert af.hover_throttle(10.0) == pytest.approx((50.0 - 20.0) / 80.0)
+    assert af.thrust_to_weight(20.0) == pytest.approx(2.0)      # 400 / 200
+    for i, want in zip((1, 2, 3, 4), [(1.0, 1.0, 0.0), (-1.0, -1.0, 0.0), (1.0, -1.0, 0.0), (-1.0, 1.0, 0.0)]):
+        assert af.motor_position_frd(i) == pytest.approx(want)
+    assert MOTOR_LAYOUT == ((1, 1, 1), (-1, -1, 1), (1, -1, -1), (-1, 1, -1))   # PX4 quad X, Eq. 1
+    assert with_changes(af, mass_kg=30.0).mass_kg == 30.0 and af.mass_kg == 20.0
+
+
+# key, the smallest accepted value, a refused value and its problem
+AF_EDGES = [
+    ("mass_kg", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("gravity_m_s2", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("arm_length_m", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("drag_torque_coeff", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
+    ("motor_gain_rad_s", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("motor_idle_rad_s", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
+    ("motor_time_constant_s", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("rotor_inertia_kg_m2", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
+    ("yaw_torque_limit_nm", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("max_thrust_n", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("max_step_s", 0.01, 0.0101, "0.0101 out of range: must be <= 0.01"),
+    ("max_step_s", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("inertia_kg_m2", [1e-9, 1.0, 1.0], [1.0, 1e-10, 1.0], "1e-10 out of range: must be >= 1e-09"),
+    ("rotor_reaction_torque", True, 1, "expected true or false, got int 1"),
+]
+
+
+@pytest.mark.parametrize("key, ok, bad, problem", AF_EDGES)
+def test_airframe_range_edges(key, ok, bad, problem):
+    assert getattr(airframe_from_mapping({**ROUND_AF, key: ok}), key) == (tuple(ok) if isinstance(ok, list) else ok)
+    with pytest.raises(ConfigError) as e:
+        airframe_from_mapping({**ROUND_AF, key: bad}, "af")
+    want_key = f"af.{key}[1]" if key == "inertia_kg_m2" else f"af.{key}"
+    assert (e.value.key, e.value.problem) == (want_key, problem)
+
+
+def test_airframe_mapping_and_file_errors(tmp_path):
+    short = dict(ROUND_AF)
+    del short["max_step_s"]
+    with pytest.raises(ConfigError) as e:
+        airframe_from_mapping(short)
+    assert (e.value.key, e.value.problem) == ("airframe.max_step_s", "required key is missing")
+    with pytest.raises(ConfigError) as e:
+        airframe_from_mapping([1])
+    assert e.value.key == "airframe"
+    f = tmp_path / "af.yaml"
+    f.write_text(yaml.safe_dump(ROUND_AF))
+    assert load_airframe(f) == airframe_from_mapping(ROUND_AF)
+    assert load_airframe(str(f), {"mass_kg": 25.0}).mass_kg == 25.0
+    with pytest.raises(ConfigError) as e:
+        load_airframe(f, {"mass": 25.0})
+    assert (e.value.key, e.value.problem) == ("airframe.mass", "unknown key")
+    with pytest.raises(ConfigError) as e:
+        load_airframe(f, {"mass_kg": -1.0})
+    assert e.value.key == "airframe.mass_kg"
+    f.write_text("mass_kg: [1\n")
+    with pytest.raises(ConfigError) as e:
+        load_airframe(f)
+    assert e.value.key == str(f) and e.value.problem.startswith("not valid YAML: ")
+    f.write_text("- 1\n")
+    with pytest.raises(ConfigError) as e:
+        load_airframe(f)
+    assert (e.value.key, e.value.problem) == (str(f), "expected a mapping, got list")
+    assert load_airframe(None) == load_airframe()
+
+
+def test_scenario_defaults_field_by_field():
+    s = scenario_from_mapping(None)
+    assert (s.name, s.description, s.duration_s, s.initial_pos_ned, s.initial_yaw_deg) == (
+        "unnamed", "", 20.0, (0.0, 0.0, 0.0), 0.0)
+    assert (s.liquid_kg, s.spray_rate_kg_s, s.spray_start_s, s.faults, s.source) == (0.0, 0.0, 0.0, [], "")
+    assert s.tank == dataclasses.replace(s.tank, lx_m=0.25, ly_m=0.25, offset_frd_m=(0.0, 0.0, 0.15),
+                                         damping_ratio=0.05)
+    assert s.sensors.ideal and s.sensors.seed == 0
+
+
+def test_liquid_at_by_hand():
+    s = scenario_from_mapping({"payload": {"liquid_kg": 10.0, "spray_rate_kg_s": 0.5, "spray_start_s": 4.0}})
+    assert [s.liquid_at(t) for t in (0.0, 4.0, 6.0, 24.0, 30.0)] == [10.0, 10.0, 9.0, 0.0, 0.0]
+
+
+def test_scenario_merge_keeps_defaults_beside_a_partial_section():
+    s = scenario_from_mapping({"payload": {"tank": {"lx_m": 0.5}}, "initial": None, "name": "x"})
+    assert (s.tank.lx_m, s.tank.ly_m, s.tank.damping_ratio, s.name) == (0.5, 0.25, 0.05, "x")
+    assert s.initial_pos_ned == (0.0, 0.0, 0.0)
+    s = scenario_from_mapping({"sensors": {"seed": 4}})        # sensors is passed whole, not merged
+    assert s.sensors.seed == 4
+    with pytest.raises(ConfigError) as e:
+        scenario_from_mapping({"payload": {"tank": {"lz_m": 0.5}}})
+    assert e.value.key == "payload.tank.lz_m"
+    assert DEFAULTS["payload"]["tank"]["lx_m"] == 0.25           # the defaults are not changed by a load
+
+
+SC_EDGES = [
+    ({"duration_s": 1e6}, {"duration_s": 0.0}, "duration_s", "0.0 out of range: must be > 0.0"),
+    ({"duration_s": 1e-9}, {"duration_s": 1.1e6}, "duration_s", "1100000.0 out of range: must be <= 1000000.0"),
+    ({"initial": {"pos_ned": [-1e6, 1e6, 0.0]}}, {"initial": {"pos_ned": [0, 0, 1e-9]}}, "initial.pos_ned",
+     "z = 1e-09 is below the ground (NED, ground z = 0)"),
+    ({"initial": {"pos_ned": [0, 0, -1e6]}}, {"initial": {"pos_ned": [1.1e6, 0, 0]}}, "initial.pos_ned[0]",
+     "1100000.0 out of range: must be <= 1000000.0"),
+    ({"initial": {"yaw_deg": -360}}, {"initial": {"yaw_deg": 360.5}}, "initial.yaw_deg",
+     "360.5 out of range: must be <= 360.0"),
+    ({"initial": {"yaw_deg": 360}}, {"initial": {"yaw_deg": -361}}, "initial.yaw_deg",
+     "-361.0 out of range: must be >= -360.0"),
+    ({"payload": {"tank": {"lx_m": 0.01}}}, {"payload": {"tank": {"lx_m": 0.009}}}, "payload.tank.lx_m",
+     "0.009 out of range: must be >= 0.01"),
+    ({"payload": {"tank": {"ly_m": 5.0}}}, {"payload": {"tank": {"ly_m": 5.1}}}, "payload.tank.ly_m",
+     "5.1 out of range: must be <= 5.0"),
+    ({"payload": {"tank": {"offset_frd_m": [-2, 2, 0]}}}, {"payload": {"tank": {"offset_frd_m": [0, 0, 2.1]}}},
+     "payload.tank.offset_frd_m[2]", "2.1 out of range: must be <= 2.0"),
+    ({"payload": {"tank": {"damping_ratio": 1.0}}}, {"payload": {"tank": {"damping_ratio": 0.0}}},
+     "payload.tank.damping_ratio", "0.0 out of range: must be > 0.0"),
+    ({"payload": {"liquid_kg": 1000}}, {"payload": {"liquid_kg": 1001}}, "payload.liquid_kg",
+     "1001.0 out of range: must be <= 1000.0"),
+    ({"payload": {"liquid_kg": 0}}, {"payload": {"liquid_kg": -1}}, "payload.liquid_kg",
+     "-1.0 out of range: must be >= 0.0"),
+    ({"payload": {"spray_rate_kg_s": 100}}, {"payload": {"spray_rate_kg_s": 101}}, "payload.spray_rate_kg_s",
+     "101.0 out of range: must be <= 100.0"),
+    ({"payload": {"spray_start_s": 0}}, {"payload": {"spray_start_s": -1}}, "payload.spray_start_s",
+     "-1.0 out of range: must be >= 0.0"),
+    ({"name": "n"}, {"name": 3}, "name", "expected a string, got int"),
+    ({"description": "d"}, {"description": None}, "description", "expected a string, got NoneType"),
+    ({"faults": None}, {"faults": [{"t": 1, "motors": [5], "kind": "off"}]}, "faults[0].motors[0]",
+     "5 out of range [1, 4]"),
+    ({"sensors": None}, {"sensors": {"noise": {"pos_m": -1}}}, "sensors.noise.pos_m",
+     "-1.0 out of range: must be >= 0.0"),
+]
+
+
+@pytest.mark.parametrize("ok, bad, key, problem", SC_EDGES)
+def test_scenario_range_edges(ok, bad, key, problem):
+    scenario_from_mapping(ok)
+    with pytest.raises(ConfigError) as e:
+        scenario_from_mapping(bad)
+    assert (e.value.key, e.value.problem) == (key, problem)
+
+
+def test_load_scenario_by_name_path_and_its_errors(tmp_path):
+    assert load_scenario("hover").source.endswith("scenarios/hover.yaml")
+    with pytest.raises(ConfigError) as e:
+        load_scenario("nosuch")
+    assert e.value.key == "nosuch" and e.value.problem == f"no such scenario file (shipped: {', '.join(scenario_names())})"
+    assert "hover" in scenario_names() and scenario_names() == sorted(scenario_names())
+    f = tmp_path / "s.yaml"
+    f.write_text("name: mine\nduration_s: 5\n")
+    s = load_scenario(f)
+    assert (s.name, s.duration_s, s.source) == ("mine", 5.0, str(f))
+    f.write_text("name: mine\npayload:\n  liquid_kg: -3\n")
+    with pytest.raises(ConfigError) as e:
+        load_scenario(str(f))
+    assert (e.value.key, e.value.where) == ("payload.liquid_kg", f"{f}:3:3")
+    f.write_text("name: mine\n  duration_s: [5\n")
+    with pytest.raises(ConfigError) as e:
+        load_scenario(f)
+    assert e.value.key == "" and e.value.problem.startswith("not valid YAML: ") and e.value.where.startswith(f"{f}:2:")
+    assert e.value.details and "line 2" in e.value.details
+    f.write_text("- 1\n")
+    with pytest.raises(ConfigError) as e:
+        load_scenario(f)
+    assert (e.value.key, e.value.problem) == ("s.yaml: <root>", "expected a mapping, got list")
+
+
+def test_config_error_helpers_by_hand():
+    e = ce.ConfigError("a.b", "bad")
+    assert (str(e), e.key, e.problem, e.where, e.details) == ("a.b: bad", "a.b", "bad", None, "")
+    assert str(ce.ConfigError("", "just the problem")) == "just the problem"
+    assert (ce.join("faults", 0), ce.join("a", "b"), ce.join("", "b"), ce.join("", 2)) == ("faults[0]", "a.b", "b", "[2]")
+    with pytest.raises(ConfigError) as x:
+        ce.require_mapping(3, "")
+    assert (x.value.key, x.value.problem) == ("<root>", "expected a mapping, got int")
+    with pytest.raises(ConfigError) as x:
+        ce.check_keys({1: 2}, ("a",), "p")
+    assert (x.value.key, x.value.problem) == ("p.1", "keys must be strings")
+    with pytest.raises(ConfigError) as x:
+        ce.check_keys({"c": 2}, ("b", "a"), "p")
+    assert (x.value.key, x.value.problem) == ("p.c", "unknown key (allowed: a, b)")
+    ce.check_keys({"a": 1}, ("a", "b"), "p", required=("a",))
+
+
+def test_as_number_ends_open_and_closed():
+    assert ce.as_number(1, "k") == 1.0 and isinstance(ce.as_number(1, "k"), float)
+    assert ce.as_number(0.0, "k", 0.0, 1.0) == 0.0 and ce.as_number(1.0, "k", 0.0, 1.0) == 1.0
+    for args, problem in [((0.0, "k", 0.0, 1.0, True), "0.0 out of range: must be > 0.0"),
+                          ((1.0, "k", 0.0, 1.0, False, True), "1.0 out of range: must be < 1.0"),
+                          ((1.5, "k", None, 1.0), "1.5 out of range: must be <= 1.0"),
+                          ((-0.5, "k", 0.0), "-0.5 out of range: must be >= 0.0"),
+                          ((True, "k"), "expected a number, got bool True"),
+                          (("1", "k"), "expected a number, got str '1'"),
+                          ((math.inf, "k"), "must be finite, got inf"), ((math.nan, "k"), "must be finite, got nan")]:
+        with pytest.raises(ConfigError) as x:
+            ce.as_number(*args)
+        assert (x.value.key, x.value.problem) == ("k", problem)
+    assert ce.as_number(0.5, "k", 0.0, 1.0, True, True) == 0.5
+
+
+def test_as_vector_bool_str_int_by_hand():
+    assert ce.as_vector([1, 2], "v", 2) == (1.0, 2.0) and ce.as_vector((1, 2), "v", 2, 0.0, 2.0) == (1.0, 2.0)
+    for args, key, problem in [(("x", "v", 2), "v", "expected a list of 2 numbers, got str"),
+                               (([1], "v", 2), "v", "expected 2 numbers, got 1"),
+                               (([1, 3], "v", 2, 0.0, 2.0), "v[1]", "3.0 out of range: must be <= 2.0"),
+                               (([-1, 1], "v", 2, 0.0), "v[0]", "-1.0 out of range: must be >= 0.0")]:
+        with pytest.raises(ConfigError) as x:
+            ce.as_vector(*args)
+        assert (x.value.key, x.value.problem) == (key, problem)
+    assert ce.as_bool(False, "b") is False
+    with pytest.raises(ConfigError) as x:
+        ce.as_bool("yes", "b")
+    assert x.value.problem == "expected true or false, got str 'yes'"
+    assert ce.as_str("a", "s", ("a", "b")) == "a" and ce.as_str("z", "s") == "z"
+    with pytest.raises(ConfigError) as x:
+        ce.as_str("c", "s", ("a", "b"))
+    assert x.value.problem == "'c' is not one of a, b"
+    assert ce.as_int(4, "i", 1, 4) == 4 and ce.as_int(1, "i", 1, 4) == 1 and ce.as_int(-7, "i") == -7
+    for v, problem in [(5, "5 out of range [1, 4]"), (0, "0 out of range [1, 4]"),
+                       (True, "expected an integer, got bool True"), (1.0, "expected an integer, got float 1.0")]:
+        with pytest.raises(ConfigError) as x:
+            ce.as_int(v, "i", 1, 4)
+        assert x.value.problem == problem
+    with pytest.raises(ConfigError) as x:
+        ce.as_int(-1, "i", 0)
+    assert x.value.problem == "-1 out of range [0, None]"
+
+
+def test_yaml_locations_by_hand():
+    text = "a:\n  b: 1\n  c:\n    - 5\n    - d: 2\nz: 3\n"
+    assert ce.yaml_location(text, "a") == (1, 1)
+    assert ce.yaml_location(text, "a.b") == (2, 3)
+    assert ce.yaml_location(text, "a.c[0]") == (4, 7)
+    assert ce.yaml_location(text, "a.c[1].d") == (5, 7)
+    assert ce.yaml_location(text, "z") == (6, 1)
+    assert ce.yaml_location(text, "a.c[2]") is None and ce.yaml_location(text, "a.x") is None
+    assert ce.yaml_location(text, "a.b.q") is None and ce.yaml_location("a: [1\n", "a") is None
+    assert ce.yaml_location("", "a") is None and ce.yaml_location("x: 1\n", "") == (1, 1)
+    try:
+        yaml.safe_load("a: 1\n  b: [2\n")
+    except yaml.YAMLError as exc:
+        line, col, problem = ce.yaml_error_location(exc)
+        assert (line, col) == (2, 4) and problem == exc.problem
+    assert ce.yaml_error_location(ValueError("x")) is None
+    err = ce.located("f.yaml", text, ce.ConfigError("a.c[1].d", "bad"))
+    assert err.where == "f.yaml:5:7"
+    assert ce.located("f.yaml", text, ce.ConfigError("a.q", "bad")).where is None
+    assert ce.located("f.yaml", text, ce.ConfigError("", "bad")).where is None
