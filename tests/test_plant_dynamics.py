@@ -235,3 +235,230 @@ def test_no_reaction_torque_when_motor_pinned_at_its_clip():
     d = m.derivative(x, [wmax + 50.0, wmax + 50.0, 250.0, 250.0])
     assert d[W1] == 0.0 and d[W1 + 1] == 0.0
     assert d[R] == pytest.approx(CM * 2.0 * (wmax ** 2 - 250.0 ** 2) / JZZ, rel=1e-12)
+
+
+# ------------------------------------------------------------------ by hand on a round airframe (issue 12)
+from sitl_plant import dynamics as D  # noqa: E402
+from sitl_plant.airframe import airframe_from_mapping  # noqa: E402
+from sitl_plant.dynamics import VehicleState, inverse3, rest_on_ground, tank_inertia  # noqa: E402
+
+# m = 20 kg, g = 10, J = (1, 2, 3), l = 1 m, c_T = 0.01 (K = 100 N at omega_max = 100 rad/s),
+# C_m = 1e-4, T_m = 0.02 s, J_m = 0.01
+ROUND = airframe_from_mapping({
+    "mass_kg": 20.0, "gravity_m_s2": 10.0, "inertia_kg_m2": [1.0, 2.0, 3.0], "arm_length_m": math.sqrt(2.0),
+    "drag_torque_coeff": 1e-4, "motor_gain_rad_s": 80.0, "motor_idle_rad_s": 20.0, "motor_time_constant_s": 0.02,
+    "rotor_inertia_kg_m2": 0.01, "yaw_torque_limit_nm": 4.0, "max_thrust_n": 100.0, "max_step_s": 0.001,
+    "rotor_reaction_torque": True})
+
+
+def state(w=(50.0,) * 4, rates=(0.0, 0.0, 0.0), euler=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
+    x = initial_state((1.0, 2.0, -10.0))
+    x[D.VX:D.VZ + 1] = vel
+    x[D.QW:D.QZ + 1] = quat_from_euler(*euler)
+    x[P], x[Q], x[R] = rates
+    x[W1:W1 + 4] = w
+    return x
+
+
+def qmul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def test_quat_from_euler_is_the_zyx_product():
+    r, p, y = 0.3, -0.2, 0.7
+    qx = (math.cos(r / 2), math.sin(r / 2), 0.0, 0.0)
+    qy = (math.cos(p / 2), 0.0, math.sin(p / 2), 0.0)
+    qz = (math.cos(y / 2), 0.0, 0.0, math.sin(y / 2))
+    assert quat_from_euler(r, p, y) == pytest.approx(qmul(qz, qmul(qy, qx)), abs=1e-15)
+    assert euler_from_quat(*quat_from_euler(r, p, y)) == pytest.approx((r, p, y), abs=1e-12)
+    assert euler_from_quat(*quat_from_euler(-2.5, 1.2, -3.0)) == pytest.approx((-2.5, 1.2, -3.0), abs=1e-12)
+
+
+def test_euler_pitch_clamped_at_the_poles():
+    c = math.sqrt(0.5) * (1 + 1e-9)              # |q| slightly above 1: 2 (w y - z x) > 1
+    assert euler_from_quat(c, 0.0, c, 0.0)[1] == math.pi / 2
+    assert euler_from_quat(c, 0.0, -c, 0.0)[1] == -math.pi / 2
+    s = VehicleState(0.0, (0, 0, 0), (0, 0, 0), quat_from_euler(0.1, 0.2, 0.3), (0, 0, 0), (0,) * 4, (0,) * 4, (0, 0, 0))
+    assert (s.roll, s.pitch, s.yaw) == pytest.approx((0.1, 0.2, 0.3), abs=1e-12) and s.euler == (s.roll, s.pitch, s.yaw)
+
+
+def test_initial_state_layout():
+    x = initial_state((1, 2, -3), yaw=0.5)
+    assert len(x) == D.STATE_SIZE == 21
+    assert x[D.PX:D.PZ + 1] == [1.0, 2.0, -3.0] and x[D.QW:D.QZ + 1] == list(quat_from_euler(0, 0, 0.5))
+    assert all(v == 0.0 for i, v in enumerate(x) if not (D.PX <= i <= D.PZ or D.QW <= i <= D.QZ))
+    assert (D.W1, D.W2, D.W3, D.W4, D.DX, D.DY, D.DVX, D.DVY) == (13, 14, 15, 16, 17, 18, 19, 20)
+    assert initial_state() == [0.0] * 6 + [1.0] + [0.0] * 14
+
+
+def test_tank_inertia_parallel_axis_by_hand():
+    J = tank_inertia((1.0, 2.0, 3.0), 2.0, (0.1, 0.2, 0.3))
+    assert J == pytest.approx((1.26, -0.04, -0.06, -0.04, 2.2, -0.12, -0.06, -0.12, 3.1))
+
+
+def test_inverse3_of_a_full_matrix():
+    a = (2.0, 1.0, 0.5, -1.0, 3.0, 0.25, 0.3, -0.7, 4.0)
+    inv = inverse3(a)
+    for i in range(3):
+        for j in range(3):
+            s = sum(a[3 * i + k] * inv[3 * k + j] for k in range(3))
+            assert s == pytest.approx(1.0 if i == j else 0.0, abs=1e-12)
+    assert inverse3((2.0, 0, 0, 0, 4.0, 0, 0, 0, 5.0)) == pytest.approx((0.5, 0, 0, 0, 0.25, 0, 0, 0, 0.2))
+
+
+def test_motor_thrusts_eq14_and_limits_by_hand():
+    m = QuadrotorModel(ROUND)
+    assert m.motor_thrusts(50.0, 100.0, 0.0, 30.0) == pytest.approx((25.0, 100.0, 0.0, 9.0))
+    m.loe_alpha = [0.5, 1.0, 1.0, 1.0]
+    m.loe_offset_n = [0.0, 10.0, -20.0, 2.0]
+    # (0.5 * 25, 100 + 10 -> 100, 25 - 20, 9 + 2)
+    assert m.motor_thrusts(50.0, 100.0, 50.0, 30.0) == pytest.approx((12.5, 100.0, 5.0, 11.0))
+    assert m.motor_thrusts(50.0, 100.0, 40.0, 30.0)[2] == 0.0          # 16 - 20 -> 0
+    # the derivative uses the same thrusts (its inlined copy, both clipped branches)
+    x = state(w=(50.0, 100.0, 40.0, 30.0))
+    d = m.derivative(x, (50.0, 100.0, 40.0, 30.0))
+    assert d[D.VZ] == pytest.approx(10.0 - (12.5 + 100.0 + 0.0 + 11.0) / 20.0)
+
+
+def test_derivative_at_rest_level_by_hand():
+    m = QuadrotorModel(ROUND)
+    x = state(w=(50.0,) * 4, vel=(1.0, -2.0, 0.5))
+    d = m.derivative(x, (60.0, 50.0, 40.0, 50.0))
+    assert d[:3] == [1.0, -2.0, 0.5]
+    assert d[D.VX:D.VZ + 1] == pytest.approx([0.0, 0.0, 10.0 - 100.0 / 20.0])   # 4 x 25 N on 20 kg
+    assert d[D.QW:D.QZ + 1] == pytest.approx([0.0, 0.0, 0.0, 0.0])
+    assert d[D.W1:D.W4 + 1] == pytest.approx([500.0, 0.0, -500.0, 0.0])     # (wss - w) / 0.02
+    # spin-up reaction alone: tz = -J_m (-dw1 - dw2 + dw3 + dw4) = -0.01 * -1000 = 10 N m on J_zz = 3
+    assert d[P:R + 1] == pytest.approx([0.0, 0.0, 10.0 / 3.0])
+    assert d[D.DX:] == [0.0, 0.0, 0.0, 0.0]
+    assert m.last_specific_force == pytest.approx((0.0, 0.0, -5.0))
+
+
+def test_motor_lag_held_at_the_clip():
+    m = QuadrotorModel(ROUND)
+    d = m.derivative(state(w=(100.0, 0.0, 100.0, 0.0)), (120.0, -5.0, 90.0, 10.0))
+    assert d[D.W1:D.W4 + 1] == pytest.approx([0.0, 0.0, -500.0, 500.0])
+
+
+def test_euler_equation_terms_by_hand():
+    # equal motors: no torque, no gyroscopic H; p, q, r = 1, 2, 3, J = (1, 2, 3):
+    # J w = (1, 4, 9), w x J w = (2*9 - 3*4, 3*1 - 1*9, 1*4 - 2*1) = (6, -6, 2) -> w' = (-6, 3, -2/3)
+    m = QuadrotorModel(ROUND)
+    d = m.derivative(state(rates=(1.0, 2.0, 3.0)), (50.0,) * 4)
+    assert d[P:R + 1] == pytest.approx([-6.0, 3.0, -2.0 / 3.0])
+    # quaternion kinematics at identity: q' = 0.5 (0, p, q, r)
+    assert d[D.QW:D.QZ + 1] == pytest.approx([0.0, 0.5, 1.0, 1.5])
+
+
+def test_quaternion_kinematics_off_identity():
+    q = quat_from_euler(0.4, -0.3, 1.1)
+    x = state(rates=(0.2, -0.1, 0.3))
+    x[D.QW:D.QZ + 1] = q
+    d = QuadrotorModel(ROUND).derivative(x, (50.0,) * 4)
+    assert d[D.QW:D.QZ + 1] == pytest.approx([0.5 * c for c in qmul(q, (0.0, 0.2, -0.1, 0.3))], abs=1e-15)
+
+
+def test_torques_of_eq1_and_the_rotor_terms_by_hand():
+    # w = (60, 40, 50, 50): F = (36, 16, 25, 25), tau_x = l (F2 + F3 - F1 - F4) = -20,
+    # tau_y = l (F1 + F3 - F2 - F4) = 20, tau_z = C_m (3600 + 1600 - 2500 - 2500) = 0.02
+    w = (60.0, 40.0, 50.0, 50.0)
+    m = QuadrotorModel(ROUND)
+    d = m.derivative(state(w=w), w)                   # at steady speed: no reaction torque
+    assert d[P:R + 1] == pytest.approx([-20.0, 10.0, 0.02 / 3.0])
+    # spin-up reaction: wss - w = (10, 0, 0, 0) -> dw1 = 500 -> dOmega_g/dt = -500, tz -= J_m * -500 = +5
+    d = m.derivative(state(w=w), (70.0, 40.0, 50.0, 50.0))
+    assert d[R] == pytest.approx((0.02 + 5.0) / 3.0)
+    m_off = QuadrotorModel(with_changes(ROUND, rotor_reaction_torque=False))
+    assert m_off.derivative(state(w=w), (70.0, 40.0, 50.0, 50.0))[R] == pytest.approx(0.02 / 3.0)
+    # gyroscopic: H = J_m (-w1 - w2 + w3 + w4) = 0.01 * 0 here; w = (60, 40, 60, 60): H = 0.2
+    w = (60.0, 40.0, 60.0, 60.0)
+    d = m.derivative(state(w=w, rates=(0.5, 0.25, 0.0)), w)
+    F = [0.01 * v * v for v in w]
+    tx = (F[1] + F[2] - F[0] - F[3]) - 0.25 * 0.2 - (0.25 * 0.0 - 0.0)
+    ty = (F[0] + F[2] - F[1] - F[3]) + 0.5 * 0.2
+    # w x J w with J w = (0.5, 0.5, 0): (q*0 - 0*0.5, 0*0.5 - p*0, p*0.5 - q*0.5) = (0, 0, 0.125)
+    tz = 1e-4 * (3600 + 1600 - 3600 - 3600) - 0.125
+    assert d[P:R + 1] == pytest.approx([tx / 1.0, ty / 2.0, tz / 3.0])
+
+
+@pytest.mark.parametrize("euler, world", [
+    ((math.radians(30), 0.0, 0.0), (0.0, 0.5 * 5.0, 10.0 - math.cos(math.radians(30)) * 5.0)),
+    ((0.0, math.radians(30), 0.0), (-0.5 * 5.0, 0.0, 10.0 - math.cos(math.radians(30)) * 5.0)),
+    ((0.0, math.radians(30), math.pi / 2), (0.0, -0.5 * 5.0, 10.0 - math.cos(math.radians(30)) * 5.0)),
+])
+def test_specific_force_rotated_to_world_by_hand(euler, world):
+    # f = 100 N / 20 kg = 5 m/s^2 up the body z; roll right accelerates east, pitch up north-backwards
+    d = QuadrotorModel(ROUND).derivative(state(euler=euler), (50.0,) * 4)
+    assert d[D.VX:D.VZ + 1] == pytest.approx(list(world), abs=1e-12)
+
+
+def test_rk4_step_is_exact_to_fourth_order_on_the_motor_lag_and_constant_acceleration():
+    m = QuadrotorModel(ROUND)
+    x = state(w=(50.0, 50.0, 50.0, 50.0), vel=(1.0, 0.0, -2.0))
+    y = m.rk4_step(list(x), 0.005, (60.0, 50.0, 50.0, 50.0))
+    k = 0.005 / 0.02
+    assert y[W1] == pytest.approx(50.0 + 10.0 * (k - k ** 2 / 2 + k ** 3 / 6 - k ** 4 / 24), rel=1e-13)
+    assert y[D.W2] == 50.0 and y[D.PX] == pytest.approx(1.0 + 0.005, rel=1e-13)
+    # thrust changes with w1 during the step: check vz against the same RK4 by hand
+    def az(w1):
+        return 10.0 - 0.01 * (w1 * w1 + 3 * 2500.0) / 20.0
+    w_mid1 = 50.0 + 0.0025 * 500.0
+    w_mid2 = 50.0 + 0.0025 * (60.0 - w_mid1) / 0.02
+    w_end = 50.0 + 0.005 * (60.0 - w_mid2) / 0.02
+    vz = -2.0 + 0.005 / 6 * (az(50.0) + 2 * az(w_mid1) + 2 * az(w_mid2) + az(w_end))
+    assert y[D.VZ] == pytest.approx(vz, rel=1e-13)
+
+
+def test_rk4_step_renormalises_clips_and_zeroes_slosh_without_liquid():
+    m = QuadrotorModel(ROUND)
+    x = state(w=(100.0, 0.0, 50.0, 50.0), rates=(0.5, 0.0, 0.0))
+    x[D.QW:D.QZ + 1] = [1.2, 0.0, 0.0, 0.0]                  # not unit
+    x[D.DX:D.DVY + 1] = [0.01, -0.02, 0.1, 0.2]
+    y = m.rk4_step(x, 0.001, (150.0, -40.0, 50.0, 50.0))
+    assert math.fsum(c * c for c in y[D.QW:D.QZ + 1]) == pytest.approx(1.0, abs=1e-15)
+    assert y[W1] == 100.0 and y[D.W2] == 0.0
+    assert y[D.DX:D.DVY + 1] == [0.0, 0.0, 0.0, 0.0]
+
+
+def test_rk4_step_bounds_slosh_at_the_tank_walls():
+    m = QuadrotorModel(ROUND, (0.0, 0.0, 0.1), (0.2, 0.4), 0.05, 8.0)
+    x = state()
+    x[D.DX:D.DVY + 1] = [0.0999, -0.1999, 5.0, -5.0]     # fast, at the walls (limits 0.1 and 0.2 m)
+    y = m.rk4_step(x, 0.001, (50.0,) * 4)
+    assert y[D.DX] == 0.1 and y[D.DY] == -0.2
+    assert y[D.DVX] < 0.0 and y[D.DVY] > 0.0                # bounced back in
+
+
+def test_vertical_force_by_hand():
+    m = QuadrotorModel(ROUND)
+    x = state(w=(50.0,) * 4, euler=(math.radians(60), 0.0, 0.0))
+    assert m.vertical_force_n(x) == pytest.approx(-100.0 * 0.5 + 200.0)
+    m.set_liquid(5.0)
+    assert m.mass == 25.0 and m.vertical_force_n(x) == pytest.approx(-50.0 + 250.0)
+    m.set_liquid(-1.0)
+    assert m.liquid_kg == 0.0 and m.mass == 20.0
+
+
+def test_rest_on_ground_levels_half_way_keeping_yaw():
+    x = state(rates=(1.0, 2.0, 3.0), vel=(1.0, 1.0, 1.0), euler=(0.2, 0.0, 0.5))
+    x[D.PZ] = 0.3
+    rest_on_ground(x, 0.05)                   # k = h / 0.1 = 0.5: nlerp half-way = slerp half-way
+    assert x[D.PZ] == 0.0 and x[D.VX:D.VZ + 1] == [0.0, 0.0, 0.0] and x[P:R + 1] == [0.0, 0.0, 0.0]
+    assert euler_from_quat(*x[D.QW:D.QZ + 1]) == pytest.approx((0.1, 0.0, 0.5), abs=1e-12)
+    assert x[D.PX:D.PY + 1] == [1.0, 2.0]
+    y = state(euler=(0.2, -0.1, 0.5))
+    rest_on_ground(y, 1.0)                    # k capped at 1: level
+    assert euler_from_quat(*y[D.QW:D.QZ + 1]) == pytest.approx((0.0, 0.0, 0.5), abs=1e-12)
+    assert D.GROUND_LEVEL_TIME_S == 0.1
+
+
+def test_rest_on_ground_takes_the_short_way_from_the_negative_quaternion():
+    z = state(euler=(0.2, 0.0, 0.5))
+    z[D.QW:D.QZ + 1] = [-c for c in z[D.QW:D.QZ + 1]]           # the same attitude
+    before = list(z[D.QW:D.QZ + 1])
+    rest_on_ground(z, 0.05)
+    assert sum(a * b for a, b in zip(before, z[D.QW:D.QZ + 1])) > 0.99
+    assert euler_from_quat(*z[D.QW:D.QZ + 1]) == pytest.approx((0.1, 0.0, 0.5), abs=1e-12)
