@@ -185,3 +185,213 @@ def test_unknown_keys_anywhere_are_rejected_by_path(section, key):
     with pytest.raises(ConfigError) as exc:
         parse_config(user)
     assert exc.value.key == f"{section}.{key}" and "unknown key" in exc.value.problem
+
+
+# ------------------------------------------------------------------ every rule's edges, exact text (issue 12)
+from companion.config import (REDACTED, CompanionConfig, _as_config_error, yaml_location)  # noqa: E402
+
+KEY = "0123456789abcdef" * 4
+
+
+def refused(overrides, user=None):
+    with pytest.raises(ConfigError) as e:
+        parse_config(user or {}, overrides)
+    return e.value.key, e.value.problem
+
+
+RULE_EDGES = [
+    # key, accepted values, refused value, problem
+    ("link.system_id", (1, 255), 0, "must be in [1, 255], got 0"),
+    ("link.system_id", (), 256, "must be in [1, 255], got 256"),
+    ("link.component_id", (1, 255), 0, "must be in [1, 255], got 0"),
+    ("link.target_system", (1, 255), 256, "must be in [1, 255], got 256"),
+    ("link.target_component", (0, 255), -1, "must be in [0, 255], got -1"),
+    ("link.target_component", (), 256, "must be in [0, 255], got 256"),
+    ("link.command_retries", (0, 100), 101, "must be in [0, 100], got 101"),
+    ("link.command_retries", (), -1, "must be in [0, 100], got -1"),
+    ("link.heartbeat_hz", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.command_timeout_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.connect_timeout_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.sample_timeout_s", (1e-9,), -1.0, "must be > 0, got -1.0"),
+    ("link.link_loss_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.max_sample_age_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.input_limits.max_angle_rad", (3.14159266, 10.0), 3.14159265, "must be in [3.14159266, 10.0], got 3.14159265"),
+    ("link.input_limits.max_angle_rad", (), 10.01, "must be in [3.14159266, 10.0], got 10.01"),
+    ("link.input_limits.max_rate_rad_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.input_limits.max_position_m", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.input_limits.max_speed_m_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.input_limits.max_time_jump_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.offboard_prestream_s", (0.0,), -0.1, "must be >= 0, got -0.1"),
+    ("link.stream_rate_hz", (0.0,), -1.0, "must be >= 0, got -1.0"),
+    ("loop.rate_hz", (1.0, 1000.0), 0.5, "must be in [1, 1000] Hz, got 0.5"),
+    ("loop.rate_hz", (), 1001.0, "must be in [1, 1000] Hz, got 1001.0"),
+    ("loop.rate_hz", (), 400.0, "must be 1000/N Hz for a whole N (samples are stamped in whole ms); 400 Hz is a "
+                                "2.5 ms period: use 500 or 333.333 Hz"),
+    ("loop.rate_hz", (), 999.0, "must be 1000/N Hz for a whole N (samples are stamped in whole ms); 999 Hz is a "
+                                "1.001 ms period: use 1000 or 500 Hz"),
+    ("loop.mode", ("realtime", "lockstep"), "auto", "must be one of lockstep, realtime, got 'auto'"),
+    ("loop.spin_s", (0.0, 0.01), 0.0101, "must be in [0.0, 0.01], got 0.0101"),
+    ("loop.spin_s", (), -1e-9, "must be in [0.0, 0.01], got -1e-09"),
+    ("loop.deadline_fraction", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("controller.name", ("adrc", "nneso-adrc", "frbfnn-adrc"), "pid",
+     "must be one of frbfnn-adrc, adrc, nneso-adrc, px4, got 'pid'"),
+    ("flight.mission", ("hover-step", "paper"), "square", "must be one of paper, hover-step, got 'square'"),
+    ("flight.duration_s", (0.0,), -1.0, "must be >= 0, got -1.0"),
+    ("flight.disarm_timeout_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("flight.hover_step.altitude_m", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("flight.hover_step.hold_s", (0.0,), -1.0, "must be >= 0, got -1.0"),
+    ("flight.hover_step.speed_mps", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("log.dir", ("x",), "  ", "must not be empty"),
+    ("log.flush_interval_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.connection", ("udpout:127.0.0.1:14580",), "bogus",
+     "connection string 'bogus': expected one of udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+     "tcpin:HOST:PORT or /dev/DEVICE,BAUD"),
+    ("link.signing_key", (KEY, None), "abc", "the key must be 64 hex digits (a 32-byte key), got 3 characters"),
+]
+
+
+@pytest.mark.parametrize("key, ok, bad, problem", RULE_EDGES)
+def test_each_rule_accepts_its_edges_and_names_what_it_refuses(key, ok, bad, problem):
+    for v in ok:
+        assert parse_config({}, {key: v}).get(key) == v
+    assert refused({key: bad}) == (key, problem)
+
+
+@pytest.mark.parametrize("key, value, problem", [
+    ("network.online", 1, "must be true or false, got 1"),
+    ("link.system_id", 1.5, "must be an integer, got 1.5"),
+    ("link.system_id", True, "must be an integer, got True"),
+    ("loop.rate_hz", "fast", "must be a number, got str 'fast'"),
+    ("loop.rate_hz", None, "must be a number, got null None"),
+    ("loop.rate_hz", False, "must be a number, got bool False"),
+    ("loop.rate_hz", math.inf, "must be finite, got inf"),
+    ("loop.mode", 3, "must be a string, got int 3"),
+    ("network.model_file", 3, "must be a string or null, got int 3"),
+    ("link.signing_key", 1234, "must be a quoted string (64 hex digits or @FILE) or null, got int"),
+    ("vehicle.inertia_kgm2", [1.0, 2.0], "must be a list of 3 numbers, got 2"),
+    ("vehicle.inertia_kgm2", "big", "must be a list, got str 'big'"),
+    ("mission.waypoints_ned", [], "must not be empty"),
+    ("flight.hover_step", 3, "must be a mapping, got int 3"),
+])
+def test_type_checks_name_the_key_and_the_value(key, value, problem):
+    assert refused({key: value}) == (key, problem)
+
+
+def test_type_checks_inside_lists_and_unknown_keys():
+    assert refused({"vehicle.inertia_kgm2": [1.0, "x", 2.0]}) == ("vehicle.inertia_kgm2[1]", "must be a number, got str 'x'")
+    assert refused({"mission.waypoints_ned": [[0, 0, -1], [0, 0]]}) == ("mission.waypoints_ned[1]",
+                                                                       "must be a list of 3 numbers, got 2")
+    k, p = refused({"loop.rate": 5.0})
+    assert k == "loop.rate" and p == "unknown key (known here: rate_hz, mode, spin_s, deadline_fraction)"
+    c = parse_config({}, {"loop.rate_hz": 500, "vehicle.inertia_kgm2": [1, 2, 3]})
+    assert c.get("loop.rate_hz") == 500.0 and isinstance(c.get("loop.rate_hz"), float)
+    assert c.get("vehicle.inertia_kgm2") == [1.0, 2.0, 3.0]
+    assert all(isinstance(v, float) for v in c.get("vehicle.inertia_kgm2"))
+
+
+def test_parse_config_root_checks_and_merging():
+    with pytest.raises(ConfigError) as e:
+        parse_config([1])
+    assert (e.value.key, e.value.problem) == ("<root>", "config must be a mapping of sections, got list")
+    with pytest.raises(ConfigError) as e:
+        parse_config({1: {}})
+    assert (e.value.key, e.value.problem) == ("1", "keys must be strings")
+    c = parse_config({"loop": {"rate_hz": 500.0, "mode": "realtime"}}, {"loop.rate_hz": 250.0}, source="u.yaml",
+                     user_text="loop: {}")
+    assert (c.get("loop.rate_hz"), c.get("loop.mode"), c.source, c.user_text) == (250.0, "realtime", "u.yaml", "loop: {}")
+    assert c.overrides == {"loop.rate_hz": 250.0} and c.get("loop.spin_s") == 0.0001
+    assert parse_config(None).data == parse_config({}).data == parse_config({}, None).data
+    assert c.section("loop") is c.data["loop"]
+    with pytest.raises(KeyError):
+        c.get("loop.nothing")
+    with pytest.raises(KeyError):
+        c.get("loop.rate_hz.deeper")
+
+
+def test_px4_and_the_output_mode():
+    c = parse_config({"controller": {"name": "px4"}})
+    assert (c.controller, c.output_mode) == ("px4", "attitude")
+    assert parse_config({}, {"controller.name": "px4", "output.mode": "attitude"}).output_mode == "attitude"
+    assert refused({"controller.name": "px4", "output.mode": "torque"}) == (
+        "output.mode", "controller px4 has no torque output; use attitude")
+    assert refused({"output.mode": "torque"}, {"controller": {"name": "px4"}}) == (
+        "output.mode", "controller px4 has no torque output; use attitude")
+    assert refused({}, {"controller": {"name": "px4"}, "output": {"mode": "torque"}})[0] == "output.mode"
+    c = parse_config({}, {"controller.name": "adrc"})
+    assert (c.controller, c.output_mode) == ("adrc", "torque")
+    k, p = refused({"output.mode": "attitude"})
+    assert k == "output.mode" and p == ("attitude output is flown by the autopilot's own attitude loop, not by "
+                                       "frbfnn-adrc; use torque output, or controller px4 for the autopilot's loop")
+    assert refused({"output.mode": "thrust"}) == ("output.mode", "must be one of torque, attitude, got 'thrust'")
+
+
+def test_to_yaml_redacts_the_signing_key_and_signing_key_resolves_it(tmp_path):
+    c = parse_config({}, {"link.signing_key": KEY})
+    text = c.to_yaml()
+    assert KEY not in text and yaml.safe_load(text)["link"]["signing_key"] == REDACTED
+    assert yaml.safe_load(text)["loop"] == c.data["loop"]
+    assert c.data["link"]["signing_key"] == KEY                       # the config itself keeps it
+    assert c.signing_key() == bytes.fromhex(KEY)
+    plain = parse_config({})
+    assert yaml.safe_load(plain.to_yaml())["link"]["signing_key"] is None and plain.signing_key() is None
+    f = tmp_path / "key"
+    f.write_text(KEY + "\n")
+    c = parse_config({}, {"link.signing_key": f"@{f}"})
+    assert c.signing_key() == bytes.fromhex(KEY)
+    f.unlink()
+    with pytest.raises(ConfigError) as e:
+        c.signing_key()
+    assert e.value.key == "link.signing_key"
+
+
+def test_core_errors_become_config_errors_with_their_key():
+    e = _as_config_error(ValueError("config key 'network.q': must be in [0, 1], got 2"), "network")
+    assert (e.key, e.problem) == ("network.q", "must be in [0, 1], got 2")
+    e = _as_config_error(ValueError("something else: odd"), "network")
+    assert (e.key, e.problem) == ("network", "something else: odd")
+    e = _as_config_error(ValueError("config key 'x"), "network")
+    assert (e.key, e.problem) == ("network", "config key 'x")
+    assert refused({"network.q": 2.0}) == ("network.q", "must be in [0, 1], got 2.0")
+    assert refused({"position.thrust_min_n": 500.0}) == ("position.thrust_min_n",
+                                                        "must be >= 0 and < position.thrust_max_n")
+    assert refused({"vehicle.mixer.arm_m": 0.0}) == ("vehicle.mixer.arm_m", "must be a finite number > 0, got 0.0")
+    assert refused({"attitude.ladrc.k_eso": 0.0}) == ("attitude.ladrc.k_eso", "must be a finite number > 0, got 0.0")
+    assert refused({"attitude.backstepping.k1": [1.0, 1.0, 0.0]}) == (
+        "attitude.backstepping.k1[2]", "must be a finite number > 0, got 0.0")
+    assert refused({"attitude.law": "pid"})[0] == "attitude.law"
+    assert refused({"mission.hold_s": -1.0})[0] == "mission.hold_s"
+
+
+def test_companion_yaml_location_by_hand():
+    text = "a:\n  b: 1\n  c:\n    - 5\n    - d: 2\na2: 3\n"
+    assert yaml_location(text, "a") == (1, 1) and yaml_location(text, "a.b") == (2, 3)
+    assert yaml_location(text, "a.c[0]") == (4, 7) and yaml_location(text, "a.c[1].d") == (5, 7)
+    assert yaml_location(text, "a2") == (6, 1)
+    assert yaml_location(text, "a.c[2]") is None and yaml_location(text, "a.x") is None
+    assert yaml_location(text, "a.b.q") is None and yaml_location("a: [1\n", "a") is None
+    assert yaml_location("k: 1\nk: 2\n", "k") == (2, 1)                 # the last of a repeated key
+
+
+def test_load_config_locates_errors_and_scrubs_keys(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("loop:\n  mode: auto\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert (e.value.key, e.value.where) == ("loop.mode", f"{f}:2:3")
+    f.write_text(f"link:\n  signing_key: [{KEY}\n")      # the parser quotes (part of) the key's line
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert e.value.key == "" and KEY[:16] not in e.value.details and REDACTED in e.value.details
+    assert e.value.where.startswith(f"{f}:")
+    with pytest.raises(ConfigError) as e:
+        load_config(tmp_path / "none.yaml")
+    assert (e.value.key, e.value.problem) == ("", f"cannot read config file {tmp_path / 'none.yaml'}: "
+                                                  "No such file or directory")
+    f.write_text("loop:\n  rate_hz: 500\n")
+    c = load_config(str(f), {"loop.mode": "realtime"})
+    assert (c.get("loop.rate_hz"), c.get("loop.mode"), c.source) == (500.0, "realtime", str(f))
+    assert c.user_text == "loop:\n  rate_hz: 500\n"
+    with pytest.raises(ConfigError) as e:
+        load_config(None, {"loop.mode": "auto"})
+    assert e.value.where is None
+    assert isinstance(load_config(), CompanionConfig)
