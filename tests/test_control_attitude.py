@@ -525,3 +525,64 @@ def test_network_faults_are_handed_over_once_per_axis_in_axis_order():
     ctl.axes[1].network.bias = -5000.0
     ctl.step(AxisState3(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), AttitudeSetpoint(0.0, 0.0, 0.0), 0.004)
     assert ctl.take_network_faults() == [("pitch", "network weights beyond 1000 (bias -5e+03, range 0..0)")]
+
+
+# ------------------------------------------------------------------ survivors of the attitude run (issue 12)
+def test_axis_controller_keyword_defaults():
+    ax = axis(network=one_neuron())                   # a network without a fusion is not used
+    assert ax.network is None and ax.fusion == "off"
+    ax = AxisController(g0=0.5, settle_time_s=1.0, k_eso=5.0, torque_max_nm=10.0)
+    assert (ax.blend_lambda, ax.online, ax.cutoff_hz, ax.gamma_limit, ax.weight_limit, ax.wrap, ax.law) == \
+        (0.5, False, 20.0, 1.0, 1000.0, False, "ladrc")
+    assert ax.eso.period_s == 0.004 and not ax.eso.wrap
+
+
+def test_network_output_bound_is_strict_at_1e300():
+    for b, words in ((1e300, "network output 1e+300"), (-1e300, "network output -1e+300")):
+        ax = axis(network=one_neuron(weight=0.0, bias=b), fusion="residual", gamma_limit=5.0, weight_limit=1e305)
+        ax.step(0.1, 0.2, 0.3, DT)
+        assert ax.network_fault == words
+
+
+def test_yaw_observer_wraps_its_innovation():
+    p = example_params()
+    ctl = make_attitude_controller("adrc", p)
+    assert [a.eso.wrap for a in ctl.axes] == [False, False, True]
+    yaw = ctl.axes[2]
+    yaw.step(3.1, 0.0, 3.1, 0.004)
+    _, d = yaw.step(-3.1, 0.0, -3.1, 0.004)           # crossed +-pi: 0.083 rad, not -6.2 rad
+    eso = DiscreteEso(1 / 3.857, 5.0 * -3.0, 0.004, wrap=True)
+    eso.reset(3.1, 0.0, 0.0)
+    eso.update(-3.1, d.u_obs, 0.0)
+    assert (d.z1, d.z2, d.z3) == pytest.approx((eso.z1, eso.z2, eso.z3), rel=1e-9)
+    assert abs(d.z2) < 20.0
+
+
+def test_every_network_setting_reaches_the_axes_and_the_period_the_observers():
+    p = example_params(blend_lambda=0.3, deriv_cutoff_hz=15.0, weight_limit=500.0, gamma_limit=7.0,
+                       fusion="blend", online=False)
+    ctl = make_attitude_controller("frbfnn-adrc", p, period_s=0.01)
+    for ax in ctl.axes:
+        assert (ax.fusion, ax.blend_lambda, ax.online, ax.cutoff_hz, ax.gamma_limit, ax.weight_limit) == \
+            ("blend", 0.3, False, 15.0, 7.0, 500.0)
+        assert ax.eso.period_s == 0.01
+    assert all(a.eso.period_s == 0.004 for a in make_attitude_controller("adrc", p).axes)
+
+
+@pytest.mark.parametrize("name, q, step, step_frac, nu", [("nneso-adrc", 1.0, 0.1, 0.0, 1.0),
+                                                          ("frbfnn-adrc", 0.5, 0.05, 0.05, 0.9)])
+def test_a_model_file_gives_each_axis_its_weights_and_the_config_its_update_rule(tmp_path, name, q, step,
+                                                                                step_frac, nu):
+    from companion.control.model_file import save_model
+    nets = {a: RbfNetwork(default_centres(10, 4), (0.5, 2.0, 20.0, 4.0), 1.0,
+                          weights=[0.01 * (k + 1) * (i + 1) for k in range(10)], bias=0.1 * (i + 1),
+                          q=0.2, step=0.3, step_frac=0.4, nu=0.6)
+            for i, a in enumerate(("roll", "pitch", "yaw"))}
+    path = tmp_path / "model.json"
+    save_model(str(path), nets, {"source_logs": ["a.mcap"], "dates": ["2026-12-13"], "sample_count": 1})
+    ctl = make_attitude_controller(name, example_params(model_file=str(path)))
+    for i, (ax, a) in enumerate(zip(ctl.axes, ("roll", "pitch", "yaw"))):
+        n = ax.network
+        assert n.weights == pytest.approx(nets[a].weights) and n.bias == pytest.approx(0.1 * (i + 1))
+        assert (n.q, n.step, n.step_frac, n.nu) == (q, step, step_frac, nu)
+        assert (n.negative_weights, n.weight_floor) == ("abs", 1e-3)
