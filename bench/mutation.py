@@ -4,6 +4,8 @@
     python bench/mutation.py --module companion/control/eso.py --module ladrc
     python bench/mutation.py --max-mutants 40        # a fixed, seeded sample per module
     python bench/mutation.py --json out.json
+    python bench/mutation.py --module attitude --survivors-of bench/mutation_results.json
+                                                     # re-run only the survivors of an earlier run
 
 For each module, mutmut is run with `only_mutate` narrowed to that file and the
 test selection narrowed to the fast unit-test files that cover it (MODULES
@@ -87,7 +89,16 @@ def dotted(module: str) -> str:
 
 
 # ---------------------------------------------------------------- worker (one module, in a child)
-def worker(module: str, max_mutants: int | None, seed: int, jobs: int) -> None:
+def survivors_of(results_json: str, module: str) -> tuple[list[str], int, int]:
+    """The survivors of `module` in an earlier results JSON, and that run's killed and total."""
+    for r in json.loads(Path(results_json).read_text())["results"]:
+        if r.get("module") == module and "survivors" in r:
+            return sorted(s["mutant"] for s in r["survivors"]), r["killed"], r["total"]
+    raise SystemExit(f"{results_json} has no results for {module}")
+
+
+def worker(module: str, max_mutants: int | None, seed: int, jobs: int,
+           only: list[str] | None = None) -> None:
     os.chdir(ROOT)
     from mutmut import configuration
     cfg = configuration.config()
@@ -102,7 +113,7 @@ def worker(module: str, max_mutants: int | None, seed: int, jobs: int) -> None:
         stale.unlink(missing_ok=True)
 
     names: list[str] = [dotted(module) + ".*"]
-    if max_mutants is not None:
+    if max_mutants is not None or only is not None:
         # Generate first, then pick a fixed seeded sample of this module's mutants.
         from pathlib import Path as _P
         mm.makedirs(_P("mutants"), exist_ok=True)
@@ -112,7 +123,9 @@ def worker(module: str, max_mutants: int | None, seed: int, jobs: int) -> None:
         mm.create_mutants(jobs)
         meta = json.loads((ROOT / "mutants" / (module + ".meta")).read_text())
         keys = sorted(meta["exit_code_by_key"])
-        if len(keys) > max_mutants:
+        if only is not None:
+            keys = [k for k in keys if k in set(only)]
+        elif len(keys) > max_mutants:
             keys = sorted(random.Random(seed).sample(keys, max_mutants))
         names = keys
     try:
@@ -176,12 +189,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-mutants", type=int, help="fixed seeded sample of at most N mutants per module")
     ap.add_argument("--seed", type=int, default=12)
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--survivors-of", metavar="JSON",
+                    help="re-run only the survivors listed for the module in an earlier results JSON "
+                         "(the source must be unchanged since; the score printed adds that run's kills)")
     ap.add_argument("--json", default=str(ROOT / "bench" / "mutation_results.json"))
     ap.add_argument("--_worker", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
 
     if a._worker:
-        worker(a._worker, a.max_mutants, a.seed, a.jobs)
+        only = survivors_of(a.survivors_of, a._worker)[0] if a.survivors_of else None
+        worker(a._worker, a.max_mutants, a.seed, a.jobs, only)
         return 0
 
     modules = [resolve(m) for m in a.module] if a.module else list(MODULES)
@@ -194,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
                "--seed", str(a.seed), "--jobs", str(a.jobs)]
         if a.max_mutants is not None:
             cmd += ["--max-mutants", str(a.max_mutants)]
+        if a.survivors_of:
+            cmd += ["--survivors-of", str(Path(a.survivors_of).resolve())]
         with open(log, "w") as fh:
             rc = subprocess.call(cmd, cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT)
         if rc != 0:
@@ -201,17 +220,28 @@ def main(argv: list[str] | None = None) -> int:
             results.append({"module": module, "error": f"exit {rc}", "log": str(log)})
             continue
         requested = None
-        if a.max_mutants is not None:
+        earlier = survivors_of(a.survivors_of, module) if a.survivors_of else None
+        if earlier is not None:
+            requested = earlier[0]
+        elif a.max_mutants is not None:
             # the sample is what the worker ran: read it back from the same seed
             meta = json.loads((ROOT / "mutants" / (module + ".meta")).read_text())
             keys = sorted(meta["exit_code_by_key"])
             requested = sorted(random.Random(a.seed).sample(keys, a.max_mutants)) \
                 if len(keys) > a.max_mutants else keys
         r = report(module, requested)
+        if earlier is not None:
+            # the earlier run's kills stand (same source): score over its whole set of mutants
+            r["rerun"] = {"mutants": r["total"], "killed": r["killed"]}
+            r["killed"] += earlier[1]
+            r["total"] = earlier[2]
+            r["score"] = r["killed"] / r["total"] if r["total"] else None
         r["seconds"] = round(time.monotonic() - t0, 1)
         results.append(r)
         score = f"{100 * r['score']:.1f} %" if r["score"] is not None else "n/a"
-        print(f"{module}: {r['killed']}/{r['total']} killed = {score} ({r['seconds']} s)")
+        rerun = (f"; re-ran the earlier {r['rerun']['mutants']} survivors, {r['rerun']['killed']} now killed"
+                 if "rerun" in r else "")
+        print(f"{module}: {r['killed']}/{r['total']} killed = {score} ({r['seconds']} s{rerun})")
         for s in r["survivors"]:
             print(f"  {module}:{s['line']}  {s['before']}  ->  {s['after']}"
                   + ("  [no test reaches it]" if s["status"] == "no tests" else ""))
