@@ -462,3 +462,38 @@ def test_rest_on_ground_takes_the_short_way_from_the_negative_quaternion():
     rest_on_ground(z, 0.05)
     assert sum(a * b for a, b in zip(before, z[D.QW:D.QZ + 1])) > 0.99
     assert euler_from_quat(*z[D.QW:D.QZ + 1]) == pytest.approx((0.1, 0.0, 0.5), abs=1e-12)
+
+
+def test_derivative_thrusts_with_eq14_on_every_motor_in_range_and_one_past_the_top():
+    m = QuadrotorModel(ROUND)
+    m.loe_alpha = [0.5, 0.6, 0.7, 0.8]
+    m.loe_offset_n = [1.0, 2.0, 3.0, 4.0]
+    # w = 50: c_T w^2 = 25 -> F = (13.5, 17, 20.5, 24), all inside [0, 100]
+    d = m.derivative(state(w=(50.0,) * 4), (50.0,) * 4)
+    F = (13.5, 17.0, 20.5, 24.0)
+    assert d[D.VZ] == pytest.approx(10.0 - sum(F) / 20.0)
+    assert d[P] == pytest.approx(F[1] + F[2] - F[0] - F[3]) and d[Q] == pytest.approx((F[0] + F[2] - F[1] - F[3]) / 2.0)
+    m.loe_alpha = [1.0, 1.0, 1.0, 1.0]
+    m.loe_offset_n = [0.0, 10.0, 0.0, 0.0]
+    d = m.derivative(state(w=(50.0, 100.0, 50.0, 50.0)), (50.0, 100.0, 50.0, 50.0))   # F2 = 110 -> 100
+    assert d[D.VZ] == pytest.approx(10.0 - 175.0 / 20.0)
+    assert QuadrotorModel(ROUND).motor_thrusts(5.0, 5.0, 5.0, 5.0) == pytest.approx((0.25,) * 4)   # small, kept
+
+
+def test_rk4_clips_a_speed_overshooting_below_zero():
+    y = QuadrotorModel(ROUND).rk4_step(state(w=(1.0, 50.0, 50.0, 50.0)), 0.001, (-1000.0, 50.0, 50.0, 50.0))
+    assert y[W1] == 0.0
+
+
+def test_model_defaults_and_a_load_below_the_slosh_threshold():
+    m = QuadrotorModel(ROUND)
+    assert (m.tank_offset, m.tank_size, m.damping_ratio, m.liquid_kg) == ((0.0, 0.0, 0.0), (0.25, 0.25), 0.05, 0.0)
+    # 0.5 g of liquid (below MIN_LIQUID_KG: no slosh mode) 0.1 m below O: a rigid point mass
+    tiny = QuadrotorModel(ROUND, (0.0, 0.0, 0.1), (0.25, 0.25), 0.05, 5e-4)
+    assert not tiny.slosh.active
+    w = (60.0, 40.0, 50.0, 50.0)
+    d = tiny.derivative(state(w=w), w)
+    bare = QuadrotorModel(ROUND).derivative(state(w=w), w)
+    assert d[P:R + 1] == pytest.approx(bare[P:R + 1], rel=1e-3)
+    assert d[D.VZ] == pytest.approx(10.0 - 102.0 / 20.0005, rel=1e-6)     # F = 36 + 16 + 25 + 25 N
+    assert d[D.DX:] == [0.0, 0.0, 0.0, 0.0]
