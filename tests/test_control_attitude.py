@@ -535,6 +535,10 @@ def test_axis_controller_keyword_defaults():
     assert (ax.blend_lambda, ax.online, ax.cutoff_hz, ax.gamma_limit, ax.weight_limit, ax.wrap, ax.law) == \
         (0.5, False, 20.0, 1.0, 1000.0, False, "ladrc")
     assert ax.eso.period_s == 0.004 and not ax.eso.wrap
+    ax = axis(network=one_neuron(q=1.0, step=0.1), fusion="residual", gamma_limit=5.0)   # offline unless asked
+    for angle, rate in ((0.1, 0.2), (0.11, 0.5), (0.13, 0.9)):
+        ax.step(angle, rate, 0.3, DT)
+    assert not ax.online and ax.network.weights == [2.0] and ax.network.bias == 0.5
 
 
 def test_network_output_bound_is_strict_at_1e300():
