@@ -497,3 +497,16 @@ def test_model_defaults_and_a_load_below_the_slosh_threshold():
     assert d[P:R + 1] == pytest.approx(bare[P:R + 1], rel=1e-3)
     assert d[D.VZ] == pytest.approx(10.0 - 102.0 / 20.0005, rel=1e-6)     # F = 36 + 16 + 25 + 25 N
     assert d[D.DX:] == [0.0, 0.0, 0.0, 0.0]
+
+
+def test_a_nearly_stopped_motor_inside_the_inlined_thrust_path():
+    # w2 = 0.5 rad/s: F2 = 0.01 * 0.25 = 0.0025 N (every thrust in range: the inlined path is used)
+    d = QuadrotorModel(ROUND).derivative(state(w=(50.0, 0.5, 50.0, 50.0)), (50.0, 0.5, 50.0, 50.0))
+    assert d[D.VZ] == pytest.approx(10.0 - 75.0025 / 20.0, rel=1e-12)
+
+
+def test_rest_on_ground_at_exactly_180_deg_yaw():
+    x = state()
+    x[D.QW:D.QZ + 1] = [0.0, 0.0, 0.0, 1.0]                    # level, yaw pi: w = 0 exactly
+    rest_on_ground(x, 0.05)
+    assert x[D.QW:D.QZ + 1] == pytest.approx([0.0, 0.0, 0.0, 1.0], abs=1e-15)
