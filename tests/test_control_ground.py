@@ -57,6 +57,7 @@ def test_liftoff_thresholds_are_strict_and_configurable():
     assert not g.update(None, -1.0, -1.01)       # faster than 1 m/s up
     g = GroundContact(start_down_m=-1.0, liftoff_height_m=0.5, liftoff_climb_mps=1.0)
     assert not g.update(None, -1.51, 0.0)        # higher than 0.5 m above the start
+    assert g.update(None, -1.0, 0.0) is False and g.on_ground is False   # a bool, not just falsy
     g = GroundContact(start_down_m=2)            # start_down_m as given, any number
     assert g.start_down_m == 2.0 and g.on_ground
     assert g.update(None, 1.96, 0.0) and not g.update(None, 1.94, 0.0)
