@@ -109,3 +109,11 @@ def test_hover_step_by_hand():
     assert d.reference(3.75).pos_ned == pytest.approx((0.0, 0.0, -2.0))
     assert d.reference(6.75 + 1.875).pos_ned == pytest.approx((1.0, 0.0, -2.0))
     assert d.reference(0.0).yaw == 0.0
+
+
+def test_a_start_under_the_first_waypoint_climbs_from_its_own_north_and_east():
+    mp = MissionParams(waypoints_ned=((1.0, 2.0, -2.0), (3.0, 4.0, -2.0)), takeoff_speed_mps=1.0,
+                       cruise_speed_mps=2.5, land_speed_mps=0.5, hold_s=1.0, yaw_rad=0.0)
+    m = Mission(mp, home_ned=(1.004, 2.0, 0.0))          # within START_TOLERANCE_M: straight up
+    assert m.reference(0.0).pos_ned == (1.0, 2.0, 0.0)
+    assert m.reference(1.875).pos_ned == pytest.approx((1.0, 2.0, -1.0))
