@@ -264,3 +264,12 @@ def test_clamp_bounce_each_wall_and_non_finite():
     assert clamp_bounce(0.2, 2.0, 0.125) == (0.125, pytest.approx(-0.6))
     assert clamp_bounce(0.0, float("inf"), 0.125) == (0.0, 0.0)
     assert clamp_bounce(float("-inf"), 0.0, 0.125) == (0.0, 0.0)
+
+
+def test_wall_bounce_magnitudes_and_the_density_reaching_the_modes():
+    assert clamp_bounce(-0.2, -2.0, 0.125) == (-0.125, pytest.approx(0.6))     # 0.3 of the speed, reversed
+    assert clamp_bounce(0.2, 4.0, 0.125) == (0.125, pytest.approx(-1.2))
+    assert clamp_bounce(-0.2, 0.5, 0.125) == (-0.125, 0.5)                      # slow, already moving in
+    light = slosh_params(6.0, 0.2, 0.3, G, 0.05, density_kg_m3=500.0)
+    assert light.fill_height_m == pytest.approx(0.2)                             # 6 / (500 * 0.06)
+    assert light.x == mode(6.0, 0.2, 0.2, G)
