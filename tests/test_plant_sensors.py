@@ -171,3 +171,12 @@ def test_attitude_bias_rebuilds_the_quaternion_from_the_biased_angles():
     assert (m.roll, m.pitch, m.yaw) == pytest.approx((0.1 + 0.01 * d[0], -0.2 + 0.01 * d[1],
                                                       0.3 + 0.01 * d[2]), rel=1e-12)
     assert m.quat == pytest.approx(quat_from_euler(m.roll, m.pitch, m.yaw), rel=1e-12)
+
+
+def test_unit_noise_and_unit_bias_are_applied():
+    noise = {**ZERO, "gyro_rad_s": 1.0}
+    bias = {**ZERO, "pos_m": 1.0}
+    m = Sensors(SensorConfig(noise=noise, bias=bias, seed=5)).measure(state())
+    d = np.random.default_rng(5).standard_normal(NormalBlocks.BLOCK).tolist()[::-1]
+    assert m.rates_frd == pytest.approx((0.01 + d[0], 0.02 + d[1], 0.03 + d[2]), rel=1e-12)
+    assert m.pos_ned == pytest.approx((2.0, 3.0, -2.0))
