@@ -167,3 +167,13 @@ def test_load_from_a_file_and_its_errors(tmp_path):
         load_autopilot_params(f)
     assert e.value.key == "" and e.value.problem.startswith("not valid YAML: ")
     assert e.value.where == f"{f}:2:12" and "line 2" in e.value.details
+
+
+def test_a_yaml_error_without_a_position_names_the_file(tmp_path):
+    f = tmp_path / "ap.yaml"
+    f.write_text("MC_ROLL_P: 1\x07\n")                 # a reader error: no line/column mark
+    with pytest.raises(ConfigError) as e:
+        load_autopilot_params(f)
+    assert (e.value.key, e.value.problem) == (
+        str(f), "not valid YAML: unacceptable character #x0007: special characters are not allowed")
+    assert e.value.where is None and "position 12" in e.value.details
