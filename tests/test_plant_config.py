@@ -448,3 +448,17 @@ def test_yaml_locations_by_hand():
     assert err.where == "f.yaml:5:7"
     assert ce.located("f.yaml", text, ce.ConfigError("a.q", "bad")).where is None
     assert ce.located("f.yaml", text, ce.ConfigError("", "bad")).where is None
+
+
+def test_yaml_error_location_reports_the_problem_not_the_context_and_as_str_names_its_key():
+    try:
+        yaml.safe_load("a: [1\n")
+    except yaml.YAMLError as exc:
+        assert str(exc).splitlines()[0] == "while parsing a flow sequence"     # the context line
+        assert ce.yaml_error_location(exc) == (2, 1, "expected ',' or ']', but got '<stream end>'")
+    with pytest.raises(ConfigError) as x:
+        ce.as_str("c", "s.k", ("a", "b"))
+    assert x.value.key == "s.k"
+    with pytest.raises(ConfigError) as x:
+        ce.as_str(3, "s.k")
+    assert (x.value.key, x.value.problem) == ("s.k", "expected a string, got int")
