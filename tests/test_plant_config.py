@@ -5,7 +5,7 @@ import pytest
 import yaml
 from hypothesis import given, settings, strategies as st
 
-from sitl_plant.airframe import airframe_from_mapping, load_airframe
+from sitl_plant.airframe import DEFAULT_AIRFRAME_PATH, airframe_from_mapping, load_airframe
 from sitl_plant.config_errors import ConfigError
 from sitl_plant.scenario import (DEFAULTS, load_scenario, scenario_from_mapping, scenario_names)
 
@@ -74,7 +74,7 @@ def test_bad_file_names_file_and_key(tmp_path):
 
 
 def test_airframe_loader_errors():
-    good = yaml.safe_load(open(load_airframe.__globals__["DEFAULT_AIRFRAME_PATH"]))
+    good = yaml.safe_load(DEFAULT_AIRFRAME_PATH.read_text())
     assert airframe_from_mapping(good) == load_airframe()
     bad = dict(good, mass_kg=0)
     with pytest.raises(ConfigError, match=r"^airframe.mass_kg: "):
@@ -88,7 +88,7 @@ def test_airframe_loader_errors():
 
 
 def test_airframe_rotor_reaction_option_is_a_validated_boolean():
-    good = yaml.safe_load(open(load_airframe.__globals__["DEFAULT_AIRFRAME_PATH"]))
+    good = yaml.safe_load(DEFAULT_AIRFRAME_PATH.read_text())
     assert good["rotor_reaction_torque"] is True and load_airframe().rotor_reaction_torque
     assert load_airframe(overrides={"rotor_reaction_torque": False}).rotor_reaction_torque is False
     for bad in (1, "yes", None):
