@@ -462,3 +462,26 @@ def test_yaml_error_location_reports_the_problem_not_the_context_and_as_str_name
     with pytest.raises(ConfigError) as x:
         ce.as_str(3, "s.k")
     assert (x.value.key, x.value.problem) == ("s.k", "expected a string, got int")
+
+
+@pytest.mark.parametrize("bad, key, problem", [
+    ({"payload": {"tank": {"lx_m": 5.1}}}, "payload.tank.lx_m", "5.1 out of range: must be <= 5.0"),
+    ({"payload": {"tank": {"offset_frd_m": [-2.1, 0, 0]}}}, "payload.tank.offset_frd_m[0]",
+     "-2.1 out of range: must be >= -2.0"),
+    ({"payload": {"tank": {"damping_ratio": 1.1}}}, "payload.tank.damping_ratio", "1.1 out of range: must be <= 1.0"),
+    ({"initial": {"pos_ned": [0, -1.1e6, 0]}}, "initial.pos_ned[1]", "-1100000.0 out of range: must be >= -1000000.0"),
+])
+def test_scenario_other_range_ends(bad, key, problem):
+    with pytest.raises(ConfigError) as e:
+        scenario_from_mapping(bad)
+    assert (e.value.key, e.value.problem) == (key, problem)
+
+
+def test_scenario_yaml_error_without_a_position_names_the_file(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("name: x\x07\n")
+    with pytest.raises(ConfigError) as e:
+        load_scenario(f)
+    assert (e.value.key, e.value.problem) == (
+        str(f), "not valid YAML: unacceptable character #x0007: special characters are not allowed")
+    assert e.value.where is None and "position" in e.value.details
