@@ -158,7 +158,7 @@ def realtime_flight(seconds: float = 60.0, rate_hz: float = 1000.0, controller: 
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
             p = subprocess.run([sys.executable, "-m", "companion", "fly", "--connect", f"udpin:127.0.0.1:{port}",
-                                "--controller", controller, "--rate-hz", rate, "--duration", str(seconds),
+                                "--controller", controller, "--rate-hz", rate, "--duration", str(seconds), "--autonomous", "always",
                                 "--log-dir", d] + (["--config", config] if config else []),
                                capture_output=True, text=True, timeout=seconds * 3 + 120)
         finally:

@@ -59,7 +59,7 @@ def floors(quick: bool) -> dict:
     out = {}
     for key, fn in (("udp_exchange_us", "udp_floor"), ("pymavlink_exchange_us", "pymavlink_floor")):
         try:
-            out[key] = float(bench_fn("bench_lockstep", fn)(n=n, spin=True))
+            out[key] = float(bench_fn("bench_lockstep", fn)(n=n, spin=False))   # blocking: busy-polling loses on shared cores (docs/mavlink.md)
         except NotAvailable as exc:
             out[key] = None
             out[key + "_why"] = str(exc)
