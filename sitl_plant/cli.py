@@ -3,6 +3,7 @@
     sitl-plant run --scenario scenario3 [--lockstep|--realtime] [--rate-hz 1000]
                    [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
                    [--parent-pid PID] [--signing-key HEX|@FILE]
+                   [--start-spread-m R] [--start-spread-yaw-deg D] [--sensor-noise CH=SIGMA,...]
     sitl-plant params [--scenario S ...]
 
 `run` runs until SIGINT or SIGTERM (or, with --parent-pid, until that process is gone) unless
@@ -65,6 +66,21 @@ def _signing_key(text: str) -> bytes:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _noise(text: str) -> dict:
+    """--sensor-noise attitude_rad=0.0035,gyro_rad_s=0.0052 -> {channel: sigma} (channels and
+    ranges are checked against the scenario's sensor rules when it loads)."""
+    out = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected CHANNEL=SIGMA, got {item!r}") from None
+        if not sep:
+            raise argparse.ArgumentTypeError(f"expected CHANNEL=SIGMA, got {item!r}")
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sitl-plant", description="PX4-compatible SITL quadrotor plant")
     sub = p.add_subparsers(dest="command", required=True)
@@ -80,7 +96,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=_non_negative, default=0.0,
                    help="stop after this many simulated seconds (default 0: run until SIGINT or "
                         "SIGTERM, as PX4 SITL does, with either clock)")
-    r.add_argument("--seed", type=int, default=0, help="sensor noise seed")
+    r.add_argument("--seed", type=int, default=0,
+                   help="seed of the sensor noise and of the start spread (default 0)")
+    r.add_argument("--start-spread-m", type=_non_negative, default=0.0, metavar="R",
+                   help="move the start by a seeded horizontal offset within R m (default 0)")
+    r.add_argument("--start-spread-yaw-deg", type=_non_negative, default=0.0, metavar="D",
+                   help="turn the start by a seeded yaw offset within +-D deg (default 0)")
+    r.add_argument("--sensor-noise", type=_noise, default=None, metavar="CH=SIGMA,...",
+                   help="white-noise sigma per sensor channel, replacing the scenario's "
+                        "(attitude_rad, gyro_rad_s, accel_m_s2, pos_m, vel_m_s)")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
     r.add_argument("--autopilot-params", default=None, metavar="YAML",
@@ -150,12 +174,15 @@ def cmd_run(args) -> int:
     from .autopilot.flight_controller import FlightController
     from .autopilot.params import load_autopilot_params
     from .config_errors import ConfigError
-    from .scenario import load_scenario
+    from .scenario import load_scenario, vary_initial, with_sensor_noise
     from .sim import SimLoop
     from .vehicle import Vehicle
     try:
         af = load_airframe()
         sc = load_scenario(args.scenario)
+        if args.sensor_noise:
+            sc = with_sensor_noise(sc, args.sensor_noise)
+        sc = vary_initial(sc, args.seed, args.start_spread_m, args.start_spread_yaw_deg)
         ap_params = load_autopilot_params(args.autopilot_params)
     except ConfigError as e:
         return _fail(e, args.verbose)
@@ -179,6 +206,9 @@ def cmd_run(args) -> int:
     clock = "lockstep" if args.lockstep else "realtime"
     until = f"for {duration:g} simulated s" if duration else "until stopped"
     signed = ", signed" if args.signing_key is not None else ""
+    if args.start_spread_m or args.start_spread_yaw_deg:
+        x, y, _ = sc.initial_pos_ned
+        signed += f", start ({x:.3f}, {y:.3f}) m yaw {sc.initial_yaw_deg:.2f} deg (seed {args.seed})"
     print(f"sitl-plant: scenario {sc.name}, {clock}, {args.rate_hz:g} Hz, {args.connect}{signed}, {until}",
           flush=True)
     report = None

@@ -6,7 +6,8 @@ the key path and the problem (unknown key, wrong type, out of range).
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, List, Mapping
 
@@ -142,3 +143,30 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if err.where is None:
             err = ConfigError(f"{p.name}: {e.key}", e.problem)
         raise err from None
+
+
+def vary_initial(sc: Scenario, seed: int, offset_m: float, yaw_deg: float) -> Scenario:
+    """The scenario with its start moved by a seeded draw: a horizontal offset uniform over the
+    disc of radius offset_m (m) and a yaw offset uniform in [-yaw_deg, yaw_deg] (deg), both 0 when
+    the spread is 0. The height stays the scenario's (landed). Its own stream (seed, 1), so the
+    same seed gives the same start whatever the sensor noise draws."""
+    if not (math.isfinite(offset_m) and offset_m >= 0.0 and math.isfinite(yaw_deg) and yaw_deg >= 0.0):
+        raise ValueError(f"start spread must be finite and >= 0, got {offset_m!r} m, {yaw_deg!r} deg")
+    if offset_m == 0.0 and yaw_deg == 0.0:
+        return sc
+    import numpy as np
+    u_r, u_a, u_y = np.random.default_rng([int(seed), 1]).random(3)
+    r, a = offset_m * math.sqrt(u_r), 2.0 * math.pi * u_a       # uniform over the disc
+    x, y, z = sc.initial_pos_ned
+    yaw = sc.initial_yaw_deg + yaw_deg * (2.0 * u_y - 1.0)
+    return replace(sc, initial_pos_ned=(x + r * math.cos(a), y + r * math.sin(a), z),
+                   initial_yaw_deg=yaw)
+
+
+def with_sensor_noise(sc: Scenario, noise: Mapping[str, float]) -> Scenario:
+    """The scenario with these white-noise sigmas (channel -> sigma, sensors.CHANNELS) replacing
+    its own for the channels given; its biases and seed are kept. ConfigError names a bad one."""
+    s = sc.sensors
+    merged = {**dict(s.noise), **dict(noise)}
+    return replace(sc, sensors=sensor_config_from_mapping(
+        {"noise": merged, "bias": dict(s.bias), "seed": s.seed}, "--sensor-noise"))
