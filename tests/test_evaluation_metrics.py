@@ -250,3 +250,79 @@ def test_streaming_pass_equals_the_array_definitions(tmp_path):
     assert streamed["compute_p99_ms"] == pytest.approx(percentile(tm["compute_s"], 99) * 1e3, abs=1e-4)
     assert streamed["period_median_ms"] == pytest.approx(percentile(tm["period_s"], 50) * 1e3, abs=1e-4)
     assert streamed["missed_deadlines"] == 5 and len(streamed["fault_events"]) == 1
+
+
+def test_fault_windows_take_the_ten_seconds_after_each_announced_fault(tmp_path):
+    # roll error 1 deg everywhere except 4 deg in [5, 6) s and 3 deg in [20, 21) s; faults at 5 s
+    # (two motors, one fault) and 20 s; 0.1 s samples from 0 to 30 s
+    def err(t):
+        return 4.0 if 5.0 <= t < 6.0 else 3.0 if 20.0 <= t < 21.0 else 1.0
+    samples = [dict(t=i * 0.1, roll=-D(err(i * 0.1)), pitch=0.0, sp_roll=0.0, sp_pitch=0.0)
+               for i in range(301)]
+    events = [(5.0, "WARNING", "SIM: motor 2 fault gain 0.8 at 5.00 s"),
+              (5.0, "WARNING", "SIM: motor 3 fault gain 0.8 at 5.00 s"),
+              (12.0, "INFO", "motor 1 fault cleared, info level"),          # not WARNING
+              (20.0, "WARNING", "SIM: motor 1 fault loe 0.5 at 20.00 s")]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples, events))
+    assert m["fault_times_s"] == pytest.approx([5.0, 20.0])
+    w1, w2 = m["fault_windows"]
+    # window 1: [5, 15): 10 samples of 4 deg, 90 of 1 deg
+    assert w1["max_roll_err_deg"] == pytest.approx(4.0)
+    assert w1["rms_roll_err_deg"] == pytest.approx(math.sqrt((10 * 16 + 90 * 1) / 100))
+    assert w2["max_roll_err_deg"] == pytest.approx(3.0)
+    assert w2["rms_roll_err_deg"] == pytest.approx(math.sqrt((10 * 9 + 90 * 1) / 100))
+    assert m["fault_max_roll_err_deg"] == pytest.approx(4.0)
+    assert m["fault_rms_roll_err_deg"] == pytest.approx(math.sqrt((160 + 90 + 90 + 90) / 200))
+    assert m["fault_max_pitch_err_deg"] == pytest.approx(0.0)
+
+
+def test_no_fault_no_windows(tmp_path):
+    samples = [dict(t=i * 0.1, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0) for i in range(20)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert m["fault_times_s"] == [] and m["fault_windows"] == []
+    assert math.isnan(m["fault_max_roll_err_deg"])
+
+
+def test_ground_contact_in_the_path_phase_is_loss_of_control(tmp_path):
+    samples = [dict(t=i * 0.1, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0, phase="path",
+                    pos=(0.0, 0.0, -0.05 if i >= 6 else -2.0), pos_d=(0.0, 0.0, -2.0))
+               for i in range(10)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples))
+    assert not m["in_control"]
+    assert "ground contact before landing at t=0.60 s (path)" in m["failed"]
+    assert m["loss_of_control"] == ["ground contact before landing"]
+    # the same heights in the land phase are a landing
+    for s in samples:
+        s["phase"] = "land"
+    ok = flight_metrics(make_log(tmp_path / "b.mcap", samples))
+    assert ok["in_control"] and ok["loss_of_control"] == []
+
+
+def test_tilt_and_link_loss_are_named_kinds_of_loss_of_control(tmp_path):
+    samples = [dict(t=i * 0.01, roll=D(70.0 if i == 5 else 0.0), pitch=0.0) for i in range(10)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples,
+                                [(0.09, "ERROR", "flight end: link lost")]))
+    assert m["loss_of_control"] == ["tilt", "link loss"]
+
+
+def test_control_effort_and_time_saturated_count_airborne_samples_only(tmp_path):
+    path = tmp_path / "m.mcap"
+    w = FlightLogWriter(path, run_metadata("scen", "ctl"))
+    # on the ground for t < 1 s (z = 0), then at 2 m; motor samples every 0.1 s
+    for i in range(30):
+        t = i * 0.1
+        z = 0.0 if t < 1.0 else -2.0
+        w.vehicle_state(t, (1.0, 0.0, 0.0, 0.0), (0, 0, 0), (0.0, 0.0, z), (0, 0, 0), (0, 0, 0))
+        if t < 1.0:
+            out = [0.0, 1.0, 0.0, 1.0]          # saturated but on the ground: not counted
+        elif t < 2.0:
+            out = [0.6, 0.4, 0.6, 0.4]          # differential 0.1 each
+        else:
+            out = [1.0, 0.5, 0.5, 0.5]          # motor 1 at full throttle: saturated
+        w.motors(t + 0.001, out)
+    w.close()
+    m = flight_metrics(path)
+    # 20 airborne samples: 10 of 0.1, 10 of sqrt(mean((0.375, -0.125 x3)^2)) = sqrt(0.046875)
+    assert m["control_effort"] == pytest.approx(math.sqrt((10 * 0.01 + 10 * 0.046875) / 20))
+    # saturated samples from 2.0 to 2.9 s: 9 gaps of 0.1 s to the next sample (the last has none)
+    assert m["saturated_s"] == pytest.approx(0.9)

@@ -16,7 +16,17 @@ Definitions (docs/flightlog.md):
   such a flight is not in control, whatever its errors (``end_reason``, ``cut_short``).
 - In control iff: not cut short; max tilt < 60 deg; touchdown speed <= 1 m/s (any phase: a touchdown faster
   than 1 m/s is an impact even while landing); position error < 3 m in every setpoint sample of
-  the ``takeoff`` and ``path`` phases. Each failed criterion is named with where it failed.
+  the ``takeoff`` and ``path`` phases; no ground contact (state in the ground band) in the ``path``
+  phase. Each failed criterion is named with where it failed.
+- Fault windows: for each fault time (a fault event naming ``motor N fault``, the plant's
+  announcement; events within FAULT_MERGE_S are one fault), the angle errors of the
+  FAULT_WINDOW_S after it: RMS and max |error| per window, and over all windows together.
+- Control effort: the RMS over airborne motor-output samples (the latest state outside the
+  ground band) of the differential throttle, sqrt(mean_i (s_i - mean s)^2): the attitude part of
+  the motor commands, comparable across controllers (px4's included). Time saturated: airborne
+  seconds with any motor output within SAT_EPS of 0 or 1 (each sample counts the gap to the next).
+- Loss of control (``loss_of_control``): the kinds among ground contact before landing, tilt
+  past MAX_TILT_DEG, ground impact, position error and link loss (a cut-short end "link lost").
 """
 from __future__ import annotations
 
@@ -44,6 +54,10 @@ FAULT_MIN_LEVEL = LOG_LEVELS["WARNING"]
 END_EVENT_PREFIX = "flight end: "
 NORMAL_ENDS = ("mission complete", "duration reached")
 CUT_SHORT = "flight cut short: "     # the failed entry of a cut-short flight: CUT_SHORT + reason
+FAULT_WINDOW_S = 10.0                # angle errors after each fault, s
+FAULT_MERGE_S = 0.5                  # fault events closer than this are one fault (motors 2 and 3)
+_MOTOR_FAULT_RE = re.compile(r"\bmotor \d+ fault\b", re.IGNORECASE)
+SAT_EPS = 1e-3                       # a motor output within this of 0 or 1 is saturated
 
 
 def is_fault_event(level, text: str) -> bool:
@@ -115,7 +129,8 @@ def _phase_mask(phases: np.ndarray, names) -> np.ndarray:
 
 
 _STATE, _SETPOINT, _TIMING, _EVENTS = "/vehicle/state", "/setpoint", "/timing", "/events"
-METRIC_TOPICS = (_STATE, _SETPOINT, _TIMING, _EVENTS)
+_MOTORS = "/motors"
+METRIC_TOPICS = (_STATE, _SETPOINT, _TIMING, _EVENTS, _MOTORS)
 _NAN = math.nan
 _R2D = 180.0 / math.pi
 _TWO_PI = 2.0 * math.pi
@@ -215,6 +230,13 @@ class _FlightMetrics:
         self.compute, self.period = _Histogram(), _Histogram()
         self.missed_max = None
         self.timing_samples = 0
+        from array import array
+        self.err = (array("d"), array("d"), array("d"))   # t, roll, pitch error (deg) per pair
+        self.failed_ground = None
+        self.effort = _Stat()
+        self.sat_s = 0.0
+        self.prev_motor = None          # (t, saturated) of the previous airborne motor sample
+        self.trace = None               # {channel: list} when asked (flight_trace)
 
     # ------------------------------------------------------------------ per message
     def feed(self, topic: str, t: float, m: dict) -> None:
@@ -231,6 +253,23 @@ class _FlightMetrics:
                 self.missed_max = missed
         elif topic == _EVENTS:
             self.events.append((t, m))
+        elif topic == _MOTORS:
+            self._motors(t, m.get("outputs") if isinstance(m, dict) else None)
+
+    def _motors(self, t, outputs) -> None:
+        prev, self.prev_motor = self.prev_motor, None
+        st = self.prev_state
+        if (not isinstance(outputs, list) or not outputs or st is None
+                or not st[5] < -GROUND_BAND_M):
+            return                                        # on the ground or unknown: not flying
+        s = [_num(v) for v in outputs]
+        if not all(math.isfinite(v) for v in s):
+            return
+        mean = sum(s) / len(s)
+        self.effort.add(math.sqrt(sum((v - mean) ** 2 for v in s) / len(s)))
+        if prev is not None and prev[1] and t > prev[0]:
+            self.sat_s += t - prev[0]
+        self.prev_motor = (t, any(v <= SAT_EPS or v >= 1.0 - SAT_EPS for v in s))
 
     def _state(self, t, m) -> None:
         w = (_STATE, t, self.path)
@@ -284,15 +323,60 @@ class _FlightMetrics:
     def _pair(self, sp, st) -> None:
         t, roll_d, pitch_d, xd, yd, zd, phase = sp
         if phase not in IGNORED_PHASES:
-            self.roll.add(((roll_d - st[1] + math.pi) % _TWO_PI - math.pi) * _R2D)
-            self.pitch.add(((pitch_d - st[2] + math.pi) % _TWO_PI - math.pi) * _R2D)
+            er = ((roll_d - st[1] + math.pi) % _TWO_PI - math.pi) * _R2D
+            ep = ((pitch_d - st[2] + math.pi) % _TWO_PI - math.pi) * _R2D
+            self.roll.add(er)
+            self.pitch.add(ep)
+            self.err[0].append(t)
+            self.err[1].append(er)
+            self.err[2].append(ep)
+            if self.trace is not None:
+                self._trace(t, sp, st, er, ep)
         e = math.sqrt((xd - st[3]) ** 2 + (yd - st[4]) ** 2 + (zd - st[5]) ** 2)
         if phase in PATH_PHASES:
             self.pos.add(e)
+            if self.failed_ground is None and st[5] >= -GROUND_BAND_M:
+                self.failed_ground = f"ground contact before landing at t={t:.2f} s ({phase})"
         if (self.failed_pos is None and phase in POS_CHECK_PHASES and math.isfinite(e)
                 and e >= MAX_POS_ERROR_M):
             self.failed_pos = (f"position error {e:.2f} m >= {MAX_POS_ERROR_M:g} m at "
                                f"t={t:.2f} s ({phase})")
+
+    def _trace(self, t, sp, st, er, ep) -> None:
+        tr = self.trace
+        if tr["t"] and t - tr["t"][-1] < tr["period_s"]:
+            return
+        for k, v in (("t", t), ("roll_deg", st[1] * _R2D), ("pitch_deg", st[2] * _R2D),
+                     ("roll_d_deg", sp[1] * _R2D), ("pitch_d_deg", sp[2] * _R2D),
+                     ("roll_err_deg", er), ("pitch_err_deg", ep), ("x", st[3]), ("y", st[4]),
+                     ("z", st[5]), ("x_d", sp[3]), ("y_d", sp[4]), ("z_d", sp[5])):
+            tr[k].append(round(v, 6) if math.isfinite(v) else None)
+
+    def fault_times(self) -> list:
+        """Log times (s) of the faults the plant announced, merged within FAULT_MERGE_S."""
+        out: list = []
+        for t, e in sorted(self.events, key=lambda x: x[0]):
+            msg = e.get("message", "") if isinstance(e, dict) else ""
+            if is_fault_event(e.get("level") if isinstance(e, dict) else None, msg) \
+                    and _MOTOR_FAULT_RE.search(msg) and (not out or t - out[-1] > FAULT_MERGE_S):
+                out.append(t)
+        return out
+
+    def _fault_windows(self, times) -> tuple:
+        t = np.frombuffer(self.err[0], dtype=float)
+        er = np.frombuffer(self.err[1], dtype=float)
+        ep = np.frombuffer(self.err[2], dtype=float)
+        windows, union = [], np.zeros(t.shape, dtype=bool)
+        for tf in times:
+            sel = (t >= tf) & (t < tf + FAULT_WINDOW_S)
+            union |= sel
+            windows.append({"t_s": tf, "rms_roll_err_deg": rms(er[sel]),
+                            "rms_pitch_err_deg": rms(ep[sel]), "max_roll_err_deg": max_abs(er[sel]),
+                            "max_pitch_err_deg": max_abs(ep[sel])})
+        overall = {"fault_rms_roll_err_deg": rms(er[union]), "fault_rms_pitch_err_deg": rms(ep[union]),
+                   "fault_max_roll_err_deg": max_abs(er[union]),
+                   "fault_max_pitch_err_deg": max_abs(ep[union])}
+        return windows, overall
 
     # ------------------------------------------------------------------ result
     def result(self, metadata: dict, path, complete: bool) -> dict:
@@ -322,6 +406,8 @@ class _FlightMetrics:
             failed.append(CUT_SHORT + end)
         if self.failed_pos:
             failed.append(self.failed_pos)
+        if self.failed_ground:
+            failed.append(self.failed_ground)
         if n:
             m["max_tilt_deg"] = self.tilt.max
             if self.failed_tilt:
@@ -348,19 +434,50 @@ class _FlightMetrics:
         m["compute_p99_ms"] = self.compute.percentile(99) * 1e3
         m["period_median_ms"] = self.period.percentile(50) * 1e3
         m["missed_deadlines"] = int(self.missed_max) if self.missed_max is not None else 0
+        times = self.fault_times()
+        m["fault_times_s"] = times
+        m["fault_windows"], overall = self._fault_windows(times)
+        m.update(overall)
+        m["control_effort"] = self.effort.rms
+        m["saturated_s"] = self.sat_s
+        loc = []
+        if self.failed_ground:
+            loc.append("ground contact before landing")
+        if self.failed_tilt:
+            loc.append("tilt")
+        if any(f.startswith("ground impact") for f in failed):
+            loc.append("ground impact")
+        if self.failed_pos:
+            loc.append("position error")
+        if end == "link lost":
+            loc.append("link loss")
+        m["loss_of_control"] = loc
         return m
 
 
-def scan_flight(path) -> tuple:
-    """One streaming pass over a log file: (metrics dict, LogInfo, events [(t, dict)])."""
+TRACE_CHANNELS = ("t", "roll_deg", "pitch_deg", "roll_d_deg", "pitch_d_deg", "roll_err_deg",
+                  "pitch_err_deg", "x", "y", "z", "x_d", "y_d", "z_d")
+
+
+def scan_flight(path, trace_hz: float | None = None) -> tuple:
+    """One streaming pass over a log file: (metrics dict, LogInfo, events [(t, dict)]). With
+    trace_hz, the metrics also hold ``trace``: the paired state and setpoint (angles and errors
+    deg, positions NED m) at most trace_hz samples a second, for figures (TRACE_CHANNELS)."""
     from companion.flightlog.reader import decode_message, scan_log
     acc = _FlightMetrics(path)
+    if trace_hz:
+        acc.trace = {k: [] for k in TRACE_CHANNELS}
+        acc.trace["period_s"] = 1.0 / trace_hz
 
     def on_message(topic, t_ns, data):
         acc.feed(topic, t_ns / 1e9, decode_message(path, topic, t_ns, data))
 
     info = scan_log(path, on_message, METRIC_TOPICS)
-    return acc.result(info.metadata, info.path, info.complete), info, acc.events
+    m = acc.result(info.metadata, info.path, info.complete)
+    if acc.trace is not None:
+        acc.trace.pop("period_s")
+        m["trace"] = acc.trace
+    return m, info, acc.events
 
 
 def flight_metrics(log) -> dict:
@@ -371,7 +488,10 @@ def flight_metrics(log) -> dict:
     rms_pitch_err_deg, max_roll_err_deg, max_pitch_err_deg, pos_rms_err_m, max_pos_err_m,
     max_tilt_deg, touchdown_speed_mps, in_control (bool), failed (list of str),
     fault_events (list of (t_s, text)), events (int), compute_median_ms (0.1 us resolution),
-    compute_p99_ms, period_median_ms, missed_deadlines (int), timing_samples (int).
+    compute_p99_ms, period_median_ms, missed_deadlines (int), timing_samples (int),
+    fault_times_s (list), fault_windows (list of dicts per fault), fault_rms_roll_err_deg,
+    fault_rms_pitch_err_deg, fault_max_roll_err_deg, fault_max_pitch_err_deg (NaN without
+    faults), control_effort, saturated_s, loss_of_control (list of str).
     """
     if not hasattr(log, "messages"):
         return scan_flight(log)[0]
