@@ -8,6 +8,9 @@ The flights themselves are companion.flight (fly_sitl, fly_connected); this modu
                    [--signing-key HEX|@FILE]
     companion review LOG
     companion logs recover IN OUT
+    companion evaluate [--scenarios S ...] [--controllers C ...] [--seeds N] [--duration S]
+                       [--mission M] [--rate-hz R] [--model-file FILE|none] [--config FILE]
+                       [--out DIR] [--workers N | --ray ADDRESS] [--envelope]
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
 died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took control, landed).
@@ -121,6 +124,32 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("log", help="MCAP flight log")
     r.add_argument("--verbose", action="store_true", help="full details of errors")
 
+    ev = sub.add_parser("evaluate", help="seeded campaign: scenarios x controllers x seeds in "
+                                         "parallel (local pool or Ray), results table and figures")
+    ev.add_argument("--scenarios", nargs="+", metavar="S", help="default: config evaluate.scenarios")
+    ev.add_argument("--controllers", nargs="+", choices=CONTROLLERS, metavar="C",
+                    help="default: config evaluate.controllers")
+    ev.add_argument("--seeds", type=int, metavar="N", help="seeds 0..N-1 (default: evaluate.seeds)")
+    ev.add_argument("--duration", type=_non_negative_float, metavar="S",
+                    help="land after S vehicle seconds of mission (0: the whole mission)")
+    ev.add_argument("--mission", choices=MISSIONS, help="paper or hover-step (envelope: hover-step)")
+    ev.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+    ev.add_argument("--model-file", metavar="FILE|none",
+                    help="network model file for nneso-adrc/frbfnn-adrc; none = untrained")
+    ev.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
+    ev.add_argument("--out", metavar="DIR", help="campaign directory (default: evaluate.out_dir); "
+                                                 "a rerun skips flights already there")
+    where = ev.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="flights at once in the local pool (default: evaluate.workers, 0 = all cores)")
+    where.add_argument("--ray", metavar="ADDRESS",
+                       help="run the flights on the Ray cluster at ADDRESS (HOST:PORT, 'auto', or "
+                            "'local' for a throwaway local instance); pip install -e '.[cluster]'")
+    ev.add_argument("--envelope", action="store_true",
+                    help="the fault-tolerance envelope instead: loe sweep (evaluate.envelope)")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar (lines only)")
+    ev.add_argument("--verbose", action="store_true", help="full details of errors")
+
     lg = sub.add_parser("logs", help="flight-log tools (recover)")
     lsub = lg.add_subparsers(dest="logs_command", required=True, parser_class=_Parser,
                              metavar="LOGS_COMMAND")
@@ -197,6 +226,38 @@ def cmd_logs(args) -> int:
     return EXIT_OK
 
 
+def cmd_evaluate(args) -> int:
+    from companion.evaluation.evaluate import evaluate
+    overrides = {}
+    for opt, key in (("duration", "flight.duration_s"), ("mission", "flight.mission"),
+                     ("rate_hz", "loop.rate_hz")):
+        if getattr(args, opt) is not None:
+            overrides[key] = getattr(args, opt)
+    if args.model_file is not None:
+        mf = None if args.model_file.lower() == "none" else str(Path(args.model_file).resolve())
+        if mf is not None and not Path(mf).is_file():
+            raise UsageError(f"--model-file {args.model_file}: no such file")
+        overrides["network.model_file"] = mf
+    if args.seeds is not None and args.seeds < 1:
+        raise UsageError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    config_file = str(Path(args.config).resolve()) if args.config else None
+    from companion.config import load_config
+    cfg = load_config(config_file, overrides)            # validates everything before flying
+    scenarios = [str(Path(s).resolve()) if Path(s).suffix in (".yaml", ".yml") else s
+                 for s in args.scenarios] if args.scenarios else None
+    out = Path(args.out or cfg.get("evaluate.out_dir"))
+    summary = evaluate(cfg, out, config_file=config_file, overrides=overrides, scenarios=scenarios,
+                       controllers=args.controllers, seeds=args.seeds,
+                       workers=args.workers or cfg.get("evaluate.workers") or None,
+                       ray_address=args.ray, envelope=args.envelope,
+                       progress=not args.no_progress,
+                       command=" ".join(["companion"] + args.argv))
+    print(summary.text)
+    return EXIT_OK if not summary.failures else EXIT_FLIGHT_FAILED
+
+
 def _sigterm_as_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -205,11 +266,12 @@ def main(argv=None) -> int:
     from companion.config import ConfigError
     from companion.link import LinkError
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
         return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review,
-                "logs": cmd_logs}[args.command](args)
+                "logs": cmd_logs, "evaluate": cmd_evaluate}[args.command](args)
     except (ConfigError, LinkError, UsageError, FlightSetupError) as exc:
         where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
         print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)

@@ -240,6 +240,14 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "flight.hover_step.speed_mps": _gt0,
     "log.dir": _nonempty,
     "log.flush_interval_s": _gt0,
+    "evaluate.seeds": _between(1, 100000),
+    "evaluate.workers": _between(0, 4096),
+    "evaluate.out_dir": _nonempty,
+    "evaluate.start_spread_m": _between(0.0, 10.0),
+    "evaluate.start_spread_yaw_deg": _between(0.0, 180.0),
+    "evaluate.trace_hz": _between(0.1, 1000.0),
+    "evaluate.envelope.alpha_step": _between(0.01, 1.0),
+    "evaluate.envelope.fault_t_s": _ge0,
 }
 
 

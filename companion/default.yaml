@@ -119,3 +119,24 @@ mission:                              # paper path (design notes §8): take off 
 log:
   dir: logs                           # MCAP flight logs go here
   flush_interval_s: 1.0               # close an MCAP chunk at least this often (crash loses <= this)
+
+evaluate:                             # companion evaluate: seeded campaigns (docs/results.md); not used by a flight
+  scenarios: [scenario1, scenario2, scenario3]   # plant scenario names or YAML files
+  controllers: [px4, adrc, nneso-adrc, frbfnn-adrc]
+  seeds: 5                            # seeds 0..N-1 for every scenario x controller
+  workers: 0                          # flights at once in the local pool (each is a plant + a companion process); 0 = os.cpu_count()
+  out_dir: results/campaign           # flight records, logs, table and figures; rerun = resume (by config hash)
+  start_spread_m: 0.05                # a seed moves the start within this radius, m (sitl-plant run --start-spread-m)
+  start_spread_yaw_deg: 2.0           # ... and turns it within +- this, deg (--start-spread-yaw-deg)
+  sensor_noise:                       # a seed draws this white noise, 1-sigma per sample (--sensor-noise; as scenario3_noisy)
+    attitude_rad: 0.0035              # 0.2 deg
+    gyro_rad_s: 0.0052                # 0.3 deg/s
+    accel_m_s2: 0.05
+    pos_m: 0.02
+    vel_m_s: 0.02
+  trace_hz: 50.0                      # figure traces: paired state/setpoint samples kept per second
+  envelope:                           # companion evaluate --envelope: loe sweep, hover-step mission, seed 0
+    alpha_step: 0.1                   # loe alpha from 1 down to 0 in these steps
+    motor_sets: ["1", "2,3"]          # one motor (front right), the paper's fault pair (the left motors)
+    payloads_kg: [0.0, 8.0]           # liquid in the tank, kg (no spraying)
+    fault_t_s: 6.0                    # plant time of the fault: in the hover after take-off

@@ -326,3 +326,16 @@ def test_control_effort_and_time_saturated_count_airborne_samples_only(tmp_path)
     assert m["control_effort"] == pytest.approx(math.sqrt((10 * 0.01 + 10 * 0.046875) / 20))
     # saturated samples from 2.0 to 2.9 s: 9 gaps of 0.1 s to the next sample (the last has none)
     assert m["saturated_s"] == pytest.approx(0.9)
+
+
+def test_touchdown_after_the_companions_own_landing_hand_over_is_not_a_loss(tmp_path):
+    # duration reached at 0.5 s: the autopilot lands while the setpoints still say "path"
+    samples = [dict(t=i * 0.1, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0, phase="path",
+                    pos=(0.0, 0.0, -0.05 if i >= 6 else -2.0), pos_d=(0.0, 0.0, -2.0))
+               for i in range(10)]
+    events = [(0.5, "INFO", "flight duration 0.5 s reached: landing")]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples, events))
+    assert m["in_control"] and m["loss_of_control"] == []
+    late = [(0.65, "INFO", "flight duration 0.65 s reached: landing")]   # after the contact
+    m = flight_metrics(make_log(tmp_path / "b.mcap", samples, late))
+    assert m["loss_of_control"] == ["ground contact before landing"]

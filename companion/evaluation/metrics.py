@@ -57,6 +57,7 @@ CUT_SHORT = "flight cut short: "     # the failed entry of a cut-short flight: C
 FAULT_WINDOW_S = 10.0                # angle errors after each fault, s
 FAULT_MERGE_S = 0.5                  # fault events closer than this are one fault (motors 2 and 3)
 _MOTOR_FAULT_RE = re.compile(r"\bmotor \d+ fault\b", re.IGNORECASE)
+_ABORT_LANDING_RE = re.compile(r": landing$")   # "flight duration 4 s reached: landing" (loop.py)
 SAT_EPS = 1e-3                       # a motor output within this of 0 or 1 is saturated
 
 
@@ -232,6 +233,7 @@ class _FlightMetrics:
         self.timing_samples = 0
         from array import array
         self.err = (array("d"), array("d"), array("d"))   # t, roll, pitch error (deg) per pair
+        self.ground_t = None            # first ground contact in the path phase, s
         self.failed_ground = None
         self.effort = _Stat()
         self.sat_s = 0.0
@@ -335,8 +337,8 @@ class _FlightMetrics:
         e = math.sqrt((xd - st[3]) ** 2 + (yd - st[4]) ** 2 + (zd - st[5]) ** 2)
         if phase in PATH_PHASES:
             self.pos.add(e)
-            if self.failed_ground is None and st[5] >= -GROUND_BAND_M:
-                self.failed_ground = f"ground contact before landing at t={t:.2f} s ({phase})"
+            if self.ground_t is None and st[5] >= -GROUND_BAND_M:
+                self.ground_t = t
         if (self.failed_pos is None and phase in POS_CHECK_PHASES and math.isfinite(e)
                 and e >= MAX_POS_ERROR_M):
             self.failed_pos = (f"position error {e:.2f} m >= {MAX_POS_ERROR_M:g} m at "
@@ -406,7 +408,12 @@ class _FlightMetrics:
             failed.append(CUT_SHORT + end)
         if self.failed_pos:
             failed.append(self.failed_pos)
-        if self.failed_ground:
+        # the companion's own hand-over to AUTO.LAND (duration reached, Ctrl-C) keeps logging the
+        # mission phase it interrupted: a touchdown after it is that landing, not a loss
+        abort_t = min((t for t, e in self.events if isinstance(e, dict)
+                       and _ABORT_LANDING_RE.search(str(e.get("message", "")))), default=math.inf)
+        if self.ground_t is not None and self.ground_t < abort_t:
+            self.failed_ground = f"ground contact before landing at t={self.ground_t:.2f} s (path)"
             failed.append(self.failed_ground)
         if n:
             m["max_tilt_deg"] = self.tilt.max

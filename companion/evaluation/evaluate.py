@@ -1,0 +1,77 @@
+"""`companion evaluate` as a library: plan, fly (local pool or Ray), write the results.
+
+    summary = evaluate(cfg, out_dir, config_file=..., overrides=..., envelope=False)
+
+Writes into out_dir: flights/<hash>.json (one record per flight), logs/<hash>/*.mcap,
+results.md and results.json (mean ± std over seeds, per-flight metrics, failures), figures/
+(companion.evaluation.figures) and, with envelope, envelope.md / envelope.json and the case
+scenarios under scenarios/. Returns an EvaluateSummary; the CLI prints its text.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from .campaign import campaign_plan, run_campaign
+from .results import aggregate, failures_text, markdown_table, per_flight
+
+
+@dataclasses.dataclass
+class EvaluateSummary:
+    text: str
+    records: list
+    failures: int
+    files: list
+
+
+def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, controllers=None,
+             seeds=None, workers=None, ray_address=None, envelope=False, progress=True,
+             stream=None, command: str = "") -> EvaluateSummary:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if envelope:
+        from .envelope import envelope_plan
+        plan = envelope_plan(cfg, out_dir, config_file=config_file, overrides=overrides,
+                             controllers=controllers)
+    else:
+        plan = campaign_plan(cfg, config_file=config_file, overrides=overrides,
+                             scenarios=scenarios, controllers=controllers, seeds=seeds)
+    res = run_campaign(plan, out_dir, workers=workers, ray_address=ray_address,
+                       progress=progress, stream=stream)
+    recs = res.records
+    files = []
+    head = (f"{len(plan)} flights: {res.flown} flown now, {res.resumed} from earlier runs, "
+            f"{len(res.failures)} could not be flown; {res.wall_s:.0f} s wall")
+    fails = failures_text(recs)
+    if envelope:
+        from .envelope import envelope_markdown, envelope_rows, feasibility
+        feas = {}
+        for s in plan:
+            if s.case not in feas:
+                feas[s.case] = feasibility(s.scenario)
+        rows = envelope_rows(recs, {(m, a, kg): f for (m, a, kg), f in feas.items()})
+        table = envelope_markdown(rows)
+        md = out_dir / "envelope.md"
+        js = out_dir / "envelope.json"
+        md.write_text(f"{table}\n\n{head}\n" + (f"\nNot flown:\n{fails}\n" if fails else "")
+                      + (f"\nCommand: `{command}`\n" if command else ""))
+        js.write_text(json.dumps({"rows": rows, "feasibility": [
+            {"motors": m, "alpha": a, "payload_kg": kg, **f} for (m, a, kg), f in feas.items()],
+            "flights": per_flight(recs)}, indent=1, default=str))
+        files += [md, js]
+    else:
+        from .figures import campaign_figures
+        rows = aggregate(recs)
+        table = markdown_table(rows)
+        md = out_dir / "results.md"
+        js = out_dir / "results.json"
+        md.write_text(f"{table}\n\n{head}\n" + (f"\nNot flown:\n{fails}\n" if fails else "")
+                      + (f"\nCommand: `{command}`\n" if command else ""))
+        js.write_text(json.dumps({"rows": rows, "flights": per_flight(recs), "command": command},
+                                 indent=1))
+        files += [md, js]
+        files += campaign_figures(recs, out_dir / "figures")
+    text = "\n".join([table, "", head] + ([f"not flown:\n{fails}"] if fails else [])
+                     + ["written: " + ", ".join(str(f) for f in files)])
+    return EvaluateSummary(text, recs, len(res.failures), files)

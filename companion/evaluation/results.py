@@ -1,0 +1,102 @@
+"""The campaign's results table: mean +- std over seeds per scenario x controller, as Markdown
+and JSON. Pure: records in (companion.evaluation.campaign), text and dicts out.
+
+Only flights that were flown count (a record with `error` is listed under failures); a flight
+that lost control counts, and the `in control` column says how many of the seeds stayed in
+control. std is the sample standard deviation (ddof 1), 0 for a single seed.
+"""
+from __future__ import annotations
+
+import math
+
+# (metric key, column heading, format) in table order
+COLUMNS = (
+    ("rms_roll_err_deg", "RMS roll err °", "{:.3f}"),
+    ("rms_pitch_err_deg", "RMS pitch err °", "{:.3f}"),
+    ("max_roll_err_deg", "max roll err °", "{:.2f}"),
+    ("max_pitch_err_deg", "max pitch err °", "{:.2f}"),
+    ("fault_max_roll_err_deg", "max roll err 10 s after faults °", "{:.2f}"),
+    ("fault_rms_roll_err_deg", "RMS roll err 10 s after faults °", "{:.3f}"),
+    ("pos_rms_err_m", "pos RMS m", "{:.3f}"),
+    ("max_pos_err_m", "pos max m", "{:.3f}"),
+    ("max_tilt_deg", "max tilt °", "{:.1f}"),
+    ("control_effort", "effort (diff. throttle RMS)", "{:.4f}"),
+    ("saturated_s", "saturated s", "{:.2f}"),
+)
+
+
+def mean_std(values) -> tuple:
+    """(mean, sample std, n) over the finite values; (nan, nan, 0) if none."""
+    v = [float(x) for x in values if x is not None and math.isfinite(float(x))]
+    n = len(v)
+    if not n:
+        return math.nan, math.nan, 0
+    mean = sum(v) / n
+    std = math.sqrt(sum((x - mean) ** 2 for x in v) / (n - 1)) if n > 1 else 0.0
+    return mean, std, n
+
+
+def aggregate(records: list, group: str = "campaign") -> list:
+    """One row per (scenario, controller) in first-seen order: n flown, n in control, seeds and
+    {metric: {mean, std, n}}."""
+    rows: dict = {}
+    for r in records:
+        if r.get("group", "campaign") != group or r.get("error"):
+            continue
+        row = rows.setdefault((r["scenario"], r["controller"]),
+                              {"scenario": r["scenario"], "controller": r["controller"],
+                               "flights": 0, "in_control": 0, "seeds": [], "_m": []})
+        row["flights"] += 1
+        row["in_control"] += bool(r.get("in_control"))
+        row["seeds"].append(r["seed"])
+        row["_m"].append(r.get("metrics", {}))
+    out = []
+    for row in rows.values():
+        ms = row.pop("_m")
+        row["metrics"] = {}
+        for key, _, _ in COLUMNS:
+            mean, std, n = mean_std(m.get(key) for m in ms)
+            row["metrics"][key] = {"mean": None if n == 0 else mean, "std": None if n == 0 else std,
+                                   "n": n}
+        row["seeds"].sort()
+        out.append(row)
+    return out
+
+
+def _cell(stat: dict, fmt: str) -> str:
+    if stat["mean"] is None:
+        return "–"
+    return f"{fmt.format(stat['mean'])} ± {fmt.format(stat['std'])}"
+
+
+def markdown_table(rows: list, columns=COLUMNS) -> str:
+    """The rows as a GitHub Markdown table (mean ± std over seeds)."""
+    head = ["scenario", "controller", "in control"] + [c[1] for c in columns]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [r["scenario"], r["controller"], f"{r['in_control']}/{r['flights']}"]
+        cells += [_cell(r["metrics"][k], fmt) for k, _, fmt in columns]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def failures_text(records: list) -> str:
+    """One line per flight that could not be flown ('' if none)."""
+    return "\n".join(f"- {r['scenario']} {r['controller']} seed {r['seed']}: {r['error']}"
+                     for r in records if r.get("error"))
+
+
+def per_flight(records: list) -> list:
+    """Scalar metrics of every flight (for results.json), without the traces."""
+    out = []
+    for r in records:
+        m = r.get("metrics", {})
+        out.append({"hash": r["hash"], "group": r.get("group", "campaign"), "scenario": r["scenario"],
+                    "controller": r["controller"], "seed": r["seed"], "case": r.get("case", []),
+                    "error": r.get("error"), "in_control": r.get("in_control"),
+                    "end_reason": r.get("end_reason"), "log_path": r.get("log_path"),
+                    "wall_s": r.get("wall_s"),
+                    "metrics": {k: v for k, v in m.items() if not isinstance(v, (list, dict))},
+                    "loss_of_control": m.get("loss_of_control", []),
+                    "fault_windows": m.get("fault_windows", [])})
+    return out
