@@ -164,8 +164,9 @@ def fly_flight(job: dict) -> dict:
 @dataclasses.dataclass
 class CampaignResult:
     records: list                    # one per spec, in plan order (flown, resumed or failed)
-    flown: int = 0
-    resumed: int = 0
+    flown: int = 0                   # flown by this run
+    resumed: int = 0                 # records of earlier runs (same hash, log still there)
+    read_back: int = 0               # logs of earlier runs left without a record: metrics read
     wall_s: float = 0.0
 
     @property
@@ -192,12 +193,15 @@ def _load_done(out_dir: Path, h: str):
     return rec
 
 
-def _write_record(out_dir: Path, rec: dict) -> None:
+def _write_record(out_dir: Path, rec: dict) -> dict:
+    """Store the record; return it as read back (JSON types), the same whether fresh or resumed."""
     p = _record_path(out_dir, rec["hash"])
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(rec, allow_nan=False))
+    text = json.dumps(rec, allow_nan=False)
+    tmp.write_text(text)
     os.replace(tmp, p)               # a killed campaign never leaves half a record
+    return json.loads(text)
 
 
 def default_workers() -> int:
@@ -247,8 +251,8 @@ def run_campaign(plan: list, out_dir, *, workers: int | None = None, ray_address
                    f"flown again", file=stream)
 
     def finished(rec):
+        rec = _write_record(out_dir, rec)
         records[rec["hash"]] = rec
-        _write_record(out_dir, rec)
         case = f" {rec['case']}" if rec.get("case") else ""
         tqdm.write(f"{rec['scenario']} {rec['controller']} seed {rec['seed']}{case}: "
                    f"{_outcome(rec)}, {rec.get('wall_s', 0):.1f} s wall", file=stream)
@@ -263,8 +267,9 @@ def run_campaign(plan: list, out_dir, *, workers: int | None = None, ray_address
             _run_local(jobs, workers or default_workers(), finished)
     finally:
         bar.close()
-    return CampaignResult([records[h] for h in hashes if h in records], len(jobs), resumed,
-                          time.monotonic() - t0)
+    read_back = sum(1 for j in jobs if j["log"] is not None)
+    return CampaignResult([records[h] for h in hashes if h in records], len(jobs) - read_back,
+                          resumed, read_back, time.monotonic() - t0)
 
 
 def _error_record(job: dict, text: str) -> dict:

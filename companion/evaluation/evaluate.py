@@ -41,7 +41,8 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
                        progress=progress, stream=stream)
     recs = res.records
     files = []
-    head = (f"{len(plan)} flights: {res.flown} flown now, {res.resumed} from earlier runs, "
+    back = f"{res.read_back} read from a log left without a record, " if res.read_back else ""
+    head = (f"{len(plan)} flights: {res.flown} flown now, {back}{res.resumed} from earlier runs, "
             f"{len(res.failures)} could not be flown; {res.wall_s:.0f} s wall")
     fails = failures_text(recs)
     if envelope:
@@ -50,7 +51,7 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
         for s in plan:
             if s.case not in feas:
                 feas[s.case] = feasibility(s.scenario)
-        rows = envelope_rows(recs, {(m, a, kg): f for (m, a, kg), f in feas.items()})
+        rows = envelope_rows(recs, feas)
         table = envelope_markdown(rows)
         md = out_dir / "envelope.md"
         js = out_dir / "envelope.json"
