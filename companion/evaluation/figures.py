@@ -64,13 +64,7 @@ def scenario_figures(records: list, out_dir, scenario: str) -> list:
     top.set_aspect("equal", adjustable="datalim")
     _faults(alt, faults)
     alt.set(xlabel="time, s", ylabel="height -z, m", title=f"{scenario}: height (seed {seed})")
-    top.legend(fontsize=8)
-    alt.legend(fontsize=8)
-    fig.tight_layout()
-    p = out_dir / f"{scenario}_path.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_save(plt, fig, (top, alt), out_dir / f"{scenario}_path.png"))
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharex=True)
     for col, axis in enumerate(("roll", "pitch")):
@@ -85,14 +79,17 @@ def scenario_figures(records: list, out_dir, scenario: str) -> list:
             _faults(ax, faults)
         ang.set(ylabel=f"{axis}, deg", title=f"{scenario}: {axis} (seed {seed})")
         err.set(xlabel="time, s", ylabel=f"{axis} error (setpoint - state), deg")
-        ang.legend(fontsize=8)
-        err.legend(fontsize=8)
-    fig.tight_layout()
-    p = out_dir / f"{scenario}_angles.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(p)
+    paths.append(_save(plt, fig, [ax for row in axes for ax in row], out_dir / f"{scenario}_angles.png"))
     return paths
+
+
+def _save(plt, fig, axes, path: Path) -> Path:
+    for ax in axes:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def campaign_figures(records: list, out_dir) -> list:

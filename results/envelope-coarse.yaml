@@ -1,0 +1,3 @@
+evaluate:
+  envelope:
+    alpha_step: 0.25
