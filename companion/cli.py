@@ -18,6 +18,7 @@ died; 2 bad input (message, no traceback); 3 failsafe (the autopilot took contro
 from __future__ import annotations
 
 import argparse
+import shlex
 import signal
 import sys
 import threading
@@ -59,6 +60,7 @@ start here:
                                          paper's ~92 s mission (scenario3, frbfnn-adrc), results
   companion sitl --mission hover-step --scenario hover      a 15 s test flight
   companion review logs/<file>.mcap      metrics and events of one flight log
+  companion evaluate --seeds 2           scenarios x controllers x seeds on all cores: table, figures
   companion COMMAND --help               the options of one command
 
 every default lives in companion/default.yaml; --config FILE overlays it. Exit codes: 0 flown and
@@ -242,6 +244,10 @@ def cmd_evaluate(args) -> int:
         raise UsageError(f"--seeds must be >= 1, got {args.seeds}")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    if args.ray is not None:
+        import importlib.util
+        if importlib.util.find_spec("ray") is None:
+            raise UsageError("--ray needs Ray: pip install -e '.[cluster]'")
     config_file = str(Path(args.config).resolve()) if args.config else None
     from companion.config import load_config
     cfg = load_config(config_file, overrides)            # validates everything before flying
@@ -253,7 +259,7 @@ def cmd_evaluate(args) -> int:
                        workers=args.workers or cfg.get("evaluate.workers") or None,
                        ray_address=args.ray, envelope=args.envelope,
                        progress=not args.no_progress,
-                       command=" ".join(["companion"] + args.argv))
+                       command=shlex.join(["companion"] + args.argv))
     print(summary.text)
     return EXIT_OK if not summary.failures else EXIT_FLIGHT_FAILED
 

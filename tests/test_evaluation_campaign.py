@@ -63,6 +63,9 @@ def test_flight_hash_is_stable_and_changes_with_what_decides_the_flight(tmp_path
     h1 = flight_hash(with_model)
     model.write_text("b")
     assert flight_hash(with_model) != h1
+    # adrc flies without the network: its flights do not depend on the model file
+    assert flight_hash(FlightSpec("scenario1", "adrc", 0, (("network.model_file", str(model)),),
+                                  None, plant_args_for(cfg, 0))) == flight_hash(base)
     # a scenario file's bytes too
     sc = tmp_path / "s.yaml"
     sc.write_text("name: a\n")

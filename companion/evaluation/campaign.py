@@ -7,8 +7,10 @@ Each flight is `companion.flight.fly_sitl` (its own plant process on a free port
 worker: a process of a local pool (concurrent.futures, spawn) or a Ray task. The worker reads
 the log back (companion.evaluation.metrics.scan_flight, with a downsampled trace for the figures)
 and returns a record; the driver writes it to OUT/flights/<hash>.json. The hash covers everything
-that decides the flight: the companion config (less `log` and `evaluate`), the scenario (and the
-bytes of a scenario file), the seed, the plant options and the bytes of the model file. A rerun
+that decides the flight: the companion config (less `log` and `evaluate`, and less `network` for
+adrc and px4), the scenario (and the bytes of a scenario file), the seed, the plant options and
+the bytes of the model file (network controllers only): trained and untrained campaigns in one
+--out share their adrc and px4 flights. A rerun
 skips every flight whose record and log exist for its hash, and reads the metrics of a log left
 without a record (a campaign killed after the flight). A flight that could not be flown (no
 heartbeat, plant died, an exception) is recorded with `error`, reported, and flown again on the
@@ -27,6 +29,7 @@ import time
 import traceback
 from pathlib import Path
 
+NO_NETWORK = ("adrc", "px4")           # controllers that fly without the network
 RECORD_VERSION = 1       # bump when a record's contents change meaning: old records are reflown
 
 
@@ -67,6 +70,9 @@ def flight_hash(spec: FlightSpec) -> str:
     cfg = spec.config()
     data = {k: v for k, v in cfg.data.items() if k not in ("log", "evaluate")}
     model = cfg.get("network.model_file")
+    if spec.controller in NO_NETWORK:      # their flights do not depend on the network settings
+        data.pop("network", None)
+        model = None
     scen = Path(spec.scenario)
     ident = {"version": RECORD_VERSION, "config": yaml.safe_dump(data, sort_keys=True),
              "scenario": spec.scenario,
