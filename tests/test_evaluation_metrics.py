@@ -305,6 +305,14 @@ def test_tilt_and_link_loss_are_named_kinds_of_loss_of_control(tmp_path):
     assert m["loss_of_control"] == ["tilt", "link loss"]
 
 
+def test_stale_state_holds_are_counted(tmp_path):
+    samples = [dict(t=i * 0.1, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0) for i in range(10)]
+    events = [(0.2, "WARNING", "state stale (0.10 s without a sample): holding level at thrust 262 N"),
+              (0.5, "WARNING", "state stale (0.20 s without a sample): holding level at thrust 262 N"),
+              (0.6, "INFO", "state samples resumed")]
+    assert flight_metrics(make_log(tmp_path / "a.mcap", samples, events))["stale_holds"] == 2
+
+
 def test_control_effort_and_time_saturated_count_airborne_samples_only(tmp_path):
     path = tmp_path / "m.mcap"
     w = FlightLogWriter(path, run_metadata("scen", "ctl"))

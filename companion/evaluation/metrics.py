@@ -58,6 +58,7 @@ FAULT_WINDOW_S = 10.0                # angle errors after each fault, s
 FAULT_MERGE_S = 0.5                  # fault events closer than this are one fault (motors 2 and 3)
 _MOTOR_FAULT_RE = re.compile(r"\bmotor \d+ fault\b", re.IGNORECASE)
 _ABORT_LANDING_RE = re.compile(r": landing$")   # "flight duration 4 s reached: landing" (loop.py)
+STALE_EVENT_PREFIX = "state stale"   # "state stale (0.10 s without a sample): holding level ..."
 SAT_EPS = 1e-3                       # a motor output within this of 0 or 1 is saturated
 
 
@@ -459,6 +460,9 @@ class _FlightMetrics:
         if end == "link lost":
             loc.append("link loss")
         m["loss_of_control"] = loc
+        # the companion's stale-state holds (wall-clock, loop.py): a loaded machine shows here
+        m["stale_holds"] = sum(1 for _, e in self.events if isinstance(e, dict)
+                               and str(e.get("message", "")).startswith(STALE_EVENT_PREFIX))
         return m
 
 
@@ -498,7 +502,8 @@ def flight_metrics(log) -> dict:
     compute_p99_ms, period_median_ms, missed_deadlines (int), timing_samples (int),
     fault_times_s (list), fault_windows (list of dicts per fault), fault_rms_roll_err_deg,
     fault_rms_pitch_err_deg, fault_max_roll_err_deg, fault_max_pitch_err_deg (NaN without
-    faults), control_effort, saturated_s, loss_of_control (list of str).
+    faults), control_effort, saturated_s, loss_of_control (list of str), stale_holds (int: the
+    companion's stale-state holds, which a loaded machine causes even in lockstep).
     """
     if not hasattr(log, "messages"):
         return scan_flight(log)[0]

@@ -22,6 +22,7 @@ COLUMNS = (
     ("max_tilt_deg", "max tilt °", "{:.1f}"),
     ("control_effort", "effort (diff. throttle RMS)", "{:.4f}"),
     ("saturated_s", "saturated s", "{:.2f}"),
+    ("stale_holds", "stale-state holds", "{:.0f}"),
 )
 
 
