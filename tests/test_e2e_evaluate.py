@@ -82,7 +82,8 @@ def test_rerun_flies_nothing_and_a_log_without_record_is_read_not_reflown(local_
     rec_files[0].unlink()                 # killed after the flight, before its record was written
     p = _evaluate(out)
     # the flights that could not be flown are tried again; the others are not flown again
-    assert ("4 flights: 2 flown now, 1 read from a log left without a record, 1 from earlier runs, "
+    assert ("4 flights: 2 flown now, 1 read from a log left without a record or with older metrics, "
+            "1 from earlier runs, "
             "2 could not be flown") in p.stdout, p.stdout + p.stderr
     again = json.loads(rec_files[0].read_text())
     assert again["log_path"] == lost["log_path"]          # the same log: read back, not flown

@@ -12,7 +12,8 @@ adrc and px4), the scenario (and the bytes of a scenario file), the seed, the pl
 the bytes of the model file (network controllers only): trained and untrained campaigns in one
 --out share their adrc and px4 flights. A rerun
 skips every flight whose record and log exist for its hash, and reads the metrics of a log left
-without a record (a campaign killed after the flight). A flight that could not be flown (no
+without a record (a campaign killed after the flight) or whose record holds the metrics of an
+older METRICS_VERSION. A flight that could not be flown (no
 heartbeat, plant died, an exception) is recorded with `error`, reported, and flown again on the
 next run; a flight that lost control is a result, not an error.
 """
@@ -30,6 +31,7 @@ import traceback
 from pathlib import Path
 
 NO_NETWORK = ("adrc", "px4")           # controllers that fly without the network
+METRICS_VERSION = 2     # bump when companion.evaluation.metrics changes: records are re-read from their logs
 RECORD_VERSION = 1       # bump when a record's contents change meaning: old records are reflown
 
 
@@ -137,7 +139,8 @@ def fly_flight(job: dict) -> dict:
     and return its record. Never raises: a flight that cannot be flown is a record with `error`."""
     spec = FlightSpec(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v)
                          if isinstance(v, list) else v for k, v in job["spec"].items()})
-    rec = {"version": RECORD_VERSION, "hash": job["hash"], "spec": job["spec"],
+    rec = {"version": RECORD_VERSION, "metrics_version": METRICS_VERSION, "hash": job["hash"],
+           "spec": job["spec"],
            "scenario": spec.scenario, "controller": spec.controller, "seed": spec.seed,
            "group": spec.group, "case": list(spec.case), "error": None, "host": os.uname().nodename}
     out, err = io.StringIO(), io.StringIO()
@@ -242,11 +245,14 @@ def run_campaign(plan: list, out_dir, *, workers: int | None = None, ray_address
         if h in records or any(j["hash"] == h for j in jobs):
             continue                 # the same flight twice in one plan: fly it once
         done = _load_done(out_dir, h)
-        if done is not None:
+        if done is not None and done.get("metrics_version") == METRICS_VERSION:
             records[h] = done
             continue
         log_dir = out_dir / "logs" / h
         logs = sorted(log_dir.glob("*.mcap")) if log_dir.is_dir() else []
+        if done is not None and not logs:    # older metrics, log on another node: keep them
+            records[h] = done
+            continue
         jobs.append({"spec": dataclasses.asdict(spec), "hash": h, "log_dir": str(log_dir),
                      "log": str(logs[-1]) if logs else None})
     resumed = len(records)

@@ -41,7 +41,8 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
                        progress=progress, stream=stream)
     recs = res.records
     files = []
-    back = f"{res.read_back} read from a log left without a record, " if res.read_back else ""
+    back = (f"{res.read_back} read from a log left without a record or with older metrics, "
+            if res.read_back else "")
     head = (f"{len(plan)} flights: {res.flown} flown now, {back}{res.resumed} from earlier runs, "
             f"{len(res.failures)} could not be flown; {res.wall_s:.0f} s wall")
     fails = failures_text(recs)
