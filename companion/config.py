@@ -397,7 +397,8 @@ def parse_config(user: Mapping | None, overrides: Mapping[str, Any] | None = Non
         # labelled as ours. Refused rather than relabelled (docs/companion.md).
         raise ConfigError("output.mode", f"attitude output is flown by the autopilot's own attitude "
                                          f"loop, not by {data['controller']['name']}; use torque "
-                                         f"output, or controller px4 for the autopilot's loop")
+                                         f"(PX4 <= 1.13) or rates output, or controller px4 for "
+                                         f"the autopilot's loop")
     _apply_rules(data)
     cfg = CompanionConfig(data=data, source=source, user_text=user_text,
                           overrides=dict(overrides or {}))

@@ -106,8 +106,8 @@ def test_attitude_output_with_our_law_is_refused(controller):
         with pytest.raises(ConfigError) as e:
             parse_config(user, over)
         assert str(e.value) == (f"output.mode: attitude output is flown by the autopilot's own "
-                                f"attitude loop, not by {controller}; use torque output, or "
-                                f"controller px4 for the autopilot's loop")
+                                f"attitude loop, not by {controller}; use torque (PX4 <= 1.13) or "
+                                f"rates output, or controller px4 for the autopilot's loop")
     assert parse_config({}, {"output.mode": "attitude", "controller.name": "px4"}).output_mode == "attitude"
 
 
@@ -313,16 +313,19 @@ def test_px4_and_the_output_mode():
     assert (c.controller, c.output_mode) == ("px4", "attitude")
     assert parse_config({}, {"controller.name": "px4", "output.mode": "attitude"}).output_mode == "attitude"
     assert refused({"controller.name": "px4", "output.mode": "torque"}) == (
-        "output.mode", "controller px4 has no torque output; use attitude")
+        "output.mode", "controller px4 has no torque output (the autopilot flies its own attitude loop); "
+                       "use attitude")
     assert refused({"output.mode": "torque"}, {"controller": {"name": "px4"}}) == (
-        "output.mode", "controller px4 has no torque output; use attitude")
+        "output.mode", "controller px4 has no torque output (the autopilot flies its own attitude loop); "
+                       "use attitude")
     assert refused({}, {"controller": {"name": "px4"}, "output": {"mode": "torque"}})[0] == "output.mode"
     c = parse_config({}, {"controller.name": "adrc"})
     assert (c.controller, c.output_mode) == ("adrc", "torque")
     k, p = refused({"output.mode": "attitude"})
     assert k == "output.mode" and p == ("attitude output is flown by the autopilot's own attitude loop, not by "
-                                       "frbfnn-adrc; use torque output, or controller px4 for the autopilot's loop")
-    assert refused({"output.mode": "thrust"}) == ("output.mode", "must be one of torque, attitude, got 'thrust'")
+                                       "frbfnn-adrc; use torque (PX4 <= 1.13) or rates output, or controller px4 "
+                                       "for the autopilot's loop")
+    assert refused({"output.mode": "thrust"}) == ("output.mode", "must be one of torque, attitude, rates, got 'thrust'")
 
 
 def test_to_yaml_redacts_the_signing_key_and_signing_key_resolves_it(tmp_path):
