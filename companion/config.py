@@ -361,6 +361,11 @@ def parse_config(user: Mapping | None, overrides: Mapping[str, Any] | None = Non
     cfg = CompanionConfig(data=data, source=source, user_text=user_text,
                           overrides=dict(overrides or {}))
     build_control_params(cfg)  # the core's own range checks, as ConfigError
+    from companion.control.excitation import excitation_from_config
+    try:
+        excitation_from_config(data["excitation"])
+    except ValueError as exc:
+        raise _as_config_error(exc, "excitation") from None
     return cfg
 
 

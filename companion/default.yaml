@@ -116,6 +116,16 @@ mission:                              # paper path (design notes §8): take off 
   hold_s: 3.0
   yaw_rad: 0.0
 
+excitation:                           # data collection (companion collect): attitude signal added to the setpoint in the path phase
+  kind: none                          # none | doublet | chirp (companion/control/excitation.py)
+  amplitude_rad: [0.0, 0.0, 0.0]      # roll, pitch, yaw amplitude, rad (<= 0.35)
+  start_s: 0.0                        # mission time it starts, s
+  period_s: 6.0                       # doublet: one per axis every period_s (each axis in its own third)
+  pulse_s: 0.5                        # doublet: length of each sign, s
+  f0_hz: 0.2                          # chirp: start frequency
+  f1_hz: 2.0                          # chirp: end frequency
+  sweep_s: 15.0                       # chirp: one sweep, repeated
+
 log:
   dir: logs                           # MCAP flight logs go here
   flush_interval_s: 1.0               # close an MCAP chunk at least this often (crash loses <= this)

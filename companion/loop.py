@@ -120,6 +120,9 @@ class FlightLoop:
         self.thrust_max_n = float(vehicle.thrust_max_n)
         self.torque_output = TorqueOutput(vehicle.torque_max_nm)
         self.output_mode = cfg.output_mode
+        from companion.control.excitation import excitation_from_config, excitation_rad
+        self.excitation = excitation_from_config(cfg.section("excitation"))   # data collection
+        self._excitation_rad = excitation_rad if self.excitation.kind != "none" else None
         # the observer's input: the torque rebuilt from the autopilot's motor outputs, or our command
         self.motor_model = None
         if controller is not None and cfg.get("attitude.observer_input") == "motors":
@@ -253,6 +256,9 @@ class FlightLoop:
                 if was_on_ground and not on_ground:
                     self._event(t, "INFO", f"lift-off at mission time {tm:.2f} s")
                 att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt, on_ground)
+                if self._excitation_rad is not None and phase == "path":   # collect: doublets/chirps
+                    ex = self._excitation_rad(tm, self.excitation)
+                    att_sp = self._AttitudeSetpoint(att_sp[0] + ex[0], att_sp[1] + ex[1], att_sp[2] + ex[2])
                 if self.controller is not None:
                     if self.motor_model is not None:
                         self._feed_applied_torque(s)
