@@ -119,7 +119,27 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("review", help="print a text review of a flight log")
     r.add_argument("log", help="MCAP flight log")
+    r.add_argument("--out", metavar="DIR", help="also write PNG plots of the flight to DIR")
     r.add_argument("--verbose", action="store_true", help="full details of errors")
+
+    c = sub.add_parser("collect", help="fly the data-collection set (normal, payload, faults, "
+                                       "excitation) in lockstep SITL; logs + manifest.json")
+    c.add_argument("--out", required=True, metavar="DIR", help="directory for logs/, scenarios/ and manifest.json")
+    c.add_argument("--seed", type=int, default=1, help="the set's seed (fault times, motors, payloads, noise)")
+    c.add_argument("--rate-hz", type=_positive_float, default=250.0, metavar="R",
+                   help="control loop rate of the collection flights (default 250)")
+    c.add_argument("--controller", default="adrc", choices=CONTROLLERS, help="who flies (default adrc)")
+    c.add_argument("--limit", type=int, default=None, metavar="N", help="fly only the first N flights")
+    c.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
+
+    t = sub.add_parser("train", help="train the FRBFNN and the classical RBFNN offline on flight logs")
+    t.add_argument("logs", nargs="+", metavar="LOG", help="MCAP logs, directories of them, or a collect manifest.json")
+    t.add_argument("--out", required=True, metavar="DIR", help="report, figures and model files go here")
+    t.add_argument("--epochs", type=int, default=None, metavar="N", help="epochs per network (default: training.epochs)")
+    t.add_argument("--seed", type=int, default=0, help="split seed (which segment of each 39 is test)")
+    t.add_argument("--install", action="store_true",
+                   help="also copy the trained models over the shipped default models under companion/models/")
+    t.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults (network settings)")
 
     lg = sub.add_parser("logs", help="flight-log tools (recover)")
     lsub = lg.add_subparsers(dest="logs_command", required=True, parser_class=_Parser,
@@ -177,10 +197,42 @@ def cmd_review(args) -> int:
     from companion.flightlog import FlightLogError
     try:
         print(review(args.log))
+        if args.out:
+            from companion.evaluation.review_plots import review_plots
+            for path in review_plots(args.log, args.out):
+                print(f"plot: {path}")
     except FlightLogError as exc:
         raise UsageError(str(exc)) from None
     except FileNotFoundError:
         raise UsageError(f"{args.log}: no such file") from None
+    return EXIT_OK
+
+
+def cmd_collect(args) -> int:
+    from companion.config import load_config
+    from companion.experiment.collect import MANIFEST, collect
+    cfg = load_config(args.config)
+    if args.limit is not None and args.limit < 1:
+        raise UsageError(f"--limit must be >= 1, got {args.limit}")
+    m = collect(args.out, seed=args.seed, base_cfg=cfg, rate_hz=args.rate_hz,
+                controller=args.controller, limit=args.limit)
+    ok = sum(1 for f in m["flights"] if f["exit_code"] == EXIT_OK)
+    print(f"collected {len(m['flights'])} flights ({ok} in control) into {args.out}; "
+          f"manifest: {Path(args.out) / MANIFEST}")
+    return EXIT_OK if any(f["log"] for f in m["flights"]) else EXIT_FLIGHT_FAILED
+
+
+def cmd_train(args) -> int:
+    from companion.config import load_config
+    from companion.training.run import TrainingInputError, train_command
+    cfg = load_config(args.config)
+    if args.epochs is not None and args.epochs < 1:
+        raise UsageError(f"--epochs must be >= 1, got {args.epochs}")
+    try:
+        print(train_command(args.logs, args.out, cfg, epochs=args.epochs, seed=args.seed,
+                            install=args.install))
+    except TrainingInputError as exc:
+        raise UsageError(str(exc)) from None
     return EXIT_OK
 
 
@@ -208,8 +260,8 @@ def main(argv=None) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     try:
-        return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review,
-                "logs": cmd_logs}[args.command](args)
+        return {"sitl": cmd_sitl, "fly": cmd_fly, "review": cmd_review, "collect": cmd_collect,
+                "train": cmd_train, "logs": cmd_logs}[args.command](args)
     except (ConfigError, LinkError, UsageError, FlightSetupError) as exc:
         where = getattr(exc, "where", None)   # FILE:LINE:COL of a config error
         print(f"{where}: {exc}" if where else f"companion: error: {exc}", file=sys.stderr)
