@@ -78,10 +78,12 @@ def network_status(cfg) -> str:
     name = cfg.controller
     if name in ("adrc", "px4"):
         return f"no network ({name})"
+    from companion.control.model_file import resolve_model_file
     n = cfg.data["network"]
     kind = "classical RBFNN" if name == "nneso-adrc" else "fractional-gradient RBFNN"
-    if n["model_file"]:
-        start = f"{kind} loaded from model file {n['model_file']}"
+    mf = resolve_model_file(n["model_file"], name)
+    if mf:
+        start = f"{kind} loaded from model file {mf}"
     else:
         start = f"{kind} untrained (default centres, zero weights)"
     return start + (", online-adapted" if n["online"] else ", not adapted (fixed)")
@@ -137,8 +139,9 @@ class Flight:
         if self.plant is not None:
             extra["plant_command"] = " ".join(self.plant.args)
         attachments = {"config.yaml": cfg.to_yaml().encode()}
-        mf = cfg.data["network"]["model_file"]
-        if mf and cfg.controller not in ("adrc", "px4"):
+        from companion.control.model_file import resolve_model_file
+        mf = resolve_model_file(cfg.data["network"]["model_file"], cfg.controller)
+        if mf:
             try:
                 attachments[Path(mf).name] = Path(mf).read_bytes()
             except OSError:

@@ -250,8 +250,8 @@ def make_attitude_controller(name: str, cfg: ControlParams,
         raise ValueError(f"controller {name!r} needs network.fusion 'residual' or 'blend', got 'off'")
     model = None
     if use_net and n.model_file:
-        from .model_file import load_model
-        model = load_model(n.model_file)
+        from .model_file import load_model, resolve_model_file
+        model = load_model(resolve_model_file(n.model_file, name))
     axes = []
     for i in range(3):
         bs = (a.backstepping.k1[i], a.backstepping.k2[i], a.backstepping.k3[i])

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Mapping
 
 from .frbfnn import RbfNetwork
@@ -26,6 +27,22 @@ from .frbfnn import RbfNetwork
 FORMAT_VERSION = 1
 INPUTS = ("angle_rad", "rate_rad_s", "z3_rad_s2", "torque_nm")
 AXIS_NAMES = ("roll", "pitch", "yaw")
+# The shipped models (companion collect + companion train, README "Training"): network.model_file
+# 'default' means the one trained with the controller's own rule.
+_MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+SHIPPED_MODELS = {"frbfnn": _MODELS_DIR / "frbfnn_default.json", "rbfnn": _MODELS_DIR / "rbfnn_default.json"}
+DEFAULT_MODEL = "default"
+
+
+def resolve_model_file(value, controller: str):
+    """network.model_file as a path: None (untrained) stays None; 'default' is the shipped model
+    of the controller's rule (frbfnn-adrc: FRBFNN, nneso-adrc: classical RBFNN); anything else is
+    the path itself."""
+    if value is None or controller not in ("frbfnn-adrc", "nneso-adrc"):
+        return None
+    if value == DEFAULT_MODEL:
+        return str(SHIPPED_MODELS["frbfnn" if controller == "frbfnn-adrc" else "rbfnn"])
+    return value
 
 
 class ModelFileError(ValueError):

@@ -68,6 +68,15 @@ def _mark(ax, faults, modes, label=False):
                         color="red", rotation=90, va="top", ha="right")
 
 
+def _finish(axes, faults, modes, legend=(), **legend_kw):
+    """Grid and event marks on every panel (the fault labels on the first), legends where asked."""
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        _mark(ax, faults, modes, label=ax is axes[0])
+    for ax in legend:
+        _legend(ax, fontsize=7, **legend_kw)
+
+
 def _legend(ax, **kw):
     if ax.get_legend_handles_labels()[0]:
         ax.legend(**kw)
@@ -114,10 +123,7 @@ def review_plots(path, out_dir) -> list[Path]:
         top.set_title(f"{a} (deg)")
         bot.set_title(f"{a} error: setpoint - measured (deg)")
         bot.set_xlabel("vehicle time (s)")
-        for ax in (top, bot):
-            ax.grid(True, alpha=0.3)
-            _mark(ax, faults, modes, label=ax is top)
-        _legend(top, fontsize=7)
+        _finish((top, bot), faults, modes, legend=(top,))
     fig.suptitle(f"attitude: {title}")
     written.append(_save(plt, fig, out / "attitude.png"))
 
@@ -143,10 +149,7 @@ def review_plots(path, out_dir) -> list[Path]:
         ax2.set_title(f"{a}: z2 rate (deg/s)")
         ax3.set_title(f"{a}: z3 disturbance, network (rad/s$^2$)")
         ax3.set_xlabel("vehicle time (s)")
-        for ax in (ax1, ax2, ax3):
-            ax.grid(True, alpha=0.3)
-            _mark(ax, faults, modes, label=ax is ax1)
-            _legend(ax, fontsize=7)
+        _finish((ax1, ax2, ax3), faults, modes, legend=(ax1, ax2, ax3))
     fig.suptitle(f"observer and network: {title}")
     written.append(_save(plt, fig, out / "observer.png"))
 
@@ -169,10 +172,7 @@ def review_plots(path, out_dir) -> list[Path]:
     axs[1].set_title("collective thrust (N)")
     axs[2].set_title("motor outputs (0..1)")
     axs[2].set_xlabel("vehicle time (s)")
-    for ax in axs:
-        ax.grid(True, alpha=0.3)
-        _mark(ax, faults, modes, label=ax is axs[0])
-        _legend(ax, fontsize=7, ncol=4)
+    _finish(tuple(axs), faults, modes, legend=tuple(axs), ncol=4)
     fig.suptitle(f"commands and motors: {title}")
     written.append(_save(plt, fig, out / "commands.png"))
     return written
