@@ -1,4 +1,5 @@
-"""`companion` command line: sitl (plant as a separate process + a whole flight), fly, review.
+"""`companion` command line: sitl (plant as a separate process + a whole flight), fly, review,
+collect (the data-collection set), train (offline network training).
 The flights themselves are companion.flight (fly_sitl, fly_connected); this module parses.
 
     companion sitl [--scenario scenario3] [--controller frbfnn-adrc] [--output torque|attitude]
@@ -6,7 +7,9 @@ The flights themselves are companion.flight (fly_sitl, fly_connected); this modu
                    [--rate-hz R] [--signing | --signing-key HEX|@FILE]
     companion fly  --connect udpin:0.0.0.0:14540 [same flight options] [--lockstep]
                    [--signing-key HEX|@FILE]
-    companion review LOG
+    companion review LOG [--out DIR]
+    companion collect --out DIR [--seed N] [--rate-hz R] [--controller NAME] [--limit N]
+    companion train LOG... --out DIR [--epochs N] [--seed N] [--install]
     companion logs recover IN OUT
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
@@ -135,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train the FRBFNN and the classical RBFNN offline on flight logs")
     t.add_argument("logs", nargs="+", metavar="LOG", help="MCAP logs, directories of them, or a collect manifest.json")
     t.add_argument("--out", required=True, metavar="DIR", help="report, figures and model files go here")
-    t.add_argument("--epochs", type=int, default=None, metavar="N", help="epochs per network (default: training.epochs)")
+    t.add_argument("--epochs", type=int, default=None, metavar="N", help="passes over the training samples (default 8)")
     t.add_argument("--seed", type=int, default=0, help="split seed (which segment of each 39 is test)")
     t.add_argument("--install", action="store_true",
                    help="also copy the trained models over the shipped default models under companion/models/")
