@@ -82,7 +82,9 @@ def network_status(cfg) -> str:
     n = cfg.data["network"]
     kind = "classical RBFNN" if name == "nneso-adrc" else "fractional-gradient RBFNN"
     mf = resolve_model_file(n["model_file"], name)
-    if mf:
+    if mf and n["model_file"] == "default":
+        start = f"{kind} loaded from the shipped trained model companion/models/{Path(mf).name}"
+    elif mf:
         start = f"{kind} loaded from model file {mf}"
     else:
         start = f"{kind} untrained (default centres, zero weights)"

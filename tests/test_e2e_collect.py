@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from companion.config import load_config, parse_config
+from companion.config import ConfigError, load_config, parse_config
 from companion.control import make_attitude_controller
 from companion.control.excitation import excitation_from_config, excitation_rad
 from companion.control.model_file import SHIPPED_MODELS, load_model, resolve_model_file
@@ -61,6 +61,10 @@ def test_model_file_default_is_the_shipped_model_of_the_controllers_rule():
     assert resolve_model_file("my.json", "nneso-adrc") == "my.json"
     assert resolve_model_file(None, "frbfnn-adrc") is None
     assert resolve_model_file("default", "adrc") is None
+    assert load_config(None).get("network.model_file") == "default"          # trained by default
+    assert load_config(None, {"network.model_file": None}).get("network.model_file") is None
+    with pytest.raises(ConfigError, match="network.model_file"):
+        load_config(None, {"network.model_file": 3})
     for kind in ("frbfnn", "rbfnn"):
         m = load_model(str(SHIPPED_MODELS[kind]))
         p = m.provenance
