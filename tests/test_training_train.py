@@ -95,7 +95,7 @@ def test_training_on_generated_logs_lowers_the_test_mse(tmp_path):
     for i in range(3):
         _flight_log(tmp_path / f"log{i}.mcap", i)
     cfg = load_config(None)
-    text = train_command([tmp_path], tmp_path / "out", cfg, epochs=2, seed=0, sweep=(0.1,),
+    text = train_command([tmp_path], tmp_path / "out", cfg, epochs=2, seed=0, sweep=(0.1, 50.0),
                          progress=False)
     doc = json.loads((tmp_path / "out" / "training.json").read_text())
     res = doc["input_sets"]["project"]
@@ -104,6 +104,9 @@ def test_training_on_generated_logs_lowers_the_test_mse(tmp_path):
     for name in ("frbfnn@0.01", "rbfnn@0.01", "frbfnn@0.1", "rbfnn@0.1"):
         mse = res["variants"][name]["test_mse"]
         assert mse[-1][0] < 0.7 * mse[0][0], name           # roll: learned a good part of f - z3
+    # a step far too large diverges: reported as such (JSON null), never chosen as the best
+    assert None in res["variants"]["rbfnn@50"]["test_mse"][-1]
+    assert res["best"]["rbfnn"] != "rbfnn@50" and res["best"]["frbfnn"] != "frbfnn@50"
     for f in ("fig7_mse_project.png", "fig8_prediction_project.png", "fig9_error_project.png"):
         assert (tmp_path / "out" / f).stat().st_size > 10_000
     m = load_model(str(tmp_path / "out" / "frbfnn.json"))

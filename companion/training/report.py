@@ -21,6 +21,11 @@ def _plt():
     return plt
 
 
+def _curve(per_epoch, axis: int) -> list:
+    """One axis' MSE per epoch; a diverged epoch (None in the JSON) is a gap."""
+    return [np.nan if e[axis] is None else e[axis] for e in per_epoch]
+
+
 def _shown(res) -> list:
     names = [res["paper"]["frbfnn"], res["paper"]["rbfnn"]] + [b for b in res["best"].values() if b]
     return list(dict.fromkeys(names))
@@ -37,9 +42,9 @@ def write_report(out: Path, doc: dict, results: dict) -> list[Path]:
         for a, ax in enumerate(axs):
             for name in names:
                 v = res["variants"][name]
-                ax.plot(range(len(v["test_mse"])), [e[a] for e in v["test_mse"]], marker="o", ms=3,
+                ax.plot(range(len(v["test_mse"])), _curve(v["test_mse"], a), marker="o", ms=3,
                         label=f"{name} test")
-                ax.plot(range(len(v["train_mse"])), [e[a] for e in v["train_mse"]], ls=":", lw=1,
+                ax.plot(range(len(v["train_mse"])), _curve(v["train_mse"], a), ls=":", lw=1,
                         color=ax.lines[-1].get_color())
             ax.set_yscale("log")
             ax.set_title(f"{AXES[a]}: MSE (solid test, dotted train)")

@@ -102,11 +102,12 @@ def train_input_set(ds, cfg, epochs: int, seed: int, sweep=SWEEP_STEPS, progress
         "samples": {"train": int(train.sum()), "test": int(test.sum())},
         "segments": {"train": int(len(np.unique(seg[train]))), "test": int(len(np.unique(seg[test]))),
                      "total": n_seg, "segment_s": SEGMENT_S},
-        "target_variance": {"train": np.var(ytr, axis=0).tolist(), "test": np.var(yte, axis=0).tolist()},
+        "target_variance": {"train": _finite_or_none(np.var(ytr, axis=0)),
+                            "test": _finite_or_none(np.var(yte, axis=0))},
         "epochs": epochs,
         "variants": {r.name: {"kind": r.kind, "q": r.q, "step": r.step, "step_frac": r.step_frac, "nu": r.nu,
-                              "train_mse": [c[i].tolist() for c in curves["train"]],
-                              "test_mse": [c[i].tolist() for c in curves["test"]]}
+                              "train_mse": [_finite_or_none(c[i]) for c in curves["train"]],
+                              "test_mse": [_finite_or_none(c[i]) for c in curves["test"]]}
                      for i, r in enumerate(rs)},
         "paper": {"frbfnn": rs[i_f].name, "rbfnn": rs[i_r].name},
         "best": best,
@@ -165,7 +166,7 @@ def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool
            "negative_weights": n["negative_weights"], "weight_floor": n["weight_floor"],
            "input_sets": {k: r[0] for k, r in results.items()}}
     figures = write_report(out, doc, {k: r for k, r in results.items()})
-    (out / "training.json").write_text(json.dumps(doc, indent=1, default=_nan_none))
+    (out / "training.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
     # model files: project input set, each kind at its best step
     res, bank, _, (train, test, _), ds = results["project"]
     centres = default_centres(n["neurons"], 4)
@@ -188,7 +189,7 @@ def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool
                 "samples": res["samples"], "segments": res["segments"], "epochs": epochs,
                 "input_set": "project", "target": ds.target,
                 "settings": {"neurons": n["neurons"], "width": n["width"], **r.as_update(n["negative_weights"], n["weight_floor"])},
-                "mse": {"train": _finite_or_none(var["train_mse"][-1]), "test": _finite_or_none(var["test_mse"][-1]),
+                "mse": {"train": var["train_mse"][-1], "test": var["test_mse"][-1],
                         "axes": ["roll", "pitch", "yaw"]}}
         path = out / f"{kind}.json"
         save_model(str(path), nets, prov)
@@ -204,10 +205,6 @@ def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool
     return "\n".join(lines)
 
 
-def _nan_none(v):
-    return None
-
-
 def summary_table(doc) -> str:
     """Final train/test MSE per input set and variant (paper step and each kind's best)."""
     rows = ["input set  network          role       train MSE (roll, pitch, yaw)       test MSE (roll, pitch, yaw)",
@@ -219,6 +216,6 @@ def summary_table(doc) -> str:
             tag = "paper" if name in res["paper"].values() else "best"
             if name in res["best"].values() and tag == "paper":
                 tag = "paper=best"
-            f = lambda xs: ", ".join("diverged" if not np.isfinite(x) else f"{x:.4g}" for x in xs)
+            f = lambda xs: ", ".join("diverged" if x is None else f"{x:.4g}" for x in xs)
             rows.append(f"{iset:<10} {name:<16} {tag:<10} {f(v['train_mse'][-1]):<34} {f(v['test_mse'][-1])}")
     return "\n".join(rows)
