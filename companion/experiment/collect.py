@@ -57,7 +57,7 @@ def collect(out_dir, seed: int = 1, base_cfg=None, rate_hz: float = COLLECT_RATE
     """Fly the set into out_dir; returns the manifest (also written as out_dir/manifest.json).
     limit: fly only the first N flights of the plan (a quick look, tests)."""
     from companion.config import load_config
-    from companion.flight import fly_sitl
+    from companion.flight import EXIT_FLIGHT_FAILED, FlightResult, fly_sitl
     err = err if err is not None else sys.stderr
     base_cfg = base_cfg or load_config(None)
     out = Path(out_dir)
@@ -81,8 +81,11 @@ def collect(out_dir, seed: int = 1, base_cfg=None, rate_hz: float = COLLECT_RATE
         scen_path.write_text(yaml.safe_dump(spec.scenario(mission_s + 15.0), sort_keys=False))
         cfg = _collect_config(base_cfg, spec, log_dir, rate_hz, controller)
         t0 = time.monotonic()
-        res = fly_sitl(cfg, str(scen_path), plant_args=("--seed", str(spec.plant_seed)),
-                       out=io.StringIO(), err=io.StringIO())
+        try:
+            res = fly_sitl(cfg, str(scen_path), plant_args=("--seed", str(spec.plant_seed)),
+                           out=io.StringIO(), err=io.StringIO())
+        except Exception as exc:   # one flight that cannot even start is recorded; the set goes on
+            res = FlightResult(EXIT_FLIGHT_FAILED, f"not flown: {type(exc).__name__}: {exc}")
         entry = spec.to_dict()
         entry.update({"scenario_file": str(scen_path.relative_to(out)),
                       "log": str(Path(res.log_path).relative_to(out)) if res.log_path else None,
