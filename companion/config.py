@@ -31,7 +31,6 @@ OUTPUT_MODES = ("torque", "attitude")
 MISSIONS = ("paper", "hover-step")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
 SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
-NULLABLE_KEYS = ("network.model_file",)  # a string default that may also be set to null
 REDACTED = "<redacted>"
 _HEX_RUN = re.compile(r"[0-9A-Fa-f]{8,}")     # key-like runs, scrubbed from parser quotes (which elide)
 
@@ -112,8 +111,6 @@ def _coerce(value, default, path: str):
             raise ConfigError(path, f"must be finite, got {value!r}")
         return float(value)
     if isinstance(default, str):
-        if value is None and path in NULLABLE_KEYS:
-            return None
         if not isinstance(value, str):
             raise ConfigError(path, f"must be a string, got {_type_name(value)} {value!r}")
         return value

@@ -61,8 +61,8 @@ def test_model_file_default_is_the_shipped_model_of_the_controllers_rule():
     assert resolve_model_file("my.json", "nneso-adrc") == "my.json"
     assert resolve_model_file(None, "frbfnn-adrc") is None
     assert resolve_model_file("default", "adrc") is None
-    assert load_config(None).get("network.model_file") == "default"          # trained by default
-    assert load_config(None, {"network.model_file": None}).get("network.model_file") is None
+    assert load_config(None).get("network.model_file") is None       # untrained by default (docs)
+    assert load_config(None, {"network.model_file": "default"}).get("network.model_file") == "default"
     with pytest.raises(ConfigError, match="network.model_file"):
         load_config(None, {"network.model_file": 3})
     for kind in ("frbfnn", "rbfnn"):
