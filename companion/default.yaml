@@ -98,7 +98,7 @@ network:                              # RBF network in the observer (Eqs. 31-42,
   online: true                        # adapt every control step
   deriv_cutoff_hz: 20.0               # low-pass of the rate derivative that builds the target f
   gamma_limit: 20.0                   # |gamma| bound, rad/s^2
-  model_file: null                    # trained model JSON (companion/control/model_file.py) or null
+  model_file: null                    # null: untrained | default: the shipped trained model of the controller's rule (companion/models/; not the default, docs/results-training.md) | a model JSON
   weight_limit: 1000.0                # |weight| or |bias| past this, or a non-finite output: that axis flies on the plain observer (event)
 
 position:                             # NED position P -> velocity PI -> thrust vector (per (horizontal, vertical))
@@ -121,6 +121,16 @@ mission:                              # paper path (design notes §8): take off 
   land_speed_mps: 0.5
   hold_s: 3.0
   yaw_rad: 0.0
+
+excitation:                           # data collection (companion collect): attitude signal added to the setpoint in the path phase
+  kind: none                          # none | doublet | chirp (companion/control/excitation.py)
+  amplitude_rad: [0.0, 0.0, 0.0]      # roll, pitch, yaw amplitude, rad (<= 0.35)
+  start_s: 0.0                        # mission time it starts, s
+  period_s: 6.0                       # doublet: one per axis every period_s (each axis in its own third)
+  pulse_s: 0.5                        # doublet: length of each sign, s
+  f0_hz: 0.2                          # chirp: start frequency
+  f1_hz: 2.0                          # chirp: end frequency
+  sweep_s: 15.0                       # chirp: one sweep, repeated
 
 log:
   dir: logs                           # MCAP flight logs go here

@@ -282,8 +282,8 @@ def make_attitude_controller(name: str, cfg: ControlParams, period_s: float = 0.
         raise ValueError("network.model_file holds a network trained on torque (its u input is "
                          "N m); rates mode starts from an untrained network (model_file: null)")
     if use_net and n.model_file:
-        from .model_file import load_model
-        model = load_model(n.model_file)
+        from .model_file import load_model, resolve_model_file
+        model = load_model(resolve_model_file(n.model_file, name))
     axes = []
     for i in range(3):
         bs = (a.backstepping.k1[i], a.backstepping.k2[i], a.backstepping.k3[i])
