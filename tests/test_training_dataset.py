@@ -72,6 +72,7 @@ def _write_log(path, n=100, with_motors=True):
         ax = {a: {"z1": 0.1, "z2": 0.0, "z3": 0.5, "nn": 0.0, "u": float(k), "u_sat": float(k),
                   "x_d": 0.0} for a in ("roll", "pitch", "yaw")}
         w.control_axes(t, ax)
+        w.command(t, (float(k),) * 3, 0.0, (0.0, 0.0, 0.0, 0.0), "torque")   # u_sat: as the loop logs it
         if with_motors:
             w.motors(t, [0.5, 0.5, 0.5, 0.5])
     w.close()

@@ -84,6 +84,7 @@ def _flight_log(path, seed, n=3000, dt=0.004):
         ax = {a: {"z1": ang[i], "z2": rate[i], "z3": 0.2 * f[i] + 1e-9, "nn": 0.0, "u": u[i], "u_sat": u[i],
                   "x_d": 0.0} for i, a in enumerate(("roll", "pitch", "yaw"))}
         w.control_axes(t, ax)
+        w.command(t, tuple(u), 0.0, (0.0, 0.0, 0.0, 0.0), "torque")   # u_sat: as the loop logs it
         # next step: a PD-ish command with noise moves the angle around +-0.3 rad
         u = -20.0 * ang - 5.0 * rate + rng.normal(0, 3.0, 3)
         rate = rate + dt * (g0 * u + f)

@@ -82,7 +82,7 @@ def log_samples(log, name: str = "", motor_model=None) -> LogSamples:
     name = name or str(log.path)
     st = log.arrays("/vehicle/state", _STATE_FIELDS)
     with_u_obs = _has_field(log, "/control/axes", "roll", "u_obs")
-    keys = ("z3", "u_obs") if with_u_obs else ("z3", "u_sat")
+    keys = ("z3", "u_sat", "u_obs") if with_u_obs else ("z3", "u_sat")
     try:
         ax = log.arrays("/control/axes", [f"{a}.{k}" for a in AXES for k in keys])
     except FlightLogError as exc:
@@ -103,9 +103,8 @@ def log_samples(log, name: str = "", motor_model=None) -> LogSamples:
             m = np.full((len(common), 4), np.nan)
             m[j_s] = out[j_m, :4]
             motors = m
-    if with_u_obs:
-        u = np.column_stack([ax[f"{a}.u_obs"][i_a] for a in AXES])
-    else:
+    u = np.column_stack([ax[f"{a}.u_obs"][i_a] for a in AXES]) if with_u_obs else None
+    if u is None or np.all(np.isnan(u)):   # the protobuf log has the field, NaN when not given
         u_sat = np.column_stack([ax[f"{a}.u_sat"][i_a] for a in AXES])
         u = np.full_like(u_sat, np.nan)
         u[1:] = u_sat[:-1]
