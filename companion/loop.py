@@ -18,6 +18,7 @@ import time
 from companion.link import PX4_MAIN_OFFBOARD, CommandTimeout, LinkError, StateSample, mode_name
 from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS, PILOT_END
 from companion.mav import mavlink
+from companion.control.ground import LIFTOFF_CONFIRM_S
 
 _RAD2DEG = 180.0 / math.pi
 LOST_CONTROL_TILT_RAD = math.radians(60.0)   # |roll| or |pitch| beyond this while flying: lost control
@@ -237,7 +238,7 @@ class FlightLoop:
                 self.controller.reset()
             # take off from where the vehicle stands (control/mission.py)
             self.mission = self.mission.from_home(s.pos_ned)
-            self.ground = self._GroundContact(s.pos_ned[2])
+            self.ground = self._GroundContact(s.pos_ned[2], liftoff_confirm_s=LIFTOFF_CONFIRM_S)
             x, y, z = s.pos_ned
             self._event(t, "INFO", f"mission starts from ({x:.2f}, {y:.2f}, {z:.2f}) m NED; "
                                    f"mission time {self.mission.duration_s:.1f} s")
@@ -274,7 +275,7 @@ class FlightLoop:
             else:
                 g = self.ground
                 was_on_ground = g.on_ground
-                on_ground = g.update(s.landed_flag, s.pos_ned[2], s.vel_ned[2])
+                on_ground = g.update(s.landed_flag, s.pos_ned[2], s.vel_ned[2], t)
                 if was_on_ground and not on_ground:
                     self._event(t, "INFO", f"lift-off at mission time {tm:.2f} s")
                 att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt, on_ground)
@@ -371,7 +372,7 @@ class FlightLoop:
             self.mission_done.clear()
             self.position.reset()
             on_ground = s.landed_flag is not False and s.landed
-            self.ground = self._GroundContact(s.pos_ned[2])
+            self.ground = self._GroundContact(s.pos_ned[2], liftoff_confirm_s=LIFTOFF_CONFIRM_S)
             if on_ground:
                 self.mission = self._plan.from_home(s.pos_ned)
             else:

@@ -6,7 +6,7 @@ import pytest
 
 from companion.control import (AttitudeSetpoint, AxisState3, GroundContact, Mission,
                                PositionController, make_attitude_controller)
-from companion.control.ground import LIFTOFF_CLIMB_MPS, LIFTOFF_HEIGHT_M
+from companion.control.ground import LIFTOFF_CLIMB_MPS, LIFTOFF_CONFIRM_S, LIFTOFF_HEIGHT_M
 from companion.control.eso import discrete_gains
 from companion.control.ladrc import bandwidth_tuning
 from test_control_params import example_params
@@ -61,6 +61,41 @@ def test_liftoff_thresholds_are_strict_and_configurable():
     g = GroundContact(start_down_m=2)            # start_down_m as given, any number
     assert g.start_down_m == 2.0 and g.on_ground
     assert g.update(None, 1.96, 0.0) and not g.update(None, 1.94, 0.0)
+
+
+def test_kinematic_liftoff_must_hold_for_the_confirm_time():
+    g = GroundContact(start_down_m=0.0, liftoff_confirm_s=0.1)
+    up = -1.1 * LIFTOFF_HEIGHT_M
+    assert g.update(None, up, 0.0, 10.000)            # first sample past the height test
+    assert g.update(None, up, 0.0, 10.099)            # 99 ms: not yet
+    assert g.update(None, 0.0, 0.0, 10.100)           # back below: the run starts again
+    assert g.update(None, up, 0.0, 10.200)
+    assert g.update(None, 0.0, -1.1 * LIFTOFF_CLIMB_MPS, 10.250)   # the climb test keeps the run
+    assert not g.update(None, up, 0.0, 10.300)        # 100 ms past one test or the other
+    g = GroundContact(liftoff_confirm_s=0.1)
+    assert not g.update(False, 0.0, 0.0, 0.0)         # the land detector releases at once
+
+
+def test_position_noise_on_the_legs_does_not_release_the_hold_but_a_climb_does():
+    """2 cm 1-sigma position noise and 0.02 m/s velocity noise at 1 kHz (the campaigns' sensor
+    noise), 20 s on the legs: no lift-off. The same noise on a 1 m/s climb: lift-off 0.1 s after
+    the climb passes 5 cm (at most a few ms more: a noisy sample can restart the run)."""
+    import random
+    rng = random.Random(3)
+    start = rng.gauss(0.0, 0.02)                       # the start point is a noisy sample too
+    g = GroundContact(start_down_m=start, liftoff_confirm_s=LIFTOFF_CONFIRM_S)
+    for k in range(20000):
+        assert g.update(True, rng.gauss(0.0, 0.02), rng.gauss(0.0, 0.02), k * 1e-3), k
+    one_sample = GroundContact(start_down_m=start)     # without confirmation it would release
+    assert not all(one_sample.update(True, rng.gauss(0.0, 0.02), rng.gauss(0.0, 0.02))
+                   for _ in range(20000))
+    t0 = 20.0
+    for k in range(2000):
+        t = t0 + k * 1e-3
+        if not g.update(None, -(t - t0) * 1.0 + rng.gauss(0.0, 0.02), -1.0 + rng.gauss(0.0, 0.02), t):
+            break
+    # vz = -1 m/s passes the 0.2 m/s climb test from the first sample: confirmed 0.1 s later
+    assert not g.on_ground and abs((t - t0) - LIFTOFF_CONFIRM_S) < 0.005, t - t0
 
 
 # ----------------------------------------------------------------------------- attitude hold
