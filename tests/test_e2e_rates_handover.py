@@ -45,10 +45,14 @@ def _fly(cfg, scenario):
 
 
 def test_rates_mode_flies_scenario3_load_and_faults_and_estimates_the_fault(tmp_path):
+    # 4 kg, not scenario 3's full 8 kg: with 8 kg from take-off the pair's 0.8 gain at 5 s leaves
+    # too little thrust (motors 2 and 3 at full output) and the vehicle sinks to the ground in
+    # torque mode as in rates mode (in the paper's mission the tank is lighter by the faults)
     sc = _scenario(tmp_path, name="scenario3_hover_step", duration_s=60,
-                   payload={"liquid_kg": 8.0, "spray_rate_kg_s": 0.04}, faults=FAULTS)
+                   payload={"liquid_kg": 4.0, "spray_rate_kg_s": 0.04}, faults=FAULTS)
     r, log = _fly(_cfg(tmp_path, **{"output.mode": "rates", "controller.name": "frbfnn-adrc"}), sc)
     assert r.end_reason == "mission complete" and r.metrics["in_control"] is True
+    assert r.metrics["loss_of_control"] == [] and r.metrics["pos_rms_err_m"] < 0.6
     assert log.metadata["run"]["output_mode"] == "rates"
     assert set(log.arrays("/command", ["mode"])["mode"]) == {"rates"}
     # the body-rate commands stay inside the configured limits (roll, pitch 1.5 rad/s)
