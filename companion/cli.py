@@ -285,7 +285,11 @@ def cmd_service(args) -> int:
     if args.connect:
         parse_connection(args.connect)            # LinkError: one line, exit 2, nothing written
     if args.config:                               # ConfigError: the service would not start
-        load_config(args.config, {"link.connection": args.connect} if args.connect else {})
+        cfg = load_config(args.config, {"link.connection": args.connect} if args.connect else {})
+        if cfg.get("flight.autonomous") == "always":  # each restart would fly the mission again
+            raise UsageError(f"{args.config}: flight.autonomous is 'always': a service restarted "
+                             f"after every flight would take off again on its own; the service "
+                             f"needs 'sitl' or 'never' (the pilot arms and selects OFFBOARD)")
     text = unit.render_unit(unit.fly_command(args.connect, args.config), args.user)
     if args.print_only:
         print(text, end="")

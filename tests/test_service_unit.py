@@ -79,6 +79,19 @@ def test_install_checks_connection_and_config_before_writing(tmp_path, capsys):
     assert not (d / "companion.service").exists()
 
 
+def test_install_refuses_a_config_that_would_fly_on_its_own_after_each_restart(tmp_path, capsys):
+    d = tmp_path / "units"
+    auto = tmp_path / "auto.yaml"
+    auto.write_text("flight:\n  autonomous: always\n")
+    assert main(["service", "install", "--unit-dir", str(d), "--config", str(auto)]) == 2
+    assert "flight.autonomous is 'always'" in capsys.readouterr().err
+    assert not (d / "companion.service").exists()
+    pilot = tmp_path / "pilot.yaml"
+    pilot.write_text("flight:\n  autonomous: never\n")
+    assert main(["service", "install", "--unit-dir", str(d), "--config", str(pilot)]) == 0
+    assert (d / "companion.service").exists()
+
+
 @pytest.mark.parametrize("arg, quoted", [
     ("/dev/ttyTHS1,921600", "/dev/ttyTHS1,921600"),
     ("/home/pilot/my config.yaml", '"/home/pilot/my config.yaml"'),
