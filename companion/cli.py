@@ -15,7 +15,7 @@ The flights themselves are companion.flight (fly_sitl, fly_connected); this modu
     companion service install [--user] [--force] [--connect CONN] [--config FILE] [--unit-dir DIR]
     companion bench [--controller frbfnn-adrc] [--rate-hz R] [--config FILE] [--seconds S] [--json PATH]
     companion evaluate [--scenarios S ...] [--controllers C ...] [--seeds N] [--duration S]
-                       [--mission M] [--rate-hz R] [--model-file FILE|none] [--config FILE]
+                       [--mission M] [--rate-hz R] [--model-file FILE|default|none] [--config FILE]
                        [--out DIR] [--workers N | --ray ADDRESS] [--envelope]
 
 Exit codes: 0 flight flown and in control; 1 lost control, flight aborted, link lost or plant
@@ -159,8 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="land after S vehicle seconds of mission (0: the whole mission)")
     ev.add_argument("--mission", choices=MISSIONS, help="paper or hover-step (envelope: hover-step)")
     ev.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
-    ev.add_argument("--model-file", metavar="FILE|none",
-                    help="network model file for nneso-adrc/frbfnn-adrc; none = untrained")
+    ev.add_argument("--model-file", metavar="FILE|default|none",
+                    help="network model file for nneso-adrc/frbfnn-adrc; default = the shipped trained model, none = untrained")
     ev.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
     ev.add_argument("--out", metavar="DIR", help="campaign directory (default: evaluate.out_dir); "
                                                  "a rerun skips flights already there")
@@ -368,8 +368,10 @@ def cmd_evaluate(args) -> int:
         if getattr(args, opt) is not None:
             overrides[key] = getattr(args, opt)
     if args.model_file is not None:
-        mf = None if args.model_file.lower() == "none" else str(Path(args.model_file).resolve())
-        if mf is not None and not Path(mf).is_file():
+        from companion.control.model_file import DEFAULT_MODEL
+        mf = (None if args.model_file.lower() == "none" else DEFAULT_MODEL
+              if args.model_file == DEFAULT_MODEL else str(Path(args.model_file).resolve()))
+        if mf not in (None, DEFAULT_MODEL) and not Path(mf).is_file():
             raise UsageError(f"--model-file {args.model_file}: no such file")
         overrides["network.model_file"] = mf
     if args.seeds is not None and args.seeds < 1:

@@ -66,6 +66,22 @@ def test_flight_hash_is_stable_and_changes_with_what_decides_the_flight(tmp_path
     # adrc flies without the network: its flights do not depend on the model file
     assert flight_hash(FlightSpec("scenario1", "adrc", 0, (("network.model_file", str(model)),),
                                   None, plant_args_for(cfg, 0))) == flight_hash(base)
+    # 'default' (the shipped model) is hashed with that file's bytes, not as a missing file
+    import companion.evaluation.campaign as campaign
+    digests = []
+    real = campaign._file_digest
+    campaign._file_digest = lambda p: digests.append(str(p)) or real(p)
+    try:
+        for ctl, kind in (("frbfnn-adrc", "frbfnn"), ("nneso-adrc", "rbfnn")):
+            by_name = FlightSpec("scenario1", ctl, 0, (("network.model_file", "default"),), None,
+                                 plant_args_for(cfg, 0))
+            untrained = FlightSpec("scenario1", ctl, 0, (("network.model_file", None),), None,
+                                   plant_args_for(cfg, 0))
+            assert flight_hash(by_name) != flight_hash(untrained)
+            assert digests[-1].endswith(f"models/{kind}_default.json")
+            assert real(digests[-1]) != "missing"
+    finally:
+        campaign._file_digest = real
     # a scenario file's bytes too
     sc = tmp_path / "s.yaml"
     sc.write_text("name: a\n")

@@ -71,7 +71,8 @@ def flight_hash(spec: FlightSpec) -> str:
     import yaml
     cfg = spec.config()
     data = {k: v for k, v in cfg.data.items() if k not in ("log", "evaluate")}
-    model = cfg.get("network.model_file")
+    from companion.control.model_file import resolve_model_file
+    model = resolve_model_file(cfg.get("network.model_file"), spec.controller)   # 'default': the shipped file
     if spec.controller in NO_NETWORK:      # their flights do not depend on the network settings
         data.pop("network", None)
         model = None
