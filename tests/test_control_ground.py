@@ -15,11 +15,16 @@ T = 0.001
 
 
 # ----------------------------------------------------------------------------- ground contact
-def test_ground_until_the_land_detector_clears():
+def test_the_land_detector_alone_does_not_release_while_a_position_is_known():
+    """It clears on thrust, before the legs leave the ground: the kinematic tests decide."""
     g = GroundContact(start_down_m=0.0)
     assert g.update(True, 0.0, 0.0)
     assert g.update(True, -0.5 * LIFTOFF_HEIGHT_M, 0.0)     # on its legs, light
-    assert not g.update(False, 0.0, 0.0)
+    assert g.update(False, 0.0, 0.0)                        # "in air" on thrust alone: still held
+    assert g.update(False, -0.5 * LIFTOFF_HEIGHT_M, -0.5 * LIFTOFF_CLIMB_MPS)
+    assert not g.update(False, -1.1 * LIFTOFF_HEIGHT_M, 0.0)
+    g = GroundContact(start_down_m=0.0)
+    assert not g.update(False, math.nan, 0.0)               # no position: the detector decides
 
 
 @pytest.mark.parametrize("landed_flag", [True, None])
@@ -73,7 +78,7 @@ def test_kinematic_liftoff_must_hold_for_the_confirm_time():
     assert g.update(None, 0.0, -1.1 * LIFTOFF_CLIMB_MPS, 10.250)   # the climb test keeps the run
     assert not g.update(None, up, 0.0, 10.300)        # 100 ms past one test or the other
     g = GroundContact(liftoff_confirm_s=0.1)
-    assert not g.update(False, 0.0, 0.0, 0.0)         # the land detector releases at once
+    assert not g.update(False, math.nan, math.nan, 0.0)   # without a position the detector releases at once
 
 
 def test_position_noise_on_the_legs_does_not_release_the_hold_but_a_climb_does():

@@ -9,11 +9,14 @@ measured state while `on_ground`, and starts them from the measured state at lif
 holds its rate integrators while landed.
 
 Lift-off is declared at the first of:
-- the autopilot no longer reports MAV_LANDED_STATE_ON_GROUND (its land detector);
 - the vehicle is more than liftoff_height_m above the point where the mission started;
-- it climbs faster than liftoff_climb_mps (NED vz < -liftoff_climb_mps).
-The kinematic tests do not wait for the autopilot's land detector, which arrives at the
-EXTENDED_SYS_STATE rate. They must hold for liftoff_confirm_s of vehicle time in a row: with
+- it climbs faster than liftoff_climb_mps (NED vz < -liftoff_climb_mps);
+- without a position (NaN: an autopilot with no position estimate), the autopilot no longer
+  reports MAV_LANDED_STATE_ON_GROUND (its land detector).
+The land detector alone does not release the hold while a position is known: it clears on
+thrust, before the legs leave the ground (measured: cleared at 0.18 s of mission time, the
+vehicle left the ground at 1.55 s), and an observer released then integrates the legs' reaction;
+with a trained network acting on that state the take-off failed (docs/control.md "Take-off"). They must hold for liftoff_confirm_s of vehicle time in a row: with
 real sensor noise (2 cm 1-sigma on position, as the seeded campaigns fly) a single sample is
 past 5 cm often enough that a one-sample test released the hold within the first second on the
 legs (measured: "lift-off" at mission time 0.64 s of a take-off at 3.2 s, and the observers
@@ -56,8 +59,8 @@ class GroundContact:
         (m/s) and its vehicle time t_s (s). -> on_ground after this sample (once False, it
         stays False)."""
         if self.on_ground:
-            if landed_flag is False:             # the land detector has its own hysteresis
-                self.on_ground = False
+            if landed_flag is False and (down_m != down_m or vel_down_mps != vel_down_mps):
+                self.on_ground = False           # no position: the land detector decides
                 return False
             height = self.start_down_m - down_m
             # NaN position or velocity compares False: only the landed flag can release then
