@@ -239,6 +239,8 @@ class FlightLoop:
             # take off from where the vehicle stands (control/mission.py)
             self.mission = self.mission.from_home(s.pos_ned)
             self.ground = self._GroundContact(s.pos_ned[2], liftoff_confirm_s=LIFTOFF_CONFIRM_S)
+            if s.landed_flag is False:   # started in the air: nothing to hold (the land detector
+                self.ground.on_ground = False   # decides only here; later it clears on thrust alone)
             x, y, z = s.pos_ned
             self._event(t, "INFO", f"mission starts from ({x:.2f}, {y:.2f}, {z:.2f}) m NED; "
                                    f"mission time {self.mission.duration_s:.1f} s")

@@ -79,5 +79,7 @@ def test_the_log_says_where_the_mission_started_and_when_it_lifted_off(takeoffs)
     assert any(t.startswith("mission starts from (0.70, -0.70, 0.00) m NED") for t in texts), texts
     lift = [t for t in texts if t.startswith("lift-off at mission time")]
     assert len(lift) == 1, texts
-    # the autopilot's land detector or the kinematic test fires before the 5 cm mark
-    assert float(lift[0].split()[4]) <= m["liftoff_s"] + 1e-6
+    # the kinematic tests (5 cm or 0.2 m/s, held LIFTOFF_CONFIRM_S) declare it at most the
+    # confirmation time after the true 5 cm mark (ideal sensors here), plus a tick
+    from companion.control.ground import LIFTOFF_CONFIRM_S
+    assert float(lift[0].split()[4]) <= m["liftoff_s"] + LIFTOFF_CONFIRM_S + 0.005
