@@ -77,7 +77,8 @@ def test_start_tolerance_edge():
     assert at.duration_s == pytest.approx(17.0)
     past = Mission(MP, home_ned=(0.0, 0.0101, 0.0))      # just past it: climb from home
     assert past.reference(0.0).pos_ned == (0.0, 0.0101, 0.0)
-    assert past.duration_s > 17.0
+    mission_length_vehicle_s = past.duration_s     # planned vehicle time, not a wall-clock figure
+    assert mission_length_vehicle_s > 17.0         # the climb from home adds to it
 
 
 def test_home_at_the_waypoint_height_has_a_zero_length_takeoff():

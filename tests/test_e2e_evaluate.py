@@ -43,7 +43,8 @@ def test_local_pool_flies_both_seeds_and_writes_table_json_and_figures(local_cam
     for r in records:
         assert r["error"] is None and r["in_control"] and r["exit_code"] == 0
         assert os.path.exists(r["log_path"]) and r["log_path"].startswith(str(out / "logs" / r["hash"]))
-        assert len(r["trace"]["t"]) > 50 and r["metrics"]["duration_s"] > 2.0
+        flown_vehicle_s = r["metrics"]["duration_s"]   # vehicle time in the log, not wall-clock
+        assert len(r["trace"]["t"]) > 50 and flown_vehicle_s > 2.0
     # a seed changes the flight (sensor noise and start): the two seeds' errors differ
     assert records[0]["metrics"]["rms_roll_err_deg"] != records[1]["metrics"]["rms_roll_err_deg"]
     # the plant was told both: the seed's noise and its start spread
