@@ -32,6 +32,9 @@ AUTONOMY = ("always", "sitl", "never")
 MISSIONS = ("paper", "hover-step")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
 SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
+# string settings whose default is a string but that also take null (network.model_file: null
+# flies untrained)
+NULLABLE_STRING_KEYS = ("network.model_file",)
 REDACTED = "<redacted>"
 _HEX_RUN = re.compile(r"[0-9A-Fa-f]{8,}")     # key-like runs, scrubbed from parser quotes (which elide)
 
@@ -111,11 +114,11 @@ def _coerce(value, default, path: str):
         if not math.isfinite(value):
             raise ConfigError(path, f"must be finite, got {value!r}")
         return float(value)
-    if isinstance(default, str):
+    if isinstance(default, str) and path not in NULLABLE_STRING_KEYS:
         if not isinstance(value, str):
             raise ConfigError(path, f"must be a string, got {_type_name(value)} {value!r}")
         return value
-    if default is None:  # optional path/name: null or a string
+    if default is None or path in NULLABLE_STRING_KEYS:  # optional path/name: null or a string
         if value is not None and not isinstance(value, str) and path in SECRET_KEYS:
             raise ConfigError(path, f"must be a quoted string (64 hex digits or @FILE) or null, "
                                     f"got {_type_name(value)}")

@@ -98,7 +98,7 @@ network:                              # RBF network in the observer (Eqs. 31-42,
   online: true                        # adapt every control step
   deriv_cutoff_hz: 20.0               # low-pass of the rate derivative that builds the target f
   gamma_limit: 20.0                   # |gamma| bound, rad/s^2
-  model_file: null                    # null: untrained | default: the shipped trained model of the controller's rule (companion/models/; not the default, docs/results-training.md) | a model JSON
+  model_file: default                 # default: the shipped trained model of the controller's rule (companion/models/; rates mode: untrained) | null: untrained | a model JSON
   weight_limit: 1000.0                # |weight| or |bias| past this, or a non-finite output: that axis flies on the plain observer (event)
 
 position:                             # NED position P -> velocity PI -> thrust vector (per (horizontal, vertical))

@@ -84,11 +84,14 @@ def network_status(cfg) -> str:
     from companion.control.model_file import resolve_model_file
     n = cfg.data["network"]
     kind = "classical RBFNN" if name == "nneso-adrc" else "fractional-gradient RBFNN"
-    mf = resolve_model_file(n["model_file"], name)
+    mf = resolve_model_file(n["model_file"], name, cfg.output_mode)
     if mf and n["model_file"] == "default":
         start = f"{kind} loaded from the shipped trained model companion/models/{Path(mf).name}"
     elif mf:
         start = f"{kind} loaded from model file {mf}"
+    elif n["model_file"] == "default":
+        start = (f"{kind} untrained (default centres, zero weights): the shipped models are "
+                 f"trained on torque, not on the rates mode's body-rate input")
     else:
         start = f"{kind} untrained (default centres, zero weights)"
     return start + (", online-adapted" if n["online"] else ", not adapted (fixed)")
@@ -149,7 +152,7 @@ class Flight:
             extra["plant_command"] = " ".join(self.plant.args)
         attachments = {"config.yaml": cfg.to_yaml().encode()}
         from companion.control.model_file import resolve_model_file
-        mf = resolve_model_file(cfg.data["network"]["model_file"], cfg.controller)
+        mf = resolve_model_file(cfg.data["network"]["model_file"], cfg.controller, cfg.output_mode)
         if mf:
             try:
                 attachments[Path(mf).name] = Path(mf).read_bytes()

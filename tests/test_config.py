@@ -37,7 +37,7 @@ def test_control_dataclasses_carry_exactly_the_yaml_values():
     p = build_control_params(load_config())
     assert p.vehicle.inertia_kgm2 == tuple(d["vehicle"]["inertia_kgm2"])
     assert p.attitude.ladrc.settle_time_s == tuple(d["attitude"]["ladrc"]["settle_time_s"])
-    assert p.network.q == d["network"]["q"] and p.network.model_file is None
+    assert p.network.q == d["network"]["q"] and p.network.model_file == "default"
     assert p.mission.waypoints_ned[1] == tuple(d["mission"]["waypoints_ned"][1])
     assert p.position.kp_vel == tuple(d["position"]["kp_vel"])
 

@@ -61,7 +61,10 @@ def test_model_file_default_is_the_shipped_model_of_the_controllers_rule():
     assert resolve_model_file("my.json", "nneso-adrc") == "my.json"
     assert resolve_model_file(None, "frbfnn-adrc") is None
     assert resolve_model_file("default", "adrc") is None
-    assert load_config(None).get("network.model_file") is None       # untrained by default (docs)
+    assert load_config(None).get("network.model_file") == "default"   # the shipped model by default
+    # rates mode: the network's u input is a body rate, the shipped models were trained on torque
+    assert resolve_model_file("default", "frbfnn-adrc", "rates") is None
+    assert resolve_model_file("my.json", "frbfnn-adrc", "rates") == "my.json"
     assert load_config(None, {"network.model_file": "default"}).get("network.model_file") == "default"
     with pytest.raises(ConfigError, match="network.model_file"):
         load_config(None, {"network.model_file": 3})
@@ -81,3 +84,12 @@ def test_controllers_load_the_shipped_model_and_keep_adapting(controller, kind):
     assert ctl.axes[0].online                                 # network.online: adapts in flight
     n = cfg.section("network")
     assert ctl.axes[0].network.step == (n["classical_step"] if controller == "nneso-adrc" else n["step"])
+
+
+def test_rates_mode_starts_untrained_from_default_and_refuses_a_torque_model_file():
+    cfg = load_config(None, {"output.mode": "rates"})              # model_file: default
+    ctl = make_attitude_controller("frbfnn-adrc", build_control_params(cfg), rate_loop=cfg.rate_loop)
+    assert all(w == 0.0 for ax in ctl.axes for w in ax.network.weights)
+    cfg = load_config(None, {"output.mode": "rates", "network.model_file": str(SHIPPED_MODELS["frbfnn"])})
+    with pytest.raises(ValueError, match="rates mode starts from an untrained network"):
+        make_attitude_controller("frbfnn-adrc", build_control_params(cfg), rate_loop=cfg.rate_loop)

@@ -140,7 +140,7 @@ def test_log_reads_with_the_mcap_library_directly(flights):
         assert counts["/tick"] > 14 * RATE_HZ
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         assert meta["run"]["controller"] == "frbfnn-adrc" and "network" in meta["run"]
-        assert "untrained" in meta["run"]["network"] and "online-adapted" in meta["run"]["network"]
+        assert "shipped trained model" in meta["run"]["network"] and "online-adapted" in meta["run"]["network"]
         last = None
         for _, channel, message in reader.iter_messages(topics=["/tick"]):
             assert last is None or message.log_time >= last

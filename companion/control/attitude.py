@@ -278,12 +278,14 @@ def make_attitude_controller(name: str, cfg: ControlParams, period_s: float = 0.
     if use_net and n.fusion == "off":
         raise ValueError(f"controller {name!r} needs network.fusion 'residual' or 'blend', got 'off'")
     model = None
-    if use_net and n.model_file and rate_loop is not None:
+    from .model_file import load_model, resolve_model_file
+    model_path = resolve_model_file(n.model_file, name, "torque" if rate_loop is None else "rates")
+    if use_net and model_path and rate_loop is not None:
         raise ValueError("network.model_file holds a network trained on torque (its u input is "
-                         "N m); rates mode starts from an untrained network (model_file: null)")
-    if use_net and n.model_file:
-        from .model_file import load_model, resolve_model_file
-        model = load_model(resolve_model_file(n.model_file, name))
+                         "N m); rates mode starts from an untrained network (model_file: null "
+                         "or default)")
+    if use_net and model_path:
+        model = load_model(model_path)
     axes = []
     for i in range(3):
         bs = (a.backstepping.k1[i], a.backstepping.k2[i], a.backstepping.k3[i])

@@ -34,11 +34,14 @@ SHIPPED_MODELS = {"frbfnn": _MODELS_DIR / "frbfnn_default.json", "rbfnn": _MODEL
 DEFAULT_MODEL = "default"
 
 
-def resolve_model_file(value, controller: str):
+def resolve_model_file(value, controller: str, output_mode: str = "torque"):
     """network.model_file as a path: None (untrained) stays None; 'default' is the shipped model
-    of the controller's rule (frbfnn-adrc: FRBFNN, nneso-adrc: classical RBFNN); anything else is
-    the path itself."""
+    of the controller's rule (frbfnn-adrc: FRBFNN, nneso-adrc: classical RBFNN) in torque mode,
+    and untrained (None) in rates mode, whose network input u is a body rate, not the torque the
+    shipped models were trained on; anything else is the path itself."""
     if value is None or controller not in ("frbfnn-adrc", "nneso-adrc"):
+        return None
+    if value == DEFAULT_MODEL and output_mode == "rates":
         return None
     if value == DEFAULT_MODEL:
         return str(SHIPPED_MODELS["frbfnn" if controller == "frbfnn-adrc" else "rbfnn"])

@@ -72,7 +72,7 @@ def flight_hash(spec: FlightSpec) -> str:
     cfg = spec.config()
     data = {k: v for k, v in cfg.data.items() if k not in ("log", "evaluate")}
     from companion.control.model_file import resolve_model_file
-    model = resolve_model_file(cfg.get("network.model_file"), spec.controller)   # 'default': the shipped file
+    model = resolve_model_file(cfg.get("network.model_file"), spec.controller, cfg.output_mode)   # 'default': the shipped file
     if spec.controller in NO_NETWORK:      # their flights do not depend on the network settings
         data.pop("network", None)
         model = None
