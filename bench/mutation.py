@@ -34,6 +34,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
+_CLI_DOCS = [f"tests/test_cli_docs.py::{t}" for t in (
+    "test_the_checker_finds_commands_and_catches_a_bad_one", "test_every_documented_command_parses",
+    "test_duration_zero_is_the_whole_mission_as_in_the_config", "test_help_is_an_overview_with_the_main_job",
+    "test_a_scenario_file_names_the_log_after_its_own_name", "test_status_line_on_a_terminal_only")]
+
 # module -> unit-test files that cover it (never the e2e flights).
 MODULES: dict[str, list[str]] = {
     # companion pure cores
@@ -60,6 +65,20 @@ MODULES: dict[str, list[str]] = {
     # shells
     "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],
+    "companion/flightlog/writer.py": ["tests/test_flightlog_writer.py", "tests/test_flightlog_reader.py",
+                                      "tests/test_flightlog_crash.py"],
+    "companion/flightlog/writer_process.py": ["tests/test_flightlog_writer.py", "tests/test_flightlog_crash.py"],
+    "companion/flightlog/tick_encoding.py": ["tests/test_flightlog_writer.py", "tests/test_flightlog_protobuf.py"],
+    "companion/flightlog/ring.py": ["tests/test_flightlog_writer.py", "tests/test_flightlog_crash.py"],
+    "companion/flightlog/protobuf_dict.py": ["tests/test_flightlog_protobuf.py", "tests/test_flightlog_reader.py"],
+    "companion/flightlog/schemas.py": ["tests/test_flightlog_protobuf.py", "tests/test_flightlog_writer.py",
+                                       "tests/test_flightlog_reader.py"],
+    # recover: not the two tests that start `companion` as a process (one flies)
+    "companion/flightlog/recover.py": [
+        "tests/test_flightlog_recover.py::test_recover_rewrites_a_cut_log_as_a_clean_indexed_mcap",
+        "tests/test_flightlog_recover.py::test_recover_of_a_complete_log_keeps_everything",
+        "tests/test_flightlog_recover.py::test_recover_refuses_what_is_not_mcap_and_its_own_input",
+        "tests/test_flightlog_recover.py::test_logs_recover_cli_one_line_errors"],
     "companion/config.py": ["tests/test_config.py"],
     "companion/control/params.py": ["tests/test_control_params.py", "tests/test_config.py"],
     "sitl_plant/autopilot/params.py": ["tests/test_autopilot_params.py"],
@@ -67,6 +86,13 @@ MODULES: dict[str, list[str]] = {
     "sitl_plant/airframe.py": ["tests/test_plant_config.py"],
     "sitl_plant/scenario.py": ["tests/test_plant_config.py"],
     "sitl_plant/config_errors.py": ["tests/test_plant_config.py", "tests/test_autopilot_params.py"],
+    # the CLIs' argument handling: the in-process parser / main(argv) tests, never a flight
+    # (not test_cli_docs' three tests that run the plant as a process)
+    "companion/cli.py": ["tests/test_cli.py", *_CLI_DOCS, "tests/test_service_unit.py",
+                         "tests/test_fuzz_user_errors.py::test_companion_cli_bad_input_is_one_line",
+                         "tests/test_flightlog_recover.py::test_logs_recover_cli_one_line_errors"],
+    "sitl_plant/cli.py": ["tests/test_plant_cli.py", *_CLI_DOCS,
+                          "tests/test_fuzz_user_errors.py::test_plant_cli_bad_input_is_one_line"],
 }
 
 KILLED = {1, 3, 36, 24, -24, 152, 255, 37, -9, -11}  # mutmut: killed, timeout, type check, crash
@@ -103,7 +129,9 @@ def worker(module: str, max_mutants: int | None, seed: int, jobs: int,
     from mutmut import configuration
     cfg = configuration.config()
     cfg.only_mutate = [module]
-    cfg.pytest_add_cli_args_test_selection = list(MODULES[module])
+    # a test file listed but not written yet (a "before" run at an older commit) is left out
+    cfg.pytest_add_cli_args_test_selection = [t for t in MODULES[module]
+                                              if (ROOT / t.split("::")[0]).exists()]
     import mutmut.__main__ as mm
 
     # A file copied unmutated by an earlier run (when it was not in only_mutate)
