@@ -1,6 +1,7 @@
 """Flight-log reader: bad files give FlightLogError naming the file; cut files read back."""
 import struct
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -196,4 +197,137 @@ def test_chunk_crc_mismatch_is_a_corrupt_record(tmp_path):
     data[i + 6] = ord("9")                           # still valid JSON, only the CRC differs
     p.write_bytes(bytes(data))
     with pytest.raises(FlightLogError, match=r"crc\.mcap: corrupt record.*CRC mismatch"):
+        open_log(p)
+
+
+# --------------------------------------------------------- the FlightLog API on hand-made files
+# Files written here with mcap's own Writer and the tick schema (schemas.py), values chosen exact
+# in float32, so every expected number below is the one written.
+def _tick_log(p, ticks, *, compression=None):
+    """ticks: [(log_time_ns, {Tick field: sub-message dict})] written in this order."""
+    from google.protobuf.json_format import ParseDict
+    from mcap.writer import CompressionType
+
+    from companion.flightlog.protobuf_dict import message_class
+    from companion.flightlog.schemas import TICK_SCHEMA, tick_schema_bytes
+    Tick = message_class(TICK_SCHEMA, tick_schema_bytes())
+    with open(p, "wb") as f:
+        w = Writer(f, compression=compression or CompressionType.ZSTD)
+        w.start()
+        sid = w.register_schema(TICK_SCHEMA, "protobuf", tick_schema_bytes())
+        cid = w.register_channel("/tick", "protobuf", sid)
+        for t_ns, fields in ticks:
+            w.add_message(cid, log_time=t_ns, publish_time=t_ns,
+                          data=ParseDict(fields, Tick()).SerializeToString())
+        w.finish()
+    return p
+
+
+_SP = {"roll_d": 0.25, "pitch_d": -0.5, "yaw_d": 1.0, "thrust_n": 12.5, "phase": "hover"}
+_CMD = {"torque_nm": {"roll": 0.5, "pitch": -0.25, "yaw": 0.125}, "mode": "torque"}
+_AX = {"roll": {"z1": 0.75, "u": 2.0}, "pitch": {"z1": -0.75}}
+
+
+def test_tick_streams_in_time_order_with_what_a_tick_does_not_store_put_back(tmp_path):
+    # written out of time order: the reader sorts by log time (the 3 s tick's bytes sort first)
+    p = _tick_log(tmp_path / "t.mcap", [
+        (3_000_000_000, {"setpoint": _SP, "command": _CMD, "axes": _AX,
+                         "motors": {"outputs": [0.5, 0.25]}}),
+        (1_000_000_000, {"axes": {"roll": {"z1": 0.5}}, "motors": {"outputs": [1.0, 0.5, 0.25, 0.0]},
+                         "timing": {"period_s": 0.5, "missed": 3}}),
+        (2_000_000_000, {"command": _CMD, "setpoint": {**_SP, "phase": "path"}}),
+    ])
+    log = open_log(p)
+    assert log.topics() == ["/vehicle/state", "/setpoint", "/control/axes", "/command", "/motors",
+                            "/timing", "/tick"]
+    assert log.mcap_topics() == ["/tick"]
+    assert log.count("/tick") == 3 and log.count("/setpoint") == 2 and log.count("/timing") == 1
+    assert log.count("/vehicle/state") == 0
+    ticks = list(log.messages("/tick"))
+    assert [t for t, _ in ticks] == [1.0, 2.0, 3.0]
+    # the 1 s tick: an axis, no setpoint, no command -> u_sat and x_d NaN
+    roll1 = ticks[0][1]["axes"]["roll"]
+    assert roll1["z1"] == 0.5 and np.isnan(roll1["u_sat"]) and np.isnan(roll1["x_d"])
+    assert ticks[0][1]["axes"]["yaw"] is None
+    # the 2 s tick: command.thrust_n is the setpoint's
+    assert ticks[1][1]["command"]["thrust_n"] == 12.5
+    # the 3 s tick: every axis's u_sat is the command's torque, x_d the setpoint's attitude
+    ax = ticks[2][1]["axes"]
+    assert (ax["roll"]["u_sat"], ax["roll"]["x_d"]) == (0.5, 0.25)
+    assert (ax["pitch"]["u_sat"], ax["pitch"]["x_d"]) == (-0.25, -0.5)
+    assert ax["roll"]["u"] == 2.0 and ax["yaw"] is None
+    a = log.arrays("/control/axes", ["roll.z1", "roll.u_sat", "pitch.x_d", "yaw.z1"])
+    assert a["t"].tolist() == [1.0, 3.0] and a["roll.z1"].tolist() == [0.5, 0.75]
+    assert np.isnan(a["roll.u_sat"][0]) and a["roll.u_sat"][1] == 0.5
+    assert np.isnan(a["pitch.x_d"][0]) and a["pitch.x_d"][1] == -0.5
+    assert a["yaw.z1"].dtype == float and np.isnan(a["yaw.z1"]).all()
+    m = log.arrays("/motors", ["outputs"])                 # a list field: 2-D, NaN padded
+    assert m["outputs"].shape == (2, 4) and m["outputs"][0].tolist() == [1.0, 0.5, 0.25, 0.0]
+    assert m["outputs"][1, :2].tolist() == [0.5, 0.25] and np.isnan(m["outputs"][1, 2:]).all()
+    s = log.arrays("/setpoint", ["phase", "thrust_n"])     # a string field: an object array
+    assert s["phase"].dtype == object and s["phase"].tolist() == ["path", "hover"]
+    assert s["thrust_n"].tolist() == [12.5, 12.5]
+    c = log.arrays("/command", ["thrust_n", "torque_nm.yaw"])
+    assert c["thrust_n"].tolist() == [12.5, 12.5] and c["torque_nm.yaw"].tolist() == [0.125, 0.125]
+    tm = log.arrays("/timing", ["period_s", "missed", "compute_s"])
+    assert tm["period_s"].tolist() == [0.5] and tm["missed"].tolist() == [3.0]
+    assert tm["compute_s"].tolist() == [0.0]               # proto3: an unset float reads 0
+    # a known stream this file does not have: empty, not an error
+    assert list(log.messages("/vehicle/pose")) == [] and log.count("/vehicle/pose") == 0
+    assert log.arrays("/vehicle/pose", ["pose.position.x"])["t"].shape == (0,)
+
+
+def test_a_command_without_a_setpoint_has_nan_thrust(tmp_path):
+    p = _tick_log(tmp_path / "c.mcap", [(1_000_000_000, {"command": _CMD, "axes": _AX})])
+    log = open_log(p)
+    assert log.start_s == 1.0 and log.complete and log.problem is None
+    (t, m), = log.messages("/tick")
+    assert np.isnan(m["command"]["thrust_n"])
+    assert m["axes"]["roll"]["u_sat"] == 0.5 and np.isnan(m["axes"]["roll"]["x_d"])
+
+
+def _json_log(p, messages, topic="/vehicle/state", schema="frbfnn.VehicleState"):
+    """The old one-topic-per-stream JSON layout: messages [(log_time_ns, bytes)] in this order."""
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema(schema, "jsonschema", b"{}")
+        cid = w.register_channel(topic, "json", sid)
+        for t_ns, data in messages:
+            w.add_message(cid, log_time=t_ns, publish_time=t_ns, data=data)
+        w.finish()
+    return p
+
+
+def test_a_json_log_reads_in_time_order_keeping_file_order_at_equal_times(tmp_path):
+    p = _json_log(tmp_path / "j.mcap", [(2_000_000_000, b'{"a": 1}'), (1_000_000_000, b'{"a": 2}'),
+                                        (2_000_000_000, b'{"a": 0}')])
+    log = open_log(p)
+    assert log.topics() == ["/vehicle/state"] and log.count("/vehicle/state") == 3
+    assert list(log.messages("/vehicle/state")) == [(1.0, {"a": 2}), (2.0, {"a": 1}), (2.0, {"a": 0})]
+    assert log.arrays("/vehicle/state", ["a"])["a"].tolist() == [2.0, 1.0, 0.0]
+    assert "3 messages" in repr(log) and "complete=True" in repr(log)
+
+
+def test_a_bad_json_message_is_counted_and_named_with_its_topic_and_time_when_read(tmp_path):
+    p = _json_log(tmp_path / "bad.mcap", [(1_500_000_000, b"{not json")])
+    log = open_log(p)
+    assert log.count("/vehicle/state") == 1        # counting does not decode
+    with pytest.raises(FlightLogError, match=r"bad\.mcap: /vehicle/state message at t=1\.500 s is not JSON"):
+        list(log.messages("/vehicle/state"))
+    p = _json_log(tmp_path / "arr.mcap", [(2_000_000_000, b"[1, 2]")])
+    with pytest.raises(FlightLogError, match=r"/vehicle/state message at t=2\.000 s is not an object"):
+        list(open_log(p).messages("/vehicle/state"))
+
+
+def test_a_tick_schema_that_is_not_a_file_descriptor_set_is_named(tmp_path):
+    p = tmp_path / "s.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("frbfnn.Tick", "protobuf", b"\x0a\x03abc")
+        w.register_channel("/tick", "protobuf", sid)
+        w.finish()
+    with pytest.raises(FlightLogError, match=r"s\.mcap: schema 'frbfnn\.Tick' of '/tick' is not a "
+                                             r"protobuf FileDescriptorSet"):
         open_log(p)
