@@ -331,3 +331,108 @@ def test_a_tick_schema_that_is_not_a_file_descriptor_set_is_named(tmp_path):
     with pytest.raises(FlightLogError, match=r"s\.mcap: schema 'frbfnn\.Tick' of '/tick' is not a "
                                              r"protobuf FileDescriptorSet"):
         open_log(p)
+
+
+def _scan(p, topics=None, raw=False):
+    from companion.flightlog.reader import scan_log
+    got = []
+    info = scan_log(p, lambda topic, t_ns, m: got.append((topic, t_ns, m)), topics, raw=raw)
+    return got, info
+
+
+def test_scan_log_streams_only_the_asked_streams_in_file_order(tmp_path):
+    p = _tick_log(tmp_path / "s.mcap", [
+        (2_000_000_000, {"setpoint": _SP, "command": _CMD, "axes": _AX}),
+        (1_000_000_000, {"timing": {"period_s": 0.5}, "command": _CMD}),
+    ])
+    got, info = _scan(p, ["/setpoint"])
+    assert [(t, topic, m["thrust_n"], m["phase"]) for topic, t, m in got] == \
+        [(2_000_000_000, "/setpoint", 12.5, "hover")]
+    assert info.complete and info.counts == {"/tick": 2} and list(info.channels) == ["/tick"]
+    got, _ = _scan(p, ["/control/axes", "/command"])            # axes need setpoint and command
+    assert [(topic, t) for topic, t, _ in got] == [("/control/axes", 2_000_000_000), ("/command", 2_000_000_000),
+                                                   ("/command", 1_000_000_000)]
+    assert got[0][2]["roll"]["u_sat"] == 0.5 and got[0][2]["roll"]["x_d"] == 0.25
+    assert got[1][2]["thrust_n"] == 12.5 and np.isnan(got[2][2]["thrust_n"])
+    got, _ = _scan(p, ["/command"])                               # command needs the setpoint
+    assert [m["thrust_n"] for _, _, m in got][0] == 12.5
+    got, _ = _scan(p)                                              # everything: streams, then /tick
+    assert [topic for topic, _, _ in got] == ["/setpoint", "/control/axes", "/command", "/tick",
+                                              "/command", "/timing", "/tick"]
+    got, _ = _scan(p, ["/tick"])
+    assert [(topic, t) for topic, t, _ in got] == [("/tick", 2_000_000_000), ("/tick", 1_000_000_000)]
+    assert got[0][2]["axes"]["pitch"]["u_sat"] == -0.25
+    got, _ = _scan(p, ["/motors"])                                 # a stream no tick has
+    assert got == []
+    got, _ = _scan(p, ["/tick"], raw=True)                         # undecoded bytes
+    assert [(topic, t) for topic, t, _ in got] == [("/tick", 2_000_000_000), ("/tick", 1_000_000_000)]
+    assert all(isinstance(m, bytes) for _, _, m in got)
+    assert _scan(p, ["/events"], raw=True)[0] == []
+
+
+def test_scan_log_json_topics(tmp_path):
+    p = _json_log(tmp_path / "j.mcap", [(2_000_000_000, b'{"a": 1}'), (1_000_000_000, b'{"a": 2}')])
+    assert _scan(p, ["/vehicle/state"])[0] == [("/vehicle/state", 2_000_000_000, {"a": 1}),
+                                              ("/vehicle/state", 1_000_000_000, {"a": 2})]
+    assert _scan(p, ["/setpoint"])[0] == []
+    got, info = _scan(p, ["/setpoint"])
+    assert info.counts == {"/vehicle/state": 2}                   # counted, not decoded
+
+
+def test_a_tick_that_does_not_decode_names_its_time(tmp_path):
+    from companion.flightlog.schemas import TICK_SCHEMA, tick_schema_bytes
+    p = tmp_path / "b.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema(TICK_SCHEMA, "protobuf", tick_schema_bytes())
+        cid = w.register_channel("/tick", "protobuf", sid)
+        w.add_message(cid, log_time=1_500_000_000, publish_time=1_500_000_000, data=b"\x0a\x05ab")
+        w.finish()
+    with pytest.raises(FlightLogError, match=r"b\.mcap: /tick message at t=1\.500 s does not decode as "
+                                             r"frbfnn\.Tick"):
+        list(open_log(p).messages("/tick"))
+
+
+@pytest.mark.parametrize("compression", ["NONE", "LZ4", "ZSTD"])
+def test_every_chunk_compression_mcap_writes_reads_back(tmp_path, compression):
+    from mcap.writer import CompressionType
+    p = _tick_log(tmp_path / "c.mcap", [(1_000_000_000, {"setpoint": _SP})],
+                  compression=getattr(CompressionType, compression))
+    chunk = p.read_bytes().index(b"\x06")                          # the chunk record names it
+    assert (compression.lower() if compression != "NONE" else "").encode() in p.read_bytes()[chunk:chunk + 80]
+    assert [m["thrust_n"] for _, m in open_log(p).messages("/setpoint")] == [12.5]
+
+
+def test_our_topic_without_a_schema_and_a_schema_of_the_wrong_encoding_are_named(tmp_path):
+    p = tmp_path / "n.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        w.register_channel("/tick", "protobuf", 0)                  # schema id 0: no schema
+        w.finish()
+    with pytest.raises(FlightLogError, match=r"n\.mcap: topic '/tick' has schema '\(none\)', "
+                                             r"expected 'frbfnn\.Tick'"):
+        open_log(p)
+    p = tmp_path / "e.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("Free", "protobuf", b"")
+        w.register_channel("/free", "json", sid)
+        w.finish()
+    with pytest.raises(FlightLogError, match=r"e\.mcap: schema 'Free' has encoding 'protobuf', "
+                                             r"expected 'jsonschema'"):
+        open_log(p)
+
+
+def test_a_topic_of_someone_else_without_a_schema_reads(tmp_path):
+    p = tmp_path / "o.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        cid = w.register_channel("/theirs", "json", 0)
+        w.add_message(cid, log_time=5, publish_time=5, data=b'{"k": "v"}')
+        w.finish()
+    log = open_log(p)
+    assert log.complete and list(log.messages("/theirs")) == [(5e-9, {"k": "v"})]
