@@ -398,3 +398,45 @@ def test_load_config_locates_errors_and_scrubs_keys(tmp_path):
         load_config(None, {"loop.mode": "auto"})
     assert e.value.where is None
     assert isinstance(load_config(), CompanionConfig)
+
+
+@pytest.mark.parametrize("autonomous, under_sitl, flying_the_companion", [
+    ("always", True, True), ("always", False, True),
+    ("sitl", True, True), ("sitl", False, False),
+    ("never", True, False), ("never", False, False)])
+def test_who_arms_and_selects_offboard(autonomous, under_sitl, flying_the_companion):
+    cfg = parse_config({"flight": {"autonomous": autonomous}})
+    assert cfg.autonomous(under_sitl) is flying_the_companion
+
+
+def test_a_yaml_error_without_a_position_names_the_file(tmp_path):
+    # pyyaml's ReaderError (a character YAML does not allow) has no problem_mark
+    bad = tmp_path / "ctrl.yaml"
+    bad.write_text("loop:\n  rate_hz: 500\x07\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(bad)
+    assert str(e.value).startswith(f"{bad} is not valid YAML: unacceptable character #x0007")
+    assert e.value.where is None and e.value.key == "" and "\n" not in str(e.value)
+
+
+def test_a_control_core_that_does_not_match_default_yaml_is_named_by_section(monkeypatch):
+    # default.yaml and the core's dataclasses drifting apart (a key one has and the other not)
+    # is named by the section, not reported as a TypeError
+    import companion.config as config
+    real = config.defaults
+    for section, key in (("attitude.ladrc", "attitude.ladrc"), ("attitude.backstepping", "attitude.backstepping"),
+                         ("vehicle.mixer", "vehicle.mixer"), ("vehicle", "vehicle"), ("attitude", "attitude"),
+                         ("network", "network"), ("position", "position"), ("mission", "mission")):
+        def drifted(section=section):
+            d = real()
+            node = d
+            for part in section.split("."):
+                node = node[part]
+            node["not_in_the_core"] = 1.0
+            return d
+        monkeypatch.setattr(config, "defaults", drifted)
+        with pytest.raises(ConfigError) as e:
+            parse_config({})
+        assert e.value.key == key and "does not match the control core's parameters" in e.value.problem
+    monkeypatch.setattr(config, "defaults", real)
+    assert parse_config({}).controller == "frbfnn-adrc"
