@@ -440,3 +440,26 @@ def test_a_control_core_that_does_not_match_default_yaml_is_named_by_section(mon
         assert e.value.key == key and "does not match the control core's parameters" in e.value.problem
     monkeypatch.setattr(config, "defaults", real)
     assert parse_config({}).controller == "frbfnn-adrc"
+
+
+def test_a_config_error_has_no_details_unless_the_yaml_parser_gave_some(tmp_path):
+    with pytest.raises(ConfigError) as e:
+        parse_config({"loop": {"rate_hz": -5}})
+    assert (e.value.key, e.value.where, e.value.details) == ("loop.rate_hz", None, "")
+    assert ConfigError("a.b", "bad").details == "" and str(ConfigError("", "bad")) == "bad"
+
+
+def test_a_default_of_a_type_the_checker_does_not_know_is_named(monkeypatch):
+    import datetime
+
+    import companion.config as config
+    real = config.defaults
+
+    def with_a_date():             # YAML reads 2024-01-01 as a date: not a type defaults may hold
+        d = real()
+        d["log"]["since"] = datetime.date(2024, 1, 1)
+        return d
+    monkeypatch.setattr(config, "defaults", with_a_date)
+    with pytest.raises(ConfigError) as e:
+        parse_config({"log": {"since": "2025-01-01"}})
+    assert (e.value.key, e.value.problem) == ("log.since", "unsupported default type date")
