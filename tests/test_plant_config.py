@@ -485,3 +485,12 @@ def test_scenario_yaml_error_without_a_position_names_the_file(tmp_path):
     assert (e.value.key, e.value.problem) == (
         str(f), "not valid YAML: unacceptable character #x0007: special characters are not allowed")
     assert e.value.where is None and "position" in e.value.details
+
+
+def test_motor_positions_scale_with_the_arm():
+    # l = d / sqrt(2) = 2 m for d = 2 sqrt(2) m (the round airframe's l = 1 cannot tell x l from x / l)
+    af = airframe_from_mapping({**ROUND_AF, "arm_length_m": 2.0 * math.sqrt(2.0)})
+    for i, want in zip((1, 2, 3, 4), [(2.0, 2.0, 0.0), (-2.0, -2.0, 0.0), (2.0, -2.0, 0.0), (-2.0, 2.0, 0.0)]):
+        assert af.motor_position_frd(i) == pytest.approx(want)
+    shipped = load_airframe()                    # d = 0.74 m: l = 0.5233 m
+    assert shipped.motor_position_frd(3) == pytest.approx((0.74 / math.sqrt(2.0), -0.74 / math.sqrt(2.0), 0.0))
