@@ -5,6 +5,7 @@ import errno
 import io
 import re
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import Writer
 
 from companion.flightlog import FlightLogError, FlightLogWriter, open_log
 from companion.flightlog.recover import recover_log
@@ -227,3 +229,130 @@ def test_kill_9_of_a_real_flight_then_recover(tmp_path):
     assert re.search(r"kept \d+ messages, [0-9.]+ s of vehicle time", p.stdout)
     s, meta, att = summary_of(out)
     assert s.chunk_indexes and "config.yaml" in att and meta["run"]["scenario"] == "hover"
+
+
+# ------------------------------------------------------------ hand-made files, exact accounting
+from companion.flightlog.recover import Recovery  # noqa: E402
+
+
+def test_recovery_accounting_and_summary_by_hand():
+    r = Recovery(Path("in.mcap"), Path("out.mcap"), problem="no footer: x", counts={"/tick": 3, "/events": 1},
+                 first_s=1.0, last_s=3.5, last_seen_s=6.0, schemas=2, channels=2, metadata=1, attachments=0)
+    assert (r.messages, r.kept_s, r.seen_s, r.share) == (4, 2.5, 5.0, 0.5)
+    assert r.summary().splitlines() == [
+        "recovered in.mcap -> out.mcap",
+        "source: no footer: x",
+        "kept 4 messages, 2.500 s of vehicle time (t = 1.000 .. 3.500 s) of the 5.000 s the source "
+        "shows (to t = 6.000 s): 50.0 %",
+        "schemas 2, channels 2, metadata records 1, attachments 0",
+        "  /tick                   3 messages",
+        "  /events                 1 messages"]
+    empty = Recovery(Path("a"), Path("b"), complete=True)
+    assert (empty.messages, empty.kept_s, empty.seen_s, empty.share) == (0, 0.0, 0.0, 1.0)
+    assert empty.summary().splitlines()[1:3] == [
+        "source: complete (had its footer)",
+        "kept 0 messages, 0.000 s of vehicle time (t = 0.000 .. 0.000 s) of the 0.000 s the source "
+        "shows (to t = 0.000 s): 100.0 %"]
+    one = Recovery(Path("a"), Path("b"), first_s=2.0, last_s=2.0, last_seen_s=2.0)
+    assert one.share == 1.0                                    # one instant kept of one seen
+
+
+def _three_chunks(p):
+    """Header, schema, channel, metadata, an attachment, then three one-message chunks (the
+    messages at 1, 2, 3 s, uncompressed), then the summary and footer."""
+    from mcap.writer import CompressionType
+    with open(p, "wb") as f:
+        w = Writer(f, chunk_size=1, compression=CompressionType.NONE)
+        w.start(profile="frbfnn", library="hand")
+        sid = w.register_schema("S", "jsonschema", b"{}")
+        cid = w.register_channel("/x", "json", sid, {"k": "v"})
+        w.add_metadata("run", {"scenario": "hand"})
+        w.add_attachment(create_time=5, log_time=6, name="a.txt", media_type="text/plain", data=b"hi")
+        for i in (1, 2, 3):
+            w.add_message(cid, log_time=i * 1_000_000_000, data=b'{"i": %d}' % i,
+                          publish_time=i * 1_000_000_000, sequence=i)
+        w.finish()
+    data = p.read_bytes()
+    chunks, pos = [], 8
+    while pos < len(data) - 8:
+        op, n = struct.unpack_from("<BQ", data, pos)
+        if op == 0x06:
+            chunks.append((pos, 9 + n))
+        pos += 9 + n
+    assert len(chunks) == 3
+    return data, chunks
+
+
+def test_a_log_cut_inside_its_last_chunk_keeps_two_and_sees_three_seconds(tmp_path):
+    data, chunks = _three_chunks(tmp_path / "full.mcap")
+    start, length = chunks[2]
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:start + length - 5])                  # inside the third chunk's data
+    out = tmp_path / "out.mcap"
+    rec = recover_log(cut, out)
+    assert not rec.complete and rec.problem == (
+        f"truncated: file ends inside a record (opcode 0x06) at byte {start} of {start + length - 5}")
+    assert rec.counts == {"/x": 2} and (rec.first_s, rec.last_s, rec.last_seen_s) == (1.0, 2.0, 3.0)
+    assert rec.share == 0.5 and (rec.schemas, rec.channels, rec.metadata, rec.attachments) == (1, 1, 1, 1)
+    assert not (tmp_path / "out.mcap.part").exists()
+    s, meta, att = summary_of(out)
+    assert meta["recovery"] == {"source": str(cut), "source_complete": "false", "source_problem": rec.problem,
+                                "messages_kept": "2", "last_kept_s": "2.000000", "last_seen_s": "3.000000"}
+    assert meta["run"] == {"scenario": "hand"} and att == {"a.txt": b"hi"}
+    with open(out, "rb") as f:
+        r = make_reader(f)
+        h = r.get_header()
+        assert (h.profile, h.library) == ("frbfnn", "hand")          # the source's header kept
+        msgs = [(m.log_time, m.publish_time, m.sequence, bytes(m.data), c.topic, dict(c.metadata))
+                for _, c, m in r.iter_messages()]
+        att_rec = next(r.iter_attachments())
+    assert msgs == [(1_000_000_000, 1_000_000_000, 1, b'{"i": 1}', "/x", {"k": "v"}),
+                    (2_000_000_000, 2_000_000_000, 2, b'{"i": 2}', "/x", {"k": "v"})]
+    assert (att_rec.create_time, att_rec.log_time, att_rec.media_type) == (5, 6, "text/plain")
+    assert s.schemas[1].name == "S" and s.schemas[1].encoding == "jsonschema"
+
+
+def test_a_cut_in_a_chunks_fixed_fields_or_a_record_header(tmp_path):
+    data, chunks = _three_chunks(tmp_path / "full.mcap")
+    start, _ = chunks[2]
+    for keep, problem in ((9 + 10, f"truncated: file ends inside a record (opcode 0x06) at byte {start} of "
+                                   f"{start + 19}"),
+                          (4, f"truncated: file ends inside a record header at byte {start} of {start + 4}")):
+        cut = tmp_path / "cut.mcap"
+        cut.write_bytes(data[:start + keep])
+        out = tmp_path / f"out{keep}.mcap"
+        rec = recover_log(cut, out)
+        assert rec.problem == problem and rec.counts == {"/x": 2}
+        assert rec.last_seen_s == 2.0                             # the third chunk's end time is lost
+    cut.write_bytes(data[:start])
+    rec = recover_log(cut, tmp_path / "out_end.mcap")
+    assert rec.problem == f"no footer: the writer did not finish (crashed?); read all {start} bytes"
+
+
+def test_a_corrupt_chunk_keeps_what_came_before(tmp_path):
+    data, chunks = _three_chunks(tmp_path / "full.mcap")
+    start, length = chunks[1]
+    bad = bytearray(data)
+    i = bad.index(b'{"i": 2}')
+    bad[i + 6] = ord("7")                                        # the chunk's CRC no longer matches
+    p = tmp_path / "bad.mcap"
+    p.write_bytes(bytes(bad))
+    rec = recover_log(p, tmp_path / "out.mcap")
+    assert rec.problem.startswith(f"corrupt record (opcode 0x06) at byte {start} of {len(data)}: ")
+    assert rec.problem.endswith("; kept what came before") and rec.counts == {"/x": 1}
+    assert (rec.last_s, rec.last_seen_s) == (1.0, 1.0)
+
+
+def test_a_complete_hand_made_log_and_an_unwritable_output(tmp_path):
+    data, _ = _three_chunks(tmp_path / "full.mcap")
+    rec = recover_log(tmp_path / "full.mcap", tmp_path / "copy.mcap")
+    assert rec.complete and rec.problem == "" and rec.counts == {"/x": 3} and rec.share == 1.0
+    assert summary_of(tmp_path / "copy.mcap")[1]["recovery"]["source_complete"] == "true"
+    with pytest.raises(FlightLogError, match=r"nodir/o\.mcap: cannot write: No such file or directory"):
+        recover_log(tmp_path / "full.mcap", tmp_path / "nodir" / "o.mcap")
+    with pytest.raises(FlightLogError, match=r"none\.mcap: cannot read: No such file or directory"):
+        recover_log(tmp_path / "none.mcap", tmp_path / "o.mcap")
+    header_only = tmp_path / "h.mcap"
+    header_only.write_bytes(data[:8])
+    rec = recover_log(header_only, tmp_path / "h_out.mcap")
+    assert rec.counts == {} and rec.last_seen_s is None and open_log(tmp_path / "h_out.mcap").complete
