@@ -401,3 +401,23 @@ def test_evaluate_ray_without_ray_installed_says_how_to_install(evaluations, mon
     monkeypatch.setattr(importlib.util, "find_spec", lambda n, *a: None if n == "ray" else real(n, *a))
     assert run(["evaluate", "--ray", "auto"]) == \
         (2, "", "companion: error: --ray needs Ray: pip install -e '.[cluster]'\n")
+
+
+# ------------------------------------------------------------ the interface, option by option
+def test_every_option_is_the_reviewed_one():
+    """Flags, defaults, types, choices, metavars and help texts of every option and subcommand
+    (what --help shows), against the reviewed table tests/data/companion_options.json (an
+    intended change: `python tests/cli_table.py`, then review its diff)."""
+    from cli_table import expected, option_table
+    got, want = option_table(cli.build_parser()), expected("companion")
+    assert [r.get("flags", r.get("prog")) for r in got] == [r.get("flags", r.get("prog")) for r in want]
+    for g, w in zip(got, want):
+        assert g == w
+
+
+def test_the_parser_error_prints_usage_then_one_line_and_exits_2():
+    p = cli._Parser(prog="companion x")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), pytest.raises(SystemExit) as e:
+        p.error("bad thing")
+    assert e.value.code == 2 and err.getvalue() == "usage: companion x [-h]\ncompanion: error: bad thing\n"

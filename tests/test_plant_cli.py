@@ -335,3 +335,24 @@ def test_parent_watch_stops_once_the_parent_is_gone(monkeypatch, capsys):
         time.sleep(0.005)
     assert stopped == [1]
     assert f"sitl-plant: parent process {os.getppid() + 1000000} is gone; stopping" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------ the interface, option by option
+def test_every_option_is_the_reviewed_one():
+    """Flags, defaults, types, choices, metavars and help texts of every option (what --help
+    shows), against the reviewed table tests/data/sitl-plant_options.json (an intended change:
+    `python tests/cli_table.py`, then review its diff)."""
+    from cli_table import expected, option_table
+    got, want = option_table(cli.build_parser()), expected("sitl-plant")
+    assert [r.get("flags", r.get("prog")) for r in got] == [r.get("flags", r.get("prog")) for r in want]
+    for g, w in zip(got, want):
+        assert g == w
+
+
+def test_a_default_a_help_text_names_is_the_default():
+    import re
+    for a in cli.build_parser()._subparsers._group_actions[0].choices["run"]._actions:
+        m = re.search(r"\(default ([^:)]+)", a.help or "")
+        if m and m.group(1) != "baud 921600":
+            assert float(m.group(1)) == float(a.default) if m.group(1)[0].isdigit() else \
+                m.group(1) == a.default, a.dest
