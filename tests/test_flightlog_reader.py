@@ -436,3 +436,78 @@ def test_a_topic_of_someone_else_without_a_schema_reads(tmp_path):
         w.finish()
     log = open_log(p)
     assert log.complete and list(log.messages("/theirs")) == [(5e-9, {"k": "v"})]
+
+
+def _records(data: bytes):
+    """(offset, opcode, length) of each top-level record after the magic."""
+    out, pos = [], 8
+    while pos + 9 <= len(data) - 8:
+        op, n = struct.unpack_from("<BQ", data, pos)
+        out.append((pos, op, n))
+        pos += 9 + n
+    return out
+
+
+def test_unchunked_messages_read_and_one_on_an_unknown_channel_is_named(tmp_path):
+    p = tmp_path / "u.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start()
+        sid = w.register_schema("frbfnn.VehicleState", "jsonschema", b"{}")
+        cid = w.register_channel("/vehicle/state", "json", sid)
+        w.add_message(cid, log_time=2_000_000_000, publish_time=2_000_000_000, data=b'{"a": 1}')
+        w.add_message(cid, log_time=3_000_000_000, publish_time=3_000_000_000, data=b'{"a": 2}')
+        w.finish()
+    log = open_log(p)
+    assert log.complete and list(log.messages("/vehicle/state")) == [(2.0, {"a": 1}), (3.0, {"a": 2})]
+    data = p.read_bytes()
+    (pos, _, _), = [r for r in _records(data) if r[1] == 0x05][-1:]      # the last message record
+    bad = bytearray(data)
+    struct.pack_into("<H", bad, pos + 9, 7)                              # its channel id -> 7
+    p.write_bytes(bytes(bad))
+    with pytest.raises(FlightLogError, match=rf"u\.mcap: message at byte {pos} on unknown channel 7$"):
+        open_log(p)
+    short = bytes(data[:pos]) + bytes([0x05]) + struct.pack("<Q", 5) + b"\x01\x00\x00\x00\x00"
+    p.write_bytes(short + data[pos:][9 + struct.unpack_from("<Q", data, pos + 1)[0]:])
+    with pytest.raises(FlightLogError, match=rf"u\.mcap: corrupt message at byte {pos}: "):
+        open_log(p)
+
+
+def test_a_chunked_message_on_an_unknown_channel_names_its_chunk(tmp_path):
+    p = tmp_path / "c.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("S", "jsonschema", b"{}")
+        w.register_channel("/x", "json", sid)
+        w.add_message(42, log_time=1, publish_time=1, data=b"{}")         # no channel 42
+        w.finish()
+    chunk = [r for r in _records(p.read_bytes()) if r[1] == 0x06][0][0]
+    with pytest.raises(FlightLogError, match=rf"c\.mcap: message at byte {chunk} on unknown channel 42$"):
+        open_log(p)
+
+
+@pytest.mark.parametrize("keep", [0, 4, 20])
+def test_a_file_that_ends_in_or_before_its_header_record_is_an_error(good_log, tmp_path, keep):
+    p = tmp_path / "h.mcap"
+    p.write_bytes(good_log.read_bytes()[: 8 + keep])     # the magic; + part of the record head; + part of the header
+    with pytest.raises(FlightLogError, match=rf"h\.mcap: truncated: file ends inside the MCAP header \({8 + keep} bytes\)"):
+        open_log(p)
+
+
+def test_a_channel_without_messages_counts_zero_and_a_numeric_field_is_float(tmp_path):
+    p = _json_log(tmp_path / "e.mcap", [])
+    log = open_log(p)
+    assert log.count("/vehicle/state") == 0 and list(log.messages("/vehicle/state")) == []
+    assert log.arrays("/vehicle/state", ["a"])["a"].shape == (0,) and log.start_s == 0.0
+    p = _json_log(tmp_path / "i.mcap", [(1, b'{"n": 3, "ok": true}'), (2, b'{"n": null, "ok": false}')])
+    a = open_log(p).arrays("/vehicle/state", ["n", "ok"])
+    assert a["n"].dtype == float and a["n"][0] == 3.0 and np.isnan(a["n"][1])
+    assert a["ok"].dtype == float and a["ok"].tolist() == [1.0, 0.0]     # JSON booleans: 1.0 / 0.0
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/proc/self/mem"), reason="Linux /proc")
+def test_a_read_error_after_opening_is_named():
+    # /proc/self/mem opens but reading offset 0 fails (EIO)
+    with pytest.raises(FlightLogError, match=r"^/proc/self/mem: cannot read: Input/output error$"):
+        open_log("/proc/self/mem")
