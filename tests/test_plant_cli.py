@@ -356,3 +356,55 @@ def test_a_default_a_help_text_names_is_the_default():
         if m and m.group(1) != "baud 921600":
             assert float(m.group(1)) == float(a.default) if m.group(1)[0].isdigit() else \
                 m.group(1) == a.default, a.dest
+
+
+def test_run_hands_the_scenarios_pilot_to_the_loop_and_watches_the_parent(wired, monkeypatch, tmp_path):
+    sc = tmp_path / "piloted.yaml"
+    sc.write_text("name: piloted\npilot:\n  - {t: 2.0, arm: true}\n  - {t: 1.0, mode: OFFBOARD}\n")
+    watched = []
+    monkeypatch.setattr(cli, "_watch_parent", lambda pid, stop: watched.append((pid, stop)))
+    code, out, _ = run(["run", "--scenario", str(sc), "--parent-pid", "4242", "--duration", "1"])
+    assert code == 0 and out.startswith("sitl-plant: scenario piloted, lockstep")
+    pilot = wired.calls["loop"]["pilot"]
+    assert [(a.t, a.kind) for a in pilot.due(5.0)] == [(1.0, "mode"), (2.0, "arm")]
+    (pid, stop), = watched
+    assert pid == 4242 and stop.__name__ == "request_stop"
+    stop()
+    assert wired.calls["stopped"] is True
+
+
+class _Ops(io.StringIO):
+    """stdout that records writes and flushes, in order."""
+    def __init__(self):
+        super().__init__()
+        self.ops = []
+
+    def write(self, s):
+        self.ops.append(("write", s))
+        return super().write(s)
+
+    def flush(self):
+        self.ops.append(("flush",))
+
+
+def test_run_flushes_its_banner_and_its_counters_for_a_parent_reading_a_pipe(wired):
+    out = _Ops()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        assert cli.main(["run", "--duration", "1"]) == 0
+    writes = [i for i, op in enumerate(out.ops) if op[0] == "write" and op[1] != "\n"]
+    banner, counters = writes[0], writes[-1]
+    assert out.ops[banner][1].startswith("sitl-plant: scenario") and out.ops[counters][1].startswith("sitl-plant: counters")
+    assert out.ops[banner + 2] == ("flush",) and out.ops[counters + 2] == ("flush",) and out.ops[-1] == ("flush",)
+
+
+def test_parent_watch_polls_while_the_parent_lives(monkeypatch, capsys):
+    import threading
+    monkeypatch.setattr(cli, "PARENT_POLL_S", 0.001)
+    parent = [77, 77, 77, 1]                       # the parent for 3 polls, then re-parented to 1
+    monkeypatch.setattr(os, "getppid", lambda: parent.pop(0) if len(parent) > 1 else 1)
+    died = []
+    monkeypatch.setattr(threading, "excepthook", lambda a: died.append(a.exc_type))
+    stopped = threading.Event()
+    cli._watch_parent(77, stopped.set)
+    assert stopped.wait(5.0) and died == [] and parent == [1]
+    assert "sitl-plant: parent process 77 is gone; stopping" in capsys.readouterr().out
