@@ -356,3 +356,37 @@ def test_a_complete_hand_made_log_and_an_unwritable_output(tmp_path):
     header_only.write_bytes(data[:8])
     rec = recover_log(header_only, tmp_path / "h_out.mcap")
     assert rec.counts == {} and rec.last_seen_s is None and open_log(tmp_path / "h_out.mcap").complete
+
+
+def test_unchunked_records_and_a_channel_whose_schema_never_arrived(tmp_path):
+    p = tmp_path / "u.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start()
+        sid = w.register_schema("S", "jsonschema", b"{}")
+        a = w.register_channel("/a", "json", sid)
+        b = w.register_channel("/b", "json", sid + 7)            # a schema id with no schema record
+        c = w.register_channel("/c", "json", 0)                  # no schema
+        for i, ch in enumerate((a, b, c, a)):
+            w.add_message(ch, log_time=(i + 1) * 1_000_000_000, data=b"{}", publish_time=0, sequence=i)
+        w.finish()
+    rec = recover_log(p, tmp_path / "o.mcap")
+    assert rec.complete and rec.counts == {"/a": 2, "/b": 1, "/c": 1} and (rec.first_s, rec.last_s) == (1.0, 4.0)
+    assert (rec.schemas, rec.channels) == (1, 3)
+    with open(tmp_path / "o.mcap", "rb") as f:
+        s = make_reader(f).get_summary()
+    by_topic = {c.topic: c.schema_id for c in s.channels.values()}
+    assert by_topic["/b"] == 0 and by_topic["/c"] == 0 and by_topic["/a"] != 0   # unknown schema -> none
+    assert [m for m in open_log(tmp_path / "o.mcap").messages("/a")] == [(1.0, {}), (4.0, {})]
+
+
+def test_a_failure_to_write_the_output_leaves_no_part_file(tmp_path, monkeypatch):
+    import os as _os
+    _three_chunks(tmp_path / "full.mcap")
+
+    def no_rename(a, b):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(_os, "replace", no_rename)
+    with pytest.raises(FlightLogError, match=r"o\.mcap: cannot write: No space left on device"):
+        recover_log(tmp_path / "full.mcap", tmp_path / "o.mcap")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["full.mcap"]
