@@ -116,6 +116,8 @@ def test_other_subcommands_defaults():
     (["bench", "--seconds", "nan"], "argument --seconds: must be > 0, got 'nan'"),
     (["evaluate", "--workers", "2", "--ray", "auto"], "not allowed with argument"),
     (["logs"], "the following arguments are required: LOGS_COMMAND"),
+    (["logs", "recover", "in.mcap"], "the following arguments are required: OUT"),
+    (["service", "install", "--bogus"], "unrecognized arguments: --bogus"),
     (["service"], "the following arguments are required: SERVICE_COMMAND"),
     (["collect"], "the following arguments are required: --out"),
 ])
@@ -421,3 +423,15 @@ def test_the_parser_error_prints_usage_then_one_line_and_exits_2():
     with contextlib.redirect_stderr(err), pytest.raises(SystemExit) as e:
         p.error("bad thing")
     assert e.value.code == 2 and err.getvalue() == "usage: companion x [-h]\ncompanion: error: bad thing\n"
+
+
+def test_evaluate_records_the_command_line_and_resolves_the_config(evaluations, tmp_path, monkeypatch):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("loop:\n  rate_hz: 250\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("sys.argv", ["companion", "evaluate", "--config", "c.yaml", "--out", "E"])
+    code, _, err = run(None)                                     # argv from sys.argv
+    assert (code, err) == (0, "")
+    kw = evaluations["kw"]
+    assert kw["command"] == "companion evaluate --config c.yaml --out E"
+    assert kw["config_file"] == str(cfg.resolve()) and evaluations["cfg"].get("loop.rate_hz") == 250.0
