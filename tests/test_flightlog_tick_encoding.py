@@ -82,3 +82,10 @@ def test_the_shape_is_compiled_once_per_key_and_a_wrong_count_is_named():
     with pytest.raises(ValueError, match=r"^Motors shape 'two' takes 2 values, got 3$"):
         enc.encode("two", shape, [1.0, 2.0, 3.0])
     assert TickEncoder("Motors").encode("none", {}, []) == b""          # no outputs: nothing
+
+
+def test_each_key_keeps_its_own_shape():
+    enc = TickEncoder("Motors")
+    assert enc.encode("one", {"outputs": 1}, [0.5]) == b"\x0a\x04" + f32(0.5)
+    assert enc.encode("three", {"outputs": 3}, [0.5, 0.25, 1.0]) == b"\x0a\x0c" + f32(0.5, 0.25, 1.0)
+    assert enc.encode("one", {"outputs": 1}, [1.0]) == b"\x0a\x04" + f32(1.0)
