@@ -66,7 +66,8 @@ MODULES: dict[str, list[str]] = {
     "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],
     "companion/flightlog/writer.py": ["tests/test_flightlog_writer.py", "tests/test_flightlog_reader.py",
-                                      "tests/test_flightlog_crash.py"],
+                                      "tests/test_flightlog_crash.py",
+                                      "tests/test_flightlog_recover.py::test_disk_full_stops_the_log_once_and_the_loop_keeps_stepping"],
     "companion/flightlog/writer_process.py": ["tests/test_flightlog_writer.py", "tests/test_flightlog_crash.py"],
     "companion/flightlog/tick_encoding.py": ["tests/test_flightlog_tick_encoding.py", "tests/test_flightlog_writer.py",
                                              "tests/test_flightlog_protobuf.py"],
@@ -135,13 +136,13 @@ def survivors_of(results_json: str, module: str) -> tuple[list[str], int, int]:
 
 
 def worker(module: str, max_mutants: int | None, seed: int, jobs: int,
-           only: list[str] | None = None) -> None:
+           only: list[str] | None = None, tests: list[str] | None = None) -> None:
     os.chdir(ROOT)
     from mutmut import configuration
     cfg = configuration.config()
     cfg.only_mutate = [module]
     # a test file listed but not written yet (a "before" run at an older commit) is left out
-    cfg.pytest_add_cli_args_test_selection = [t for t in MODULES[module]
+    cfg.pytest_add_cli_args_test_selection = [t for t in (tests or MODULES[module])
                                               if (ROOT / t.split("::")[0]).exists()]
     import mutmut.__main__ as mm
 
@@ -200,7 +201,7 @@ def _line_of(module: str, diff: str) -> tuple[int | None, str, str]:
     return lineno, " / ".join(r.strip() for r in removed), " / ".join(a.strip() for a in added)
 
 
-def report(module: str, requested: list[str] | None) -> dict:
+def report(module: str, requested: list[str] | None, tests: list[str] | None = None) -> dict:
     os.chdir(ROOT)
     from mutmut.mutation.diff_apply import get_diff_for_mutant
     meta = json.loads((ROOT / "mutants" / (module + ".meta")).read_text())
@@ -217,7 +218,7 @@ def report(module: str, requested: list[str] | None) -> dict:
         rows.append({"mutant": k, "line": lineno, "before": before, "after": after,
                      "status": "no tests" if codes[k] in NO_TESTS else "survived"})
     total = len(killed) + len(survivors)
-    return {"module": module, "tests": MODULES[module], "total": total, "killed": len(killed),
+    return {"module": module, "tests": tests or MODULES[module], "total": total, "killed": len(killed),
             "survived": len(survivors), "not_checked": len(other),
             "score": (len(killed) / total) if total else None, "survivors": rows}
 
@@ -231,13 +232,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--survivors-of", metavar="JSON",
                     help="re-run only the survivors listed for the module in an earlier results JSON "
                          "(the source must be unchanged since; the score printed adds that run's kills)")
+    ap.add_argument("--tests", action="append", metavar="FILE",
+                    help="run these test files (repeatable) instead of the module's MODULES entry "
+                         "(e.g. only the fastest file, for the CI sample in tests/test_mutation_sample.py)")
     ap.add_argument("--json", default=str(ROOT / "bench" / "mutation_results.json"))
     ap.add_argument("--_worker", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
 
     if a._worker:
         only = survivors_of(a.survivors_of, a._worker)[0] if a.survivors_of else None
-        worker(a._worker, a.max_mutants, a.seed, a.jobs, only)
+        worker(a._worker, a.max_mutants, a.seed, a.jobs, only, a.tests)
         return 0
 
     modules = [resolve(m) for m in a.module] if a.module else list(MODULES)
@@ -252,6 +256,8 @@ def main(argv: list[str] | None = None) -> int:
             cmd += ["--max-mutants", str(a.max_mutants)]
         if a.survivors_of:
             cmd += ["--survivors-of", str(Path(a.survivors_of).resolve())]
+        for t in a.tests or ():
+            cmd += ["--tests", t]
         with open(log, "w") as fh:
             rc = subprocess.call(cmd, cwd=ROOT, stdout=fh, stderr=subprocess.STDOUT)
         if rc != 0:
@@ -268,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
             keys = sorted(meta["exit_code_by_key"])
             requested = sorted(random.Random(a.seed).sample(keys, a.max_mutants)) \
                 if len(keys) > a.max_mutants else keys
-        r = report(module, requested)
+        r = report(module, requested, a.tests)
         if earlier is not None:
             # the earlier run's kills stand (same source): score over its whole set of mutants
             r["rerun"] = {"mutants": r["total"], "killed": r["killed"]}

@@ -258,3 +258,102 @@ def test_log_path_names_are_file_safe(scenario, controller):
     p = log_path("/nonexistent-dir", scenario, controller, now=dt.datetime(2024, 1, 2, 3, 4, 5))
     assert p.parent.as_posix() == "/nonexistent-dir"
     assert re.fullmatch(r"20240102-030405_[A-Za-z0-9.\-]+_[A-Za-z0-9.\-]+\.mcap", p.name)
+
+
+# ---- the logging calls' edges (issue 12, third pass) ---------------------------------------
+def test_run_metadata_keys():
+    md = run_metadata("s", "c", now=dt.datetime(2024, 1, 1, 12, 0))
+    assert set(md["run"]) == {"scenario", "controller", "start_time", "frbfnn_flight_version",
+                              "python_version", "pymavlink_version", "mcap_version", "numpy_version"}
+    assert md["run"]["start_time"] == "2024-01-01T12:00:00" and md["config"] == {"yaml": ""}
+    import platform
+    assert md["run"]["python_version"] == platform.python_version()
+
+
+def test_event_levels_by_name_and_number(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    for level in ("debug", "warn", "ERR", "critical", "bogus", 2, 5, 6, -1):
+        w.event(1.0, level, str(level))
+    w.close()
+    assert [(m["message"], m["level"]) for _, m in open_log(p).messages("/events")] == [
+        ("debug", 1), ("warn", 3), ("ERR", 4), ("critical", 5), ("bogus", 0), ("2", 2), ("5", 5),
+        ("6", 0), ("-1", 0)]
+
+
+def test_axes_present_by_mask_with_their_own_values(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.vehicle_state(1.0, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                    (0.0, 0.0, 0.0))
+    w.control_axes(2.0, {"pitch": {"z1": 0.25, "nn": 0.5}, "yaw": {"z1": -0.75}})  # first of its tick
+    w.control_axes(3.0, {"roll": {"z1": 1.0}, "pitch": {"z1": 2.0}, "yaw": {"z1": 4.0, "u_obs": 8.0}})
+    w.close()
+    assert w.encode_errors == 0
+    ticks = dict(open_log(p).messages("/tick"))
+    assert ticks[1.0]["axes"] is None and ticks[1.0]["state"]["quat"]["w"] == 1.0
+    a2 = ticks[2.0]["axes"]
+    assert a2["roll"] is None and (a2["pitch"]["z1"], a2["pitch"]["nn"]) == (0.25, 0.5)
+    assert a2["yaw"]["z1"] == -0.75 and math.isnan(a2["yaw"]["z2"]) and math.isnan(a2["pitch"]["u"])
+    a3 = ticks[3.0]["axes"]
+    assert (a3["roll"]["z1"], a3["pitch"]["z1"], a3["yaw"]["z1"], a3["yaw"]["u_obs"]) == (1.0, 2.0, 4.0, 8.0)
+
+
+def test_each_kind_may_open_its_tick_and_a_bad_sample_of_any_kind_is_skipped(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.command(1.0, (0.5, 0.25, 0.125), 10.0, (0.1, 0.2, 0.3, 0.4), "torque")   # first of tick 1
+    w.timing(2.0, 0.004, 0.001, 3)                                               # first of tick 2
+    w.setpoint(3.0, 0.1, 0.2, 0.3, 4.0, None, None, "hover")
+    w.timing(3.0, None, 0.001, 3)                                                # bad: None period
+    w.command(3.0, None, 10.0, (0.1, 0.2, 0.3, 0.4), "torque")                   # bad: no torque
+    w.timing(4.0, 0.5, 0.25, 1)
+    w.close()
+    assert w.encode_errors == 2
+    log = open_log(p)
+    ticks = dict(log.messages("/tick"))
+    assert ticks[1.0]["command"]["torque_nm"] == {"roll": 0.5, "pitch": 0.25, "yaw": 0.125}
+    assert ticks[1.0]["command"]["mode"] == "torque" and ticks[2.0]["timing"]["missed"] == 3
+    assert ticks[3.0]["timing"] is None and ticks[3.0]["command"] is None and ticks[3.0]["setpoint"]["phase"] == "hover"
+    assert ticks[4.0]["timing"] == {"period_s": 0.5, "compute_s": 0.25, "missed": 1}
+    (_, e), = log.messages("/events")                 # the first bad sample is reported, once
+    assert e["level"] == LOG_LEVELS["ERROR"] and e["message"].startswith("flight log: cannot encode timing sample: ")
+
+
+def test_messages_written_is_what_the_file_holds(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = write_flight(p, n=20)
+    from mcap.reader import make_reader
+    with open(p, "rb") as f:
+        n = make_reader(f).get_summary().statistics.message_count
+    assert w.messages_written == n and n >= 20 + 2      # 20 ticks, 2 events, the display views
+
+
+def test_fast_compression_is_another_file_with_the_same_content(tmp_path):
+    sizes, content = {}, {}
+    for c in ("small", "fast"):
+        p = tmp_path / f"{c}.mcap"
+        write_flight(p, n=400, compression=c)
+        sizes[c] = p.stat().st_size
+        content[c] = [m for m in open_log(p).messages("/tick")]
+    assert content["small"] == content["fast"]
+    assert sizes["small"] < sizes["fast"]                # the optimal parser packs tighter
+
+
+def test_a_full_ring_writes_dropped_ticks_to_the_scratch_slot_only(tmp_path):
+    # queue of 2 slots; the writer process is kept from draining by sending faster than it reads:
+    # whatever it keeps must be intact (no dropped tick overwrites a pending one)
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {}, queue_size=2)
+    for i in range(3000):
+        w.vehicle_state(i * 1e-3, (1.0, 0.0, 0.0, float(i)), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                        (0.0, 0.0, 0.0), (0.0, 0.0, float(i)))
+        w.timing(i * 1e-3, 1e-3, 1e-4, i)
+    w.close()
+    assert w.encode_errors == 0 and w.dropped > 0
+    ticks = list(open_log(p).messages("/tick"))
+    assert len(ticks) + w.dropped == 3000
+    for t, m in ticks:                                   # every kept tick is its own, whole
+        i = m["timing"]["missed"]
+        assert t == pytest.approx(i * 1e-3) and m["state"]["quat"]["z"] == float(i)
+        assert m["state"]["euler"]["yaw"] == float(i)
