@@ -75,7 +75,8 @@ MODULES: dict[str, list[str]] = {
                                     "tests/test_flightlog_crash.py"],
     "companion/flightlog/protobuf_dict.py": ["tests/test_flightlog_protobuf_dict.py", "tests/test_flightlog_protobuf.py",
                                              "tests/test_flightlog_reader.py"],
-    "companion/flightlog/schemas.py": ["tests/test_flightlog_protobuf.py", "tests/test_flightlog_writer.py",
+    "companion/flightlog/schemas.py": ["tests/test_flightlog_schemas.py", "tests/test_flightlog_protobuf.py",
+                                       "tests/test_flightlog_writer.py",
                                        "tests/test_flightlog_reader.py"],
     # recover: not the two tests that start `companion` as a process (one flies)
     "companion/flightlog/recover.py": [
