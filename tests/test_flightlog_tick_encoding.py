@@ -89,3 +89,9 @@ def test_each_key_keeps_its_own_shape():
     assert enc.encode("one", {"outputs": 1}, [0.5]) == b"\x0a\x04" + f32(0.5)
     assert enc.encode("three", {"outputs": 3}, [0.5, 0.25, 1.0]) == b"\x0a\x0c" + f32(0.5, 0.25, 1.0)
     assert enc.encode("one", {"outputs": 1}, [1.0]) == b"\x0a\x04" + f32(1.0)
+
+
+def test_a_long_packed_list_has_a_two_byte_length():
+    # 32 floats = 128 bytes: the length varint is 0x80 0x01 (its first byte above 127)
+    vals = [0.5] * 32
+    assert TickEncoder("Motors").encode("m32", {"outputs": 32}, vals) == b"\x0a\x80\x01" + f32(*vals)

@@ -22,7 +22,7 @@ SAMPLE = {  # module -> the test files run against its mutants
     "companion/flightlog/ring.py": ["tests/test_flightlog_ring.py"],
     "companion/flightlog/tick_encoding.py": ["tests/test_flightlog_tick_encoding.py"],
 }
-MAX_MUTANTS, SEED = 12, 12
+MAX_MUTANTS, SEED = 12, 1
 
 pytestmark = [pytest.mark.mutation,
               pytest.mark.skipif(importlib.util.find_spec("mutmut") is None, reason="mutmut not installed")]
