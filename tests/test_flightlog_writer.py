@@ -357,3 +357,45 @@ def test_a_full_ring_writes_dropped_ticks_to_the_scratch_slot_only(tmp_path):
         i = m["timing"]["missed"]
         assert t == pytest.approx(i * 1e-3) and m["state"]["quat"]["z"] == float(i)
         assert m["state"]["euler"]["yaw"] == float(i)
+
+
+def test_a_none_value_in_an_axis_is_nan_and_keeps_the_rest(tmp_path):
+    # the loop's diagnostics are floats; a None (e.g. a controller without a network) must not
+    # lose the sample: struct's 'd' refuses None with struct.error, the fallback makes it NaN
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.control_axes(1.0, {"roll": {"z1": 0.5, "nn": None}, "pitch": {"z1": None, "u": 2.0},
+                         "yaw": {"z2": None, "u_obs": 4.0}})
+    w.control_axes(2.0, {"pitch": {"z1": None}, "yaw": {"z1": 1.5}})
+    w.close()
+    assert w.encode_errors == 0
+    ticks = dict(open_log(p).messages("/tick"))
+    a = ticks[1.0]["axes"]
+    assert a["roll"]["z1"] == 0.5 and math.isnan(a["roll"]["nn"])
+    assert math.isnan(a["pitch"]["z1"]) and a["pitch"]["u"] == 2.0
+    assert math.isnan(a["yaw"]["z2"]) and a["yaw"]["u_obs"] == 4.0
+    b = ticks[2.0]["axes"]
+    assert b["roll"] is None and math.isnan(b["pitch"]["z1"]) and b["yaw"]["z1"] == 1.5
+
+
+def test_a_second_sample_of_a_kind_at_the_same_time_is_another_tick(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.timing(1.0, 0.5, 0.25, 1)
+    w.command(1.0, (0.5, 0.0, 0.0), 1.0, (0.0, 0.0, 0.0, 0.0), "torque")
+    w.command(1.0, (0.25, 0.0, 0.0), 1.0, (0.0, 0.0, 0.0, 0.0), "torque")
+    w.close()
+    assert w.encode_errors == 0
+    ticks = list(open_log(p).messages("/tick"))
+    assert [t for t, _ in ticks] == [1.0, 1.0]
+    assert [m["command"]["torque_nm"]["roll"] for _, m in ticks] == [0.5, 0.25]
+    assert ticks[0][1]["timing"]["missed"] == 1 and ticks[1][1]["timing"] is None
+
+
+def test_a_bad_command_is_reported_with_its_exception(tmp_path):
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {})
+    w.command(1.0, None, 1.0, (0.0, 0.0, 0.0, 0.0), "torque")
+    w.close()
+    (_, e), = open_log(p).messages("/events")
+    assert e["message"].startswith("flight log: cannot encode command sample: TypeError(")

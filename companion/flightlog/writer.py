@@ -130,8 +130,8 @@ _U64, _commit = _r.U64, _r.commit
 
 
 def _axis(a) -> tuple:
-    """One axis's values in ring order (a missing key -> NaN; a None value raises TypeError
-    in the pack, and _axis_nan() is used instead)."""
+    """One axis's values in ring order (a missing key -> NaN; a None value makes the pack raise
+    struct.error, and _axis_nan() is used instead)."""
     if a is None:
         return _AXIS_NAN
     g = a.get
@@ -320,7 +320,7 @@ class FlightLogWriter:
             try:
                 _pack_axes(self._buf, off + _AXES_OFF, *_axis(r), *_axis(p), *_axis(y),
                            (r is not None) | (p is not None) << 1 | (y is not None) << 2)
-            except TypeError:              # a None value: NaN
+            except struct.error:           # a None value ('d' refuses it): NaN
                 _pack_axes(self._buf, off + _AXES_OFF, *_axis_nan(r), *_axis_nan(p),
                            *_axis_nan(y),
                            (r is not None) | (p is not None) << 1 | (y is not None) << 2)
