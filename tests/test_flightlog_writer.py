@@ -333,7 +333,7 @@ def test_fast_compression_is_another_file_with_the_same_content(tmp_path):
     sizes, content = {}, {}
     for c in ("small", "fast"):
         p = tmp_path / f"{c}.mcap"
-        write_flight(p, n=400, compression=c)
+        write_flight(p, n=400, compression=c, flush_interval_s=600.0)   # one chunk: no wall-clock cut
         sizes[c] = p.stat().st_size
         content[c] = [m for m in open_log(p).messages("/tick")]
     assert content["small"] == content["fast"]
