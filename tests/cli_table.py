@@ -1,4 +1,5 @@
-"""The user-facing table of a command line: every option of every (sub)command with its flags,
+"""Helpers of the CLI tests: ``run_main`` (a ``main(argv)`` in-process, its exit code and
+output), and the user-facing table of a command line: every option of every (sub)command with its flags,
 default, type, choices, metavar and help text, as plain JSON-able rows. The CLI tests compare it
 with tests/data/<prog>_options.json, the reviewed interface (what --help shows and what each
 option does without it); an intended change to an option rewrites that file:
@@ -8,10 +9,23 @@ option does without it); an intended change to an option rewrites that file:
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 from pathlib import Path
 
 DATA = Path(__file__).with_name("data")
+
+
+def run_main(main, argv) -> tuple:
+    """main(argv) -> (exit code, stdout text, stderr text); argparse's SystemExit is the code."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as e:
+            code = e.code
+    return code, out.getvalue(), err.getvalue()
 
 
 def _name(f):

@@ -11,6 +11,7 @@ import signal
 from types import SimpleNamespace
 
 import pytest
+from cli_table import run_main
 
 import companion.cli as cli
 
@@ -19,13 +20,7 @@ KEY_HEX = "00112233445566778899aabbccddeeff" * 2
 
 def run(argv):
     """main(argv) -> (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = cli.main(argv)
-        except SystemExit as e:      # argparse, through _Parser.error
-            code = e.code
-    return code, out.getvalue(), err.getvalue()
+    return run_main(cli.main, argv)
 
 
 def parse(argv):

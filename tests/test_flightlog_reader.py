@@ -286,17 +286,24 @@ def test_a_command_without_a_setpoint_has_nan_thrust(tmp_path):
     assert m["axes"]["roll"]["u_sat"] == 0.5 and np.isnan(m["axes"]["roll"]["x_d"])
 
 
-def _json_log(p, messages, topic="/vehicle/state", schema="frbfnn.VehicleState"):
-    """The old one-topic-per-stream JSON layout: messages [(log_time_ns, bytes)] in this order."""
+def _mcap(p, schema, topic, encoding, messages=(), channel_id=None, **writer_kw):
+    """One channel (``schema`` = (name, encoding, data), or None for schema id 0) and its
+    messages [(log_time_ns, bytes)] in this order, written with mcap's own Writer;
+    ``channel_id`` sends the messages on another (unregistered) channel id."""
     with open(p, "wb") as f:
-        w = Writer(f)
+        w = Writer(f, **writer_kw)
         w.start()
-        sid = w.register_schema(schema, "jsonschema", b"{}")
-        cid = w.register_channel(topic, "json", sid)
+        sid = w.register_schema(*schema) if schema else 0
+        cid = w.register_channel(topic, encoding, sid)
         for t_ns, data in messages:
-            w.add_message(cid, log_time=t_ns, publish_time=t_ns, data=data)
+            w.add_message(channel_id or cid, log_time=t_ns, publish_time=t_ns, data=data)
         w.finish()
     return p
+
+
+def _json_log(p, messages, topic="/vehicle/state", schema="frbfnn.VehicleState", **writer_kw):
+    """The old one-topic-per-stream JSON layout: messages [(log_time_ns, bytes)] in this order."""
+    return _mcap(p, (schema, "jsonschema", b"{}"), topic, "json", messages, **writer_kw)
 
 
 def test_a_json_log_reads_in_time_order_keeping_file_order_at_equal_times(tmp_path):
@@ -321,13 +328,7 @@ def test_a_bad_json_message_is_counted_and_named_with_its_topic_and_time_when_re
 
 
 def test_a_tick_schema_that_is_not_a_file_descriptor_set_is_named(tmp_path):
-    p = tmp_path / "s.mcap"
-    with open(p, "wb") as f:
-        w = Writer(f)
-        w.start()
-        sid = w.register_schema("frbfnn.Tick", "protobuf", b"\x0a\x03abc")
-        w.register_channel("/tick", "protobuf", sid)
-        w.finish()
+    p = _mcap(tmp_path / "s.mcap", ("frbfnn.Tick", "protobuf", b"\x0a\x03abc"), "/tick", "protobuf")
     with pytest.raises(FlightLogError, match=r"s\.mcap: schema 'frbfnn\.Tick' of '/tick' is not a "
                                              r"protobuf FileDescriptorSet"):
         open_log(p)
@@ -381,14 +382,8 @@ def test_scan_log_json_topics(tmp_path):
 
 def test_a_tick_that_does_not_decode_names_its_time(tmp_path):
     from companion.flightlog.schemas import TICK_SCHEMA, tick_schema_bytes
-    p = tmp_path / "b.mcap"
-    with open(p, "wb") as f:
-        w = Writer(f)
-        w.start()
-        sid = w.register_schema(TICK_SCHEMA, "protobuf", tick_schema_bytes())
-        cid = w.register_channel("/tick", "protobuf", sid)
-        w.add_message(cid, log_time=1_500_000_000, publish_time=1_500_000_000, data=b"\x0a\x05ab")
-        w.finish()
+    p = _mcap(tmp_path / "b.mcap", (TICK_SCHEMA, "protobuf", tick_schema_bytes()), "/tick", "protobuf",
+              [(1_500_000_000, b"\x0a\x05ab")])
     with pytest.raises(FlightLogError, match=r"b\.mcap: /tick message at t=1\.500 s does not decode as "
                                              r"frbfnn\.Tick"):
         list(open_log(p).messages("/tick"))
@@ -405,35 +400,18 @@ def test_every_chunk_compression_mcap_writes_reads_back(tmp_path, compression):
 
 
 def test_our_topic_without_a_schema_and_a_schema_of_the_wrong_encoding_are_named(tmp_path):
-    p = tmp_path / "n.mcap"
-    with open(p, "wb") as f:
-        w = Writer(f)
-        w.start()
-        w.register_channel("/tick", "protobuf", 0)                  # schema id 0: no schema
-        w.finish()
+    p = _mcap(tmp_path / "n.mcap", None, "/tick", "protobuf")                  # schema id 0: no schema
     with pytest.raises(FlightLogError, match=r"n\.mcap: topic '/tick' has schema '\(none\)', "
                                              r"expected 'frbfnn\.Tick'"):
         open_log(p)
-    p = tmp_path / "e.mcap"
-    with open(p, "wb") as f:
-        w = Writer(f)
-        w.start()
-        sid = w.register_schema("Free", "protobuf", b"")
-        w.register_channel("/free", "json", sid)
-        w.finish()
+    p = _mcap(tmp_path / "e.mcap", ("Free", "protobuf", b""), "/free", "json")
     with pytest.raises(FlightLogError, match=r"e\.mcap: schema 'Free' has encoding 'protobuf', "
                                              r"expected 'jsonschema'"):
         open_log(p)
 
 
 def test_a_topic_of_someone_else_without_a_schema_reads(tmp_path):
-    p = tmp_path / "o.mcap"
-    with open(p, "wb") as f:
-        w = Writer(f)
-        w.start()
-        cid = w.register_channel("/theirs", "json", 0)
-        w.add_message(cid, log_time=5, publish_time=5, data=b'{"k": "v"}')
-        w.finish()
+    p = _mcap(tmp_path / "o.mcap", None, "/theirs", "json", [(5, b'{"k": "v"}')])
     log = open_log(p)
     assert log.complete and list(log.messages("/theirs")) == [(5e-9, {"k": "v"})]
 
@@ -449,15 +427,8 @@ def _records(data: bytes):
 
 
 def test_unchunked_messages_read_and_one_on_an_unknown_channel_is_named(tmp_path):
-    p = tmp_path / "u.mcap"
-    with open(p, "wb") as f:
-        w = Writer(f, use_chunking=False)
-        w.start()
-        sid = w.register_schema("frbfnn.VehicleState", "jsonschema", b"{}")
-        cid = w.register_channel("/vehicle/state", "json", sid)
-        w.add_message(cid, log_time=2_000_000_000, publish_time=2_000_000_000, data=b'{"a": 1}')
-        w.add_message(cid, log_time=3_000_000_000, publish_time=3_000_000_000, data=b'{"a": 2}')
-        w.finish()
+    p = _json_log(tmp_path / "u.mcap", [(2_000_000_000, b'{"a": 1}'), (3_000_000_000, b'{"a": 2}')],
+                  use_chunking=False)
     log = open_log(p)
     assert log.complete and list(log.messages("/vehicle/state")) == [(2.0, {"a": 1}), (3.0, {"a": 2})]
     data = p.read_bytes()
@@ -474,14 +445,7 @@ def test_unchunked_messages_read_and_one_on_an_unknown_channel_is_named(tmp_path
 
 
 def test_a_chunked_message_on_an_unknown_channel_names_its_chunk(tmp_path):
-    p = tmp_path / "c.mcap"
-    with open(p, "wb") as f:
-        w = Writer(f)
-        w.start()
-        sid = w.register_schema("S", "jsonschema", b"{}")
-        w.register_channel("/x", "json", sid)
-        w.add_message(42, log_time=1, publish_time=1, data=b"{}")         # no channel 42
-        w.finish()
+    p = _mcap(tmp_path / "c.mcap", ("S", "jsonschema", b"{}"), "/x", "json", [(1, b"{}")], channel_id=42)
     chunk = [r for r in _records(p.read_bytes()) if r[1] == 0x06][0][0]
     with pytest.raises(FlightLogError, match=rf"c\.mcap: message at byte {chunk} on unknown channel 42$"):
         open_log(p)

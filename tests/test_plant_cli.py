@@ -14,6 +14,7 @@ import time
 from types import SimpleNamespace
 
 import pytest
+from cli_table import run_main
 
 import sitl_plant.autopilot.endpoint as endpoint_mod
 import sitl_plant.cli as cli
@@ -24,13 +25,7 @@ KEY_HEX = "00112233445566778899aabbccddeeff" * 2
 
 def run(argv):
     """main(argv) -> (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = cli.main(argv)
-        except SystemExit as e:      # argparse
-            code = e.code
-    return code, out.getvalue(), err.getvalue()
+    return run_main(cli.main, argv)
 
 
 # ------------------------------------------------------------------------- argument types
