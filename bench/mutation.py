@@ -144,8 +144,10 @@ def worker(module: str, max_mutants: int | None, seed: int, jobs: int,
     cfg = configuration.config()
     cfg.only_mutate = [module]
     # a test file listed but not written yet (a "before" run at an older commit) is left out
-    cfg.pytest_add_cli_args_test_selection = [t for t in (tests or MODULES[module])
-                                              if (ROOT / t.split("::")[0]).exists()]
+    selection = list(tests or MODULES[module])
+    cfg.pytest_add_cli_args_test_selection = [t for t in selection if (ROOT / t.split("::")[0]).exists()]
+    for t in sorted(set(selection) - set(cfg.pytest_add_cli_args_test_selection)):
+        print(f"bench/mutation.py: {t}: no such test file here, left out", flush=True)
     import mutmut.__main__ as mm
 
     # A file copied unmutated by an earlier run (when it was not in only_mutate)
