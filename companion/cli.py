@@ -5,7 +5,7 @@ The flights themselves are companion.flight (fly_sitl, fly_connected); this modu
 
     companion sitl [--scenario scenario3] [--controller frbfnn-adrc] [--output torque|rates|attitude]
                    [--config FILE] [--log-dir DIR] [--duration S] [--mission paper|hover-step]
-                   [--rate-hz R] [--signing | --signing-key HEX|@FILE]
+                   [--rate-hz R] [--model-file FILE|default|none] [--signing | --signing-key HEX|@FILE]
     companion fly  --connect udpin:0.0.0.0:14540 [same flight options] [--lockstep]
                    [--signing-key HEX|@FILE]
     companion review LOG [--out DIR]
@@ -116,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="who arms and selects OFFBOARD: always (the companion), sitl (the "
                              "companion only under `sitl`; default), never (the pilot on the RC)")
         sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+        sp.add_argument("--model-file", metavar="FILE|default|none",
+                        help="network start for nneso-adrc/frbfnn-adrc: default = the shipped "
+                             "trained model (the default), none = untrained, or a model file")
         sp.add_argument("--signing-key", type=_signing_key_arg, metavar="HEX|@FILE",
                         help="MAVLink 2 signing key: 64 hex digits, or @FILE holding them "
                              "(prefer @FILE: a command line is visible to ps)")
@@ -229,9 +232,21 @@ def _overrides(args) -> dict:
 
 
 # ----------------------------------------------------------------------------- subcommands
+def _model_file_override(args) -> dict:
+    """--model-file FILE|default|none as the network.model_file override ({} when not given)."""
+    if getattr(args, "model_file", None) is None:
+        return {}
+    from companion.control.model_file import DEFAULT_MODEL
+    mf = (None if args.model_file.lower() == "none" else DEFAULT_MODEL
+          if args.model_file == DEFAULT_MODEL else str(Path(args.model_file).resolve()))
+    if mf not in (None, DEFAULT_MODEL) and not Path(mf).is_file():
+        raise UsageError(f"--model-file {args.model_file}: no such file")
+    return {"network.model_file": mf}
+
+
 def _load(args, extra: dict):
     from companion.config import load_config
-    return load_config(args.config, {**_overrides(args), **extra})
+    return load_config(args.config, {**_overrides(args), **_model_file_override(args), **extra})
 
 
 def cmd_sitl(args) -> int:
@@ -367,13 +382,7 @@ def cmd_evaluate(args) -> int:
                      ("rate_hz", "loop.rate_hz")):
         if getattr(args, opt) is not None:
             overrides[key] = getattr(args, opt)
-    if args.model_file is not None:
-        from companion.control.model_file import DEFAULT_MODEL
-        mf = (None if args.model_file.lower() == "none" else DEFAULT_MODEL
-              if args.model_file == DEFAULT_MODEL else str(Path(args.model_file).resolve()))
-        if mf not in (None, DEFAULT_MODEL) and not Path(mf).is_file():
-            raise UsageError(f"--model-file {args.model_file}: no such file")
-        overrides["network.model_file"] = mf
+    overrides.update(_model_file_override(args))
     if args.seeds is not None and args.seeds < 1:
         raise UsageError(f"--seeds must be >= 1, got {args.seeds}")
     if args.workers is not None and args.workers < 1:

@@ -74,7 +74,7 @@ attitude:
   ladrc:
     settle_time_s: [0.5, 0.5, 2.0]    # T_settle per axis (roll, pitch, yaw); s_CL = -6/T_settle (Eq. 26-27)
     k_eso: 5.0                        # s_ESO = k_eso * s_CL (paper: 3..10)
-    observer: angle                   # angle (paper: ESO measures the angle only) | rate (gyro-aided, docs/control.md)
+    observer: rate                    # rate (gyro-aided, the default: docs/decisions.md) | angle (the paper: the ESO measures the angle only)
   backstepping:
     k1: [8.0, 8.0, 3.0]               # Eq. 60 gains; stable iff k1*k2 > k3 - 1 and k3 < 2*k1*k2 (docs/control.md)
     k2: [8.0, 8.0, 3.0]

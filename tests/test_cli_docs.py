@@ -118,6 +118,18 @@ def test_duration_zero_is_the_whole_mission_as_in_the_config():
             companion_parser().parse_args(["sitl", "--duration", "-1"])
 
 
+def test_model_file_option_of_a_flight():
+    from companion.cli import UsageError, _load
+    from companion.control.model_file import SHIPPED_MODELS
+    load = lambda *a: _load(companion_parser().parse_args(["sitl", *a]), {}).get("network.model_file")
+    assert load() == "default"                                  # the config's default
+    assert load("--model-file", "none") is None and load("--model-file", "NONE") is None
+    assert load("--model-file", "default") == "default"
+    assert load("--model-file", str(SHIPPED_MODELS["rbfnn"])) == str(SHIPPED_MODELS["rbfnn"])
+    with pytest.raises(UsageError, match="--model-file nope.json: no such file"):
+        load("--model-file", "nope.json")
+
+
 def test_help_is_an_overview_with_the_main_job():
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
