@@ -260,18 +260,14 @@ class Flight:
             loop._event(loop._last_t or 0.0, "WARNING", "interrupted by the user: landing")
             status.clear()
             print("companion: interrupted; landing (Ctrl-C again to stop at once)", file=self.err)
-            lander = threading.Thread(target=seq.finish_after_abort, name="lander", daemon=True)
-            lander.start()
             try:
-                loop.run(pacer)
+                loop.run(pacer)      # the sequencer, stepped by the loop, lands and stops it
             except KeyboardInterrupt:
                 loop.stop("interrupted twice")
-            lander.join(2.0)
         wall = time.monotonic() - wall0
         supervisor.stopping(loop.end_reason or "stopped", loop)
         status.stop()
         status.show("flight over; evaluating the flight log...")
-        seq.join(2.0)
         loop.record_end()            # "flight end: REASON" in the log (companion review tells it)
         self._attach_adapted_network(writer, loop)
         self._stop_plant()

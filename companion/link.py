@@ -3,7 +3,8 @@
 One reader thread parses everything the autopilot sends and dispatches it:
 - a latest-state snapshot (`StateSample`), closed by each ATTITUDE (tick contract,
   docs/architecture.md): waiting on `wait_sample()` gives one call per autopilot tick;
-- COMMAND_ACKs routed to the `command_long()` call waiting for them;
+- COMMAND_ACKs routed to the `PendingCommand` of the command they answer (`send_command()`,
+  and `command_long()`, which waits for it);
 - events (mode/arming changes seen in HEARTBEAT, STATUSTEXT) queued for the flight log.
 A second small thread sends the companion HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER) at 1 Hz.
 Setpoints are sent from the caller's thread (`send_actuator_controls`, `send_attitude_target`).
@@ -79,6 +80,10 @@ class LinkError(Exception):
 
 class CommandTimeout(LinkError):
     """No COMMAND_ACK after all retries."""
+
+
+def command_timeout_text(command: int, retries: int, timeout_s: float) -> str:
+    return f"no COMMAND_ACK for command {command} after {retries + 1} tries ({timeout_s} s each)"
 
 
 # --------------------------------------------------------------------------- connection strings
@@ -250,12 +255,19 @@ def mode_name(main_mode: int, sub_mode: int) -> str:
     return name
 
 
-class _AckWaiter:
-    __slots__ = ("event", "result")
+class PendingCommand:
+    """One COMMAND_LONG sent by `CompanionLink.send_command()`: `result` is its MAV_RESULT once the
+    reader thread has routed its COMMAND_ACK here (None until then; IN_PROGRESS is not a result)."""
+    __slots__ = ("command", "event", "result")
 
-    def __init__(self):
+    def __init__(self, command: int):
+        self.command = command
         self.event = threading.Event()
         self.result = None
+
+    @property
+    def answered(self) -> bool:
+        return self.event.is_set()
 
 
 # --------------------------------------------------------------------------- the link
@@ -281,7 +293,7 @@ class CompanionLink:
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
-        self._acks: dict[int, list[_AckWaiter]] = {}
+        self._acks: dict[int, list[PendingCommand]] = {}
         self._events: deque[LinkEvent] = deque()
         self._latest: StateSample | None = None
         self._seq = 0
@@ -721,33 +733,47 @@ class CompanionLink:
             (1.0, 0.0, 0.0, 0.0), rates_frd[0], rates_frd[1], rates_frd[2], thrust))
         self.counters["tx_setpoints"] += 1
 
+    def send_command(self, command: int, params=(), confirmation: int = 0) -> PendingCommand:
+        """Send one COMMAND_LONG without waiting; the returned PendingCommand gets the result of
+        the next COMMAND_ACK for `command` (the reader thread sets it). `forget()` it when giving
+        up. The caller decides how long to wait, and on which clock (companion/offboard_sequence.py
+        counts vehicle time in lockstep)."""
+        p = [float(x) for x in params] + [0.0] * (7 - len(params))
+        if len(p) != 7:
+            raise ValueError("COMMAND_LONG takes at most 7 params")
+        pending = PendingCommand(command)
+        with self._cond:
+            self._acks.setdefault(command, []).append(pending)
+        self._send(self.conn.mav.command_long_encode(
+            self.target_system, self.target_component, command, int(confirmation), *p))
+        self.counters["tx_commands"] += 1
+        return pending
+
+    def forget(self, pending: PendingCommand) -> None:
+        """Stop routing ACKs to `pending` (its wait is over); a later ACK goes to a newer one."""
+        with self._cond:
+            lst = self._acks.get(pending.command)
+            if lst and pending in lst:
+                lst.remove(pending)
+                if not lst:
+                    del self._acks[pending.command]
+
     def command_long(self, command: int, params=(), timeout_s: float = 0.5, retries: int = 3) -> int:
         """Send COMMAND_LONG and wait for its COMMAND_ACK; resend (confirmation + 1) on timeout.
 
         Returns the MAV_RESULT. Raises CommandTimeout after `retries` resends without an ACK.
+        Blocks on the wall clock: the flight's own sequence uses send_command() instead.
         """
-        p = [float(x) for x in params] + [0.0] * (7 - len(params))
-        if len(p) != 7:
+        if len(params) > 7:
             raise ValueError("COMMAND_LONG takes at most 7 params")
         for attempt in range(retries + 1):
-            waiter = _AckWaiter()
-            with self._cond:
-                self._acks.setdefault(command, []).append(waiter)
-            self._send(self.conn.mav.command_long_encode(
-                self.target_system, self.target_component, command, attempt, *p))
-            self.counters["tx_commands"] += 1
-            if waiter.event.wait(timeout_s):
-                return waiter.result
-            with self._cond:
-                lst = self._acks.get(command)
-                if lst and waiter in lst:
-                    lst.remove(waiter)
-                    if not lst:
-                        del self._acks[command]
+            pending = self.send_command(command, params, attempt)
+            if pending.event.wait(timeout_s):
+                return pending.result
+            self.forget(pending)
             if self._stop.is_set():
                 break
-        raise CommandTimeout(f"no COMMAND_ACK for command {command} after {retries + 1} tries "
-                             f"({timeout_s} s each)")
+        raise CommandTimeout(command_timeout_text(command, retries, timeout_s))
 
     def set_message_interval(self, msg_id: int, rate_hz: float, timeout_s: float = 0.5,
                              retries: int = 3) -> int:

@@ -4,10 +4,12 @@ One step (`FlightLoop.step(sample)`): snapshot → mission reference → positio
 controller (or the autopilot's attitude loop in attitude-output mode) → send → log. The step takes
 the state sample's vehicle time as its clock, so it runs identically in lockstep SITL and on the
 aircraft. Pacing is separate (`LockstepPacer`: once per new state sample; `MonotonicPacer`: a
-fixed rate on the monotonic clock). `OffboardSequencer` runs the PX4 offboard sequence in its own
-thread so acknowledged commands never stall the setpoint stream: setpoints stream first
-(≥ offboard_prestream_s), then DO_SET_MODE OFFBOARD (ACK checked, retried), then arm (ACK checked);
-after the mission and the autopilot's "landed", disarm.
+fixed rate on the monotonic clock). `OffboardSequencer` runs the PX4 offboard sequence
+(companion/offboard_sequence.py, a pure state machine) stepped by the loop once per state sample
+on vehicle time, its commands sent before that tick's setpoint and never waited for, so they
+never stall the setpoint stream and in lockstep take effect at the same plant step every run:
+setpoints stream first (≥ offboard_prestream_s), then DO_SET_MODE OFFBOARD (ACK checked,
+retried), then arm (ACK checked); after the mission and the autopilot's "landed", disarm.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import math
 import threading
 import time
 
-from companion.link import PX4_MAIN_OFFBOARD, CommandTimeout, LinkError, StateSample, mode_name
+from companion.link import PX4_MAIN_OFFBOARD, LinkError, StateSample, mode_name
 from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS, PILOT_END
 from companion.mav import mavlink
 from companion.control.ground import LIFTOFF_CONFIRM_S
@@ -157,7 +159,7 @@ class FlightLoop:
         self._last_thrust_n = 0.0      # the thrust estimate a hold keeps
         self._was_offboard = False     # the autopilot was in OFFBOARD during the mission
         self.takeover = ""             # why the autopilot took control from us ('' if it did not)
-        # state shared with the sequencer thread (simple flags; GIL-atomic assignments)
+        # flight state the sequencer reads on its tick (Events: Flight's Ctrl-C path sets them too)
         self.stop_requested = threading.Event()
         self.abort_requested = threading.Event()   # Ctrl-C: the sequencer lands, the loop keeps ticking
         self.mission_done = threading.Event()
@@ -180,6 +182,7 @@ class FlightLoop:
         self.compute_s = []            # per-step compute times (bench/report), bounded below
         self._keep_compute = 200_000
         self.on_tick = None            # called with the loop once per run() iteration (service watchdog, health)
+        self.sequencer = None          # OffboardSequencer / PilotSequencer: stepped once per sample (tick)
 
     # --------------------------------------------------------------- control from other threads
     def start_mission(self) -> None:
@@ -310,6 +313,8 @@ class FlightLoop:
                 self.abort("duration reached")   # the sequencer lands and disarms
 
         self.phase = phase             # read by the CLI's status line
+        if self.sequencer is not None:   # its commands leave before this tick's setpoint
+            self.sequencer.tick(s)
         # send (the sample's own time stamps the setpoint: lockstep contract)
         thrust_norm = thrust_n / self.thrust_max_n
         thrust_norm = 0.0 if thrust_norm < 0.0 else 1.0 if thrust_norm > 1.0 else thrust_norm
@@ -503,6 +508,8 @@ class FlightLoop:
         while not self.stop_requested.is_set():
             s = pacer.wait(last_seq)
             if s is None:
+                if self.sequencer is not None:   # no sample: only its wall caps advance
+                    self.sequencer.tick(None)
                 age = self.sample_age_s()
                 if age > self.max_sample_age_s and self.t0 is not None and not self.takeover:
                     self.hold(age)
@@ -540,181 +547,81 @@ class FlightLoop:
 
 # ----------------------------------------------------------------------------- PX4 offboard sequence
 class OffboardSequencer:
-    """The PX4 offboard sequence in its own thread (commands block on their ACKs; the loop does not).
+    """The shell of companion/offboard_sequence.py: the loop steps it once per state sample
+    (`tick`, before that tick's setpoint is sent, so in lockstep the autopilot handles a command
+    before its next physics step and ACKs it before the next sample) and on iterations without
+    one (`tick(None)`: only the wall caps advance). It sends the sequence's commands without
+    blocking, hands back their ACKs and applies the rest to the loop. Waits count vehicle time
+    (capped on the wall clock: lockstep 5 v + 5 s, realtime v), so in lockstep the flight does
+    not depend on how fast either process runs.
 
-    stream ≥ prestream_s of setpoints → DO_SET_MODE OFFBOARD (retried while rejected) → arm →
-    loop.start_mission() → wait for the mission's end → wait for "landed" → disarm → loop.stop().
-    On loop.abort() (Ctrl-C, duration reached) it hands over to AUTO.LAND and disarms on touchdown.
-    Any failure is logged and stops the flight (`error` says why).
+    stream >= prestream_s of setpoints -> DO_SET_MODE OFFBOARD (retried while rejected) -> arm ->
+    loop.start_mission() -> the mission's end -> "landed" -> disarm -> loop.stop(). On
+    loop.abort() (Ctrl-C, duration reached) AUTO.LAND and disarm on touchdown; after the
+    autopilot's failsafe take-over no command at all. A failure is logged and stops the flight
+    (`error` says why).
     """
 
     def __init__(self, link, loop: FlightLoop, cfg):
+        from companion.offboard_sequence import (OffboardSequence, lockstep_wall_cap,
+                                                 realtime_wall_cap)
         self.link, self.loop = link, loop
-        self.prestream_s = cfg.get("link.offboard_prestream_s")
-        self.timeout_s = cfg.get("link.command_timeout_s")
-        self.retries = cfg.get("link.command_retries")
-        self.disarm_timeout_s = cfg.get("flight.disarm_timeout_s")
-        self.error = ""
-        self.armed = False
-        self._thread = None
-        self._landing_lock = threading.Lock()
-        self._landing_started = False
+        lockstep = cfg.get("loop.mode") == "lockstep"
+        self.core = OffboardSequence(
+            cfg.get("link.offboard_prestream_s"), cfg.get("link.command_timeout_s"),
+            cfg.get("link.command_retries"), cfg.get("flight.disarm_timeout_s"),
+            wall_cap=lockstep_wall_cap if lockstep else realtime_wall_cap)
+        self._pending = None          # link.PendingCommand of the outstanding command
+
+    @property
+    def error(self) -> str:
+        return self.core.error
+
+    @property
+    def armed(self) -> bool:
+        return self.core.armed
 
     def start(self) -> "OffboardSequencer":
-        self._thread = threading.Thread(target=self._run, name="offboard-sequencer", daemon=True)
-        self._thread.start()
+        """Attach to the loop: from now on every loop iteration steps the sequence."""
+        self.loop.sequencer = self
         return self
 
-    def join(self, timeout_s: float | None = None) -> None:
-        if self._thread is not None:
-            self._thread.join(timeout_s)
+    def tick(self, s: StateSample | None) -> None:
+        loop = self.loop
+        p = self._pending
+        ack = None
+        if p is not None and p.answered:
+            ack = p.result
+            self.link.forget(p)
+            self._pending = None
+        last = loop.last_sample
+        actions = self.core.step(
+            s.t_s if s is not None else None, time.monotonic(), loop.streamed_s,
+            bool(last is not None and last.armed), bool(last is not None and last.landed),
+            loop.mission_done.is_set(), loop.takeover, loop.abort_requested.is_set(), ack)
+        if actions:
+            self._apply(actions)
 
-    def _log(self, level: str, text: str) -> None:
-        s = self.loop.last_sample
-        self.loop._event(s.t_s if s else 0.0, level, text)
-
-    def _fail(self, text: str) -> None:
-        self.error = text
-        self._log("ERROR", text)
-        self.loop.stop(text)
-
-    def _halted(self) -> bool:
-        return self.loop.stop_requested.is_set() or self.loop.abort_requested.is_set()
-
-    def _wait_vehicle_time(self, cond, max_vehicle_s: float, wall_cap_s: float) -> bool:
-        """Wait until cond() or max_vehicle_s of vehicle time (wall-capped) has passed."""
-        start = self.loop.last_sample.t_s if self.loop.last_sample else 0.0
-        wall_end = time.monotonic() + wall_cap_s
-        while not self._halted():
-            if cond():
-                return True
-            s = self.loop.last_sample
-            if (s is not None and s.t_s - start >= max_vehicle_s) or time.monotonic() > wall_end:
-                return False
-            time.sleep(0.002)
-        return False
-
-    def _run(self) -> None:
-        loop, link = self.loop, self.link
-        try:
-            if not self._wait_vehicle_time(lambda: loop.streamed_s >= self.prestream_s, 1e9, 60.0):
-                if not self._halted():
-                    self._fail("no state samples: could not stream setpoints before OFFBOARD")
-                return
-            for attempt in range(self.retries + 1):
-                if self._halted():
+    def _apply(self, actions) -> None:
+        from companion.offboard_sequence import Log, Send, StartMission, Stop
+        loop = self.loop
+        for a in actions:
+            if isinstance(a, Send):
+                if self._pending is not None:
+                    self.link.forget(self._pending)
+                    self._pending = None
+                try:
+                    self._pending = self.link.send_command(a.command, a.params, a.confirmation)
+                except (LinkError, OSError) as exc:
+                    self._apply(self.core.fail(f"link error: {a.name} not sent: {exc}"))
                     return
-                r = link.set_mode_offboard(self.timeout_s, self.retries)
-                if r == MAV_RESULT_ACCEPTED:
-                    break
-                self._log("WARNING", f"OFFBOARD rejected (result {r}), retrying")
-                self._wait_vehicle_time(lambda: False, 0.5, 2.0)
-            else:
-                return self._fail(f"autopilot refused OFFBOARD (result {r})")
-            self._log("INFO", "OFFBOARD accepted")
-            if self._halted():
-                return
-            r = link.arm(True, timeout_s=self.timeout_s, retries=self.retries)
-            if r != MAV_RESULT_ACCEPTED:
-                return self._fail(f"autopilot refused to arm (result {r})")
-            self.armed = True
-            self._log("INFO", "arm accepted; mission starts")
-            loop.start_mission()
-            while not self._halted() and not loop.mission_done.wait(0.05):
-                if loop.takeover:
-                    return self._after_takeover()
-            if self._halted():
-                return
-            landed = self._wait_vehicle_time(
-                lambda: loop.last_sample is not None and loop.last_sample.landed,
-                self.disarm_timeout_s, self.disarm_timeout_s * 5 + 5)
-            if not landed:
-                self._log("ERROR", "mission done but the autopilot does not report landed; disarming")
-            self.disarm(force=not landed)
-            loop.stop("mission complete" if landed else "mission done, not landed")
-        except CommandTimeout as exc:
-            self._fail(str(exc))
-        except LinkError as exc:
-            self._fail(f"link error: {exc}")
-        finally:
-            if loop.abort_requested.is_set():
-                self.land_and_disarm()
-
-    def _after_takeover(self) -> None:
-        """The autopilot took control (failsafe): send no mode or arming command while it lands;
-        the flight ends once it has disarmed (PX4 disarms itself after landing, COM_DISARM_LAND)."""
-        loop = self.loop
-        disarmed = self._wait_vehicle_time(
-            lambda: loop.last_sample is not None and not loop.last_sample.armed, 120.0, 300.0)
-        if not disarmed and not self._halted():
-            s = loop.last_sample
-            if s is not None and s.landed:
-                self._log("WARNING", "landed after the failsafe but still armed: disarming")
-                self.disarm()
-            else:
-                self._log("ERROR", "the autopilot's failsafe did not land and disarm in 120 s")
-        elif disarmed:
-            self.armed = False
-            self._log("INFO", "autopilot landed and disarmed after the failsafe")
-        loop.stop(loop.takeover)
-
-    def disarm(self, force: bool = False) -> bool:
-        try:
-            r = self.link.arm(False, force=force, timeout_s=self.timeout_s, retries=self.retries)
-        except LinkError as exc:
-            self._log("ERROR", f"disarm: {exc}")
-            return False
-        ok = r == MAV_RESULT_ACCEPTED
-        self._log("INFO" if ok else "ERROR", "disarmed" if ok else f"disarm refused (result {r})")
-        if ok:
-            self.armed = False
-        return ok
-
-    def finish_after_abort(self) -> None:
-        """For the interrupt path: wait for the sequence thread to leave, then make sure we land."""
-        self.join()
-        self.land_and_disarm()
-
-    def land_and_disarm(self, wall_timeout_s: float = 60.0) -> None:
-        """After an abort (Ctrl-C, duration reached): AUTO.LAND (the autopilot lands itself), disarm once landed, stop the loop.
-
-        The loop keeps ticking meanwhile (lockstep needs setpoints; in AUTO.LAND the autopilot ignores
-        them). If AUTO.LAND is refused, the loop stops streaming and the autopilot's offboard-loss
-        failsafe lands the vehicle instead.
-        """
-        loop = self.loop
-        with self._landing_lock:      # runs once, whoever calls it first
-            if self._landing_started:
-                return
-            self._landing_started = True
-        try:
-            s = loop.last_sample
-            if s is None or (not s.armed and not self.armed):
-                return
-            if s.landed:
-                self.disarm()
-                return
-            try:
-                r = self.link.command_long(mavlink.MAV_CMD_DO_SET_MODE,
-                                           (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 6),
-                                           self.timeout_s, self.retries)
-            except LinkError as exc:
-                r = f"no answer: {exc}"
-            if r != MAV_RESULT_ACCEPTED:
-                self._log("ERROR", f"interrupted: AUTO.LAND refused ({r}); stopping setpoints so the "
-                                   f"autopilot's offboard-loss failsafe lands")
-                return
-            self._log("WARNING", "interrupted: AUTO.LAND accepted, waiting for touchdown")
-            end = time.monotonic() + wall_timeout_s
-            while time.monotonic() < end and not loop.stop_requested.is_set():
+            elif isinstance(a, Log):
                 s = loop.last_sample
-                if s is not None and s.landed:
-                    break
-                time.sleep(0.02)
-            s = loop.last_sample
-            self.disarm(force=not (s is not None and s.landed))
-        finally:
-            loop.stop(loop.end_reason or "interrupted")
+                loop._event(s.t_s if s else 0.0, a.level, a.text)
+            elif isinstance(a, StartMission):
+                loop.start_mission()
+            elif isinstance(a, Stop):
+                loop.stop(a.reason)
 
 
 # ----------------------------------------------------------------------------- the pilot's flight
@@ -723,39 +630,33 @@ class PilotSequencer:
     mode or arming command at all (FlightLoop._pilot_watch engages and yields on the pilot's
     switches). The flight ends once the vehicle, armed at some point, is disarmed again (by the
     pilot, or by the autopilot after landing). An abort (Ctrl-C, duration reached) changes
-    nothing in the air: the pilot has the vehicle; on the ground it ends the flight at once."""
+    nothing in the air: the pilot has the vehicle; on the ground it ends the flight at once.
+    Stepped by the loop once per state sample, as OffboardSequencer."""
 
     def __init__(self, link, loop: FlightLoop, cfg):
         self.link, self.loop = link, loop
         self.error = ""
         self.armed = False
-        self._thread = None
         self._abort_said = False
 
     def start(self) -> "PilotSequencer":
-        self._thread = threading.Thread(target=self._run, name="pilot-sequencer", daemon=True)
-        self._thread.start()
+        self.loop._event(0.0, "INFO", "flight.autonomous off: waiting for the pilot to arm and select "
+                                      "OFFBOARD; no mode or arming command will be sent")
+        self.loop.sequencer = self
         return self
 
-    def join(self, timeout_s: float | None = None) -> None:
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-
-    def _run(self) -> None:
+    def tick(self, s: StateSample | None) -> None:
         loop = self.loop
-        loop._event(0.0, "INFO", "flight.autonomous off: waiting for the pilot to arm and select "
-                                 "OFFBOARD; no mode or arming command will be sent")
-        while not loop.stop_requested.wait(0.01):
-            s = loop.last_sample
-            if s is None:
-                continue
-            if s.armed:
-                self.armed = True
-            elif self.armed:
-                loop.stop(PILOT_END)
-                return
-            if loop.abort_requested.is_set():
-                self.finish_after_abort()
+        last = loop.last_sample
+        if last is None or loop.stop_requested.is_set():
+            return
+        if last.armed:
+            self.armed = True
+        elif self.armed:
+            loop.stop(PILOT_END)
+            return
+        if loop.abort_requested.is_set():
+            self.finish_after_abort()
 
     def finish_after_abort(self) -> None:
         if not self.armed:
@@ -766,6 +667,3 @@ class PilotSequencer:
             self.loop._event(s.t_s if s else 0.0, "WARNING",
                              f"{self.loop.end_reason}: the pilot has the vehicle (no mode is switched "
                              f"by the companion); the flight ends when it is disarmed")
-
-    def land_and_disarm(self, wall_timeout_s: float = 60.0) -> None:
-        self.finish_after_abort()

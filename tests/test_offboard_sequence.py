@@ -1,0 +1,312 @@
+"""companion/offboard_sequence.py: the take-off/landing sequence as a pure state machine, stepped
+by hand with vehicle and wall times, ACKs and vehicle flags, against hand-written sequences."""
+import pytest
+
+from companion.offboard_sequence import (NO_ACK, Log, OffboardSequence, Send, StartMission, Stop,
+                                         arm_command, land_command, lockstep_wall_cap,
+                                         offboard_command, realtime_wall_cap)
+
+ACCEPTED, TEMP_REJECTED, DENIED = 0, 1, 2
+DT = 0.004          # 250 Hz
+
+
+class Driver:
+    """Steps a sequence on a 250 Hz vehicle clock (wall clock = vehicle clock unless told), with
+    the flags held here; `run` records every action with its tick's vehicle time."""
+
+    def __init__(self, seq=None, **kw):
+        self.seq = seq or OffboardSequence(0.5, 0.5, 3, 10.0, **kw)
+        self.t = 0.0
+        self.wall = 100.0
+        self.first_t = 0.0
+        self.armed = self.landed = True
+        self.armed = False
+        self.mission_done = False
+        self.takeover = ""
+        self.abort = False
+        self.log = []
+
+    def step(self, ack=None, sample=True, wall_dt=None):
+        self.wall += DT if wall_dt is None else wall_dt
+        if sample:
+            self.t = round(self.t + DT, 6)
+        out = self.seq.step(self.t if sample else None, self.wall, self.t - self.first_t,
+                            self.armed, self.landed, self.mission_done, self.takeover,
+                            self.abort, ack)
+        self.log += [(self.t, a) for a in out]
+        return list(out)
+
+    def until(self, pred, max_steps=100_000, **kw):
+        for _ in range(max_steps):
+            out = self.step(**kw)
+            if any(pred(a) for a in out):
+                return out
+        raise AssertionError("never happened")
+
+
+def sends(out):
+    return [a for a in out if isinstance(a, Send)]
+
+
+def texts(out):
+    return [a.text for a in out if isinstance(a, Log)]
+
+
+def take_off(d):
+    """Prestream, OFFBOARD accepted, arm accepted: -> the tick that started the mission."""
+    out = d.until(lambda a: isinstance(a, Send))
+    assert sends(out) == [offboard_command()]
+    out = d.step(ack=ACCEPTED)
+    assert texts(out) == ["OFFBOARD accepted"] and sends(out) == [arm_command(True)]
+    out = d.step(ack=ACCEPTED)
+    d.armed = True
+    assert texts(out) == ["arm accepted; mission starts"] and StartMission() in out
+    return out
+
+
+def test_offboard_is_requested_once_prestream_s_of_vehicle_time_streamed_whatever_the_wall_clock():
+    d = Driver()
+    out = d.until(lambda a: isinstance(a, Send), wall_dt=5.0)   # a very slow lockstep plant
+    assert d.t == pytest.approx(0.5)                 # 0.5 s of setpoints, in vehicle time
+    assert out == [offboard_command()] and out[0].confirmation == 0
+    assert offboard_command().params == (1, 6, 0) and offboard_command().command == 176
+
+
+def test_the_whole_sequence_by_hand_take_off_mission_landed_disarm_stop():
+    d = Driver()
+    take_off(d)
+    assert d.seq.armed and d.seq.state == "mission"
+    for _ in range(1000):                            # the mission: nothing to do
+        assert d.step() == []
+    d.landed = False
+    for _ in range(10):
+        assert d.step() == []
+    d.mission_done = True
+    assert d.step() == []                            # done, but not yet on the ground
+    d.landed = True
+    out = d.step()
+    assert out == [arm_command(False)]               # disarm, not forced
+    out = d.step(ack=ACCEPTED)
+    assert out == [Log("INFO", "disarmed"), Stop("mission complete")]
+    assert not d.seq.armed and d.seq.done and d.seq.error == ""
+    assert d.step() == []                            # finished: nothing more, ever
+
+
+def test_each_command_goes_out_the_tick_its_condition_holds_and_its_ack_is_read_the_next():
+    d = Driver()
+    take_off(d)
+    sent = [(t, a.name) for t, a in d.log if isinstance(a, Send)]
+    assert sent == [(pytest.approx(0.5), "OFFBOARD"), (pytest.approx(0.504), "arm")]
+    (t_start,) = [t for t, a in d.log if isinstance(a, StartMission)]
+    assert t_start == pytest.approx(0.508)
+
+
+def test_offboard_rejected_is_retried_retry_wait_s_later_then_accepted():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    out = d.step(ack=TEMP_REJECTED)
+    assert texts(out) == ["OFFBOARD rejected (result 1), retrying"] and not sends(out)
+    t_rej = d.t
+    out = d.until(lambda a: isinstance(a, Send))
+    assert d.t - t_rej == pytest.approx(0.5) and sends(out) == [offboard_command()]
+    out = d.step(ack=ACCEPTED)
+    assert sends(out) == [arm_command(True)]
+
+
+def test_offboard_refused_every_time_fails_after_retries_plus_one_requests():
+    d = Driver()
+    requests = 0
+    while not d.seq.done:
+        out = d.step()
+        requests += len(sends(out))
+        if sends(out):
+            out = d.step(ack=DENIED)
+    assert requests == 4
+    assert d.seq.error == "autopilot refused OFFBOARD (result 2)"
+    assert d.log[-1][1] == Stop("autopilot refused OFFBOARD (result 2)")
+
+
+def test_an_unanswered_command_is_resent_with_rising_confirmation_then_fails():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    t0 = d.t
+    resends = []
+    while not d.seq.done:
+        for a in d.step():
+            if isinstance(a, Send):
+                resends.append((round(d.t - t0, 3), a.confirmation))
+    assert resends == [(0.5, 1), (1.0, 2), (1.5, 3)]          # every ack_timeout_s of vehicle time
+    assert d.seq.error == "no COMMAND_ACK for command 176 after 4 tries (0.5 s each)"
+    assert round(d.t - t0, 3) == 2.0
+
+
+def test_ack_timeouts_count_vehicle_time_not_a_slow_wall_clock():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    for _ in range(100):                    # 0.4 s vehicle while 100 s of wall time pass
+        assert d.step(wall_dt=1.0) == []
+    out = d.step(ack=ACCEPTED, wall_dt=1.0)
+    assert sends(out) == [arm_command(True)]
+
+
+def test_a_dead_link_ends_on_the_wall_cap_without_samples():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    n = 0
+    while not d.seq.done:                   # no sample: vehicle time stands still
+        d.step(sample=False, wall_dt=0.1)
+        n += 1
+    # 4 tries, each capped at lockstep_wall_cap(0.5) = 7.5 wall s
+    assert n * 0.1 == pytest.approx(4 * lockstep_wall_cap(0.5), abs=0.5)
+    assert d.seq.error.startswith("no COMMAND_ACK for command 176")
+
+
+def test_realtime_wall_cap_is_the_wait_itself():
+    assert realtime_wall_cap(0.5) == 0.5 and lockstep_wall_cap(0.5) == 7.5
+    d = Driver(wall_cap=realtime_wall_cap)
+    d.until(lambda a: isinstance(a, Send))
+    n = 0
+    while not d.seq.done:
+        d.step(sample=False, wall_dt=0.01)
+        n += 1
+    assert n * 0.01 == pytest.approx(2.0, abs=0.02)       # 4 x 0.5 s, as command_long on the wall
+
+
+def test_no_samples_at_all_fails_after_the_no_samples_wall_time():
+    d = Driver()
+    while not d.seq.done:
+        d.step(sample=False, wall_dt=1.0)
+    assert d.seq.error == "no state samples: could not stream setpoints before OFFBOARD"
+    assert 59.0 <= d.wall - 100.0 <= 61.0
+
+
+def test_arm_refused_fails_the_flight():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    d.step(ack=ACCEPTED)
+    out = d.step(ack=TEMP_REJECTED)
+    assert out == [Log("ERROR", "autopilot refused to arm (result 1)"),
+                   Stop("autopilot refused to arm (result 1)")]
+    assert not d.seq.armed
+
+
+def test_mission_done_but_never_landed_force_disarms_after_disarm_timeout_s():
+    d = Driver()
+    take_off(d)
+    d.landed = False
+    d.mission_done = True
+    t_done = None
+    while True:
+        out = d.step()
+        t_done = t_done or d.t
+        if sends(out):
+            break
+    assert d.t - t_done == pytest.approx(10.0, abs=DT)
+    assert texts(out) == ["mission done but the autopilot does not report landed; disarming"]
+    assert sends(out) == [arm_command(False, force=True)] and sends(out)[0].params == (0.0, 21196.0)
+    out = d.step(ack=ACCEPTED)
+    assert out[-1] == Stop("mission done, not landed")
+
+
+def test_abort_in_the_air_lands_with_auto_land_then_disarms_on_touchdown():
+    d = Driver()
+    take_off(d)
+    d.landed = False
+    d.step()
+    d.abort = True
+    out = d.step()
+    assert out == [land_command()] and land_command().params == (1, 4, 6)
+    out = d.step(ack=ACCEPTED)
+    assert out == [Log("WARNING", "interrupted: AUTO.LAND accepted, waiting for touchdown")]
+    for _ in range(500):
+        assert d.step() == []
+    d.landed = True
+    out = d.step()
+    assert out == [arm_command(False)]
+    out = d.step(ack=ACCEPTED)
+    assert out == [Log("INFO", "disarmed"), Stop("interrupted")]
+
+
+def test_abort_with_auto_land_refused_stops_so_the_offboard_loss_failsafe_lands():
+    d = Driver()
+    take_off(d)
+    d.landed = False
+    d.abort = True
+    d.step()
+    out = d.step(ack=DENIED)
+    assert texts(out) == ["interrupted: AUTO.LAND refused (2); stopping setpoints so the autopilot's "
+                          "offboard-loss failsafe lands"] and out[-1] == Stop("interrupted")
+
+
+def test_abort_before_arming_just_stops_and_on_the_ground_disarms():
+    d = Driver()
+    d.step()
+    d.abort = True
+    assert d.step() == [Stop("interrupted")]
+    d = Driver()
+    take_off(d)
+    d.abort = True                      # armed, still on the ground
+    out = d.step()
+    assert out == [arm_command(False)]
+
+
+def test_abort_while_a_command_is_outstanding_waits_for_its_answer_first():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    d.step(ack=ACCEPTED)                # arm sent
+    d.abort = True
+    assert d.step() == []               # the arm's ACK is not in yet
+    out = d.step(ack=ACCEPTED)          # armed after all: land it (on the ground: disarm)
+    assert StartMission() in out and out[-1] == arm_command(False)
+
+
+def test_takeover_sends_nothing_and_ends_when_the_autopilot_has_disarmed():
+    d = Driver()
+    take_off(d)
+    d.landed = False
+    d.takeover = "failsafe: autopilot switched to AUTO.LAND"
+    for _ in range(100):
+        assert d.step() == []
+    d.abort = True                      # Ctrl-C during the failsafe: still no command
+    out = d.step()
+    assert texts(out) == ["interrupted during the autopilot's failsafe: it keeps the vehicle; "
+                          "waiting for it to land and disarm"] and not sends(out)
+    for _ in range(100):
+        assert not sends(d.step())
+    d.landed, d.armed = True, False
+    out = d.step()
+    assert out == [Log("INFO", "autopilot landed and disarmed after the failsafe"),
+                   Stop("failsafe: autopilot switched to AUTO.LAND")]
+    assert not sends([a for _, a in d.log if d.log.index((_, a)) > 3])
+
+
+def test_takeover_landed_but_still_armed_after_the_timeout_is_disarmed():
+    d = Driver()
+    take_off(d)
+    d.takeover = "failsafe: x"
+    out = d.until(lambda a: isinstance(a, Send))
+    assert texts(out) == ["landed after the failsafe but still armed: disarming"]
+    assert sends(out) == [arm_command(False)]
+    assert d.step(ack=ACCEPTED)[-1] == Stop("failsafe: x")
+
+
+def test_a_disarm_without_answer_is_reported_and_the_flight_still_ends():
+    d = Driver()
+    take_off(d)
+    d.mission_done = True
+    d.step()                            # landed: disarm sent
+    out = d.until(lambda a: isinstance(a, Stop))
+    assert texts(out) == ["disarm: no COMMAND_ACK for command 400 after 4 tries (0.5 s each)"]
+    assert out[-1] == Stop("mission complete") and d.seq.armed
+
+
+def test_the_same_inputs_give_the_same_actions():
+    def run():
+        d = Driver()
+        take_off(d)
+        d.landed = False
+        for i in range(300):
+            d.abort = i > 200
+            d.step(ack=ACCEPTED if i == 202 else None, wall_dt=0.001 * (i % 7))
+        return d.log
+    assert run() == run()
