@@ -250,7 +250,10 @@ class MavlinkEndpoint:
             if p[0] not in (0.0, 1.0):
                 result = modes.RESULT_DENIED
             else:
-                result, text = self.fc.request_arm(p[0] == 1.0, p[1] == FORCE_MAGIC, self.landed)
+                # landed as the autopilot last stepped on it, not as last emitted: the same
+                # answer whether the command was read before or after this tick's emit
+                landed = self.landed if self.fc.step_landed is None else self.fc.step_landed
+                result, text = self.fc.request_arm(p[0] == 1.0, p[1] == FORCE_MAGIC, landed)
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             mode = modes.mode_from_set_mode(p[0], p[1], p[2])
             if mode is None:

@@ -37,6 +37,9 @@ class FlightController:
         self._att_thrust = 0.0
         self._landed_since = None
         self._t = 0.0
+        # the land detector's state at the last step (None before the first): what a command
+        # between two steps is checked against, wherever in the tick it was read (docs/mavlink.md)
+        self.step_landed = None
         self._q = (1.0, 0.0, 0.0, 0.0)
         self._pos = (0.0, 0.0, 0.0)
         # what the controller did on the last step (for ATTITUDE_TARGET / ACTUATOR_OUTPUT_STATUS)
@@ -98,6 +101,7 @@ class FlightController:
     def step(self, t: float, dt: float, q, rates, pos_ned, vel_ned, landed: bool, total_mass_kg: float):
         """One control tick -> 4 throttles sigma in [0, 1]."""
         self._t, self._q, self._pos = t, q, pos_ned
+        self.step_landed = landed
         sm = self.sm
         if sm.armed:
             if landed:
