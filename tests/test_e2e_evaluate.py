@@ -1,6 +1,6 @@
 """`companion evaluate` end to end: a 2-flight campaign in the local pool (the CLI, a separate
 process; each flight its own plant process on real UDP, real MCAP logs read back), then the same
-2 flights as Ray tasks on a local Ray instance, whose numbers must be close to the local pool's.
+2 flights as Ray tasks on a local Ray instance, whose numbers must equal the local pool's.
 Short: hover-step at 250 Hz, 2 s of mission."""
 import json
 import os
@@ -16,6 +16,9 @@ from companion.flightlog import open_log
 FLIGHT = ["--mission", "hover-step", "--rate-hz", "250", "--duration", "2"]
 OVERRIDES = {"flight.mission": "hover-step", "loop.rate_hz": 250.0, "flight.duration_s": 2.0}
 BAD = "no-such-scenario.yaml"
+# metrics of the computer that flew, not of the flight (wall-clock: they differ run to run)
+COMPUTER_METRICS = {"compute_median_ms", "compute_p99_ms", "period_median_ms", "missed_deadlines",
+                    "stale_holds", "events"}
 
 
 def _evaluate(out):
@@ -107,9 +110,12 @@ def test_the_same_two_flights_on_a_local_ray_instance_give_the_same_numbers(loca
         assert r["in_control"] and os.path.exists(r["log_path"])
         assert r["log_path"].startswith(str(tmp_path))
         assert r["spec"]["plant_args"] == list(local[r["hash"]]["spec"]["plant_args"])
-        # the same flight, but not to the digit: the arming, OFFBOARD and AUTO.LAND hand-overs
-        # are acknowledged commands on wall-clock time, so the 2 s mission's window over the
-        # take-off moves. Measured, the same seed flown three times in the local pool: RMS roll
-        # error 0.345-0.697 deg (a factor 2), max tilt 1.17-1.25 deg; the tilt is compared
-        for k in ("max_tilt_deg",):
-            assert r["metrics"][k] == pytest.approx(local[r["hash"]]["metrics"][k], rel=0.5), k
+        # the same flight to the digit: in lockstep a flight is a function of (config,
+        # scenario, seed, plant options), whichever process pool flies it (docs/results.md).
+        # Every metric, less those that time the computer (step compute time and period,
+        # missed deadlines, stale-state holds and the events that say so)
+        mine, theirs = r["metrics"], local[r["hash"]]["metrics"]
+        assert mine.keys() == theirs.keys()
+        flight = [k for k in mine if k not in COMPUTER_METRICS]
+        assert len(flight) > 20 and "rms_roll_err_deg" in flight and "fault_windows" in flight
+        assert {k: mine[k] for k in flight} == {k: theirs[k] for k in flight}
