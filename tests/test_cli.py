@@ -430,3 +430,14 @@ def test_evaluate_records_the_command_line_and_resolves_the_config(evaluations, 
     kw = evaluations["kw"]
     assert kw["command"] == "companion evaluate --config c.yaml --out E"
     assert kw["config_file"] == str(cfg.resolve()) and evaluations["cfg"].get("loop.rate_hz") == 250.0
+
+
+def test_sitl_and_fly_take_the_model_file_as_evaluate_does(flights, tmp_path):
+    run(["sitl", "--model-file", "none"])
+    assert flights["sitl"][0].get("network.model_file") is None
+    run(["fly", "--model-file", "default"])
+    assert flights["fly"][0].get("network.model_file") == "default"
+    flights.clear()
+    code, _, err = run(["sitl", "--model-file", str(tmp_path / "nope.json")])
+    assert code == 2 and "sitl" not in flights
+    assert err == f"companion: error: --model-file {tmp_path / 'nope.json'}: no such file\n"
