@@ -35,6 +35,7 @@ from companion.mav import mavlink  # noqa: E402
 HOVER = 26.8 * 9.8 / 480.0
 RP_MAX = 2 * 0.74 / math.sqrt(2) * 120.0
 SIGNING_KEY = bytes(range(32))
+DEFAULT_SPIN_S = 0.0005      # companion/default.yaml loop.lockstep_spin_s, sitl-plant --lockstep-spin-s
 
 
 def _pd(s):
@@ -47,16 +48,22 @@ def _pd(s):
 
 
 def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
-             scenario: str = "hover") -> dict:
+             scenario: str = "hover", spin_s: float | None = DEFAULT_SPIN_S) -> dict:
     """Fly a hover through the companion's link against the plant; measure sim_s vehicle seconds
-    once hovering. -> {us_per_exchange, sim_s_per_wall_s, exchanges, plant: its exit line}."""
+    once hovering. spin_s: the loop reads its own socket as a lockstep flight does
+    (CompanionLink.read_sample), busy-polling at most spin_s on both sides (0: block);
+    None: the reader thread hands each sample over (wait_sample, before issue 7's spin), plant
+    blocking. -> {us_per_exchange, cpu_us_per_exchange (this process), sim_s_per_wall_s,
+    exchanges, plant: its exit lines, spin: the companion's spin summary}."""
+    from companion.spin_wait import SpinBudget
     key = SIGNING_KEY if signing else None
     link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0), signing_key=key)
     port = link.conn.port.getsockname()[1]
     link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
     cmd = [sys.executable, "-m", "sitl_plant", "run", "--scenario", scenario, "--lockstep",
            "--rate-hz", str(int(rate_hz)), "--connect", f"udpout:127.0.0.1:{port}",
-           "--parent-pid", str(os.getpid())]
+           "--parent-pid", str(os.getpid()), "--lockstep-spin-s", f"{spin_s or 0.0:g}"]
+    budget = SpinBudget(spin_s) if spin_s is not None else None
     if signing:
         cmd += ["--signing-key", SIGNING_KEY.hex()]
     plant = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -71,9 +78,9 @@ def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
             link.set_mode_offboard()
             link.arm(True)
         seq = None
-        last, wall0, t0, n = 0, None, None, 0
+        last, wall0, t0, n, cpu0 = 0, None, None, 0, None
         while True:
-            s = link.wait_sample(last, 2.0)
+            s = link.wait_sample(last, 2.0) if budget is None else link.read_sample(last, 2.0, budget)
             if s is None:
                 raise RuntimeError("lockstep stalled")
             last = s.seq
@@ -85,17 +92,21 @@ def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
                 seq.start()
             elif wall0 is None and s.armed and s.pos_ned[2] < -1.5 and s.t_s > 4.0:
                 wall0, t0, n = time.perf_counter(), s.t_s, 0     # hovering: measure from here
+                cpu0 = time.process_time()
             elif wall0 is not None and s.t_s - t0 >= sim_s:
                 wall = time.perf_counter() - wall0
-                out = {"us_per_exchange": 1e6 * wall / n, "sim_s_per_wall_s": (s.t_s - t0) / wall,
-                       "exchanges": n, "z_m": s.pos_ned[2]}
+                cpu = time.process_time() - cpu0
+                out = {"us_per_exchange": 1e6 * wall / n, "cpu_us_per_exchange": 1e6 * cpu / n,
+                       "sim_s_per_wall_s": (s.t_s - t0) / wall, "exchanges": n, "z_m": s.pos_ned[2],
+                       "spin": budget.summary() if budget is not None else "reader thread"}
                 break
     finally:
+        link.release_reads()
         link.close()
         plant.terminate()
         text, _ = plant.communicate(timeout=10)
-        out["plant"] = " ".join(line.replace("sitl-plant: ", "") for line in text.splitlines()
-                                if "speed" in line)
+        out["plant"] = " | ".join(line.replace("sitl-plant: ", "") for line in text.splitlines()
+                                  if "speed" in line or "lockstep waits" in line)
     return out
 
 
@@ -274,19 +285,32 @@ def main() -> None:
     ap.add_argument("--signing", action="store_true", help="also measure with MAVLink 2 signing")
     ap.add_argument("--n", type=int, default=5000, help="round trips per floor")
     ap.add_argument("--spin", action="store_true", help="also measure the floors busy-polled")
+    ap.add_argument("--lockstep-spin-s", type=float, action="append", default=None,
+                    help="spin budget(s) of the lockstep exchange (repeatable; -1: the reader-thread "
+                         "hand-over of before issue 7; default: -1 and %g)" % DEFAULT_SPIN_S)
+    ap.add_argument("--only-exchange", action="store_true", help="skip the codec and the floors")
     a = ap.parse_args()
-    for k, v in tick_codec_us().items():
+    spins = [None if v < 0 else v for v in (a.lockstep_spin_s or [-1.0, DEFAULT_SPIN_S])]
+    if a.only_exchange:
+        a.spin, floors = False, False
+    else:
+        floors = True
+    for k, v in (tick_codec_us() if floors else {}).items():
         print(f"{k:30s} {v:7.1f} us")
-    for spin in ((False, True) if a.spin else (False,)):
+    for spin in ((False, True) if a.spin else (False,) if floors else ()):
         how = "busy-polled" if spin else "blocking"
         print(f"raw UDP floor ({how}):   {udp_floor(a.n, spin):7.1f} us per round trip")
         print(f"pymavlink floor ({how}): {pymavlink_floor(a.n, spin):7.1f} us per round trip")
         print(f"wire floor, our codec ({how}): {wire_floor(a.n, spin):7.1f} us per round trip")
     for signed in ((False, True) if a.signing else (False,)):
-        r = exchange(a.sim_s, a.rate_hz, signing=signed)
-        print(f"lockstep exchange{' signed' if signed else ''}: {r['us_per_exchange']:7.1f} us per exchange, "
-              f"{r['sim_s_per_wall_s']:.2f} sim s/wall s ({r['exchanges']} exchanges, z = {r['z_m']:.2f} m)")
-        print(f"   plant: {r['plant']}")
+        for spin_s in spins:
+            r = exchange(a.sim_s, a.rate_hz, signing=signed, spin_s=spin_s)
+            how = "reader thread" if spin_s is None else f"own reads, spin {spin_s * 1e6:.0f} us"
+            print(f"lockstep exchange{' signed' if signed else ''} ({how}): {r['us_per_exchange']:7.1f} us "
+                  f"per exchange, companion CPU {r['cpu_us_per_exchange']:6.1f} us, "
+                  f"{r['sim_s_per_wall_s']:.2f} sim s/wall s ({r['exchanges']} exchanges, z = {r['z_m']:.2f} m)")
+            print(f"   companion: {r['spin']}")
+            print(f"   plant: {r['plant']}")
 
 
 if __name__ == "__main__":

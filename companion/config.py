@@ -233,6 +233,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "loop.rate_hz": _whole_ms_period,
     "loop.mode": _one_of(LOOP_MODES),
     "loop.spin_s": _between(0.0, 0.01),
+    "loop.lockstep_spin_s": _between(0.0, 0.01),
     "loop.deadline_fraction": _gt0,
     "loop.headroom_check_s": _between(0.0, 10.0),
     "output.mode": _one_of(OUTPUT_MODES),

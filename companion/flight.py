@@ -230,7 +230,8 @@ class Flight:
         loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
                           vehicle=self.params.vehicle, autonomous=self.autonomous)
         if cfg.get("loop.mode") == "lockstep":
-            pacer = LockstepPacer(self.link, cfg.get("link.sample_timeout_s"))
+            pacer = LockstepPacer(self.link, cfg.get("link.sample_timeout_s"),
+                                  cfg.get("loop.lockstep_spin_s"))
         else:
             pacer = RealtimeSampler(self.link, MonotonicPacer(cfg.get("loop.rate_hz"),
                                                               cfg.get("loop.spin_s")))
@@ -479,7 +480,8 @@ def fly_sitl(cfg, scenario: str = "scenario3", *, plant_timeout_s: float = 30.0,
     # --parent-pid: the plant stops when we are gone, even after a SIGKILL that runs no cleanup
     cmd = [sys.executable, "-m", "sitl_plant", "run", "--scenario", scenario, "--lockstep",
            "--rate-hz", rate_arg, "--connect", f"udpout:127.0.0.1:{port}",
-           "--parent-pid", str(os.getpid())] + (["--verbose"] if verbose else []) + list(plant_args)
+           "--parent-pid", str(os.getpid()), "--lockstep-spin-s", f"{cfg.get('loop.lockstep_spin_s'):g}",
+           ] + (["--verbose"] if verbose else []) + list(plant_args)
     label = scenario_label(scenario)
     log_dir = Path(cfg.get("log.dir"))
     log_file = log_path(log_dir, label, cfg.controller)

@@ -1,6 +1,8 @@
 """The companion's MAVLink 2 link to the autopilot (thin shell: sockets and threads, no control).
 
-One reader thread parses everything the autopilot sends and dispatches it:
+One reader thread parses everything the autopilot sends and dispatches it (in lockstep the loop
+thread reads and dispatches the socket itself, `read_sample()`, and the reader thread parks while
+it does):
 - a latest-state snapshot (`StateSample`), closed by each ATTITUDE (tick contract,
   docs/architecture.md): waiting on `wait_sample()` gives one call per autopilot tick;
 - COMMAND_ACKs routed to the `command_long()` call waiting for them;
@@ -46,6 +48,10 @@ ATTITUDE_TARGET_RATES_ONLY = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 # PX4's highest main mode (9 TERMINATION) and AUTO sub mode (10 VTOL_TAKEOFF): beyond them a
 # HEARTBEAT's custom_mode is not PX4's and is refused.
 PX4_MAIN_MAX, PX4_SUB_MAX = 9, 10
+
+# read_sample(): the reader thread stays off the socket this long after the loop's last read
+READ_LEASE_S = 0.05
+READ_LEASE_NS = int(READ_LEASE_S * 1e9)
 
 # the messages of every tick (decoded by companion.datagram.DatagramParser)
 STREAM_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
@@ -342,6 +348,12 @@ class CompanionLink:
         self.signing = self.conn.signing_guard
         if self.signing is not None:
             self.signing.bind(self.counters, self._on_signing_reject)
+        # the loop's own reads (read_sample, lockstep on a datagram socket): one thread at a time
+        # drains the socket (_read_lock); the reader thread parks while a read lease runs
+        self._own_reads = self._datagrams and self._fd is not None
+        self._read_lock = threading.Lock()
+        self._lease_ns = 0             # monotonic ns until which the loop thread reads
+        self._reader_wake = threading.Event()
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> "CompanionLink":
@@ -353,6 +365,7 @@ class CompanionLink:
 
     def close(self) -> None:
         self._stop.set()
+        self._reader_wake.set()
         for th in self._threads:
             th.join(timeout=1.0)
         self._threads.clear()
@@ -373,17 +386,74 @@ class CompanionLink:
     def _reader(self) -> None:
         fd = self._fd
         while not self._stop.is_set():
+            lease_ns = self._lease_ns - time.monotonic_ns()
+            if lease_ns > 0:           # the loop thread reads the socket itself (read_sample)
+                self._reader_wake.wait(lease_ns * 1e-9)
+                self._reader_wake.clear()
+                continue
             if fd is not None:
                 try:
                     ready, _, _ = select.select([fd], [], [], 0.05)
                 except (OSError, ValueError):
                     return
-                if not ready:
+                if not ready or self._lease_ns > time.monotonic_ns():
                     continue
-            if self._drain() is None:
+            with self._read_lock:
+                n = self._drain()
+            if n is None:
                 return
             if fd is None:
                 time.sleep(0.0005)
+
+    def read_sample(self, after_seq: int, timeout_s: float, spin=None) -> StateSample | None:
+        """wait_sample() for lockstep, in the caller's thread: it reads and dispatches the socket
+        itself (no reader-thread hand-over: one wake-up per tick instead of two), busy-polling the
+        non-blocking socket for `spin.begin()` s (companion.spin_wait.SpinBudget; None: never),
+        then blocking in select(). Every message goes through the same _drain() and handlers as
+        in the reader thread. The reader thread reads whenever the loop does not: before the
+        first call, READ_LEASE_S after the last one (or at once after release_reads()), and on
+        links without a datagram socket (serial, TCP), where this is wait_sample()."""
+        if not self._own_reads:
+            return self.wait_sample(after_seq, timeout_s)
+        clock = time.monotonic_ns
+        t0 = clock()
+        self._lease_ns = t0 + READ_LEASE_NS
+        spin_end = t0 + int((spin.begin(t0 * 1e-9) if spin is not None else 0.0) * 1e9)
+        end = t0 + int(timeout_s * 1e9)
+        fd, lock, stop = self._fd, self._read_lock, self._stop
+        spun_ok = True
+        while True:
+            s = self._latest
+            if s is not None and s.seq > after_seq:
+                break
+            if stop.is_set():
+                return None
+            with lock:
+                if self._drain() is None:
+                    return None
+            s = self._latest
+            if s is not None and s.seq > after_seq:
+                break
+            now = clock()
+            if now < spin_end:
+                continue
+            spun_ok = False
+            if now >= end:
+                s = None
+                break
+            self._lease_ns = now + READ_LEASE_NS
+            try:
+                select.select([fd], [], [], min(end - now, READ_LEASE_NS // 2) * 1e-9)
+            except (OSError, ValueError):    # closed under us
+                return None
+        if spin is not None:
+            spin.end(clock() * 1e-9, spun_ok and s is not None)
+        return s
+
+    def release_reads(self) -> None:
+        """The loop stopped calling read_sample(): the reader thread takes the socket back now."""
+        self._lease_ns = 0
+        self._reader_wake.set()
 
     def _drain(self):
         """Read every datagram that is ready (non-blocking) and dispatch its messages (reader

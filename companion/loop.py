@@ -28,17 +28,32 @@ FAILSAFE_PREFIX = "failsafe"    # end reasons of an autopilot take-over
 
 # ----------------------------------------------------------------------------- pacers
 class LockstepPacer:
-    """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE)."""
+    """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE).
+
+    The loop thread reads its own socket (CompanionLink.read_sample: no reader-thread hand-over),
+    busy-polling up to an adaptive budget of at most spin_s (config loop.lockstep_spin_s,
+    companion/spin_wait.py; 0 = always block) before it blocks."""
     kind = "lockstep"
 
-    def __init__(self, link, timeout_s: float):
+    def __init__(self, link, timeout_s: float, spin_s: float = 0.0):
+        from companion.spin_wait import SpinBudget
         self.link = link
         self.timeout_s = timeout_s
         self.missed = 0   # lockstep never misses a deadline: the plant waits for us
+        self.spin = SpinBudget(spin_s)
+        self._read = getattr(link, "read_sample", None)   # None: a link without own reads
 
     def wait(self, last_seq: int) -> StateSample | None:
         """The next sample after last_seq, or None after timeout_s wall seconds."""
-        return self.link.wait_sample(last_seq, self.timeout_s)
+        if self._read is None:
+            return self.link.wait_sample(last_seq, self.timeout_s)
+        return self._read(last_seq, self.timeout_s, self.spin)
+
+    def done(self) -> None:
+        """The loop stopped waiting: the link's reader thread takes the socket back at once."""
+        release = getattr(self.link, "release_reads", None)
+        if release is not None:
+            release()
 
 
 class MonotonicPacer:
@@ -529,6 +544,8 @@ class FlightLoop:
                     self._event(self._last_t or 0.0, "ERROR",
                                 f"link lost: nothing from the autopilot for {link_loss_s} s")
                     self.stop("link lost")
+        if hasattr(pacer, "done"):
+            pacer.done()
         self.pacer_missed = getattr(pacer, "missed", 0)
         n = self.observer_input_counts
         if n["motors"] or n["command"]:

@@ -2,7 +2,7 @@
 
     sitl-plant run --scenario scenario3 [--lockstep|--realtime] [--rate-hz 1000]
                    [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
-                   [--parent-pid PID] [--signing-key HEX|@FILE]
+                   [--parent-pid PID] [--signing-key HEX|@FILE] [--lockstep-spin-s S]
                    [--start-spread-m R] [--start-spread-yaw-deg D] [--sensor-noise CH=SIGMA,...]
     sitl-plant params [--scenario S ...]
 
@@ -19,6 +19,9 @@ import sys
 from .autopilot import mav  # noqa: F401  (first: forces MAVLink 2 before pymavlink loads)
 
 EXIT_USAGE = 2
+# --lockstep-spin-s: the longest busy-poll of a lockstep wait (the companion's loop.lockstep_spin_s)
+DEFAULT_SPIN_S = 0.0005
+MAX_SPIN_S = 0.01
 
 
 def _positive(text: str) -> float:
@@ -54,6 +57,13 @@ def _non_negative(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not (math.isfinite(v) and v >= 0):
         raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def _spin_s(text: str) -> float:
+    v = _non_negative(text)
+    if v > MAX_SPIN_S:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_SPIN_S:g} s, got {text!r}")
     return v
 
 
@@ -107,6 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(attitude_rad, gyro_rad_s, accel_m_s2, pos_m, vel_m_s)")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
+    r.add_argument("--lockstep-spin-s", type=_spin_s, default=DEFAULT_SPIN_S, metavar="S",
+                   help="lockstep: busy-poll for the setpoint at most S wall s before blocking "
+                        "(adaptive; stops while spins rarely pay off); 0 = always block "
+                        f"(default {DEFAULT_SPIN_S:g})")
     r.add_argument("--autopilot-params", default=None, metavar="YAML",
                    help="YAML mapping overriding autopilot parameters (COM_OF_LOSS_T, MC_ROLL_P, ...)")
     r.add_argument("--speed-report", action="store_true", help="print simulated s per wall s every 5 s")
@@ -198,7 +212,7 @@ def cmd_run(args) -> int:
                          home_ned=sc.initial_pos_ned)
     from .pilot import PilotSchedule
     loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,
-                   lockstep_timeout_s=args.lockstep_timeout,
+                   lockstep_timeout_s=args.lockstep_timeout, spin_s=args.lockstep_spin_s,
                    pilot=PilotSchedule(sc.pilot) if sc.pilot else None)
     signal.signal(signal.SIGINT, loop.request_stop)
     signal.signal(signal.SIGTERM, loop.request_stop)
@@ -225,6 +239,8 @@ def cmd_run(args) -> int:
     print(f"sitl-plant: simulated {stats.sim_s:.3f} s in {stats.wall_s:.3f} s wall "
           f"(speed {stats.speed:.2f} sim s/wall s, {stats.exchanges} lockstep exchanges)")
     print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
+    if args.lockstep:
+        print(f"sitl-plant: lockstep waits: {loop.spin.summary()}", flush=True)
     return 0
 
 

@@ -3,8 +3,9 @@
 Per tick at simulated time t (dt = 1/rate_hz):
   read the link -> emit the streams due at t (ATTITUDE last) -> [lockstep: if that closed a state
   sample, wait for a setpoint stamped >= t] -> autopilot step -> Vehicle.advance(dt).
-Lockstep waits with select() on the link (non-blocking reads + parse_buffer, never blocking
-recv_match), keeps handling commands while waiting, and after lockstep_timeout_s wall seconds
+Lockstep waits busy-poll the non-blocking link for an adaptive budget of at most spin_s
+(spin_wait.SpinBudget; 0 = never), then block in select() (never in a blocking recv_match),
+keep handling commands while waiting, and after lockstep_timeout_s wall seconds
 without an answer reports it (STATUSTEXT) and runs free at real-time pace until setpoints return.
 Lockstep waits only at ticks that closed a sample: with ATTITUDE at 250 Hz and rate_hz 1000 the
 physics makes 4 steps per exchange (set ATTITUDE's interval to the tick for a 1:1 lockstep).
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 
 from .autopilot.endpoint import MavlinkEndpoint
 from .autopilot.flight_controller import SEV_INFO, SEV_WARNING, FlightController
+from .spin_wait import SpinBudget
 
 MAX_REALTIME_LAG_S = 0.5   # realtime pacing: if this far behind the wall clock, stop trying to catch up
 
@@ -40,7 +42,7 @@ class RunStats:
 class SimLoop:
     def __init__(self, vehicle, fc: FlightController, endpoint: MavlinkEndpoint, rate_hz: float = 1000.0,
                  lockstep: bool = True, lockstep_timeout_s: float = 2.0, clock=time.monotonic,
-                 pilot=None):
+                 pilot=None, spin_s: float = 0.0):
         self.vehicle, self.fc, self.ep = vehicle, fc, endpoint
         self.pilot = pilot                      # PilotSchedule (sitl_plant/pilot.py) or None
         self.rate_hz = float(rate_hz)
@@ -51,6 +53,7 @@ class SimLoop:
         self.stop_requested = False
         self.free_running = not lockstep
         self.stats = RunStats()
+        self.spin = SpinBudget(spin_s)          # lockstep: busy-poll this long before select()
         self._fd = getattr(endpoint.conn, "fd", None)
         self._faults_seen = len(vehicle.faults.history)
 
@@ -90,17 +93,26 @@ class SimLoop:
             time.sleep(min(timeout_s, 0.001))
 
     def _wait_for_setpoint(self, t: float) -> bool:
-        """Lockstep: block (handling all traffic) until a setpoint stamped >= t ms. False on timeout."""
+        """Lockstep: poll for the spin budget, then block (handling all traffic either way) until a
+        setpoint stamped >= t ms. False on timeout."""
         ep = self.ep
         t_ms = int(round(t * 1000.0))
-        if ep.latest_setpoint_ms >= t_ms:
-            return True
-        start = self.clock()
+        clock, spin = self.clock, self.spin
+        start = clock()
+        spin_end = start + spin.begin(start)
+        spun_ok = True
         while not self.stop_requested:
             if ep.latest_setpoint_ms >= t_ms:
+                spin.end(clock(), spun_ok)
                 return True
-            left = self.lockstep_timeout_s - (self.clock() - start)
+            now = clock()
+            if now < spin_end:       # busy-poll: the reply is usually a step of the companion away
+                ep.poll(t)
+                continue
+            spun_ok = False
+            left = self.lockstep_timeout_s - (now - start)
             if left <= 0.0:
+                spin.end(now, False)
                 return False
             self._wait_io(min(left, 0.05))
             ep.poll(t)

@@ -282,7 +282,7 @@ def test_type_checks_inside_lists_and_unknown_keys():
     assert refused({"mission.waypoints_ned": [[0, 0, -1], [0, 0]]}) == ("mission.waypoints_ned[1]",
                                                                        "must be a list of 3 numbers, got 2")
     k, p = refused({"loop.rate": 5.0})
-    assert k == "loop.rate" and p == "unknown key (known here: rate_hz, mode, spin_s, deadline_fraction, headroom_check_s)"
+    assert k == "loop.rate" and p == "unknown key (known here: rate_hz, mode, spin_s, deadline_fraction, headroom_check_s, lockstep_spin_s)"
     c = parse_config({}, {"loop.rate_hz": 500, "vehicle.inertia_kgm2": [1, 2, 3]})
     assert c.get("loop.rate_hz") == 500.0 and isinstance(c.get("loop.rate_hz"), float)
     assert c.get("vehicle.inertia_kgm2") == [1.0, 2.0, 3.0]
