@@ -238,9 +238,9 @@ def cmd_run(args) -> int:
         pass
     print(f"sitl-plant: simulated {stats.sim_s:.3f} s in {stats.wall_s:.3f} s wall "
           f"(speed {stats.speed:.2f} sim s/wall s, {stats.exchanges} lockstep exchanges)")
-    print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
     if args.lockstep:
         print(f"sitl-plant: lockstep waits: {loop.spin.summary()}", flush=True)
+    print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
     return 0
 
 
