@@ -30,8 +30,11 @@ from .schemas import BODY_FRAME, ENU_FRAME, TICK_TOPIC, WORLD_FRAME
 from .tick_encoding import TickEncoder
 
 _BATCH = 1024             # ticks between looks at the pipe and the flush deadline
-_IDLE_S = 0.005           # wait on the control pipe when there is nothing to write
-_STUCK_LIMIT = 200        # looks at an unsealed slot (~1 s) before it is given up
+# wait on the control pipe when there is nothing to write: the ring holds 16 s of ticks and the
+# pipe wakes us for events and close, so a long wait loses nothing; each wake-up costs a core
+# 40-90 us here, taken from the two lockstep processes (at 5 ms: 200 wake-ups/s, now 50)
+_IDLE_S = 0.02
+_STUCK_LIMIT = 50         # looks at an unsealed slot (~1 s) before it is given up
 _FRAME = struct.Struct("!i")
 _S2 = math.sqrt(0.5)
 _AXIS_SHAPES = {m: {n: {} for i, n in enumerate(("roll", "pitch", "yaw")) if m >> i & 1}
