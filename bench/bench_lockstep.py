@@ -35,7 +35,7 @@ from companion.mav import mavlink  # noqa: E402
 HOVER = 26.8 * 9.8 / 480.0
 RP_MAX = 2 * 0.74 / math.sqrt(2) * 120.0
 SIGNING_KEY = bytes(range(32))
-DEFAULT_SPIN_S = 0.0005      # companion/default.yaml loop.lockstep_spin_s, sitl-plant --lockstep-spin-s
+DEFAULT_SPIN_S = 0.0005      # the spin budget measured against the hand-over (loop.lockstep_spin_s, --lockstep-spin-s)
 
 
 def _pd(s):
@@ -50,8 +50,9 @@ def _pd(s):
 def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
              scenario: str = "hover", spin_s: float | None = DEFAULT_SPIN_S) -> dict:
     """Fly a hover through the companion's link against the plant; measure sim_s vehicle seconds
-    once hovering. spin_s: the loop reads its own socket as a lockstep flight does
-    (CompanionLink.read_sample), busy-polling at most spin_s on both sides (0: block);
+    once hovering. spin_s: the loop reads its own socket as a lockstep flight with
+    loop.lockstep_spin_s > 0 does (CompanionLink.read_sample), busy-polling at most spin_s on both
+    sides (0: own reads, blocking);
     None: the reader thread hands each sample over (wait_sample, before issue 7's spin), plant
     blocking. -> {us_per_exchange, cpu_us_per_exchange (this process), sim_s_per_wall_s,
     exchanges, plant: its exit lines, spin: the companion's spin summary}."""
@@ -106,7 +107,7 @@ def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
         plant.terminate()
         text, _ = plant.communicate(timeout=10)
         out["plant"] = " | ".join(line.replace("sitl-plant: ", "") for line in text.splitlines()
-                                  if "speed" in line or "lockstep waits" in line)
+                                  if "speed" in line or "lockstep waits" in line or "timeouts" in line)
     return out
 
 

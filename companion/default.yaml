@@ -32,8 +32,9 @@ loop:
   spin_s: 0.0001                      # realtime pacer: busy-wait the last 100 us before a deadline
   deadline_fraction: 1.0              # a step whose compute time exceeds this fraction of the period is a missed deadline
   headroom_check_s: 0.3               # `companion fly` (realtime): time the loop step this long at start, warn under 2x headroom; 0 = off
-  lockstep_spin_s: 0.0005             # lockstep: busy-poll the socket at most this long for the plant's state (adaptive, stops when
-                                      # spins rarely pay; docs/mavlink.md "Lockstep waits"); companion sitl gives the plant the same; 0 = always block
+  lockstep_spin_s: 0.0                # lockstep, > 0: the loop reads its own socket and busy-polls at most this long (adaptive) before it
+                                      # blocks; companion sitl gives the plant the same. 0: the reader thread's hand-over, blocking (faster
+                                      # on shared cores, docs/mavlink.md "Lockstep waits"); try 0.0005 on a machine with free cores
 
 output:
   mode: torque                        # torque: SET_ACTUATOR_CONTROL_TARGET (PX4 <= 1.13) | rates: our law commands body rates, SET_ATTITUDE_TARGET

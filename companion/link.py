@@ -50,7 +50,7 @@ ATTITUDE_TARGET_RATES_ONLY = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 PX4_MAIN_MAX, PX4_SUB_MAX = 9, 10
 
 # read_sample(): the reader thread stays off the socket this long after the loop's last read
-READ_LEASE_S = 0.05
+READ_LEASE_S = 0.25
 READ_LEASE_NS = int(READ_LEASE_S * 1e9)
 
 # the messages of every tick (decoded by companion.datagram.DatagramParser)

@@ -30,9 +30,11 @@ FAILSAFE_PREFIX = "failsafe"    # end reasons of an autopilot take-over
 class LockstepPacer:
     """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE).
 
-    The loop thread reads its own socket (CompanionLink.read_sample: no reader-thread hand-over),
-    busy-polling up to an adaptive budget of at most spin_s (config loop.lockstep_spin_s,
-    companion/spin_wait.py; 0 = always block) before it blocks."""
+    spin_s (config loop.lockstep_spin_s) > 0: the loop thread reads its own socket
+    (CompanionLink.read_sample: no reader-thread hand-over), busy-polling up to an adaptive
+    budget of at most spin_s (companion/spin_wait.py) before it blocks. 0 (the default): the
+    reader thread hands each sample over (docs/mavlink.md "Lockstep waits": own reads lost here
+    when the cores were shared)."""
     kind = "lockstep"
 
     def __init__(self, link, timeout_s: float, spin_s: float = 0.0):
@@ -41,7 +43,8 @@ class LockstepPacer:
         self.timeout_s = timeout_s
         self.missed = 0   # lockstep never misses a deadline: the plant waits for us
         self.spin = SpinBudget(spin_s)
-        self._read = getattr(link, "read_sample", None)   # None: a link without own reads
+        # None: the reader thread's hand-over (spin 0, or a link without own reads)
+        self._read = getattr(link, "read_sample", None) if spin_s > 0 else None
 
     def wait(self, last_seq: int) -> StateSample | None:
         """The next sample after last_seq, or None after timeout_s wall seconds."""

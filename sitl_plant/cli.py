@@ -20,7 +20,7 @@ from .autopilot import mav  # noqa: F401  (first: forces MAVLink 2 before pymavl
 
 EXIT_USAGE = 2
 # --lockstep-spin-s: the longest busy-poll of a lockstep wait (the companion's loop.lockstep_spin_s)
-DEFAULT_SPIN_S = 0.0005
+DEFAULT_SPIN_S = 0.0   # 0 = always block (docs/mavlink.md "Lockstep waits")
 MAX_SPIN_S = 0.01
 
 

@@ -53,6 +53,9 @@ def test_flight_hash_is_stable_and_changes_with_what_decides_the_flight(tmp_path
               FlightSpec("scenario1", "adrc", 0, (("loop.rate_hz", 250.0),), None, plant_args_for(cfg, 0))]
     hashes = {flight_hash(s) for s in [base] + others}
     assert len(hashes) == 5
+    # how the lockstep waits spin changes a flight's speed, not its numbers: not part of it either
+    assert flight_hash(FlightSpec("scenario1", "adrc", 0, (("loop.lockstep_spin_s", 0.0),), None,
+                                  plant_args_for(cfg, 0))) == flight_hash(base)
     # the log directory is not part of it; the model file's bytes are
     assert flight_hash(FlightSpec("scenario1", "adrc", 0, (("log.dir", "elsewhere"),), None,
                                   plant_args_for(cfg, 0))) == flight_hash(base)

@@ -201,3 +201,28 @@ def test_release_reads_gives_the_socket_back_at_once(lockstep_pair, monkeypatch)
     ap.send(ap.mav.command_ack_encode(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 1, 191))
     cmd.join(2.0)
     assert result["r"] == mavlink.MAV_RESULT_ACCEPTED
+
+
+class _BothWaits:
+    def __init__(self):
+        self.calls = []
+
+    def wait_sample(self, after_seq, timeout_s):
+        self.calls.append("hand-over")
+
+    def read_sample(self, after_seq, timeout_s, spin):
+        self.calls.append(("own", spin.max_s))
+
+    def release_reads(self):
+        self.calls.append("release")
+
+
+def test_lockstep_pacer_reads_its_own_socket_only_with_a_spin_budget():
+    from companion.loop import LockstepPacer
+    link = _BothWaits()
+    LockstepPacer(link, 0.1).wait(0)                 # the default (0): the reader's hand-over
+    LockstepPacer(link, 0.1, 0.0).wait(0)
+    pacer = LockstepPacer(link, 0.1, 500e-6)
+    pacer.wait(0)
+    pacer.done()
+    assert link.calls == ["hand-over", "hand-over", ("own", 500e-6), "release"]

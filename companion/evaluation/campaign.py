@@ -51,7 +51,10 @@ class FlightSpec:
     def config(self, log_dir=None):
         from companion.config import load_config
         ov = dict(self.overrides)
-        ov.update({"controller.name": self.controller, "loop.mode": "lockstep"})
+        ov.update({"controller.name": self.controller, "loop.mode": "lockstep",
+                   # flights share the cores (two at a time on two): blocking waits and the reader
+                   # thread's hand-over; spinning and own reads made them 1.4-1.9x slower (docs/mavlink.md)
+                   "loop.lockstep_spin_s": 0.0})
         if self.controller == "px4":
             ov["output.mode"] = "attitude"
         if log_dir is not None:
@@ -71,6 +74,8 @@ def flight_hash(spec: FlightSpec) -> str:
     import yaml
     cfg = spec.config()
     data = {k: v for k, v in cfg.data.items() if k not in ("log", "evaluate")}
+    # how lockstep waits (spin or block) changes the speed of a flight, never its numbers
+    data["loop"] = {k: v for k, v in data["loop"].items() if k != "lockstep_spin_s"}
     from companion.control.model_file import resolve_model_file
     model = resolve_model_file(cfg.get("network.model_file"), spec.controller, cfg.output_mode)   # 'default': the shipped file
     if spec.controller in NO_NETWORK:      # their flights do not depend on the network settings
