@@ -8,10 +8,9 @@ import pytest
 
 import companion.spin_wait as companion_spin
 import sitl_plant.spin_wait as plant_spin
-from companion.link import CompanionLink, READ_LEASE_S
+from companion.link import READ_LEASE_S
 from companion.mav import mavlink
-from netutil import free_port
-from test_link import FakeAutopilot
+from test_link import pair  # noqa: F401  (the fixture: a link and a fake autopilot)
 
 COPIES = [companion_spin, plant_spin]
 
@@ -111,16 +110,10 @@ def attitude_quaternion(ap, t_ms):
 
 
 @pytest.fixture
-def lockstep_pair():
-    port = free_port()
-    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=20.0).start()
+def lockstep_pair(pair):
+    link, ap = pair
     link.sample_msg_id = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
-    ap = FakeAutopilot(port)
-    ap.heartbeat()
-    assert link.wait_heartbeat(2.0)
-    yield link, ap
-    link.close()
-    ap.close()
+    return link, ap
 
 
 @pytest.mark.parametrize("spin_s", [0.0, 500e-6])
