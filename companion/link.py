@@ -1,8 +1,8 @@
 """The companion's MAVLink 2 link to the autopilot (thin shell: sockets and threads, no control).
 
-One reader thread parses everything the autopilot sends and dispatches it (in lockstep the loop
-thread reads and dispatches the socket itself, `read_sample()`, and the reader thread parks while
-it does):
+One reader thread parses everything the autopilot sends and dispatches it (in lockstep with
+loop.lockstep_spin_s > 0 the loop thread reads and dispatches the socket itself, `read_sample()`,
+and the reader thread parks while it does):
 - a latest-state snapshot (`StateSample`), closed by each ATTITUDE (tick contract,
   docs/architecture.md): waiting on `wait_sample()` gives one call per autopilot tick;
 - COMMAND_ACKs routed to the `command_long()` call waiting for them;
