@@ -30,17 +30,35 @@ FAILSAFE_PREFIX = "failsafe"    # end reasons of an autopilot take-over
 
 # ----------------------------------------------------------------------------- pacers
 class LockstepPacer:
-    """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE)."""
+    """Step once per new state sample (the autopilot's tick, closed by its ATTITUDE).
+
+    spin_s (config loop.lockstep_spin_s) > 0: the loop thread reads its own socket
+    (CompanionLink.read_sample: no reader-thread hand-over), busy-polling up to an adaptive
+    budget of at most spin_s (companion/spin_wait.py) before it blocks. 0 (the default): the
+    reader thread hands each sample over (docs/mavlink.md "Lockstep waits": own reads lost here
+    when the cores were shared)."""
     kind = "lockstep"
 
-    def __init__(self, link, timeout_s: float):
+    def __init__(self, link, timeout_s: float, spin_s: float = 0.0):
+        from companion.spin_wait import SpinBudget
         self.link = link
         self.timeout_s = timeout_s
         self.missed = 0   # lockstep never misses a deadline: the plant waits for us
+        self.spin = SpinBudget(spin_s)
+        # None: the reader thread's hand-over (spin 0, or a link without own reads)
+        self._read = getattr(link, "read_sample", None) if spin_s > 0 else None
 
     def wait(self, last_seq: int) -> StateSample | None:
         """The next sample after last_seq, or None after timeout_s wall seconds."""
-        return self.link.wait_sample(last_seq, self.timeout_s)
+        if self._read is None:
+            return self.link.wait_sample(last_seq, self.timeout_s)
+        return self._read(last_seq, self.timeout_s, self.spin)
+
+    def done(self) -> None:
+        """The loop stopped waiting: the link's reader thread takes the socket back at once."""
+        release = getattr(self.link, "release_reads", None)
+        if release is not None:
+            release()
 
 
 class MonotonicPacer:
@@ -536,6 +554,8 @@ class FlightLoop:
                     self._event(self._last_t or 0.0, "ERROR",
                                 f"link lost: nothing from the autopilot for {link_loss_s} s")
                     self.stop("link lost")
+        if hasattr(pacer, "done"):
+            pacer.done()
         self.pacer_missed = getattr(pacer, "missed", 0)
         n = self.observer_input_counts
         if n["motors"] or n["command"]:
