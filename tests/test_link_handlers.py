@@ -1,0 +1,475 @@
+"""CompanionLink's message handlers and inbound validation, field by field (issue 12, third pass).
+
+Each test drives the link through its public face: MAVLink sent by a fake autopilot on a real UDP
+socket on 127.0.0.1, read back as state samples, `rejected` counters and events. Everything sent
+before a closing ATTITUDE has been handled once that ATTITUDE's sample is out (one socket, one
+reader thread, in order), so the tests wait on samples, not on sleeps. Expected values are
+written by hand (PX4 mode numbers from PX4's px4_custom_mode.h, MAVLink field meanings from
+common.xml).
+"""
+import math
+import time
+
+import pytest
+
+from companion.link import (CompanionLink, ConnectionSpec, LinkError, StateSample, euler_from_quat,
+                            mode_name, parse_connection, state_streams)
+from companion.mav import mavlink
+from netutil import free_port
+from test_link import FakeAutopilot
+
+AQ = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+
+
+# ----------------------------------------------------------------- pure helpers
+def _qmul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _zyx(roll, pitch, yaw):
+    """q = q_z(yaw) q_y(pitch) q_x(roll), built from the three axis rotations."""
+    qx = (math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0)
+    qy = (math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0)
+    qz = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    return _qmul(qz, _qmul(qy, qx))
+
+
+@pytest.mark.parametrize("euler", [(0.0, 0.0, 0.0), (0.2, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, 1.5),
+                                   (0.1, -0.2, 0.3), (-0.7, 0.4, -2.9), (2.5, -1.2, 0.6)])
+def test_euler_from_quat_inverts_the_zyx_rotation(euler):
+    assert euler_from_quat(*_zyx(*euler)) == pytest.approx(euler, abs=1e-12)
+
+
+def test_euler_from_quat_hand_values_and_the_gimbal_lock_clamp():
+    c = 2 ** -0.5
+    assert euler_from_quat(c, 0.0, 0.0, c) == pytest.approx((0.0, 0.0, math.pi / 2))   # yaw 90 deg
+    assert euler_from_quat(c, c, 0.0, 0.0) == pytest.approx((math.pi / 2, 0.0, 0.0))   # roll 90 deg
+    # |q| a little above 1 at pitch 90 deg: 2 (w y - z x) = 1.00027 > 1 is clamped, not a
+    # math domain error; -1.00027 likewise
+    assert euler_from_quat(0.7072, 0.0, 0.7072, 0.0)[1] == math.pi / 2
+    assert euler_from_quat(0.7072, 0.0, -0.7072, 0.0)[1] == -math.pi / 2
+    assert euler_from_quat(0.7072, 0.0, 0.0, -0.7072)[1] == 0.0
+    # exactly +-1 is not clamped away: asin(1) = pi/2
+    assert euler_from_quat(c, 0.0, c, 0.0)[1] == pytest.approx(math.pi / 2, abs=1e-7)
+
+
+@pytest.mark.parametrize("main, sub, name", [
+    (1, 0, "MANUAL"), (2, 0, "ALTCTL"), (3, 0, "POSCTL"), (5, 0, "ACRO"), (6, 0, "OFFBOARD"),
+    (7, 0, "STABILIZED"), (4, 1, "AUTO.READY"), (4, 2, "AUTO.TAKEOFF"), (4, 3, "AUTO.LOITER"),
+    (4, 4, "AUTO.MISSION"), (4, 5, "AUTO.RTL"), (4, 6, "AUTO.LAND"), (4, 9, "AUTO.9"),
+    (9, 0, "MODE9"), (0, 0, "MODE0"), (3, 2, "POSCTL"),   # a sub mode outside AUTO is not shown
+])
+def test_mode_name_uses_px4_main_and_auto_sub_modes(main, sub, name):
+    # PX4 src/modules/commander/px4_custom_mode.h: PX4_CUSTOM_MAIN_MODE_* and _SUB_MODE_AUTO_*
+    assert mode_name(main, sub) == name
+
+
+def test_state_streams_ask_for_one_state_message_per_tick_and_switch_the_rest_off():
+    assert state_streams(250.0) == ((31, 250.0), (32, 250.0), (375, 250.0), (245, 10.0),
+                                    (30, -1), (105, -1), (83, -1))
+
+
+def _sample(**over):
+    kw = dict(seq=1, t_ms=0, t_s=0.0, euler=(0.0,) * 3, rates_frd=(0.0,) * 3, quat_wxyz=(1.0, 0.0, 0.0, 0.0),
+              pos_ned=(0.0,) * 3, vel_ned=(0.0,) * 3, pos_t_s=0.0, motors=(0.0,) * 4, motors_t_s=0.0,
+              armed=False, main_mode=0, sub_mode=0, system_status=0, landed_state=0, rx_ns=0)
+    kw.update(over)
+    return StateSample(**kw)
+
+
+@pytest.mark.parametrize("landed_state, landed, flag", [(0, False, None), (1, True, True), (2, False, False),
+                                                        (3, False, False), (4, False, False)])
+def test_state_sample_landed_follows_mav_landed_state(landed_state, landed, flag):
+    # MAV_LANDED_STATE: 0 UNDEFINED, 1 ON_GROUND, 2 IN_AIR, 3 TAKEOFF, 4 LANDING
+    s = _sample(landed_state=landed_state)
+    assert s.landed is landed and s.landed_flag is flag
+
+
+def test_state_sample_offboard_is_px4_main_mode_6_only():
+    assert _sample(main_mode=6).offboard is True
+    assert _sample(main_mode=4, sub_mode=6).offboard is False and _sample(main_mode=7).offboard is False
+
+
+@pytest.mark.parametrize("text, spec", [
+    ("  udpin:0.0.0.0:14540 ", ConnectionSpec("udpin", host="0.0.0.0", port=14540)),
+    ("tcp:[::1]:5760", ConnectionSpec("tcp", host="[::1]", port=5760)),          # host keeps its ':'
+    ("udpout:h:1", ConnectionSpec("udpout", host="h", port=1)),
+    ("udpout:h:65535", ConnectionSpec("udpout", host="h", port=65535)),
+    ("/dev/ttyTHS1", ConnectionSpec("serial", device="/dev/ttyTHS1", baud=921600)),
+    ("/dev/ttyUSB0,57600", ConnectionSpec("serial", device="/dev/ttyUSB0", baud=57600)),
+    ("/dev/ttyUSB0,9600", ConnectionSpec("serial", device="/dev/ttyUSB0", baud=9600)),
+    ("/dev/ttyUSB0,4000000", ConnectionSpec("serial", device="/dev/ttyUSB0", baud=4000000)),
+    ("com3,115200", ConnectionSpec("serial", device="com3", baud=115200)),
+])
+def test_parse_connection_edges_accepted(text, spec):
+    assert parse_connection(text) == spec
+    assert spec.pymavlink_device() == (spec.device if spec.kind == "serial"
+                                       else f"{spec.kind}:{spec.host}:{spec.port}")
+
+
+@pytest.mark.parametrize("text, words", [
+    ("udpout:h:65536", "port must be 1..65535"), ("udpout:h:0", "port must be 1..65535"),
+    ("udpout:h:-1", "port must be 1..65535"), ("udpout::14540", "expected udpout:HOST:PORT"),
+    ("udpout:a b:14540", "expected udpout:HOST:PORT"), ("udpout:14540", "expected udpout:HOST:PORT"),
+    ("serial:/dev/x:1", "expected one of"), ("/dev/ttyUSB0,0", "must be a positive integer"),
+    ("/dev/ttyUSB0,fast", "must be a positive integer"), ("/dev/ttyUSB0,12345", "not a standard rate"),
+    ("/dev/tty USB0,57600", "not a device path"), (",57600", "expected one of"), (None, "non-empty string"),
+    ("   ", "non-empty string"),
+])
+def test_parse_connection_edges_refused_with_the_reason(text, words):
+    with pytest.raises(LinkError, match=words):
+        parse_connection(text)
+
+
+# ----------------------------------------------------------------- over a socket
+LIMITS = {"max_angle_rad": 1.0, "max_rate_rad_s": 2.0, "max_position_m": 10.0, "max_speed_m_s": 3.0,
+          "max_time_jump_s": 0.5}
+
+
+@pytest.fixture
+def pair():
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, input_limits=LIMITS).start()
+    ap = FakeAutopilot(port)
+    ap.heartbeat()
+    assert link.wait_heartbeat(2.0)
+    yield link, ap
+    link.close()
+    ap.close()
+
+
+def _close(link, ap, t_ms, euler=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0)):
+    """Send an ATTITUDE at t_ms and wait for its sample: everything sent before is handled."""
+    seq = link.latest().seq if link.latest() else 0
+    ap.send(ap.mav.attitude_encode(t_ms, *euler, *rates))
+    s = link.wait_sample(seq, 2.0)
+    assert s is not None and s.t_ms == t_ms, "the closing ATTITUDE made no sample"
+    return s
+
+
+def _refused(link, ap, t_ms, euler=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0), kind="attitude_value"):
+    """Send an ATTITUDE that must be refused; -> True once `kind` counted it and no sample came."""
+    n = link.rejected[kind]
+    seq = link.latest().seq if link.latest() else 0
+    ap.send(ap.mav.attitude_encode(t_ms, *euler, *rates))
+    end = time.monotonic() + 2.0
+    while link.rejected[kind] == n and time.monotonic() < end:
+        time.sleep(0.002)
+    return link.rejected[kind] == n + 1 and link.wait_sample(seq, 0.0) is None
+
+
+def test_a_sample_carries_the_latest_value_of_every_message(pair):
+    link, ap = pair
+    ap.send(ap.mav.local_position_ned_encode(900, 1.5, -2.25, -3.0, 0.5, -0.25, 0.125))
+    ap.send(ap.mav.actuator_output_status_encode(900_500, 4, [0.125, 0.25, 0.375, 0.5] + [0.0] * 28))
+    ap.send(ap.mav.extended_sys_state_encode(0, mavlink.MAV_LANDED_STATE_IN_AIR))
+    ap.heartbeat(custom_mode=6 << 16, armed=True, status=mavlink.MAV_STATE_ACTIVE)
+    n0 = link.counters["samples"]
+    s = _close(link, ap, 1000, euler=(0.25, -0.5, 0.75), rates=(1.25, -1.5, 1.75))
+    assert s.seq == 1 and link.counters["samples"] == n0 + 1
+    assert s.t_ms == 1000 and s.t_s == pytest.approx(1.0, abs=1e-12)
+    assert s.euler == (0.25, -0.5, 0.75) and s.rates_frd == (1.25, -1.5, 1.75)   # exact in float32
+    assert s.quat_wxyz == pytest.approx(_zyx(0.25, -0.5, 0.75), abs=1e-12)
+    assert s.pos_ned == (1.5, -2.25, -3.0) and s.vel_ned == (0.5, -0.25, 0.125)
+    assert s.pos_t_s == pytest.approx(0.9, abs=1e-12)
+    assert s.motors == (0.125, 0.25, 0.375, 0.5) and s.motors_t_s == pytest.approx(0.9005, abs=1e-12)
+    assert s.armed is True and s.main_mode == 6 and s.sub_mode == 0 and s.offboard
+    assert s.system_status == mavlink.MAV_STATE_ACTIVE == 4
+    assert s.landed_state == 2 and s.landed_flag is False
+    assert s.rx_ns <= time.monotonic_ns() and s.rx_ns > time.monotonic_ns() - 5_000_000_000
+    s2 = _close(link, ap, 1004)
+    assert s2.seq == 2 and s2.t_s == pytest.approx(1.004) and s2.pos_ned == (1.5, -2.25, -3.0)
+    assert link.latest() is s2
+
+
+def test_the_configured_limits_bound_angles_rates_positions_and_speeds(pair):
+    link, ap = pair
+    _close(link, ap, 1000, euler=(0.99, -0.99, 0.99), rates=(1.99, -1.99, 1.99))   # inside
+    for i in range(3):
+        e = [0.0] * 3
+        e[i] = 1.01
+        assert _refused(link, ap, 1001 + i, euler=e)
+        e[i] = -1.01
+        assert _refused(link, ap, 1001 + i, euler=e)
+        r = [0.0] * 3
+        r[i] = 2.01
+        assert _refused(link, ap, 1001 + i, rates=r)
+        r[i] = -2.01
+        assert _refused(link, ap, 1001 + i, rates=r)
+    assert link.rejected["attitude_value"] == 12
+    for i in range(6):     # x, y, z over 10 m, vx, vy, vz over 3 m/s, each sign
+        for sign in (1.0, -1.0):
+            v = [0.0] * 6
+            v[i] = sign * (10.5 if i < 3 else 3.1)
+            ap.send(ap.mav.local_position_ned_encode(1000, *v))
+    ap.send(ap.mav.local_position_ned_encode(1000, 9.9, -9.9, -9.9, 2.9, -2.9, 2.9))   # inside
+    s = _close(link, ap, 1010)
+    assert link.rejected["position_value"] == 12
+    assert s.pos_ned == pytest.approx((9.9, -9.9, -9.9)) and s.vel_ned == pytest.approx((2.9, -2.9, 2.9))
+    assert link.rejected_summary() == "12 attitude value, 12 position value"
+
+
+def test_the_time_jump_bound_is_max_time_jump_s(pair):
+    link, ap = pair
+    _close(link, ap, 1000)
+    _close(link, ap, 1500)                       # 500 ms = max_time_jump_s: accepted
+    assert _refused(link, ap, 2001, kind="attitude_time")      # 501 ms: refused once
+    assert _refused(link, ap, 1500, kind="attitude_time")      # repeated stamp
+    assert _refused(link, ap, 1499, kind="attitude_time")      # backwards
+    s = _close(link, ap, 1501)
+    assert s.t_ms == 1501 and link.rejected["attitude_time"] == 3
+
+
+def test_a_new_time_base_is_taken_when_the_next_sample_confirms_it(pair):
+    link, ap = pair
+    _close(link, ap, 60_000)
+    link.drain_events()
+    assert _refused(link, ap, 100, kind="attitude_time")           # an autopilot reboot?
+    s = _close(link, ap, 600)                                      # 500 ms after it: confirmed
+    assert s.t_ms == 600 and s.t_s == pytest.approx(0.6, abs=1e-12)
+    events = [(e.level, e.text) for e in link.drain_events()]
+    assert ("WARNING", "link: ATTITUDE time base moved from 60000 ms to 600 ms") in events
+    # a candidate that the next one does not confirm is replaced: after 10, 511 (501 ms on, more
+    # than the bound) is refused again and becomes the candidate instead
+    assert _refused(link, ap, 10, kind="attitude_time")
+    assert _refused(link, ap, 511, kind="attitude_time")           # backwards from 600, 501 after 10
+    s = _close(link, ap, 601)
+    assert s.t_ms == 601
+
+
+def test_a_candidate_time_base_needs_a_sample_after_it(pair):
+    link, ap = pair
+    _close(link, ap, 60_000)
+    assert _refused(link, ap, 100, kind="attitude_time")
+    assert _refused(link, ap, 100, kind="attitude_time")           # the same stamp confirms nothing
+    assert _refused(link, ap, 99, kind="attitude_time")            # nor one before it
+    s = _close(link, ap, 101)
+    assert s.t_ms == 101
+
+
+def test_the_first_rejection_of_each_kind_is_an_event_the_rest_are_counted(pair):
+    link, ap = pair
+    _close(link, ap, 1000)
+    link.drain_events()
+    assert _refused(link, ap, 1001, euler=(1.5, 0.0, 0.0))
+    assert _refused(link, ap, 1002, rates=(0.0, 0.0, 9.0))
+    assert _refused(link, ap, 999, kind="attitude_time")
+    events = link.drain_events()
+    assert [(e.level, e.text) for e in events] == [
+        ("WARNING", "link: rejected attitude value: angles 1.5, 0.0, 0.0 rad (further ones counted only)"),
+        ("WARNING", "link: rejected attitude time: time_boot_ms 999 after 1000 (further ones counted only)")]
+    assert all(e.t_s == pytest.approx(1.0, abs=1e-12) for e in events)       # stamped with the vehicle time of the last sample
+    assert link.rejected_summary() == "2 attitude value, 1 attitude time"
+
+
+def test_an_attitude_that_does_not_close_samples_is_still_validated(pair):
+    link, ap = pair
+    link.sample_msg_id = AQ
+    ap.send(ap.mav.attitude_encode(1000, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0))     # angle > 1 rad
+    ap.send(ap.mav.attitude_encode(1000, 0.0, 0.0, 0.0, 0.0, 2.5, 0.0))     # rate > 2 rad/s
+    ap.send(ap.mav.attitude_encode(1000, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))     # good, not a sample
+    q = _zyx(0.0, 0.0, 0.5)
+    ap.send(ap.mav.attitude_quaternion_encode(1000, *q, 0.0, 0.0, 0.0))
+    s = link.wait_sample(0, 2.0)
+    assert s.seq == 1 and s.t_ms == 1000 and s.euler == pytest.approx((0.0, 0.0, 0.5), abs=1e-6)
+    assert link.rejected["attitude_value"] == 2 and link.counters["samples"] == 1
+
+
+def test_attitude_quaternion_validation_and_normalisation(pair):
+    link, ap = pair
+    link.sample_msg_id = AQ
+    w, x, y, z = _zyx(0.3, -0.2, 0.1)
+    # |q|^2 must be within [0.98, 1.02]: 1.0149^2 = 1.030 and 0.9849^2 = 0.970 are refused
+    for k in (1.0149, 0.9849, math.nan, math.inf):
+        ap.send(ap.mav.attitude_quaternion_encode(1000, w * k, x * k, y * k, z * k, 0.0, 0.0, 0.0))
+    ap.send(ap.mav.attitude_quaternion_encode(1000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    for i in range(3):          # each rate beyond 2 rad/s, each sign
+        for sign in (1.0, -1.0):
+            r = [0.0] * 3
+            r[i] = sign * 2.01
+            ap.send(ap.mav.attitude_quaternion_encode(1000, w, x, y, z, *r))
+    k = 1.0099                  # |q|^2 = 1.0199: accepted, normalised
+    ap.send(ap.mav.attitude_quaternion_encode(1000, w * k, x * k, y * k, z * k, 1.99, -1.99, 1.5))
+    s = link.wait_sample(0, 2.0)
+    assert s is not None and s.seq == 1
+    assert link.rejected["quaternion"] == 5 and link.rejected["attitude_value"] == 6
+    assert s.quat_wxyz == pytest.approx((w, x, y, z), abs=1e-6)
+    assert s.euler == pytest.approx((0.3, -0.2, 0.1), abs=1e-6)
+    assert s.rates_frd == pytest.approx((1.99, -1.99, 1.5)) and s.t_ms == 1000
+    k = 0.9901                  # |q|^2 = 0.9803: accepted
+    ap.send(ap.mav.attitude_quaternion_encode(1004, w * k, x * k, y * k, z * k, 0.0, 0.0, 0.0))
+    s = link.wait_sample(1, 2.0)
+    assert s is not None and s.t_ms == 1004
+    assert s.quat_wxyz == pytest.approx((w, x, y, z), abs=1e-6)
+    events = [e.text for e in link.drain_events()]
+    assert any(t.startswith("link: rejected quaternion: |q|^2 = 1.03") for t in events)
+
+
+def test_with_attitude_closing_the_quaternion_of_the_same_tick_goes_with_it(pair):
+    link, ap = pair
+    q = _zyx(0.0, 0.0, 0.5)            # not the ATTITUDE's angles: which one is taken shows
+    ap.send(ap.mav.attitude_quaternion_encode(1000, *q, 0.0, 0.0, 0.0))
+    s = _close(link, ap, 1000, euler=(0.1, 0.2, 0.3))
+    assert s.quat_wxyz == pytest.approx(q, abs=1e-7)       # the autopilot's own quaternion
+    assert s.euler == pytest.approx((0.1, 0.2, 0.3))       # and the ATTITUDE's angles
+    assert link.counters["samples"] == 1                   # it closed nothing itself
+    # an ATTITUDE of another tick does not take a stale quaternion: it is rebuilt from its angles
+    s = _close(link, ap, 1004, euler=(-0.4, 0.0, 0.0))
+    assert s.quat_wxyz == pytest.approx(_zyx(-0.4, 0.0, 0.0), abs=1e-7)
+    # a refused quaternion is not kept for the next ATTITUDE
+    ap.send(ap.mav.attitude_quaternion_encode(1008, 0.5, 0.5, 0.5, 0.6, 0.0, 0.0, 0.0))   # |q|^2 1.11
+    s = _close(link, ap, 1008, euler=(0.0, 0.0, 0.2))
+    assert s.quat_wxyz == pytest.approx(_zyx(0.0, 0.0, 0.2), abs=1e-7)
+
+
+def test_an_older_position_is_refused_a_big_step_back_is_a_reboot(pair):
+    link, ap = pair
+    ap.send(ap.mav.local_position_ned_encode(10_000, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    ap.send(ap.mav.local_position_ned_encode(9_999, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0))    # reordered
+    ap.send(ap.mav.local_position_ned_encode(9_500, 2.5, 0.0, 0.0, 0.0, 0.0, 0.0))    # 0.5 s back
+    s = _close(link, ap, 1000)
+    assert s.pos_ned[0] == 1.0 and s.pos_t_s == 10.0 and link.rejected["position_time"] == 2
+    ap.send(ap.mav.local_position_ned_encode(10_000, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0))   # same time
+    s = _close(link, ap, 1004)
+    assert s.pos_ned[0] == 3.0 and link.rejected["position_time"] == 2
+    ap.send(ap.mav.local_position_ned_encode(9_499, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0))    # 0.501 s back
+    s = _close(link, ap, 1008)
+    assert s.pos_ned[0] == 4.0 and s.pos_t_s == pytest.approx(9.499)
+    events = [e.text for e in link.drain_events()]
+    assert "link: rejected position time: time_boot_ms 9999 before 10000 (further ones counted only)" in events
+
+
+def test_actuator_outputs_beyond_1e5_are_refused(pair):
+    link, ap = pair
+    for i in range(4):
+        for bad in (1.01e5, -1.01e5):
+            out = [0.5] * 4
+            out[i] = bad
+            ap.send(ap.mav.actuator_output_status_encode(2_000_000, 4, out + [0.0] * 28))
+    ap.send(ap.mav.actuator_output_status_encode(3_000_000, 4, [1e5, -1e5, 0.25, 0.75] + [9.0] * 28))
+    s = _close(link, ap, 1000)
+    assert link.rejected["actuator_value"] == 8
+    assert s.motors == (1e5, -1e5, 0.25, 0.75) and s.motors_t_s == pytest.approx(3.0, abs=1e-12)
+
+
+def test_before_any_actuator_output_the_motors_are_zero_and_their_time_nan(pair):
+    link, ap = pair
+    s = _close(link, ap, 1000)
+    assert s.motors == (0.0, 0.0, 0.0, 0.0) and math.isnan(s.motors_t_s)
+    assert s.pos_ned == (0.0, 0.0, 0.0) and s.pos_t_s == -1.0
+    assert s.armed is False and s.main_mode == 0 and s.landed_state == 0 and s.landed_flag is None
+
+
+def test_landed_state_is_taken_in_range_and_refused_beyond(pair):
+    link, ap = pair
+    ap.send(ap.mav.extended_sys_state_encode(0, mavlink.MAV_LANDED_STATE_LANDING))     # 4
+    s = _close(link, ap, 1000)
+    assert s.landed_state == 4 and link.rejected["landed_state"] == 0
+    ap.send(ap.mav.extended_sys_state_encode(0, 5))
+    ap.send(ap.mav.extended_sys_state_encode(0, 255))
+    s = _close(link, ap, 1004)
+    assert s.landed_state == 4 and link.rejected["landed_state"] == 2
+    ap.send(ap.mav.extended_sys_state_encode(0, 0))
+    assert _close(link, ap, 1008).landed_state == 0
+
+
+def _hb(ap, main=0, sub=0, armed=False, status=mavlink.MAV_STATE_STANDBY, mav_type=mavlink.MAV_TYPE_QUADROTOR):
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    ap.send(ap.mav.heartbeat_encode(mav_type, mavlink.MAV_AUTOPILOT_PX4, base, (main << 16) | (sub << 24), status))
+
+
+def test_heartbeat_mode_decoding_and_its_bounds(pair):
+    link, ap = pair
+    _hb(ap, main=4, sub=6, armed=True, status=mavlink.MAV_STATE_ACTIVE)       # AUTO.LAND
+    s = _close(link, ap, 1000)
+    assert (s.main_mode, s.sub_mode, s.armed, s.system_status) == (4, 6, True, 4)
+    _hb(ap, main=9)                                  # TERMINATION, PX4's highest main mode
+    s = _close(link, ap, 1004)
+    assert (s.main_mode, s.sub_mode, s.armed) == (9, 0, False)
+    _hb(ap, main=4, sub=10)                          # AUTO.VTOL_TAKEOFF, the highest sub mode
+    assert _close(link, ap, 1008).sub_mode == 10
+    assert link.rejected["heartbeat"] == 0
+    _hb(ap, main=10)                                 # no main mode 10
+    _hb(ap, main=4, sub=11)                          # no AUTO sub mode 11
+    _hb(ap, main=3, sub=1)                           # a sub mode outside AUTO
+    _hb(ap, main=6, status=mavlink.MAV_STATE_FLIGHT_TERMINATION + 1)    # system_status 9
+    s = _close(link, ap, 1012)
+    assert link.rejected["heartbeat"] == 4 and (s.main_mode, s.sub_mode) == (4, 10)
+    _hb(ap, main=6, armed=True, status=mavlink.MAV_STATE_FLIGHT_TERMINATION)    # 8: accepted
+    s = _close(link, ap, 1016)
+    assert s.system_status == 8 and s.main_mode == 6 and link.rejected["heartbeat"] == 4
+
+
+def test_heartbeats_of_a_gcs_or_another_companion_are_not_the_autopilots(pair):
+    link, ap = pair
+    _close(link, ap, 1000)
+    link.drain_events()
+    _hb(ap, main=6, armed=True, mav_type=mavlink.MAV_TYPE_GCS)
+    _hb(ap, main=4, sub=6, armed=True, mav_type=mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
+    s = _close(link, ap, 1004)
+    assert (s.main_mode, s.armed) == (0, False) and link.drain_events() == []
+
+
+def test_heartbeat_changes_become_events_once(pair):
+    link, ap = pair
+    events = [(e.level, e.text) for e in link.drain_events()]
+    assert events == [("INFO", "autopilot heartbeat: mode MODE0, disarmed")]     # the fixture's first
+    _close(link, ap, 1000)
+    _hb(ap, main=3)
+    _hb(ap, main=3)                                                    # no change: no event
+    _hb(ap, main=6, armed=True, status=mavlink.MAV_STATE_ACTIVE)
+    _hb(ap, main=6, armed=True, status=mavlink.MAV_STATE_CRITICAL)
+    _hb(ap, main=6, armed=True, status=mavlink.MAV_STATE_CRITICAL)     # still critical: said once
+    _hb(ap, main=4, sub=6, armed=True, status=mavlink.MAV_STATE_CRITICAL)
+    _hb(ap, main=4, sub=3, armed=True, status=mavlink.MAV_STATE_ACTIVE)
+    _hb(ap, main=4, sub=3, armed=False, status=mavlink.MAV_STATE_STANDBY)
+    _close(link, ap, 1004)
+    assert [(e.level, e.text) for e in link.drain_events()] == [
+        ("INFO", "mode MODE0 -> POSCTL"),
+        ("INFO", "mode POSCTL -> OFFBOARD"), ("INFO", "armed"),
+        ("ERROR", "autopilot system_status CRITICAL (failsafe)"),
+        ("INFO", "mode OFFBOARD -> AUTO.LAND"),
+        ("INFO", "mode AUTO.LAND -> AUTO.LOITER"),
+        ("INFO", "disarmed")]
+
+
+def test_the_first_heartbeat_says_mode_and_arming():
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0).start()
+    ap = FakeAutopilot(port)
+    try:
+        assert math.isinf(link.heartbeat_age_s())
+        _hb(ap, main=4, sub=4, armed=True, status=mavlink.MAV_STATE_CRITICAL)
+        assert link.wait_heartbeat(2.0)
+        assert [(e.level, e.text) for e in link.drain_events()] == [
+            ("INFO", "autopilot heartbeat: mode AUTO.MISSION, armed")]    # no CRITICAL change yet
+        assert 0.0 <= link.heartbeat_age_s() < 5.0
+    finally:
+        link.close()
+        ap.close()
+
+
+def test_statustext_severity_levels_and_text_cleaning(pair):
+    link, ap = pair
+    _close(link, ap, 1000)
+    link.drain_events()
+    for sev in range(8):
+        ap.send(ap.mav.statustext_encode(sev, f"s{sev}".encode()))
+    ap.send(ap.mav.statustext_encode(8, b"no such severity"))
+    ap.send(ap.mav.statustext_encode(6, b"tab\there\x7fdel\x00after the nul"))
+    ap.send(ap.mav.statustext_encode(6, b"\xff\xfe raw"))
+    ap.send(ap.mav.statustext_encode(4, b"x" * 50))
+    _close(link, ap, 1004)
+    events = [(e.level, e.text) for e in link.drain_events()]
+    # MAV_SEVERITY: 0 EMERGENCY, 1 ALERT, 2 CRITICAL -> FATAL; 3 ERROR; 4 WARNING; 5 NOTICE, 6 INFO; 7 DEBUG
+    assert events[:8] == [("FATAL", "autopilot: s0"), ("FATAL", "autopilot: s1"), ("FATAL", "autopilot: s2"),
+                          ("ERROR", "autopilot: s3"), ("WARNING", "autopilot: s4"), ("INFO", "autopilot: s5"),
+                          ("INFO", "autopilot: s6"), ("DEBUG", "autopilot: s7")]
+    assert events[8] == ("WARNING", "link: rejected statustext: severity 8 (further ones counted only)")
+    assert events[9] == ("INFO", "autopilot: tab?here?del")
+    assert events[10][1].endswith(" raw") and "\ufffd" in events[10][1]    # not text: replaced
+    assert events[11] == ("WARNING", "autopilot: " + "x" * 50)
+    assert link.rejected["statustext"] == 1 and len(events) == 12
