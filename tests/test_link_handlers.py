@@ -8,10 +8,13 @@ written by hand (PX4 mode numbers from PX4's px4_custom_mode.h, MAVLink field me
 common.xml).
 """
 import math
+import socket
+import threading
 import time
 
 import pytest
 
+from companion import signing
 from companion.link import (CompanionLink, ConnectionSpec, LinkError, StateSample, euler_from_quat,
                             mode_name, parse_connection, state_streams)
 from companion.mav import mavlink
@@ -359,7 +362,7 @@ def test_before_any_actuator_output_the_motors_are_zero_and_their_time_nan(pair)
     link, ap = pair
     s = _close(link, ap, 1000)
     assert s.motors == (0.0, 0.0, 0.0, 0.0) and math.isnan(s.motors_t_s)
-    assert s.pos_ned == (0.0, 0.0, 0.0) and s.pos_t_s == -1.0
+    assert s.pos_ned == (0.0, 0.0, 0.0) and s.vel_ned == (0.0, 0.0, 0.0) and s.pos_t_s == -1.0
     assert s.armed is False and s.main_mode == 0 and s.landed_state == 0 and s.landed_flag is None
 
 
@@ -473,3 +476,128 @@ def test_statustext_severity_levels_and_text_cleaning(pair):
     assert events[10][1].endswith(" raw") and "\ufffd" in events[10][1]    # not text: replaced
     assert events[11] == ("WARNING", "autopilot: " + "x" * 50)
     assert link.rejected["statustext"] == 1 and len(events) == 12
+
+
+def test_every_limit_is_inclusive_at_its_bound(pair):
+    link, ap = pair
+    # the bounds are exact in float32 (1, 2, 10, 3 and 1e5): a value at the bound is taken
+    _close(link, ap, 1000, euler=(1.0, 1.0, 1.0), rates=(2.0, 2.0, 2.0))
+    _close(link, ap, 1004, euler=(-1.0, -1.0, -1.0), rates=(-2.0, -2.0, -2.0))
+    ap.send(ap.mav.local_position_ned_encode(1000, 10.0, 10.0, 10.0, 3.0, 3.0, 3.0))
+    assert _close(link, ap, 1008).pos_ned == (10.0, 10.0, 10.0)
+    ap.send(ap.mav.local_position_ned_encode(1001, -10.0, -10.0, -10.0, -3.0, -3.0, -3.0))
+    s = _close(link, ap, 1012)
+    assert s.pos_ned == (-10.0, -10.0, -10.0) and s.vel_ned == (-3.0, -3.0, -3.0)
+    ap.send(ap.mav.actuator_output_status_encode(1, 4, [-1e5, 1e5, -1e5, 1e5] + [0.0] * 28))
+    assert _close(link, ap, 1016).motors == (-1e5, 1e5, -1e5, 1e5)
+    link.sample_msg_id = AQ
+    ap.send(ap.mav.attitude_quaternion_encode(1020, 1.0, 0.0, 0.0, 0.0, 2.0, -2.0, 2.0))
+    ap.send(ap.mav.attitude_quaternion_encode(1024, 1.0, 0.0, 0.0, 0.0, -2.0, 2.0, -2.0))
+    end = time.monotonic() + 2.0
+    while link.latest().t_ms != 1024 and time.monotonic() < end:
+        time.sleep(0.002)
+    assert link.latest().rates_frd == (-2.0, 2.0, -2.0)
+    assert sum(link.rejected.values()) == 0
+
+
+def test_just_beyond_a_bound_is_refused(pair):
+    link, ap = pair
+    # the smallest float32 steps past 1e5 (1e5 + 1/128): every motor output, each sign
+    for i in range(4):
+        for bad in (100000.0078125, -100000.0078125):
+            out = [0.5] * 4
+            out[i] = bad
+            ap.send(ap.mav.actuator_output_status_encode(2_000_000, 4, out + [0.0] * 28))
+    s = _close(link, ap, 1000)
+    assert link.rejected["actuator_value"] == 8 and s.motors == (0.0, 0.0, 0.0, 0.0)
+    events = [e.text for e in link.drain_events()]
+    assert ("link: rejected actuator value: outputs 100000.0078125, 0.5, 0.5, 0.5 (further ones "
+            "counted only)") in events
+
+
+def test_the_first_position_rejection_says_what_was_wrong(pair):
+    link, ap = pair
+    link.drain_events()
+    ap.send(ap.mav.local_position_ned_encode(1000, 0.0, 12.5, 0.0, 0.0, 0.0, 0.0))
+    ap.send(ap.mav.local_position_ned_encode(1000, 0.0, 0.0, 0.0, 0.0, 0.0, -4.5))
+    _close(link, ap, 1000)
+    assert [e.text for e in link.drain_events() if "position" in e.text] == [
+        "link: rejected position value: position 0.0, 12.5, 0.0 m (further ones counted only)"]
+    assert link.rejected["position_value"] == 2
+
+
+def test_messages_of_another_system_or_component_are_counted_and_ignored(pair):
+    link, ap = pair
+    assert link.counters["ignored_source"] == 0
+    for sysid, compid in ((7, 1), (1, 2), (2, 2)):
+        other = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        ap.sock.sendto(other.local_position_ned_encode(1, 5.0, 5.0, 5.0, 0, 0, 0).pack(other), ap.dest)
+        ap.sock.sendto(other.heartbeat_encode(2, 12, 128, 6 << 16, 4).pack(other), ap.dest)
+    s = _close(link, ap, 1000)
+    assert link.counters["ignored_source"] == 6
+    assert s.pos_ned == (0.0, 0.0, 0.0) and s.armed is False and s.main_mode == 0
+
+
+def test_rx_age_counts_from_the_last_message(pair):
+    link, ap = pair
+    _close(link, ap, 1000)
+    age = link.rx_age_s()
+    assert 0.0 <= age < 5.0
+    time.sleep(0.05)
+    assert link.rx_age_s() >= age + 0.04
+
+
+def test_streams_fall_back_to_attitude_when_attitude_quaternion_is_refused(pair):
+    from companion.link import request_state_streams
+    link, ap = pair
+    done = {}
+    th = threading.Thread(target=lambda: done.setdefault("refused", request_state_streams(link, 250.0)))
+    th.start()
+    asked = []
+    for _ in range(8):        # the seven of state_streams, then ATTITUDE back on
+        cmd = ap.receive("COMMAND_LONG")
+        asked.append((int(cmd.param1), cmd.param2))
+        refuse = int(cmd.param1) == AQ
+        ap.send(ap.mav.command_ack_encode(cmd.command, mavlink.MAV_RESULT_UNSUPPORTED if refuse
+                                          else mavlink.MAV_RESULT_ACCEPTED))
+    th.join(5.0)
+    assert done["refused"] == [(AQ, mavlink.MAV_RESULT_UNSUPPORTED)]
+    assert asked[-1] == (30, 4000.0)           # ATTITUDE at 250 Hz: every 4000 us
+    assert link.sample_msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE
+
+
+KEY = bytes(range(32))
+
+
+def test_with_a_signing_key_unsigned_input_is_refused_counted_and_said_once():
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, signing_key=KEY).start()
+    ap = FakeAutopilot(port)                       # unsigned
+    signed = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    signing.enable(signed, KEY)
+    try:
+        assert link.signing is not None
+        ap.heartbeat()
+        ap.heartbeat()
+        assert not link.wait_heartbeat(0.3)         # unsigned: never reaches the handler
+        assert link.counters[signing.COUNTER_PREFIX + "unsigned"] == 2
+        assert [(e.level, e.text) for e in link.drain_events()] == [
+            ("WARNING", "signing: rejected a unsigned HEARTBEAT (counted from now on)")]
+        ap.sock.sendto(signed.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                                               0, 0, 0).pack(signed), ap.dest)
+        assert link.wait_heartbeat(2.0)
+        link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
+        m = ap.receive("SET_ACTUATOR_CONTROL_TARGET")
+        assert ap.raw[-1][2] & 1                    # incompat_flags: MAVLINK_IFLAG_SIGNED
+        assert m.time_usec == 1000
+    finally:
+        link.close()
+        ap.close()
+
+
+def test_without_a_key_nothing_is_signed_or_checked(pair):
+    link, ap = pair
+    assert link.signing is None and link.conn.signing_guard is None
+    link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
+    ap.receive("SET_ACTUATOR_CONTROL_TARGET")
+    assert ap.raw[-1][0] == 0xFD and not ap.raw[-1][2] & 1
