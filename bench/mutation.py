@@ -58,7 +58,10 @@ MODULES: dict[str, list[str]] = {
     "sitl_plant/slosh.py": ["tests/test_plant_slosh.py", "tests/test_plant_coupled.py"],
     "sitl_plant/sensors.py": ["tests/test_plant_sensors.py"],
     # shells
-    "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py"],
+    "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py",
+                          "tests/test_link_handlers.py"],
+    "companion/loop.py": ["tests/test_link_loop.py", "tests/test_loop_step.py"],
+    "sitl_plant/autopilot/endpoint.py": ["tests/test_endpoint_link.py", "tests/test_endpoint_handling.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],
     "companion/config.py": ["tests/test_config.py"],
     "companion/control/params.py": ["tests/test_control_params.py", "tests/test_config.py"],
