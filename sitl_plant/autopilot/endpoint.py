@@ -183,6 +183,8 @@ class MavlinkEndpoint:
         return ok
 
     def _bad_input(self, counter: str, text: str) -> None:
+        """Count; say `text (count)` at most once per BAD_INPUT_TEXT_PERIOD_S (sim s). STATUSTEXT
+        holds 50 characters: every text here is at most 40, so the count is never cut off."""
         self.counters[counter] += 1
         if self.t - self._last_bad_text_t >= BAD_INPUT_TEXT_PERIOD_S:
             self._last_bad_text_t = self.t
@@ -216,10 +218,10 @@ class MavlinkEndpoint:
         stamp_ms = int(m.time_usec // 1000)
         sp, clamped = validate_actuator_controls(m.controls, stamp_ms)
         if sp is None:
-            self._bad_input("setpoints_rejected", "offboard: NaN/inf actuator setpoint rejected")
+            self._bad_input("setpoints_rejected", "offboard: NaN/inf actuator sp rejected")
             return
         if clamped:
-            self._bad_input("setpoints_clamped", "offboard: actuator setpoint out of range, clamped")
+            self._bad_input("setpoints_clamped", "offboard: actuator sp clamped to range")
         self.fc.on_actuator_setpoint(self.t, sp)
         self._accept_stamp(stamp_ms)
 
@@ -230,10 +232,10 @@ class MavlinkEndpoint:
             m.type_mask, m.q, (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate), m.thrust,
             m.time_boot_ms, self.fc.params.gains.rate_max)
         if sp is None:
-            self._bad_input("setpoints_rejected", "offboard: NaN/inf attitude setpoint rejected")
+            self._bad_input("setpoints_rejected", "offboard: NaN/inf attitude sp rejected")
             return
         if clamped:
-            self._bad_input("setpoints_clamped", "offboard: attitude setpoint out of range, clamped")
+            self._bad_input("setpoints_clamped", "offboard: attitude sp clamped to range")
         self.fc.on_attitude_setpoint(self.t, sp)
         self._accept_stamp(int(m.time_boot_ms))
 
@@ -303,7 +305,7 @@ class MavlinkEndpoint:
         if not math.isfinite(ftype) or int(ftype) not in FAILURE_TYPE_TO_FAULT:
             return modes.RESULT_UNSUPPORTED, ""
         if not math.isfinite(instance) or int(instance) not in range(5):
-            return modes.RESULT_DENIED, "Failure injection: instance must be 0 (all) or 1..4"
+            return modes.RESULT_DENIED, "Failure injection: instance 0 (all) or 1..4"
         kind, magnitude = FAILURE_TYPE_TO_FAULT[int(ftype)]
         motors = range(1, 5) if int(instance) == 0 else (int(instance),)
         try:
