@@ -440,3 +440,81 @@ def test_record_end_names_the_reason_and_its_level(reason, level):
     lp.end_reason = reason
     lp.record_end()
     assert w.events()[-1] == (1.5, level, "flight end: " + (reason or "stopped"))
+
+
+def test_attitude_output_logs_the_vector_part_it_sends_in_flight():
+    lp, w = make("px4", **{"output.mode": "attitude"})
+    lp.start_mission()
+    for k in range(1, 30):                       # moving north at 0.5 m/s: the loop pitches back
+        lp.step(air(k, 1000 + 4 * k, vel=(0.5, 0.0, 0.0)))
+    kind, _, (q, thrust) = lp.link.sent[-1]
+    assert kind == "att" and abs(q[2]) > 1e-3 and abs(q[1]) < abs(q[2])
+    assert w.of("command")[-1][3] == (q[1], q[2], q[3], thrust)
+
+
+def test_lift_off_is_the_height_test_held_for_the_confirm_time():
+    lp, w = make()
+    lp.start_mission()
+    lp.step(sample(1, 1000))                                   # mission time 0 on the ground
+    for k in range(1, 30):                                     # 8 mm every 8 ms up, no climb rate
+        lp.step(sample(k + 1, 1000 + 8 * k, pos=(0.0, 0.0, -0.008 * k), landed_state=2))
+    # 0.05 m above the start is passed at k = 7 (0.056 m, t = 1.056 s); held LIFTOFF_CONFIRM_S =
+    # 0.1 s: lift-off at the first tick 0.1 s later, k = 20 (t = 1.160 s)
+    lifts = [e for e in w.events() if e[2].startswith("lift-off")]
+    assert lifts == [(1.16, "INFO", "lift-off at mission time 0.16 s")]
+
+
+def test_excitation_is_added_to_the_setpoint_in_the_path_phase_only():
+    # started 2 m up, the hover-step mission has no climb: path from 3.0 to 7.875 s mission time
+    ex = {"excitation.kind": "doublet", "excitation.amplitude_rad": [0.1, 0.05, 0.02], "excitation.start_s": 3.0,
+          "excitation.period_s": 3.0, "excitation.pulse_s": 0.4}
+    plain, wp = make()
+    excited, we = make(**ex)
+    for lp in (plain, excited):
+        lp.start_mission()
+    for k in range(1, 2200):                                   # 8.8 s at 250 Hz
+        s = air(k, 4 * k)
+        plain.step(s)
+        excited.step(s)
+    seen = set()
+    phases = set()
+    for a, b in zip(wp.of("setpoint"), we.of("setpoint")):
+        t, phase = a[0], a[7]
+        phases.add(phase)
+        d = (b[1] - a[1], b[2] - a[2], b[3] - a[3])
+        tm = t - 0.004                                         # mission time: t0 is the first sample
+        want = [0.0, 0.0, 0.0]
+        if phase == "path":       # from start_s, a doublet (+a for 0.4 s, -a for 0.4 s) per axis in its third
+            r = math.fmod(tm - 3.0, 3.0)
+            for i, amp in enumerate((0.1, 0.05, 0.02)):
+                u = r - 1.0 * i
+                want[i] = amp if 0.0 <= u < 0.4 else -amp if 0.4 <= u < 0.8 else 0.0
+            seen.add(tuple(x != 0.0 for x in want))
+        assert d == pytest.approx(tuple(want), abs=1e-12), (t, phase)
+    assert phases == {"takeoff", "path", "done"}                # no excitation outside the path
+    assert {(True, False, False), (False, True, False), (False, False, True)} <= seen
+
+
+def test_a_network_switched_off_is_logged_as_an_error():
+    lp, w = make("frbfnn-adrc")
+
+    class Reporting:
+        """The real controller, reporting a network fault once (as AttitudeController does)."""
+        def __init__(self, inner):
+            self.inner, self.said = inner, False
+
+        def take_network_faults(self):
+            if self.said:
+                return []
+            self.said = True
+            return [("pitch", "weights not finite")]
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+    lp.controller = Reporting(lp.controller)
+    lp.start_mission()
+    lp.step(air(1, 1000))
+    lp.step(air(2, 1004))
+    assert [e for e in w.events() if "network" in e[2]] == [
+        (1.0, "ERROR", "pitch network switched off, flying on the plain observer estimate: weights not finite")]
