@@ -104,6 +104,7 @@ def test_every_stream_carries_the_measurement_and_the_controller_outputs():
     assert (home.latitude, home.longitude, home.altitude) == (HOME_LAT_E7, HOME_LON_E7, HOME_ALT_MM)
     assert (home.latitude, home.longitude, home.altitude) == (473977420, 85455940, 488000)
     assert (home.x, home.y, home.z, list(home.q), home.time_usec) == (0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 250_000)
+    assert (home.approach_x, home.approach_y, home.approach_z) == (0.0, 0.0, 0.0)
     hb = of(msgs, "HEARTBEAT")[0]
     assert (hb.type, hb.autopilot, hb.system_status) == (2, 12, 3)           # quadrotor, PX4, standby
     assert hb.custom_mode == fc.mode.custom_mode == 3 << 16                  # POSCTL at start
@@ -298,8 +299,8 @@ def test_garbage_and_a_truncated_packet_are_bad_data(lk):
 
 # ----------------------------------------------------------------- commands
 def test_arm_takes_only_0_or_1_and_the_force_magic(lk):
-    ack, _ = command(lk, 400, 0.5)
-    assert ack.result == DENIED and not lk.fc.armed
+    ack, msgs = command(lk, 400, 0.5)
+    assert ack.result == DENIED and not lk.fc.armed and texts(msgs) == []
     lk.ep.emit(lk.t, MEAS, False)                      # in the air: arming needs the force magic
     lk.recv_all(0.1)
     ack, msgs = command(lk, 400, 1, 21195)
@@ -348,8 +349,8 @@ def test_nav_land_is_auto_land(lk):
 def test_set_message_interval_results(lk, params, result, interval):
     lk.t = 2.5
     before = dict(lk.ep.intervals)
-    ack, _ = command(lk, 511, *params)
-    assert ack.result == result
+    ack, msgs = command(lk, 511, *params)
+    assert ack.result == result and texts(msgs) == []
     assert lk.ep.counters["commands_unsupported"] == (result == UNSUPPORTED)
     if interval is None:
         assert lk.ep.intervals == before
@@ -362,7 +363,7 @@ def test_set_message_interval_results(lk, params, result, interval):
                                             (0, ACCEPTED), (148, ACCEPTED)])
 def test_request_message_results(lk, msg_id, result):
     ack, msgs = command(lk, 512, msg_id)
-    assert ack.result == result
+    assert ack.result == result and texts(msgs) == []
     if result == ACCEPTED:
         names = [m.get_type() for m in msgs]
         assert names.index("COMMAND_ACK") < names.index(mavlink.mavlink_map[int(msg_id)].msgname)
