@@ -347,8 +347,10 @@ def test_an_older_position_is_refused_a_big_step_back_is_a_reboot(pair):
 
 def test_actuator_outputs_beyond_1e5_are_refused(pair):
     link, ap = pair
+    link.drain_events()
+    # the smallest float32 steps past 1e5 (1e5 + 1/128): every motor output, each sign
     for i in range(4):
-        for bad in (1.01e5, -1.01e5):
+        for bad in (100000.0078125, -100000.0078125):
             out = [0.5] * 4
             out[i] = bad
             ap.send(ap.mav.actuator_output_status_encode(2_000_000, 4, out + [0.0] * 28))
@@ -356,6 +358,8 @@ def test_actuator_outputs_beyond_1e5_are_refused(pair):
     s = _close(link, ap, 1000)
     assert link.rejected["actuator_value"] == 8
     assert s.motors == (1e5, -1e5, 0.25, 0.75) and s.motors_t_s == pytest.approx(3.0, abs=1e-12)
+    assert ("link: rejected actuator value: outputs 100000.0078125, 0.5, 0.5, 0.5 (further ones "
+            "counted only)") in [e.text for e in link.drain_events()]
 
 
 def test_before_any_actuator_output_the_motors_are_zero_and_their_time_nan(pair):
@@ -498,21 +502,6 @@ def test_every_limit_is_inclusive_at_its_bound(pair):
         time.sleep(0.002)
     assert link.latest().rates_frd == (-2.0, 2.0, -2.0)
     assert sum(link.rejected.values()) == 0
-
-
-def test_just_beyond_a_bound_is_refused(pair):
-    link, ap = pair
-    # the smallest float32 steps past 1e5 (1e5 + 1/128): every motor output, each sign
-    for i in range(4):
-        for bad in (100000.0078125, -100000.0078125):
-            out = [0.5] * 4
-            out[i] = bad
-            ap.send(ap.mav.actuator_output_status_encode(2_000_000, 4, out + [0.0] * 28))
-    s = _close(link, ap, 1000)
-    assert link.rejected["actuator_value"] == 8 and s.motors == (0.0, 0.0, 0.0, 0.0)
-    events = [e.text for e in link.drain_events()]
-    assert ("link: rejected actuator value: outputs 100000.0078125, 0.5, 0.5, 0.5 (further ones "
-            "counted only)") in events
 
 
 def test_the_first_position_rejection_says_what_was_wrong(pair):
