@@ -59,7 +59,7 @@ MODULES: dict[str, list[str]] = {
     "sitl_plant/sensors.py": ["tests/test_plant_sensors.py"],
     # shells
     "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py",
-                          "tests/test_link_handlers.py"],
+                          "tests/test_link_handlers.py", "tests/test_serial_connect.py"],
     "companion/loop.py": ["tests/test_link_loop.py", "tests/test_loop_step.py"],
     "sitl_plant/autopilot/endpoint.py": ["tests/test_endpoint_link.py", "tests/test_endpoint_handling.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],

@@ -590,3 +590,30 @@ def test_without_a_key_nothing_is_signed_or_checked(pair):
     link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
     ap.receive("SET_ACTUATOR_CONTROL_TARGET")
     assert ap.raw[-1][0] == 0xFD and not ap.raw[-1][2] & 1
+
+
+def test_setpoint_senders_stamp_fill_and_count(pair):
+    link, ap = pair
+    n0 = link.counters["tx_setpoints"]
+    link.send_rates_target(2500, (0.25, -0.5, 0.125), 0.625)
+    m = ap.receive("SET_ATTITUDE_TARGET")
+    # PX4 mavlink_receiver: attitude ignored (type_mask bit 128), the three body rates used
+    assert (m.time_boot_ms, m.type_mask, m.target_system, m.target_component) == (2500, 128, 1, 1)
+    assert list(m.q) == [1.0, 0.0, 0.0, 0.0] and m.thrust == 0.625
+    assert (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate) == (0.25, -0.5, 0.125)
+    link.send_attitude_target(2504, (0.5, 0.5, 0.5, 0.5), 0.25)
+    m = ap.receive("SET_ATTITUDE_TARGET")
+    assert m.time_boot_ms == 2504 and list(m.q) == [0.5, 0.5, 0.5, 0.5] and m.thrust == 0.25
+    link.send_actuator_controls(2_508_000, 0.0, 0.0, 0.0, 0.5)
+    ap.receive("SET_ACTUATOR_CONTROL_TARGET")
+    assert link.counters["tx_setpoints"] == n0 + 3
+
+
+def test_statustext_out_is_cut_to_the_field_and_any_text_is_sent(pair):
+    link, ap = pair
+    link.send_statustext(mavlink.MAV_SEVERITY_WARNING, "y" * 60)
+    m = ap.receive("STATUSTEXT")
+    assert (m.severity, m.text) == (4, "y" * 50)
+    link.send_statustext(mavlink.MAV_SEVERITY_INFO, "lone \ud800 surrogate")   # not encodable: replaced
+    m = ap.receive("STATUSTEXT")
+    assert (m.severity, m.text) == (6, "lone ? surrogate")
