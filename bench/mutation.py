@@ -147,15 +147,19 @@ def diff_function_name(diff: str) -> str | None:
     return None
 
 
-def _line_of(module: str, diff: str) -> tuple[int | None, str, str]:
+def _line_of(module: str, diff: str, mutant: str = "") -> tuple[int | None, str, str]:
     removed = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
     added = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
     src = (ROOT / module).read_text().splitlines()
     lineno = None
     if removed:
-        # the removed line, searched from the def of the mutated function on
+        # the removed line, searched from the def of the mutated function on (inside its class, named
+        # in the mutant as `xǁClassǁmethod`: every class has its own __init__)
         fn = diff_function_name(diff)
-        start = next((i for i, ln in enumerate(src) if fn and re.match(rf"\s*(async\s+)?def {fn}\b", ln)), 0)
+        cls = re.search(r"xǁ(\w+)ǁ", mutant)
+        first = next((i for i, ln in enumerate(src) if cls and re.match(rf"class {cls.group(1)}\b", ln)), 0)
+        start = next((i for i in range(first, len(src))
+                      if fn and re.match(rf"\s*(async\s+)?def {fn}\b", src[i])), 0)
         target = removed[0].strip()
         for i in range(start, len(src)):
             if src[i].strip() == target:
@@ -177,7 +181,7 @@ def report(module: str, requested: list[str] | None) -> dict:
     rows = []
     for k in sorted(survivors, key=lambda s: (len(s), s)):
         diff = get_diff_for_mutant(k, path=Path(module))
-        lineno, before, after = _line_of(module, diff)
+        lineno, before, after = _line_of(module, diff, k)
         rows.append({"mutant": k, "line": lineno, "before": before, "after": after,
                      "status": "no tests" if codes[k] in NO_TESTS else "survived"})
     total = len(killed) + len(survivors)
