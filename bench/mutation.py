@@ -155,8 +155,10 @@ def _line_of(module: str, diff: str, mutant: str = "") -> tuple[int | None, str,
     if removed:
         # the removed line, searched from the def of the mutated function on (inside its class, named
         # in the mutant as `xǁClassǁmethod`: every class has its own __init__)
-        fn = diff_function_name(diff)
-        cls = re.search(r"xǁ(\w+)ǁ", mutant)
+        # the mutant's own function and class ("ǁ" is a letter to `\w`, hence the explicit class)
+        named = re.search(r"(?:ǁ|\.x_)([A-Za-z0-9_]+?)__mutmut_\d+$", mutant)
+        fn = named.group(1) if named else diff_function_name(diff)
+        cls = re.search(r"xǁ([A-Za-z0-9_]+)ǁ", mutant)
         first = next((i for i, ln in enumerate(src) if cls and re.match(rf"class {cls.group(1)}\b", ln)), 0)
         start = next((i for i in range(first, len(src))
                       if fn and re.match(rf"\s*(async\s+)?def {fn}\b", src[i])), 0)
