@@ -153,9 +153,9 @@ def _line_of(module: str, diff: str, mutant: str = "") -> tuple[int | None, str,
     src = (ROOT / module).read_text().splitlines()
     lineno = None
     if removed:
-        # the removed line, searched from the def of the mutated function on (inside its class, named
-        # in the mutant as `xǁClassǁmethod`: every class has its own __init__)
-        # the mutant's own function and class ("ǁ" is a letter to `\w`, hence the explicit class)
+        # the removed line, searched from the def of the mutant's own function (named in the mutant
+        # as `x_function` or `xǁClassǁmethod`) inside its class: every class has its own __init__,
+        # and a multi-line call's diff context may hold no def ("ǁ" is a letter to `\w`)
         named = re.search(r"(?:ǁ|\.x_)([A-Za-z0-9_]+?)__mutmut_\d+$", mutant)
         fn = named.group(1) if named else diff_function_name(diff)
         cls = re.search(r"xǁ([A-Za-z0-9_]+)ǁ", mutant)
