@@ -14,6 +14,7 @@ import time
 
 import pytest
 
+import companion.link as link_module
 from companion import signing
 from companion.link import (CompanionLink, ConnectionSpec, LinkError, StateSample, euler_from_quat,
                             mode_name, parse_connection, state_streams)
@@ -128,6 +129,20 @@ def test_parse_connection_edges_refused_with_the_reason(text, words):
 
 
 # ----------------------------------------------------------------- over a socket
+class StoppedClock:
+    """companion.link's `time` with monotonic_ns held still (and moved by hand): the arrival stamps
+    and ages the link computes are then exact values, not measurements. The rest is real time."""
+
+    def __init__(self):
+        self.ns = 7_000_000_000_000
+
+    def monotonic_ns(self):
+        return self.ns
+
+    def __getattr__(self, name):
+        return getattr(time, name)
+
+
 LIMITS = {"max_angle_rad": 1.0, "max_rate_rad_s": 2.0, "max_position_m": 10.0, "max_speed_m_s": 3.0,
           "max_time_jump_s": 0.5}
 
@@ -164,8 +179,10 @@ def _refused(link, ap, t_ms, euler=(0.0, 0.0, 0.0), rates=(0.0, 0.0, 0.0), kind=
     return link.rejected[kind] == n + 1 and link.wait_sample(seq, 0.0) is None
 
 
-def test_a_sample_carries_the_latest_value_of_every_message(pair):
+def test_a_sample_carries_the_latest_value_of_every_message(pair, monkeypatch):
     link, ap = pair
+    clock = StoppedClock()
+    monkeypatch.setattr(link_module, "time", clock)
     ap.send(ap.mav.local_position_ned_encode(900, 1.5, -2.25, -3.0, 0.5, -0.25, 0.125))
     ap.send(ap.mav.actuator_output_status_encode(900_500, 4, [0.125, 0.25, 0.375, 0.5] + [0.0] * 28))
     ap.send(ap.mav.extended_sys_state_encode(0, mavlink.MAV_LANDED_STATE_IN_AIR))
@@ -182,7 +199,7 @@ def test_a_sample_carries_the_latest_value_of_every_message(pair):
     assert s.armed is True and s.main_mode == 6 and s.sub_mode == 0 and s.offboard
     assert s.system_status == mavlink.MAV_STATE_ACTIVE == 4
     assert s.landed_state == 2 and s.landed_flag is False
-    assert s.rx_ns <= time.monotonic_ns() and s.rx_ns > time.monotonic_ns() - 5_000_000_000
+    assert s.rx_ns == clock.ns                     # its arrival, on the monotonic clock
     s2 = _close(link, ap, 1004)
     assert s2.seq == 2 and s2.t_s == pytest.approx(1.004) and s2.pos_ned == (1.5, -2.25, -3.0)
     assert link.latest() is s2
@@ -260,6 +277,7 @@ def test_the_first_rejection_of_each_kind_is_an_event_the_rest_are_counted(pair)
     assert _refused(link, ap, 1001, euler=(1.5, 0.0, 0.0))
     assert _refused(link, ap, 1002, rates=(0.0, 0.0, 9.0))
     assert _refused(link, ap, 999, kind="attitude_time")
+    _close(link, ap, 1001)             # the reader is past them: their events are queued
     events = link.drain_events()
     assert [(e.level, e.text) for e in events] == [
         ("WARNING", "link: rejected attitude value: angles 1.5, 0.0, 0.0 rad (further ones counted only)"),
@@ -443,7 +461,9 @@ def test_heartbeat_changes_become_events_once(pair):
         ("INFO", "disarmed")]
 
 
-def test_the_first_heartbeat_says_mode_and_arming():
+def test_the_first_heartbeat_says_mode_and_arming(monkeypatch):
+    clock = StoppedClock()
+    monkeypatch.setattr(link_module, "time", clock)
     port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0).start()
     ap = FakeAutopilot(port)
@@ -453,7 +473,9 @@ def test_the_first_heartbeat_says_mode_and_arming():
         assert link.wait_heartbeat(2.0)
         assert [(e.level, e.text) for e in link.drain_events()] == [
             ("INFO", "autopilot heartbeat: mode AUTO.MISSION, armed")]    # no CRITICAL change yet
-        assert 0.0 <= link.heartbeat_age_s() < 5.0
+        assert link.heartbeat_age_s() == 0.0
+        clock.ns += 1_500_000_000
+        assert link.heartbeat_age_s() == pytest.approx(1.5, abs=1e-12)
     finally:
         link.close()
         ap.close()
@@ -527,13 +549,22 @@ def test_messages_of_another_system_or_component_are_counted_and_ignored(pair):
     assert s.pos_ned == (0.0, 0.0, 0.0) and s.armed is False and s.main_mode == 0
 
 
-def test_rx_age_counts_from_the_last_message(pair):
-    link, ap = pair
-    _close(link, ap, 1000)
-    age = link.rx_age_s()
-    assert 0.0 <= age < 5.0
-    time.sleep(0.05)
-    assert link.rx_age_s() >= age + 0.04
+def test_rx_age_counts_from_the_last_message(monkeypatch):
+    clock = StoppedClock()
+    monkeypatch.setattr(link_module, "time", clock)     # before the link: every stamp is the fake's
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, input_limits=LIMITS).start()
+    ap = FakeAutopilot(port)
+    try:
+        assert math.isinf(link.rx_age_s())
+        ap.heartbeat()
+        assert link.wait_heartbeat(2.0)
+        assert link.rx_age_s() == 0.0
+        clock.ns += 250_000_000
+        assert link.rx_age_s() == pytest.approx(0.25, abs=1e-12)
+    finally:
+        link.close()
+        ap.close()
 
 
 def test_streams_fall_back_to_attitude_when_attitude_quaternion_is_refused(pair):
@@ -568,13 +599,17 @@ def test_with_a_signing_key_unsigned_input_is_refused_counted_and_said_once():
         assert link.signing is not None
         ap.heartbeat()
         ap.heartbeat()
-        assert not link.wait_heartbeat(0.3)         # unsigned: never reaches the handler
-        assert link.counters[signing.COUNTER_PREFIX + "unsigned"] == 2
-        assert [(e.level, e.text) for e in link.drain_events()] == [
-            ("WARNING", "signing: rejected a unsigned HEARTBEAT (counted from now on)")]
+        key = signing.COUNTER_PREFIX + "unsigned"
+        end = time.monotonic() + 2.0
+        while link.counters[key] < 2 and time.monotonic() < end:
+            time.sleep(0.002)
+        assert link.counters[key] == 2 and not link.wait_heartbeat(0.0)   # never reached the handler
         ap.sock.sendto(signed.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
                                                0, 0, 0).pack(signed), ap.dest)
         assert link.wait_heartbeat(2.0)
+        assert [(e.level, e.text) for e in link.drain_events()] == [
+            ("WARNING", "signing: rejected a unsigned HEARTBEAT (counted from now on)"),
+            ("INFO", "autopilot heartbeat: mode MODE0, disarmed")]
         link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
         m = ap.receive("SET_ACTUATOR_CONTROL_TARGET")
         assert ap.raw[-1][2] & 1                    # incompat_flags: MAVLINK_IFLAG_SIGNED
