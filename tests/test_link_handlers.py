@@ -461,21 +461,22 @@ def test_heartbeat_changes_become_events_once(pair):
         ("INFO", "disarmed")]
 
 
-def test_the_first_heartbeat_says_mode_and_arming(monkeypatch):
+def test_the_first_heartbeat_says_mode_and_arming_and_starts_the_ages(monkeypatch):
     clock = StoppedClock()
-    monkeypatch.setattr(link_module, "time", clock)
+    monkeypatch.setattr(link_module, "time", clock)     # before the link: every stamp is the fake's
     port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0).start()
     ap = FakeAutopilot(port)
     try:
-        assert math.isinf(link.heartbeat_age_s())
+        assert math.isinf(link.heartbeat_age_s()) and math.isinf(link.rx_age_s())
         _hb(ap, main=4, sub=4, armed=True, status=mavlink.MAV_STATE_CRITICAL)
         assert link.wait_heartbeat(2.0)
         assert [(e.level, e.text) for e in link.drain_events()] == [
             ("INFO", "autopilot heartbeat: mode AUTO.MISSION, armed")]    # no CRITICAL change yet
-        assert link.heartbeat_age_s() == 0.0
+        assert link.heartbeat_age_s() == 0.0 and link.rx_age_s() == 0.0
         clock.ns += 1_500_000_000
         assert link.heartbeat_age_s() == pytest.approx(1.5, abs=1e-12)
+        assert link.rx_age_s() == pytest.approx(1.5, abs=1e-12)
     finally:
         link.close()
         ap.close()
@@ -547,24 +548,6 @@ def test_messages_of_another_system_or_component_are_counted_and_ignored(pair):
     s = _close(link, ap, 1000)
     assert link.counters["ignored_source"] == 6
     assert s.pos_ned == (0.0, 0.0, 0.0) and s.armed is False and s.main_mode == 0
-
-
-def test_rx_age_counts_from_the_last_message(monkeypatch):
-    clock = StoppedClock()
-    monkeypatch.setattr(link_module, "time", clock)     # before the link: every stamp is the fake's
-    port = free_port()
-    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, input_limits=LIMITS).start()
-    ap = FakeAutopilot(port)
-    try:
-        assert math.isinf(link.rx_age_s())
-        ap.heartbeat()
-        assert link.wait_heartbeat(2.0)
-        assert link.rx_age_s() == 0.0
-        clock.ns += 250_000_000
-        assert link.rx_age_s() == pytest.approx(0.25, abs=1e-12)
-    finally:
-        link.close()
-        ap.close()
 
 
 def test_streams_fall_back_to_attitude_when_attitude_quaternion_is_refused(pair):
