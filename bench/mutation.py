@@ -63,7 +63,10 @@ MODULES: dict[str, list[str]] = {
     "sitl_plant/slosh.py": ["tests/test_plant_slosh.py", "tests/test_plant_coupled.py"],
     "sitl_plant/sensors.py": ["tests/test_plant_sensors.py"],
     # shells
-    "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py"],
+    "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py",
+                          "tests/test_link_handlers.py", "tests/test_serial_connect.py"],
+    "companion/loop.py": ["tests/test_link_loop.py", "tests/test_loop_step.py"],
+    "sitl_plant/autopilot/endpoint.py": ["tests/test_endpoint_link.py", "tests/test_endpoint_handling.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],
     "companion/flightlog/writer.py": ["tests/test_flightlog_writer.py", "tests/test_flightlog_reader.py",
                                       "tests/test_flightlog_crash.py",
@@ -188,15 +191,21 @@ def diff_function_name(diff: str) -> str | None:
     return None
 
 
-def _line_of(module: str, diff: str) -> tuple[int | None, str, str]:
+def _line_of(module: str, diff: str, mutant: str = "") -> tuple[int | None, str, str]:
     removed = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
     added = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
     src = (ROOT / module).read_text().splitlines()
     lineno = None
     if removed:
-        # the removed line, searched from the def of the mutated function on
-        fn = diff_function_name(diff)
-        start = next((i for i, ln in enumerate(src) if fn and re.match(rf"\s*(async\s+)?def {fn}\b", ln)), 0)
+        # the removed line, searched from the def of the mutant's own function (named in the mutant
+        # as `x_function` or `xǁClassǁmethod`) inside its class: every class has its own __init__,
+        # and a multi-line call's diff context may hold no def ("ǁ" is a letter to `\w`)
+        named = re.search(r"(?:ǁ|\.x_)([A-Za-z0-9_]+?)__mutmut_\d+$", mutant)
+        fn = named.group(1) if named else diff_function_name(diff)
+        cls = re.search(r"xǁ([A-Za-z0-9_]+)ǁ", mutant)
+        first = next((i for i, ln in enumerate(src) if cls and re.match(rf"class {cls.group(1)}\b", ln)), 0)
+        start = next((i for i in range(first, len(src))
+                      if fn and re.match(rf"\s*(async\s+)?def {fn}\b", src[i])), 0)
         target = removed[0].strip()
         for i in range(start, len(src)):
             if src[i].strip() == target:
@@ -218,7 +227,7 @@ def report(module: str, requested: list[str] | None, tests: list[str] | None = N
     rows = []
     for k in sorted(survivors, key=lambda s: (len(s), s)):
         diff = get_diff_for_mutant(k, path=Path(module))
-        lineno, before, after = _line_of(module, diff)
+        lineno, before, after = _line_of(module, diff, k)
         rows.append({"mutant": k, "line": lineno, "before": before, "after": after,
                      "status": "no tests" if codes[k] in NO_TESTS else "survived"})
     total = len(killed) + len(survivors)

@@ -216,9 +216,10 @@ def wired(monkeypatch):
             self.counters = {"rx": 3, "bad": 1}
 
     class Loop:
-        def __init__(self, vehicle, fc, ep, rate_hz, lockstep, lockstep_timeout_s, pilot):
+        def __init__(self, vehicle, fc, ep, rate_hz, lockstep, lockstep_timeout_s, spin_s, pilot):
             rec.calls["loop"] = dict(rate_hz=rate_hz, lockstep=lockstep,
-                                     lockstep_timeout_s=lockstep_timeout_s, pilot=pilot)
+                                     lockstep_timeout_s=lockstep_timeout_s, spin_s=spin_s, pilot=pilot)
+            self.spin = SimpleNamespace(summary=lambda: "SPIN")
 
         def request_stop(self, *a):
             rec.calls["stopped"] = True
@@ -241,19 +242,22 @@ def wired(monkeypatch):
 
 
 def test_run_wires_the_parsed_options_and_prints_how_it_ended(wired):
-    code, out, err = run(["run", "--rate-hz", "250", "--duration", "2", "--lockstep-timeout", "0.5"])
+    code, out, err = run(["run", "--rate-hz", "250", "--duration", "2", "--lockstep-timeout", "0.5",
+                          "--lockstep-spin-s", "0.002"])
     assert code == 0 and err == ""
     assert wired.calls["open_link"] == ("udpout:127.0.0.1:14540", None)
     assert wired.calls["endpoint"]["tick_s"] == 1.0 / 250.0
     assert wired.calls["endpoint"]["home_ned"] == (0.0, 0.0, 0.0)
     loop = wired.calls["loop"]
     assert (loop["rate_hz"], loop["lockstep"], loop["lockstep_timeout_s"], loop["pilot"]) == (250.0, True, 0.5, None)
+    assert loop["spin_s"] == 0.002
     assert wired.calls["run"] == 2.0
     assert set(wired.handlers) == {signal.SIGINT, signal.SIGTERM}
     assert wired.conn.closed
     assert out.splitlines() == [
         "sitl-plant: scenario hover, lockstep, 250 Hz, udpout:127.0.0.1:14540, for 2 simulated s",
         "sitl-plant: simulated 1.500 s in 0.500 s wall (speed 3.00 sim s/wall s, 7 lockstep exchanges)",
+        "sitl-plant: lockstep waits: SPIN",
         "sitl-plant: counters rx=3 bad=1"]
 
 
