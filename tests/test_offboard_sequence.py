@@ -310,3 +310,86 @@ def test_the_same_inputs_give_the_same_actions():
             d.step(ack=ACCEPTED if i == 202 else None, wall_dt=0.001 * (i % 7))
         return d.log
     assert run() == run()
+
+
+def test_the_commands_carry_px4s_numbers():
+    # common.xml: MAV_CMD_DO_SET_MODE 176 (param1 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1, param2 the
+    # PX4 main mode, param3 the sub mode: px4_custom_mode.h OFFBOARD 6, AUTO 4 / LAND 6);
+    # MAV_CMD_COMPONENT_ARM_DISARM 400 (param1 1 arm / 0 disarm, param2 21196 forces)
+    assert offboard_command() == Send("OFFBOARD", 176, (1, 6, 0), 0)
+    assert land_command() == Send("AUTO.LAND", 176, (1, 4, 6), 0)
+    assert arm_command(True) == Send("arm", 400, (1.0, 0.0), 0)
+    assert arm_command(False) == Send("disarm", 400, (0.0, 0.0), 0)
+    assert arm_command(False, force=True) == Send("disarm", 400, (0.0, 21196.0), 0)
+    assert arm_command(True, force=True) == Send("arm", 400, (1.0, 21196.0), 0)
+
+
+def logs(out):
+    return [(a.level, a.text) for a in out if isinstance(a, Log)]
+
+
+def test_each_outcome_is_logged_at_its_level():
+    d = Driver()                                     # rejected, then accepted, armed
+    d.until(lambda a: isinstance(a, Send))
+    assert logs(d.step(ack=TEMP_REJECTED)) == [("WARNING", "OFFBOARD rejected (result 1), retrying")]
+    d.until(lambda a: isinstance(a, Send))
+    assert logs(d.step(ack=ACCEPTED)) == [("INFO", "OFFBOARD accepted")]
+    d.armed = True
+    assert logs(d.step(ack=ACCEPTED)) == [("INFO", "arm accepted; mission starts")]
+    assert d.seq.state == "mission" and not d.seq.done
+
+    d = Driver()                                     # mission over, never landed
+    take_off(d)
+    d.landed, d.mission_done = False, True
+    out = d.until(lambda a: isinstance(a, Send))
+    assert logs(out) == [("ERROR", "mission done but the autopilot does not report landed; disarming")]
+    assert d.seq.state == "disarming"
+    out = d.step(ack=DENIED)
+    assert logs(out) == [("ERROR", "disarm refused (result 2)")] and out[-1] == Stop("mission done, not landed")
+    assert d.seq.armed and d.seq.done and d.seq.state == "done"
+
+    d = Driver()                                     # abort, AUTO.LAND refused
+    take_off(d)
+    d.landed, d.abort = False, True
+    d.step()
+    assert d.seq.state == "land_request"
+    assert logs(d.step(ack=DENIED))[0][0] == "ERROR"
+
+    d = Driver()                                     # abort, AUTO.LAND unanswered
+    take_off(d)
+    d.landed, d.abort = False, True
+    out = d.until(lambda a: isinstance(a, Stop))
+    assert logs(out) == [("ERROR", "interrupted: AUTO.LAND refused (no answer: no COMMAND_ACK for "
+                                   "command 176 after 4 tries (0.5 s each)); stopping setpoints so "
+                                   "the autopilot's offboard-loss failsafe lands")]
+    assert out[-1] == Stop("interrupted")
+
+    d = Driver()                                     # abort, AUTO.LAND accepted
+    take_off(d)
+    d.landed, d.abort = False, True
+    d.step()
+    d.step(ack=ACCEPTED)
+    assert d.seq.state == "landing"
+
+    d = Driver()                                     # the failsafe that never lands
+    take_off(d)
+    d.landed, d.takeover = False, "failsafe: y"
+    assert d.step() == []
+    d.abort = True
+    assert logs(d.step())[0][0] == "WARNING"
+    out = d.until(lambda a: isinstance(a, Stop))
+    assert logs(out)[-1][0] == "ERROR" and "did not land and disarm in" in logs(out)[-1][1]
+    assert out[-1] == Stop("failsafe: y") and not sends(out)
+
+    d = Driver()                                     # the failsafe landed but left it armed
+    take_off(d)
+    d.takeover = "failsafe: x"
+    out = d.until(lambda a: isinstance(a, Send))
+    assert logs(out) == [("WARNING", "landed after the failsafe but still armed: disarming")]
+
+    d = Driver()                                     # a disarm without answer
+    take_off(d)
+    d.mission_done = True
+    d.step()
+    out = d.until(lambda a: isinstance(a, Stop))
+    assert logs(out) == [("ERROR", "disarm: no COMMAND_ACK for command 400 after 4 tries (0.5 s each)")]
