@@ -101,6 +101,8 @@ def test_the_plant_has_the_same_policy_as_the_companion():
     def body(mod):
         src = inspect.getsource(mod)
         return [line for line in src.splitlines() if "own copy" not in line and "same policy" not in line]
+    if any("_mutmut_" in inspect.getsource(m) for m in (companion_spin, plant_spin)):
+        pytest.skip("one copy is mutmut's instrumented source (bench/mutation.py): not comparable")
     assert body(companion_spin) == body(plant_spin)
 
 
