@@ -1,0 +1,133 @@
+"""companion/loop.py OffboardSequencer: the thin shell between the pure sequence
+(companion/offboard_sequence.py) and the link and loop: what it sends (command, params,
+confirmation), which ACK it feeds back, which vehicle flags it reads, and what it does with the
+sequence's log lines, mission start and stop. A recording link and loop stand in for the real
+ones; every expected value is written by hand."""
+import threading
+from types import SimpleNamespace
+
+from companion.config import load_config
+from companion.link import LinkError
+from companion.loop import OffboardSequencer
+
+DT = 0.004
+
+
+class Pending:
+    def __init__(self, command):
+        self.command, self.result, self.answered = command, None, False
+
+    def answer(self, result):
+        self.result, self.answered = result, True
+
+
+class RecordingLink:
+    def __init__(self):
+        self.sent, self.forgotten, self.fail_next = [], [], None
+
+    def send_command(self, command, params, confirmation):
+        if self.fail_next:
+            raise self.fail_next
+        p = Pending(command)
+        self.sent.append((command, tuple(params), confirmation, p))
+        return p
+
+    def forget(self, p):
+        self.forgotten.append(p)
+
+
+class RecordingLoop:
+    def __init__(self):
+        self.last_sample = None
+        self.streamed_s = 0.0
+        self.mission_done, self.abort_requested = threading.Event(), threading.Event()
+        self.takeover = ""
+        self.events, self.stops, self.starts = [], [], 0
+        self.sequencer = None
+
+    def _event(self, t, level, text):
+        self.events.append((t, level, text))
+
+    def start_mission(self):
+        self.starts += 1
+
+    def stop(self, reason):
+        self.stops.append(reason)
+
+
+def rig():
+    link, loop = RecordingLink(), RecordingLoop()
+    seq = OffboardSequencer(link, loop, load_config(None, {"loop.mode": "lockstep"})).start()
+    state = {"t": 0.0, "armed": False, "landed": True}
+
+    def tick():
+        state["t"] = round(state["t"] + DT, 6)
+        s = SimpleNamespace(t_s=state["t"], armed=state["armed"], landed=state["landed"])
+        loop.last_sample = s
+        loop.streamed_s = state["t"]
+        seq.tick(s)
+    return link, loop, seq, state, tick
+
+
+def test_offboard_then_arm_then_mission_then_disarm_through_the_link():
+    link, loop, seq, state, tick = rig()
+    assert loop.sequencer is seq
+    while not link.sent:
+        tick()
+    assert state["t"] == 0.5                                    # link.offboard_prestream_s of vehicle time
+    assert [s[:3] for s in link.sent] == [(176, (1, 6, 0), 0)]
+    link.sent[0][3].answer(0)
+    tick()                                                      # the ACK is read: arm goes out
+    assert loop.events == [(0.504, "INFO", "OFFBOARD accepted")]
+    assert link.forgotten == [link.sent[0][3]]                  # the answered command is let go
+    assert [s[:3] for s in link.sent[1:]] == [(400, (1.0, 0.0), 0)]
+    link.sent[1][3].answer(0)
+    state["armed"] = True
+    tick()
+    assert loop.starts == 1 and loop.events[-1] == (0.508, "INFO", "arm accepted; mission starts")
+    state["landed"] = False
+    for _ in range(10):
+        tick()
+    loop.mission_done.set()
+    for _ in range(10):                                         # in the air: no disarm (reads `landed`)
+        tick()
+    assert len(link.sent) == 2
+    state["landed"] = True
+    tick()
+    assert [s[:3] for s in link.sent[2:]] == [(400, (0.0, 0.0), 0)]
+    link.sent[2][3].answer(0)
+    tick()
+    assert loop.events[-1][1:] == ("INFO", "disarmed") and loop.stops == ["mission complete"]
+    assert not seq.armed and seq.error == ""
+
+
+def test_a_resend_forgets_the_unanswered_command_and_counts_its_confirmation():
+    link, loop, seq, state, tick = rig()
+    while not link.sent:
+        tick()
+    first = link.sent[0][3]
+    for _ in range(125):                                        # link.command_timeout_s = 0.5 s
+        tick()
+    assert [(c, conf) for c, _, conf, _ in link.sent] == [(176, 0), (176, 1)]
+    assert link.forgotten == [first]
+    link.sent[1][3].answer(1)                                   # TEMPORARILY_REJECTED
+    tick()
+    assert loop.events[-1][1:] == ("WARNING", "OFFBOARD rejected (result 1), retrying")
+
+
+def test_a_link_error_on_send_fails_the_flight_with_the_reason():
+    link, loop, seq, state, tick = rig()
+    link.fail_next = LinkError("socket closed")
+    while not loop.stops:
+        tick()
+    assert loop.stops == ["link error: OFFBOARD not sent: socket closed"]
+    assert loop.events[-1][1] == "ERROR" and "socket closed" in loop.events[-1][2]
+    assert seq.error == "link error: OFFBOARD not sent: socket closed"
+
+
+def test_no_sample_ticks_keep_the_vehicle_time_still():
+    link, loop, seq, state, tick = rig()
+    tick()
+    for _ in range(1000):                                       # a dead link: only the wall cap runs
+        seq.tick(None)
+    assert link.sent == [] and loop.stops == []
