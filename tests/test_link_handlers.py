@@ -635,3 +635,56 @@ def test_statustext_out_is_cut_to_the_field_and_any_text_is_sent(pair):
     link.send_statustext(mavlink.MAV_SEVERITY_INFO, "lone \ud800 surrogate")   # not encodable: replaced
     m = ap.receive("STATUSTEXT")
     assert (m.severity, m.text) == (6, "lone ? surrogate")
+
+
+def test_attitude_target_body_rates_are_zero_and_ignored(pair):
+    link, ap = pair
+    link.send_attitude_target(3000, (1.0, 0.0, 0.0, 0.0), 0.5)
+    m = ap.receive("SET_ATTITUDE_TARGET")
+    assert (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate) == (0.0, 0.0, 0.0)
+    assert m.type_mask == 7                  # the three body-rate IGNORE bits of common.xml (1, 2, 4)
+
+
+def test_message_interval_in_microseconds_and_the_off_and_default_values(pair):
+    link, ap = pair
+    answers = []
+
+    def autopilot():
+        for _ in range(3):
+            m = ap.receive("COMMAND_LONG")
+            answers.append((m.command, m.param1, m.param2))
+            ap.send(ap.mav.command_ack_encode(m.command, 0))
+    t = threading.Thread(target=autopilot)
+    t.start()
+    results = [link.set_message_interval(AQ, rate, timeout_s=1.0) for rate in (1.0, 0.0, -1.0)]
+    t.join(5.0)
+    # MAV_CMD_SET_MESSAGE_INTERVAL 511: param2 the interval in us, 0 = the default rate, -1 = off
+    assert answers == [(511, AQ, 1e6), (511, AQ, 0.0), (511, AQ, -1.0)] and results == [0, 0, 0]
+
+
+def test_rx_counts_each_message_once(pair):
+    link, ap = pair
+    n = link.counters["rx"]
+    for i in range(5):
+        ap.heartbeat()
+    _close(link, ap, 100)
+    assert link.counters["rx"] == n + 6
+
+
+def test_the_time_jump_limit_is_in_milliseconds(pair):
+    link, _ = pair
+    link.set_input_limits(dict(LIMITS, max_time_jump_s=0.25))
+    assert link.max_jump_ms == 250.0
+
+
+def test_forgetting_a_command_that_is_not_outstanding_changes_nothing(pair):
+    link, ap = pair
+    kept = link.send_command(400, (1.0,))
+    ap.receive("COMMAND_LONG")
+    other = link_module.PendingCommand(400)
+    link.forget(other)                       # not in the list of command 400: nothing removed
+    ap.send(ap.mav.command_ack_encode(400, 0))
+    assert kept.event.wait(2.0) and kept.result == 0
+    assert link.send_command(176, (1, 6, 0, 0, 0, 0, 0)) is not None   # seven params are allowed
+    with pytest.raises(ValueError):
+        link.send_command(176, (0,) * 8)
