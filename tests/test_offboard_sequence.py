@@ -174,10 +174,12 @@ def test_realtime_wall_cap_is_the_wait_itself():
 
 def test_no_samples_at_all_fails_after_the_no_samples_wall_time():
     d = Driver()
+    injected_ticks = 0                      # the Driver's own clock, 1 s per tick (no real time)
     while not d.seq.done:
         d.step(sample=False, wall_dt=1.0)
+        injected_ticks += 1
     assert d.seq.error == "no state samples: could not stream setpoints before OFFBOARD"
-    assert 59.0 <= d.wall - 100.0 <= 61.0
+    assert 59 <= injected_ticks <= 61
 
 
 def test_arm_refused_fails_the_flight():
