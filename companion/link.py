@@ -832,10 +832,9 @@ class CompanionLink:
         """Send COMMAND_LONG and wait for its COMMAND_ACK; resend (confirmation + 1) on timeout.
 
         Returns the MAV_RESULT. Raises CommandTimeout after `retries` resends without an ACK.
-        Blocks on the wall clock: the flight's own sequence uses send_command() instead.
+        Blocks on the wall clock: the flight's own sequence uses send_command() instead (which
+        refuses more than 7 params before anything is sent).
         """
-        if len(params) > 7:
-            raise ValueError("COMMAND_LONG takes at most 7 params")
         for attempt in range(retries + 1):
             pending = self.send_command(command, params, attempt)
             if pending.event.wait(timeout_s):
