@@ -18,6 +18,10 @@ Each figure is a function returning numbers (bench/run.py calls them):
   (median / p99, us), this process's CPU per step and the writer process's (us); logging's share
   of the loop's CPU = (CPU per step with - without) / with, for this process.
 - ``read_back(path)``: open_log + flight_metrics of a log, s.
+- ``size_breakdown(path)``: where a log's bytes go: the file's KB per flight second, the `/tick`
+  messages' raw bytes and what zstd's strongest level (19) makes of them alone, MCAP's message
+  index, and each reader-stream field as one float32 column compressed alone (level 19), i.e.
+  roughly the bytes per tick that field's content costs (``--breakdown LOG.mcap``).
 Figures taken while others load the machine are noisy: rerun on a quiet one.
 """
 from __future__ import annotations
@@ -210,6 +214,49 @@ def read_back(path) -> dict:
             "ticks": log.count("/timing")}
 
 
+def size_breakdown(path) -> dict:
+    """Bytes per tick of a protobuf log, whole and per field (see the module docstring)."""
+    import numpy as np
+    import zstandard
+    from mcap.reader import make_reader
+    path = Path(path)
+    z = zstandard.ZstdCompressor(level=19)
+    ticks, n_msgs = [], 0
+    with open(path, "rb") as f:
+        for _, ch, msg in make_reader(f).iter_messages():
+            n_msgs += 1
+            if ch.topic == "/tick":
+                ticks.append(msg.data)
+    if not ticks:
+        raise SystemExit(f"{path}: no /tick messages (not a protobuf flight log?)")
+    n = len(ticks)
+    log = open_log(path)
+    t = [t for t, _ in log.messages("/timing")]
+    flight_s = t[-1] - t[0]
+    raw = b"".join(ticks)
+    fields = {}
+    for stream in ("/vehicle/state", "/setpoint", "/control/axes", "/command", "/motors", "/timing"):
+        cols: dict = {}
+
+        def walk(key, v):
+            if isinstance(v, dict):
+                for k, x in v.items():
+                    walk(f"{key}.{k}", x)
+            elif isinstance(v, (list, tuple)):
+                for i, x in enumerate(v):
+                    walk(f"{key}[{i}]", x)
+            elif isinstance(v, (int, float)) and not isinstance(v, bool):
+                cols.setdefault(key, []).append(v)
+
+        for _, m in log.messages(stream):
+            walk(stream, m)
+        for key, vals in cols.items():
+            fields[key] = len(z.compress(np.asarray(vals, dtype=np.float32).tobytes())) / n
+    return {"flight_s": flight_s, "ticks": n, "file_kb_per_s": path.stat().st_size / flight_s / 1e3,
+            "tick_raw_b": len(raw) / n, "tick_zstd19_b": len(z.compress(raw)) / n,
+            "index_kb_per_s": 16 * n_msgs / flight_s / 1e3, "field_b_per_tick": fields}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json-log", help="a JSON-format flight log (1 kHz) for the size figure")
@@ -217,7 +264,19 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=20000, help="caller-cost ticks per run")
     ap.add_argument("--steps", type=int, default=3000, help="loop steps per round and variant")
     ap.add_argument("--rate-hz", type=float, default=1000.0)
+    ap.add_argument("--breakdown", metavar="LOG", help="only: where this protobuf log's bytes go")
     args = ap.parse_args()
+    if args.breakdown:
+        b = size_breakdown(args.breakdown)
+        print(f"{args.breakdown}: {b['file_kb_per_s']:.1f} KB per flight s ({b['ticks']} ticks in "
+              f"{b['flight_s']:.1f} s); /tick {b['tick_raw_b']:.1f} B raw, "
+              f"{b['tick_zstd19_b']:.1f} B at zstd level 19 alone; message index "
+              f"{b['index_kb_per_s']:.1f} KB/s")
+        print("each field alone, float32, zstd level 19 (B per tick; derived fields the reader puts "
+              "back, e.g. u_sat and x_d, are listed too but not stored):")
+        for k, v in sorted(b["field_b_per_tick"].items(), key=lambda kv: -kv[1]):
+            print(f"  {v:6.2f}  {k}")
+        return
     if args.json_log:
         s = log_size(args.json_log)
         print(f"log size, same content ({s['flight_s']:.1f} s flight): JSON "
