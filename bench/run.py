@@ -79,13 +79,74 @@ _END = re.compile(r"^end: .*?; (\d+) steps, ([\d.]+) s vehicle time in ([\d.]+) 
                   r"step compute median (\d+) us, p99 (\d+) us, missed deadlines (\d+)", re.M)
 
 
+def _proc_cpu_s(pid: int):
+    """(CPU s used so far, parent pid, argv) of a live process from /proc (Linux), or None."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            argv = f.read().split(b"\0")
+    except OSError:
+        return None
+    tick = os.sysconf("SC_CLK_TCK")
+    return (int(fields[11]) + int(fields[12])) / tick, int(fields[1]), [a.decode() for a in argv if a]
+
+
+class TreeCpu:
+    """Samples the CPU of a process and its children every `period_s` while it runs (Linux /proc):
+    the last sample of each process approximates its total (at most one period short)."""
+
+    def __init__(self, root_pid: int, period_s: float = 0.2):
+        import threading
+        self.root, self.period_s, self.cpu, self.kind = root_pid, period_s, {}, {}
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+        self._t.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period_s):
+            kids = {self.root}
+            for name in os.listdir("/proc"):
+                if name.isdigit() and int(name) != self.root:
+                    r = _proc_cpu_s(int(name))
+                    if r is not None and r[1] == self.root:
+                        kids.add(int(name))
+            for pid in kids:
+                r = _proc_cpu_s(pid)
+                if r is None:
+                    continue
+                self.cpu[pid] = r[0]
+                self.kind[pid] = ("companion" if pid == self.root else
+                                  "plant" if any("sitl_plant" in a or "sitl-plant" in a for a in r[2])
+                                  else "log writer" if "companion" in " ".join(r[2]) else "other")
+
+    def stop(self) -> dict:
+        """CPU s per kind (companion, plant, log writer, other)."""
+        self._stop.set()
+        self._t.join()
+        out: dict = {}
+        for pid, s in self.cpu.items():
+            out[self.kind[pid]] = out.get(self.kind[pid], 0.0) + s
+        return out
+
+
 def sitl(quick: bool) -> dict:
-    """`companion sitl` (scenario 3, lockstep 1 kHz, logging) as a process, timed whole."""
+    """`companion sitl` (scenario 3, lockstep 1 kHz, logging) as a process, timed whole, with the
+    CPU of each of its processes (the companion, the plant, the log writer) per step."""
     with tempfile.TemporaryDirectory() as d:
         args = ["sitl", "--scenario", "scenario3"] + (["--duration", "10"] if quick else [])
         cmd = [sys.executable, "-m", "companion", *args, "--log-dir", d]
         t0 = time.perf_counter()
-        p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=1800)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        tree = TreeCpu(proc.pid) if os.path.isdir("/proc") else None
+        try:
+            out, err = proc.communicate(timeout=1800)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+            cpu = tree.stop() if tree is not None else {}
+        p = subprocess.CompletedProcess(cmd, proc.returncode, out, err)
         wall = time.perf_counter() - t0
         m = _END.search(p.stdout)
         log = re.search(r"^flight log: (.+\.mcap)$", p.stdout, re.M)
@@ -98,7 +159,8 @@ def sitl(quick: bool) -> dict:
             "vehicle_s": vehicle_s, "steps": steps, "speed": vehicle_s / wall,
             "wall_us_per_step": wall / steps * 1e6, "loop_wall_s": float(m.group(3)),
             "step_median_us": float(m.group(4)), "step_p99_us": float(m.group(5)),
-            "missed": int(m.group(6)), "log_bytes": size, "log_kb_per_s": size / 1024 / vehicle_s}
+            "missed": int(m.group(6)), "log_bytes": size, "log_kb_per_s": size / 1024 / vehicle_s,
+            "cpu_us_per_step": {k: v / steps * 1e6 for k, v in cpu.items()}}
 
 
 def log_share(quick: bool) -> dict:
@@ -175,6 +237,11 @@ def print_table(r: dict) -> None:
     print(f"{'figure':<{w}} {'measured':>34}  {'target':<14} verdict")
     for name, value, target, ok in table:
         print(f"{name:<{w}} {value:>34}  {target:<14} {'ok' if ok else 'n/a' if ok is None else 'MISS'}")
+    cpu = (r.get("sitl") or {}).get("cpu_us_per_step")
+    if cpu:
+        print("CPU per lockstep step of that flight, by process (sampled from /proc every 0.2 s): "
+              + ", ".join(f"{k} {v:.0f} us" for k, v in sorted(cpu.items()))
+              + f"; sum {sum(cpu.values()):.0f} us")
     print("floors (same run):")
     for name, value, note in floor_rows(r.get("floors") or {}):
         print(f"  {name:<{w - 2}} {value:>34}  {note}")
