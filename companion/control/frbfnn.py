@@ -65,7 +65,7 @@ class RbfNetwork:
     __slots__ = ("centres", "inv_scale", "width", "kernel", "kappa", "weights", "bias",
                  "q", "step", "step_frac", "nu", "negative_weights", "weight_floor",
                  "_phi", "_inv_w2", "_cnorm", "_expo", "_cti", "_neg", "_pfl", "_fast4",
-                 "_qh", "_fh", "_nk", "w_lo", "w_hi")
+                 "_qh", "_fh", "_nk", "_hot", "w_lo", "w_hi")
 
     def __init__(self, centres: Sequence[Sequence[float]], input_scale: Sequence[float],
                  width: float, kernel: str = "gaussian", kappa: float = 1e-6,
@@ -109,6 +109,9 @@ class RbfNetwork:
         self._qh = self.q * self.step                    # as update() computes them
         self._fh = (1.0 - self.q) * self.step_frac
         self._nk = -self._inv_w2                          # -(d2) k == d2 (-k) exactly
+        # adapt_forward's constants in one tuple: one unpack instead of a dozen attribute loads
+        self._hot = (self._qh, self._fh, self._nk, self._expo, self.weight_floor, -self.weight_floor,
+                     self._pfl, self._neg, *self.inv_scale) if self._fast4 else ()
 
     @property
     def input_scale(self) -> list[float]:
@@ -184,35 +187,45 @@ class RbfNetwork:
         two calls (the same operations in the same order), about half their cost. Also leaves
         w_lo, w_hi = min and max of the updated weights (equal to min()/max() whenever the
         weights are finite; a non-finite weight makes the output non-finite)."""
-        qh, fh, nk = self._qh, self._fh, self._nk
+        qh, fh, nk, expo, fl, nfl, pfl, neg, s0, s1, s2, s3 = self._hot or (0.0,) * 12
         # the reference path for other kernels, a NaN/inf error (update() ignores it) and the
         # classical gradient alone (fh = 0: nneso-adrc; no P to inline)
-        if not (self._fast4 and fh != 0.0 and -_INF < error < _INF):
+        if fh == 0.0 or not -_INF < error < _INF:
             self.update(error)
             self.w_lo, self.w_hi = min(self.weights), max(self.weights)
             return self.forward(x)
         w = self.weights
         phi = self._phi
-        s = self.inv_scale
-        x0, x1, x2, x3 = x[0] * s[0], x[1] * s[1], x[2] * s[2], x[3] * s[3]
+        x0 = x[0] * s0
+        x1 = x[1] * s1
+        x2 = x[2] * s2
+        x3 = x[3] * s3
         exp = math.exp
-        expo, fl, neg, pfl = self._expo, self.weight_floor, self._neg, self._pfl
-        nfl = -fl
+        # P(w) as fractional_power(w, expo, negative_weights, fl), its branches reordered for the
+        # common case |w| > fl; neg is P's factor for w < 0 (1, -1 or cos(pi expo)), pfl = P(fl).
+        # (A NaN weight takes the last branch; it stays NaN whatever P is.)
         b = self.bias
-        out = self.bias = b + error * (qh + fh * fractional_power(b, expo, self.negative_weights, fl))
-        lo, hi = math.inf, -math.inf
+        if b > fl:
+            p = b ** expo
+        elif b < nfl:
+            p = (-b) ** expo * neg
+        elif b < 0.0:                                     # -fl <= b < 0: |b| floored to fl
+            p = pfl * neg
+        else:
+            p = pfl                                       # 0 <= b <= fl
+        out = self.bias = b + error * (qh + fh * p)
+        lo = _INF
+        hi = -_INF
         for i, c0, c1, c2, c3 in self._cti:
             wi = w[i]
-            # P(w_i) as fractional_power(wi, expo, negative_weights, fl), its branches reordered
-            if wi > fl:
-                p = wi ** expo
+            if wi > fl:                                   # the same branches for each weight
+                wi += error * (qh + fh * wi ** expo) * phi[i]
             elif wi < nfl:
-                p = (-wi) ** expo * neg
-            elif wi < 0.0:                                # -fl <= wi < 0: |w| floored to fl
-                p = pfl * neg
+                wi += error * (qh + fh * ((-wi) ** expo * neg)) * phi[i]
+            elif wi < 0.0:
+                wi += error * (qh + fh * (pfl * neg)) * phi[i]
             else:
-                p = pfl                                   # 0 <= wi <= fl (or NaN: w stays NaN anyway)
-            wi += error * (qh + fh * p) * phi[i]
+                wi += error * (qh + fh * pfl) * phi[i]
             if wi < lo:
                 lo = wi
             if wi > hi:
@@ -221,9 +234,9 @@ class RbfNetwork:
             d1 = x1 - c1
             d2 = x2 - c2
             d3 = x3 - c3
-            p = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)
-            phi[i] = p
+            phi[i] = p = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)
             w[i] = wi
             out += wi * p
-        self.w_lo, self.w_hi = lo, hi
+        self.w_lo = lo
+        self.w_hi = hi
         return out
