@@ -42,17 +42,39 @@ def timeit(fn, steps: int, repeats: int, clock: str = "wall") -> float:
     return statistics.median(out)
 
 
+def _attitude_inputs(steps: int) -> list:
+    """The bench's input sequence, built before the clock starts: a slow roll/pitch/rate wave."""
+    out = []
+    for k in range(steps):
+        s = math.sin(k * 1e-3)
+        out.append(AxisState3(0.01 * s, -0.01 * s, 0.2, 0.1 * s, 0.05, 0.0))
+    return out
+
+
 def attitude_step_us(name: str = "frbfnn-adrc", steps: int = 20000, repeats: int = 3,
                      clock: str = "wall") -> float:
-    """Median over repeats of us per 3-axis attitude step of `name` (default config; bench/run.py)."""
+    """Median over repeats of us per 3-axis attitude step of `name` (default config; bench/run.py).
+    Only `step()` is timed: the AxisState3 inputs are built beforehand (building one with the
+    NamedTuple's Python-level __new__ costs ~0.3 us, `input_build_us`)."""
     p = load_params()
     ctl = make_attitude_controller(name, p)
     sp = AttitudeSetpoint(0.1, -0.05, 0.2)
+    states = _attitude_inputs(steps)
 
+    def run(n):
+        step = ctl.step
+        for k in range(n):
+            step(states[k], sp, 0.001)
+    return timeit(run, steps, repeats, clock)
+
+
+def input_build_us(steps: int = 20000, repeats: int = 3, clock: str = "wall") -> float:
+    """Median us per AxisState3(...) built as the step figure's inputs (what the bench timed
+    with the step until issue 7's control-step work)."""
     def run(n):
         for k in range(n):
             s = math.sin(k * 1e-3)
-            ctl.step(AxisState3(0.01 * s, -0.01 * s, 0.2, 0.1 * s, 0.05, 0.0), sp, 0.001)
+            AxisState3(0.01 * s, -0.01 * s, 0.2, 0.1 * s, 0.05, 0.0)
     return timeit(run, steps, repeats, clock)
 
 
@@ -90,6 +112,7 @@ def main(argv=None) -> int:
     print(f"{'ESO + LADRC law, one axis':45s} {timeit(eso_ladrc, a.steps, a.repeats, a.clock):8.2f} us/step")
     for name in ("adrc", "nneso-adrc", "frbfnn-adrc"):
         print(f"{'3-axis attitude step ' + name:45s} {attitude_step_us(name, a.steps, a.repeats, a.clock):8.2f} us/step")
+    print(f"{'  inputs AxisState3(...), not timed above':45s} {input_build_us(a.steps, a.repeats, a.clock):8.2f} us/step")
     print(f"{'position step':45s} {timeit(position, a.steps, a.repeats, a.clock):8.2f} us/step")
     print(f"{'mission reference(t)':45s} {timeit(mission, a.steps, a.repeats, a.clock):8.2f} us/call")
     return 0

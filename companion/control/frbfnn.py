@@ -188,9 +188,8 @@ class RbfNetwork:
         w_lo, w_hi = min and max of the updated weights (equal to min()/max() whenever the
         weights are finite; a non-finite weight makes the output non-finite)."""
         qh, fh, nk, expo, fl, nfl, pfl, neg, s0, s1, s2, s3 = self._hot or (0.0,) * 12
-        # the reference path for other kernels, a NaN/inf error (update() ignores it) and the
-        # classical gradient alone (fh = 0: nneso-adrc; no P to inline)
-        if fh == 0.0 or not -_INF < error < _INF:
+        # the reference path for other kernels and a NaN/inf error (update() ignores it)
+        if not (self._fast4 and -_INF < error < _INF):
             self.update(error)
             self.w_lo, self.w_hi = min(self.weights), max(self.weights)
             return self.forward(x)
@@ -201,6 +200,29 @@ class RbfNetwork:
         x2 = x[2] * s2
         x3 = x[3] * s3
         exp = math.exp
+        lo = _INF
+        hi = -_INF
+        if fh == 0.0:
+            # the classical gradient alone (q = 1, nneso-adrc): update() is w_i += (e q h) phi_i.
+            # The same pass as below without P; kept apart so that neither loop tests which it is.
+            g = error * qh
+            out = self.bias = self.bias + g
+            for i, c0, c1, c2, c3 in self._cti:
+                wi = w[i] + g * phi[i]
+                if wi < lo:
+                    lo = wi
+                if wi > hi:
+                    hi = wi
+                d0 = x0 - c0
+                d1 = x1 - c1
+                d2 = x2 - c2
+                d3 = x3 - c3
+                phi[i] = p = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)
+                w[i] = wi
+                out += wi * p
+            self.w_lo = lo
+            self.w_hi = hi
+            return out
         # P(w) as fractional_power(w, expo, negative_weights, fl), its branches reordered for the
         # common case |w| > fl; neg is P's factor for w < 0 (1, -1 or cos(pi expo)), pfl = P(fl).
         # (A NaN weight takes the last branch; it stays NaN whatever P is.)
@@ -214,8 +236,6 @@ class RbfNetwork:
         else:
             p = pfl                                       # 0 <= b <= fl
         out = self.bias = b + error * (qh + fh * p)
-        lo = _INF
-        hi = -_INF
         for i, c0, c1, c2, c3 in self._cti:
             wi = w[i]
             if wi > fl:                                   # the same branches for each weight
