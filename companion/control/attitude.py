@@ -148,61 +148,49 @@ class AxisController:
             self._started = not on_ground
         else:
             eso.update(angle, self.u_applied, rate)
-        z1 = eso.z1
-        z2 = eso.z2
-        z3 = eso.z3
+        z1, z2, z3 = eso.z1, eso.z2, eso.z3
         u_prev = self.u_applied
-        rate_prev = self._rate_prev
-        self._rate_prev = rate
         gamma = 0.0
         net = self.network
-        if net is None or self.network_fault or not self._started:
-            f_hat = z3
-        else:
-            residual = self._residual
+        if net is not None and self._started and not self.network_fault:
             if self.online:
                 if dt != self._lpf_dt:                  # the LPF coefficient, recomputed only when dt changes
                     self._lpf_dt = dt
                     self._lpf_a = dt / (dt + 1.0 / (2.0 * math.pi * self.cutoff_hz))
-                f_raw = (rate - rate_prev) / dt - self.g0 * u_prev + self.lag * rate_prev
-                f_filt = self._f_filt
-                self._f_filt = f_filt = f_filt + self._lpf_a * (f_raw - f_filt)
-                target = f_filt - self._z3_prev if residual else f_filt
+                f_raw = (rate - self._rate_prev) / dt - self.g0 * u_prev + self.lag * self._rate_prev
+                self._f_filt += self._lpf_a * (f_raw - self._f_filt)
+                target = self._f_filt - self._z3_prev if self._residual else self._f_filt
                 g = net.adapt_forward(target - self._gamma_raw, (angle, rate, z3, u_prev))
-                w_lo = net.w_lo                         # min(w), max(w), found by the same pass
-                w_hi = net.w_hi
+                w_lo, w_hi = net.w_lo, net.w_hi         # min(w), max(w), found by the same pass
             else:
                 g = net.forward((angle, rate, z3, u_prev))
                 w_lo, w_hi = min(net.weights), max(net.weights)
             wl = self.weight_limit
-            b = net.bias
-            if -1e300 < g < 1e300 and -wl <= b <= wl and -wl <= w_lo and w_hi <= wl:
-                self._gamma_raw = g
-                lim = self.gamma_limit
-                gamma = lim if g > lim else -lim if g < -lim else g
-                if residual:
-                    f_hat = z3 + gamma
-                else:
-                    lam = self.blend_lambda
-                    f_hat = lam * z3 + (1.0 - lam) * gamma
-            else:
+            if not (-1e300 < g < 1e300) or not (-wl <= net.bias <= wl and -wl <= w_lo and w_hi <= wl):
                 w = net.weights
                 self.network_fault = (f"network output {g!r}" if not -1e300 < g < 1e300 else
-                                      f"network weights beyond {wl:g} (bias {b:.3g}, "
+                                      f"network weights beyond {wl:g} (bias {net.bias:.3g}, "
                                       f"range {min(w):.3g}..{max(w):.3g})")
                 self._gamma_raw = 0.0
                 f_hat = z3
+            else:
+                self._gamma_raw = g
+                lim = self.gamma_limit
+                gamma = lim if g > lim else -lim if g < -lim else g
+                f_hat = z3 + gamma if self._residual else \
+                    self.blend_lambda * z3 + (1.0 - self.blend_lambda) * gamma
+        else:
+            f_hat = z3
+        self._rate_prev = rate
         self._z3_prev = z3
         err = angle_d - z1                          # x_d - z1
         if self.wrap:
             err = (err + math.pi) % (2.0 * math.pi) - math.pi
         # rates mode: the rate loop's own -x2/tau is a known term, not a disturbance
-        lag = self.lag
-        f_law = f_hat - lag * z2 if lag else f_hat
-        law = self.law
-        if law == "ladrc":
+        f_law = f_hat - self.lag * z2 if self.lag else f_hat
+        if self.law == "ladrc":
             u = ladrc_law(self._kp, self._kd, self.g0, err, z2, f_law)   # Eq. 30
-        elif law == "backstepping":
+        elif self.law == "backstepping":
             u = eq60_law(self.k1, self.k2, self.k3, self.g0, -err, z2, f_law)
         else:
             u = sound_law(self.k1, self.k2, self.g0, -err, z2, f_law)
