@@ -101,8 +101,9 @@ def numpy_figures(repeats: int, clock: str) -> dict:
     return out
 
 
-def _straight_line(net: RbfNetwork):
-    """A generator running net's fractional update + forward as straight-line code over locals."""
+def _straight_line(net: RbfNetwork, guard: bool = False):
+    """A generator running net's fractional update + forward as straight-line code over locals;
+    guard: also the min and max of the weights, as adapt_forward finds them for the guard."""
     m = len(net.weights)
     ws = ", ".join(f"w{i}" for i in range(m))
     ps = ", ".join(f"p{i}" for i in range(m))
@@ -116,11 +117,14 @@ def _straight_line(net: RbfNetwork):
            "        elif b < 0.0: pb = pfl * neg",
            "        else: pb = pfl",
            "        out = b = b + error * (qh + fh * pb)"]
+    if guard:
+        src.append("        lo = 1e309; hi = -1e309")              # 1e309 reads as inf
     for i, (c0, c1, c2, c3) in enumerate(net.centres):
         src += [f"        if w{i} > fl: w{i} += error * (qh + fh * w{i} ** expo) * p{i}",
                 f"        elif w{i} < nfl: w{i} += error * (qh + fh * ((-w{i}) ** expo * neg)) * p{i}",
                 f"        elif w{i} < 0.0: w{i} += error * (qh + fh * (pfl * neg)) * p{i}",
                 f"        else: w{i} += error * (qh + fh * pfl) * p{i}",
+                *([f"        if w{i} < lo: lo = w{i}", f"        if w{i} > hi: hi = w{i}"] if guard else []),
                 f"        d0 = x0 - {c0!r}; d1 = x1 - {c1!r}; d2 = x2 - {c2!r}; d3 = x3 - {c3!r}",
                 f"        p{i} = exp((d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) * nk)",
                 f"        out += w{i} * p{i}"]
@@ -131,10 +135,10 @@ def _straight_line(net: RbfNetwork):
     return g
 
 
-def straight_line_us(repeats: int, clock: str) -> tuple[float, bool]:
+def straight_line_us(repeats: int, clock: str, guard: bool = False) -> tuple[float, bool]:
     seq = _inputs()
     ref, net = _network(10), _network(10)
-    g = _straight_line(net)
+    g = _straight_line(net, guard)
     same = all(g.send((e, x)).hex() == ref.adapt_forward(e, x).hex() for e, x in seq)
 
     def run(n):
@@ -158,9 +162,10 @@ def main(argv=None) -> int:
         print(f"{k:45s} {v:6.1f} ns (beyond the loop)")
     for k, v in numpy_figures(a.repeats, a.clock).items():
         print(f"{k:45s} {v:6.1f} ns" if "fraction" not in k else f"{k:45s} {v:8.4f}")
-    us, same = straight_line_us(a.repeats, a.clock)
-    print(f"{'straight-line floor, 10 neurons, one axis':45s} {us:6.2f} us per call "
-          f"({'bit-identical to' if same else 'DIFFERENT from'} adapt_forward; no guard, no lists)")
+    for guard in (False, True):
+        us, same = straight_line_us(a.repeats, a.clock, guard)
+        print(f"{'straight-line floor, 10 neurons, one axis' + (' + min/max' if guard else ''):45s} {us:6.2f} us "
+              f"per call ({'bit-identical to' if same else 'DIFFERENT from'} adapt_forward; no lists)")
     return 0
 
 
