@@ -15,7 +15,7 @@ q = 1 is the classical RBF network (NNESO baseline).
 
 Hot path: `adapt_forward(e, x)` is `update(e)` then `forward(x)` in one pass over the neurons, with
 the same floating-point operations in the same order (bit-identical; tests/test_control_frbfnn.py
-checks it). P(w) costs one pow per weight per step: every weight moves every step under online
+and tests/test_control_step_bits.py check it), the classical rule (q = 1) in a pass of its own. P(w) costs one pow per weight per step: every weight moves every step under online
 adaptation (phi_i > 0), so a cache of |w|^(1-nu) would never hit; the saving is in the loop, not
 the power (docs/control.md, "Step cost").
 """
@@ -110,6 +110,7 @@ class RbfNetwork:
         self._fh = (1.0 - self.q) * self.step_frac
         self._nk = -self._inv_w2                          # -(d2) k == d2 (-k) exactly
         # adapt_forward's constants in one tuple: one unpack instead of a dozen attribute loads
+        # (like _qh, _fh above they are fixed here: the update rule and scales are set once)
         self._hot = (self._qh, self._fh, self._nk, self._expo, self.weight_floor, -self.weight_floor,
                      self._pfl, self._neg, *self.inv_scale) if self._fast4 else ()
 
