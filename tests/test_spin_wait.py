@@ -1,6 +1,7 @@
 """The lockstep waits' spin-then-block policy (companion/spin_wait.py and the plant's copy) and the
 companion loop reading its own socket (CompanionLink.read_sample) against a fake autopilot."""
 import inspect
+import math
 import threading
 import time
 
@@ -221,3 +222,253 @@ def test_lockstep_pacer_reads_its_own_socket_only_with_a_spin_budget():
     pacer.wait(0)
     pacer.done()
     assert link.calls == ["hand-over", "hand-over", ("own", 500e-6), "release"]
+
+
+# ------------------------------------------ the adaptive policy, number by number (injected clock)
+# Exchange times are multiples of 2^-24 s and every clock value a sum of them, so the window means
+# below are exact binary fractions: E = 2^-12 s = 244.140625 us.
+E = 2.0 ** -12
+STALL = 2.0 ** -4          # 62.5 ms: longer than MAX_CYCLE_S, not timed
+
+
+def window(b, t, exchanges, latency_s=None, ok=None):
+    """One wait per exchange time in `exchanges` (a float: WINDOW of them), from clock t: each wait
+    begins latency_s before its exchange ends (default: when the previous one ended), ends at the
+    end of its exchange; ok (default: the arm is spinning) says the reply came while polling.
+    -> (the clock at the end, the arm of the window)."""
+    if isinstance(exchanges, float):
+        exchanges = [exchanges] * companion_spin.WINDOW
+    arm = b.spinning
+    for c in exchanges:
+        b.begin(t if latency_s is None else t + c - latency_s)
+        t += c
+        b.end(t, arm if ok is None else ok)
+        assert b.spinning == arm or b._n == 0          # the arm changes only between windows
+    return t, arm
+
+
+def windows(b, t, n, spin_exchange, block_exchange, **kw):
+    """n windows, each arm at its own exchange time. -> (clock, [arm of each window])."""
+    seen = []
+    for _ in range(n):
+        t, arm = window(b, t, spin_exchange if b.spinning else block_exchange, **kw)
+        seen.append(arm)
+    return t, seen
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_a_new_budget_and_its_argument_check(mod):
+    b = mod.SpinBudget(1e-3)
+    assert (b.max_s, b.spinning, b._exploit, b.explore_every) == (1e-3, True, True, 2)
+    assert b.mean_s == 250e-6 and b.begin(0.0) == pytest.approx(1e-3, rel=1e-12)  # 4 x 250 us
+    assert (b.waits, b.spun_ok, b.switches, b._n, b._ok, b._cycles, b._sum) == (0, 0, 0, 0, 0, 0, 0.0)
+    z = mod.SpinBudget(0)
+    assert z.max_s == 0.0 and type(z.max_s) is float and not z.spinning and not z._exploit
+    for bad, shown in ((-1e-6, "-1e-06"), (math.nan, "nan")):
+        with pytest.raises(ValueError, match=rf"^spin budget must be >= 0 s, got {shown}$"):
+            mod.SpinBudget(bad)
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_each_wait_moves_the_latency_mean_and_the_window_counters(mod):
+    b = mod.SpinBudget(1e-3)
+    m = 250e-6
+    b.begin(0.5)
+    b.end(0.5 + E, True)                     # latency E: m += (E - m) / 16
+    m += (E - m) / 16
+    assert b.mean_s == pytest.approx(m, rel=1e-12)
+    assert b.begin(0.5 + 2 * E) == pytest.approx(4 * m, rel=1e-12)     # 998.5 us: under max_s
+    assert (b._n, b._ok, b._cycles, b._sum, b.waits, b.spun_ok) == (1, 1, 0, 0.0, 1, 1)  # no cycle yet
+    b.end(0.5 + 6 * E, False)                # latency 4 E = 977 us, not answered while spinning
+    m += (4 * E - m) / 16
+    assert b.mean_s == pytest.approx(m, rel=1e-12)
+    assert (b._n, b._ok, b._cycles, b._sum, b.waits, b.spun_ok) == (2, 1, 1, 5 * E, 2, 1)
+    b.begin(0.5 + 6 * E)
+    b.end(0.5 + 14 * E, True)                # latency 8 E = 1.95 ms > max_s: counted as max_s
+    m += (1e-3 - m) / 16
+    assert b.mean_s == pytest.approx(m, rel=1e-12)
+    assert (b._n, b._ok, b._cycles, b._sum, b.waits, b.spun_ok) == (3, 2, 2, 13 * E, 3, 2)
+    assert 4 * m > 1e-3 and b.begin(1.0) == 1e-3                        # capped at max_s
+    for _ in range(200):                     # replies after 5 us: the floor MIN_BUDGET_S
+        b.begin(1.0)
+        b.end(1.0 + 5e-6, True)
+    assert 4 * b.mean_s < mod.MIN_BUDGET_S and b.begin(2.0) == 50e-6
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_latency_clamps_and_which_exchanges_are_timed(mod):
+    b = mod.SpinBudget(1e-3)
+    b.begin(0.0)
+    b.end(0.0, True)                         # latency 0: m = 250 us x 15/16
+    assert b.mean_s == pytest.approx(250e-6 * 15 / 16, rel=1e-12)
+    assert b._cycles == 0
+    b.begin(0.0)
+    b.end(0.0, True)                         # an exchange of 0 s is timed (0 <= c)
+    assert (b._cycles, b._sum) == (1, 0.0)
+    m = b.mean_s
+    b.begin(0.125)
+    b.end(0.0625, True)                      # the clock behind the wait's begin: latency not counted;
+    assert b.mean_s == m                     # the exchange 0.0625 s >= MAX_CYCLE_S: not timed
+    assert (b._cycles, b._sum, b._n) == (1, 0.0, 3)
+    b.begin(0.0625)
+    b.end(0.0625 + 0.05, True)               # exactly MAX_CYCLE_S: not timed
+    assert (b._cycles, b._sum) == (1, 0.0)
+    b.begin(0.1125)
+    b.end(0.1125 + E, True)
+    assert (b._cycles, b._sum) == (2, pytest.approx(E, rel=1e-12))
+    b.begin(0.1)
+    b.end(0.1, True)                         # before the previous end: negative, not timed
+    assert (b._cycles, b._n, b.waits) == (2, 6, 6)
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_a_window_is_WINDOW_waits_and_keeps_its_mean_exchange(mod):
+    b = mod.SpinBudget(500e-6)
+    t, _ = window(b, 0.0, [E] * (mod.WINDOW - 1))
+    assert (b._n, b._ok, b._cycles) == (127, 127, 126) and b._sum == 126 * E
+    assert b._prev_mean is None and b._windows == 0
+    t, _ = window(b, t, [2 * E])             # the 128th wait ends the window
+    assert (b._n, b._ok, b._cycles, b._sum) == (0, 0, 0, 0.0)
+    assert b._prev_mean == (126 * E + 2 * E) / 127 and b._windows == 1     # 127 timed exchanges
+    t, _ = window(b, t, [E] * 64 + [STALL] * 64)   # 64 timed ones are enough for a mean ...
+    assert b._prev_mean == E and b._windows == 2 and not b.spinning   # (2nd window: explore)
+    b = mod.SpinBudget(500e-6)
+    t, _ = window(b, 0.0, E)
+    window(b, t, [E] * 63 + [STALL] * 65)   # ... 63 are not
+    assert b._prev_mean is None
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_equal_arms_explore_less_and_less_often_up_to_one_window_in_33(mod):
+    b = mod.SpinBudget(500e-6)
+    t, seen = 0.0, []
+    every = []
+    for _ in range(6):
+        t, s = windows(b, t, b.explore_every + 1, E, E)
+        seen += s
+        every.append(b.explore_every)
+    assert every == [4, 8, 16, 32, 32, 32]
+    expected = []
+    for n in (2, 4, 8, 16, 32, 32):
+        expected += [True] * n + [False]
+    assert seen == expected and b._exploit and b.switches == 0
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_a_faster_explored_arm_is_kept_and_exploration_starts_over(mod):
+    b = mod.SpinBudget(500e-6)
+    # spinning: exchanges E, replies after E/4 = 61 us; blocking: exchanges E/2
+    t, seen = windows(b, 0.0, 3, E, E / 2, latency_s=E / 4)
+    assert seen == [True, True, False]
+    assert not b._exploit and not b.spinning and b.switches == 1 and b.explore_every == 2
+    assert b.mean_s < 70e-6                          # the latency mean followed the 61 us replies
+    t, seen = windows(b, t, 2, E, E / 2, latency_s=E / 4)
+    assert seen == [False, False] and b.spinning     # two exploit windows, then spinning is explored
+    assert b.mean_s == 125e-6 and b.begin(t) == 500e-6   # from the full budget again (max_s / 4)
+    t, seen = windows(b, t, 1 + 4 + 1, E, E / 2, latency_s=E / 4)
+    assert seen == [True, False, False, False, False, True] and b.explore_every == 8   # 2 failed
+    assert b.summary() == ("spin budget <= 500 us: 512 of 1408 waits answered while spinning, "
+                           "1 switches, now blocking")
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_exploring_blocking_keeps_the_spin_latency_mean(mod):
+    b = mod.SpinBudget(500e-6)
+    t, seen = windows(b, 0.0, 3, E, E, latency_s=E / 4)
+    assert seen == [True, True, False] and b.spinning
+    m = b.mean_s
+    assert m < 70e-6 and b.begin(t) == pytest.approx(4 * m, rel=1e-12)   # not reset to max_s / 4
+
+
+@pytest.mark.parametrize("mod", COPIES)
+@pytest.mark.parametrize("ratio, kept", [(3850 / 4096, True), (3933 / 4096, False)])
+def test_the_explored_arm_must_be_MARGIN_faster(mod, ratio, kept):
+    # 0.940 x and 0.960 x the exploit window's mean exchange: 5 % is the line
+    b = mod.SpinBudget(500e-6)
+    _, seen = windows(b, 0.0, 3, E, E * ratio)
+    assert seen == [True, True, False]
+    assert b._exploit is not kept and b.switches == int(kept)
+    assert b.explore_every == (2 if kept else 4)
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_window_means_count_only_timed_exchanges(mod):
+    b = mod.SpinBudget(500e-6)
+    t, _ = window(b, 0.0, E)
+    # half the spinning exchanges stalled: its mean is still E (not E / 2) ...
+    t, _ = window(b, t, [E, STALL] * 64)
+    assert b._prev_mean == E and not b.spinning
+    # ... so blocking at 0.75 E is faster by more than the margin
+    window(b, t, 0.75 * E)
+    assert not b._exploit and b.switches == 1
+
+
+@pytest.mark.parametrize("mod", COPIES)
+@pytest.mark.parametrize("timed, kept", [(64, True), (63, False)])
+def test_an_exploration_needs_half_a_window_of_timed_exchanges(mod, timed, kept):
+    b = mod.SpinBudget(500e-6)
+    t, _ = windows(b, 0.0, 2, E, E)
+    t, arm = window(b, t, [E / 2] * timed + [STALL] * (mod.WINDOW - timed))
+    assert arm is False and b._exploit is not kept and b.explore_every == (2 if kept else 4)
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_an_exploration_after_a_stalled_exploit_window_is_not_judged(mod):
+    b = mod.SpinBudget(500e-6)
+    t, _ = window(b, 0.0, E)
+    t, _ = window(b, t, [STALL] * mod.WINDOW)       # no mean for the window before exploring
+    assert b._prev_mean is None and not b.spinning
+    window(b, t, E / 4)                             # blocking 4x faster, but nothing to compare with
+    assert b._exploit and b.switches == 0 and b.explore_every == 4
+
+
+@pytest.mark.parametrize("mod", COPIES)
+@pytest.mark.parametrize("answered, blocks", [(64, False), (63, True)])
+def test_spinning_stops_when_fewer_than_half_the_waits_are_answered(mod, answered, blocks):
+    b = mod.SpinBudget(500e-6)
+    t = 0.0
+    for k in range(mod.WINDOW):
+        b.begin(t)
+        t += E
+        b.end(t, k < answered)
+    assert b.spinning is not blocks and b._exploit is not blocks and b.switches == int(blocks)
+    assert b.spun_ok == answered and b.waits == mod.WINDOW
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_giving_up_spinning_restarts_the_exploration_count(mod):
+    b = mod.SpinBudget(500e-6)
+    t, seen = windows(b, 0.0, 4, E, E)          # spin, spin, explore blocking (no faster), spin
+    assert seen == [True, True, False, True] and b.explore_every == 4 and b._windows == 1
+    t, arm = window(b, t, E, ok=False)          # no spin answered: block now
+    assert arm and not b.spinning and b.switches == 1 and b.explore_every == 2 and b._windows == 0
+    # blocking windows are never "rarely answered": two of them, then spinning is explored
+    t, seen = windows(b, t, 3, E, E)
+    assert seen == [False, False, True] and b.switches == 1
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_an_explored_spin_that_rarely_sees_the_reply_is_not_kept(mod):
+    b = mod.SpinBudget(500e-6)
+    t, _ = window(b, 0.0, E, ok=False)          # -> blocking
+    t, seen = windows(b, t, 2, E, E)
+    assert seen == [False, False] and b.spinning
+    window(b, t, E / 4, ok=False)               # 4x faster, but no spin answered
+    assert not b._exploit and not b.spinning and b.switches == 1 and b.explore_every == 4
+
+
+@pytest.mark.parametrize("mod", COPIES)
+def test_summary_lines(mod):
+    z = mod.SpinBudget(0.0)
+    for k in range(3):
+        assert z.begin(k) == 0.0
+        z.end(k + 0.5, k == 0)
+    assert z.summary() == "never spinning (budget 0): 3 waits blocked"
+    assert (z.waits, z.spun_ok) == (3, 1)
+    b = mod.SpinBudget(250.4e-6)
+    assert b.summary() == ("spin budget <= 250 us: 0 of 0 waits answered while spinning, "
+                           "0 switches, now spinning")
+    t, _ = windows(b, 0.0, 2, E, E)
+    assert not b.spinning                        # exploring: the report names the exploited arm
+    assert b.summary() == ("spin budget <= 250 us: 256 of 256 waits answered while spinning, "
+                           "0 switches, now spinning")
