@@ -51,7 +51,9 @@ class SpinBudget:
         self._n = self._ok = self._cycles = 0  # this window: waits, answered spinning, timed
         self._sum = 0.0                        # this window: exchange times
         self._windows = 0                      # exploit windows since the last exploration
-        self._prev_mean = None                 # mean exchange of the last exploit window
+        # mean exchange (or None: too few timed) of the exploit window that starts an exploration;
+        # set by every exploit window, read only when the exploration it starts ends
+        self._prev_mean = None
         # totals for reports
         self.waits = self.spun_ok = self.switches = 0
 
@@ -98,13 +100,11 @@ class SpinBudget:
                 self.explore_every = min(2 * self.explore_every, MAX_EXPLORE_EVERY)
             self.spinning = self._exploit
             self._windows = 0
-            self._prev_mean = None
         elif rarely:                                # spins rarely see the reply: block now
             self._exploit = self.spinning = False
             self.switches += 1
             self.explore_every = FIRST_EXPLORE_EVERY
             self._windows = 0
-            self._prev_mean = None
         else:
             self._prev_mean = mean
             self._windows += 1
