@@ -369,6 +369,9 @@ def test_a_faster_explored_arm_is_kept_and_exploration_starts_over(mod):
     assert seen == [True, False, False, False, False, True] and b.explore_every == 8   # 2 failed
     assert b.summary() == ("spin budget <= 500 us: 512 of 1408 waits answered while spinning, "
                            "1 switches, now blocking")
+    # the cores free up: spinning's exchange E/4 beats blocking's E/2 at the next exploration
+    t, seen = windows(b, t, 8 + 1, E / 4, E / 2, latency_s=E / 8)
+    assert seen == [False] * 8 + [True] and b._exploit and b.switches == 2 and b.explore_every == 2
 
 
 @pytest.mark.parametrize("mod", COPIES)
@@ -448,6 +451,18 @@ def test_giving_up_spinning_restarts_the_exploration_count(mod):
 
 
 @pytest.mark.parametrize("mod", COPIES)
+def test_every_give_up_and_every_switch_back_is_counted(mod):
+    b = mod.SpinBudget(500e-6)
+    t = 0.0
+    for k in range(3):
+        t, arm = window(b, t, E, ok=False)          # no spin answered: block now
+        assert arm and not b._exploit and b.switches == 2 * k + 1
+        t, seen = windows(b, t, 3, E / 4, E)        # two blocking windows, then spinning explored:
+        assert seen == [False, False, True] and b._exploit and b.switches == 2 * k + 2   # 4x faster
+    assert b.summary().endswith(": 384 of 1536 waits answered while spinning, 6 switches, now spinning")
+
+
+@pytest.mark.parametrize("mod", COPIES)
 def test_an_explored_spin_that_rarely_sees_the_reply_is_not_kept(mod):
     b = mod.SpinBudget(500e-6)
     t, _ = window(b, 0.0, E, ok=False)          # -> blocking
@@ -465,7 +480,7 @@ def test_summary_lines(mod):
         z.end(k + 0.5, k == 0)
     assert z.summary() == "never spinning (budget 0): 3 waits blocked"
     assert (z.waits, z.spun_ok) == (3, 1)
-    b = mod.SpinBudget(250.4e-6)
+    b = mod.SpinBudget(250.4999e-6)            # in whole us, rounded: 250
     assert b.summary() == ("spin budget <= 250 us: 0 of 0 waits answered while spinning, "
                            "0 switches, now spinning")
     t, _ = windows(b, 0.0, 2, E, E)
