@@ -159,9 +159,10 @@ def test_ticks_strings_events_and_late_attachments_round_trip(tmp_path):
     g.send("str", 1, "path")
     g.send("str", 2, "actuator")
     axes = {0: (0.1, 0.2, 0.3, 0.4, 0.5, 99.0, 0.7, 98.0), 2: (1.1, 1.2, 1.3, 1.4, 1.5, 97.0, 1.7, 96.0)}
+    refs = [((1.0, 2.0, -3.5), None), (None, (0.25, -0.5, 0.75)), ((4.0, 5.0, 6.0), (7.0, 8.0, 9.0))]
     for i in range(3):
         t = 10.0 + 0.25 * i
-        g.tick(t, state=STATE, setpoint=((0.03, -0.04, 0.5, 98.1), (1.0, 2.0, -3.5), None, 1),
+        g.tick(t, state=STATE, setpoint=((0.03, -0.04, 0.5, 98.1), *refs[i], 1),
                axes=axes, command=((0.5, -0.5, 0.1, 77.0, 0.01, -0.01, 0.02, 0.2), 2),
                motors=(0.2, 0.21, 0.22), timing=(0.004, 0.0007, (-1, 7, 2 ** 40)[i]))
     g.send("event", 10.25, 2, "armed")
@@ -179,10 +180,15 @@ def test_ticks_strings_events_and_late_attachments_round_trip(tmp_path):
     assert st["rates_frd"] == {"p": f32(0.1), "q": f32(0.2), "r": f32(0.3)}
     assert st["pos_ned"] == {"x": 1.0, "y": 2.0, "z": -3.0}
     assert st["vel_ned"] == {"x": f32(0.4), "y": 0.5, "z": f32(0.6)}
-    sp = ticks[1]["setpoint"]
+    sp = ticks[0]["setpoint"]
     assert (sp["roll_d"], sp["pitch_d"], sp["yaw_d"], sp["thrust_n"]) == (f32(0.03), f32(-0.04), 0.5, f32(98.1))
     assert sp["pos_ned_d"] == {"x": 1.0, "y": 2.0, "z": -3.5} and sp["vel_ned_d"] is None
     assert sp["phase"] == "path"
+    sp = ticks[1]["setpoint"]          # a velocity reference alone, then both
+    assert sp["pos_ned_d"] is None and sp["vel_ned_d"] == {"x": 0.25, "y": -0.5, "z": 0.75}
+    assert sp["phase"] == "path" and sp["thrust_n"] == f32(98.1)
+    sp = ticks[2]["setpoint"]
+    assert sp["pos_ned_d"] == {"x": 4.0, "y": 5.0, "z": 6.0} and sp["vel_ned_d"] == {"x": 7.0, "y": 8.0, "z": 9.0}
     ax = ticks[2]["axes"]
     assert ax["pitch"] is None
     assert {k: ax["roll"][k] for k in ("z1", "z2", "z3", "nn", "u", "u_obs")} == {
@@ -200,6 +206,9 @@ def test_ticks_strings_events_and_late_attachments_round_trip(tmp_path):
     assert [m["missed"] for m in tm] == [0, 7, 0xFFFFFFFF]       # negative -> 0, capped at u32
     assert tm[0]["period_s"] == f32(0.004) and tm[0]["compute_s"] == f32(0.0007)
     assert events(log) == [(10.25, 2, "armed", "rig-source")]
+    assert [m for _, m in log.messages("/events")] == [{
+        "timestamp": {"sec": 10, "nsec": 250_000_000}, "level": 2, "message": "armed",
+        "name": "rig-source", "file": "", "line": 0}]
     assert log.attachments == {"config.yaml": b"a: 1\n", "network_adapted.json": b'{"w": [1]}',
                                "trace.csv": b"a,b\n"}
     with open(g.path, "rb") as f:
