@@ -71,6 +71,9 @@ def slot_values(t, state=None, setpoint=None, axes=None, command=None, motors=No
     return present, v
 
 
+# each kind's values in the SLOT tuple
+REGIONS = {r.STATE: (4, 20), r.SETPOINT: (20, 33), r.AXES: (33, 58), r.COMMAND: (58, 67),
+           r.MOTORS: (67, 84), r.TIMING: (84, 87)}
 STATE = (1.0, 0.0, 0.0, 0.0, 0.01, -0.02, 0.5, 0.1, 0.2, 0.3, 1.0, 2.0, -3.0, 0.4, 0.5, 0.6)
 
 
@@ -100,9 +103,15 @@ class Rig:
         return self._writer
 
     def tick(self, t, **kinds):
+        """Fill the next slot kind by kind as FlightLogWriter does: the kinds this tick lacks keep
+        what an older tick left in the slot (the ring wraps), then seal it."""
         present, v = slot_values(t, **kinds)
         off = r.slot_offset(self.w_index, self.n)
-        r.SLOT.pack_into(self.view, off, *v)
+        cur = list(r.SLOT.unpack_from(self.view, off))
+        for kind, (a, b) in REGIONS.items():
+            if present & kind:
+                cur[a:b] = v[a:b]
+        r.SLOT.pack_into(self.view, off, *cur)
         r.commit(self.view, off, self.w_index + 1, present, t)
         self.w_index += 1
         r.U64.pack_into(self.buf, 0, self.w_index)
@@ -219,6 +228,24 @@ def test_ticks_strings_events_and_late_attachments_round_trip(tmp_path):
     n = sum(log.count(tp) for tp in log.mcap_topics())
     assert reports == [("done", {"messages_written": n, "encode_errors": 0, "failed": False})]
     assert n == 3 + 3 + (3 + 1) + 1   # ticks, poses, tf (+ enu once: 1 s not over), the event
+
+
+def test_a_reused_slot_gives_only_the_kinds_its_tick_has(tmp_path):
+    g = Rig(tmp_path, n_slots=2)
+    axes = {i: (0.5,) * 8 for i in range(3)}
+    g.tick(1.0, state=STATE, axes=axes, command=((0.1,) * 8, 0), motors=(0.3,) * 4,
+           setpoint=((0.0, 0.0, 0.0, 50.0), (1.0, 1.0, 1.0), (2.0, 2.0, 2.0), 0))
+    g.tick(2.0, timing=(0.001, 0.0002, 3))
+    assert g.w._drain() == 2
+    g.tick(3.0, state=STATE)                        # slot 0 again: the axes etc. of t = 1 are there
+    g.tick(4.0, timing=(0.002, 0.0003, 4))          # slot 1 again
+    reports = g.run()
+    ticks = [m for _, m in open_log(g.path).messages("/tick")]
+    assert [sorted(k for k in ("state", "setpoint", "axes", "command", "motors", "timing")
+                   if m[k] is not None) for m in ticks] == [
+        ["axes", "command", "motors", "setpoint", "state"], ["timing"], ["state"], ["timing"]]
+    assert ticks[3]["timing"] == {"period_s": f32(0.002), "compute_s": f32(0.0003), "missed": 4}
+    assert reports[-1][1]["encode_errors"] == 0
 
 
 def test_display_views_at_their_own_rate_and_enu_once_a_vehicle_second(tmp_path):
