@@ -576,24 +576,30 @@ def bootstrap(monkeypatch):
     return seen
 
 
-@pytest.mark.parametrize("small", [True, False])
+@pytest.mark.parametrize("small", [True, False, None])
 def test_child_main_runs_the_loop_and_exits_0(tmp_path, bootstrap, small):
-    g = Rig(tmp_path)
-    g.tick(1.0, timing=(0.001, 0.0002, 0))
+    g = Rig(tmp_path, display_period_s=0.5)
+    for t in (1.0, 1.25, 1.5):
+        g.tick(t, state=STATE)
+    g.send("event", 1.0, 2, "hello")
     g.send("close")
     buf, n, mcap, file, channels, ctl_r, st_w, flush_s, source, display_s = g.args
     file_fd = file.fileno()
     with pytest.raises(Exited) as e:
         wp.child_main(buf, n, mcap, file, channels, ctl_r, st_w, flush_s, source, display_s,
-                      keep_fds={ctl_r, st_w}, small=small)
+                      keep_fds={ctl_r, st_w}, **({} if small is None else {"small": small}))
+    small = True if small is None else small         # the default: the small chunks
     assert e.value.args == (0,) and file.closed
     assert bootstrap["signal"] == (wp.signal.SIGINT, wp.signal.SIG_IGN)
     assert bootstrap["keep"] == {0, 1, 2, ctl_r, st_w, file_fd}
     assert isinstance(mcap_writer.zstandard, wp._ChunkCompressor) is small
     os.close(g.ctl_w)
     os.close(ctl_r)
-    assert g.reports() == [("done", {"messages_written": 1, "encode_errors": 0, "failed": False})]
-    assert open_log(g.path).count("/tick") == 1
+    assert g.reports() == [("done", {"messages_written": 3 + 2 * 2 + 1 + 1, "encode_errors": 0,
+                                     "failed": False})]
+    log = open_log(g.path)
+    assert log.count("/tick") == 3 and events(log) == [(1.0, 2, "hello", "rig-source")]
+    assert [t for t, _ in log.messages("/vehicle/pose")] == [1.0, 1.5]      # every 0.5 s
 
 
 def test_child_main_keeps_no_descriptor_for_a_file_without_one_and_exits_1_on_a_crash(tmp_path, bootstrap):
@@ -641,3 +647,113 @@ def test_chunk_compressor_is_zstd_smaller_than_the_default_level(tmp_path):
     assert zstandard.ZstdDecompressor().decompress(ours, max_output_size=len(raw)) == raw
     level3 = zstandard.compress(raw)                  # what mcap would use
     assert len(ours) < len(level3)
+
+
+def test_a_drain_takes_at_most_one_batch(tmp_path):
+    g = Rig(tmp_path, n_slots=2048)
+    for i in range(1500):
+        g.tick(0.001 * (i + 1), timing=(0.001, 0.0002, i))
+    assert [g.w._drain(), g.w._drain(), g.w._drain()] == [1024, 476, 0]
+    g.run()
+
+
+def test_every_slot_given_up_is_counted(tmp_path):
+    g = Rig(tmp_path)
+    g.torn()
+    g.torn()
+    g.tick(1.0, timing=(0.001, 0.0002, 0))
+    assert [g.w._drain() for _ in range(101)] == [0] * 100 + [1]   # 51 looks each, then the tick
+    assert g.w.encode_errors == 2
+    assert g.run() == [("done", {"messages_written": 1, "encode_errors": 2, "failed": False})]
+
+
+def test_a_known_string_is_not_waited_for_an_unknown_one_a_tenth_of_a_second(tmp_path):
+    g = Rig(tmp_path)
+    g.send("str", 1, "climb")
+    g.w._read_pipe(0.0)
+    waits = []
+    real = g.w._read_pipe
+    g.w._read_pipe = lambda timeout: waits.append(timeout) or real(timeout)
+    g.tick(1.0, setpoint=((0.0, 0.0, 0.0, 50.0), None, None, 1))
+    assert g.w._drain() == 1 and waits == []
+    g.tick(2.0, setpoint=((0.0, 0.0, 0.0, 50.0), None, None, 2))
+    assert g.w._drain() == 1 and waits == [0.1]
+    g.w._read_pipe = real
+    g.run()
+
+
+def scripted_clock(monkeypatch, script, after):
+    """time.monotonic of the loop: script[k] (a value, or (value, action)) on its k-th call."""
+    calls = [0]
+
+    def monotonic():
+        k = calls[0]
+        calls[0] += 1
+        step = script[k] if k < len(script) else after
+        t, action = step if isinstance(step, tuple) else (step, None)
+        if action:
+            action()
+        return t
+    monkeypatch.setattr(wp.time, "monotonic", monotonic)
+    return calls
+
+
+def test_no_flush_while_nothing_new_was_written(tmp_path, monkeypatch):
+    g = Rig(tmp_path, flush_interval_s=1.0)
+    flushed = []
+    real_flush = g.w.mcap.flush
+    g.w.mcap.flush = lambda: flushed.append(len(flushed)) or real_flush()
+    scripted_clock(monkeypatch, [0.0, (1.5, lambda: g.send("close"))], 1.6)
+    g.loop()
+    assert flushed == [0]                            # only the one after finish()
+    assert open_log(g.path).complete
+
+
+def test_the_loop_waits_on_the_pipe_only_when_there_was_nothing_to_write(tmp_path, monkeypatch):
+    g = Rig(tmp_path, flush_interval_s=10.0)
+    g.tick(1.0, timing=(0.001, 0.0002, 0))
+    waits = []
+    real = g.w._read_pipe
+    g.w._read_pipe = lambda timeout: waits.append(timeout) or real(timeout)
+    scripted_clock(monkeypatch, [0.0, 0.1, 0.2, (0.3, lambda: g.send("close"))], 0.4)
+    g.loop()
+    # a tick written: look at the pipe again at once; nothing: wait up to _IDLE_S on it
+    assert waits == [0.0, 0.0, wp._IDLE_S, 0.0, wp._IDLE_S, 0.0] and wp._IDLE_S == 0.02
+
+
+def test_after_a_failure_the_loop_still_waits_on_the_pipe_until_close(tmp_path, monkeypatch):
+    g = Rig(tmp_path, flush_interval_s=10.0)
+    g.w._stop_logging(OSError(errno.ENOSPC, "No space left on device"))
+    g.tick(1.0, timing=(0.001, 0.0002, 0))          # never taken
+    waits = []
+    real = g.w._read_pipe
+    g.w._read_pipe = lambda timeout: waits.append(timeout) or real(timeout)
+    scripted_clock(monkeypatch, [0.0, 0.1, (0.2, lambda: g.send("close"))], 0.3)
+    g.loop()
+    assert waits == [0.0, wp._IDLE_S, 0.0, wp._IDLE_S, 0.0]     # no busy loop while failed
+
+
+def test_ticks_of_every_shape_in_one_log_each_decode_as_their_own(tmp_path):
+    g = Rig(tmp_path, n_slots=16)
+    g.send("str", 1, "path")
+    g.send("str", 2, "rates")
+    g.send("str", 3, "actuator")
+    sp = ((0.0, 0.0, 0.0, 50.0), (1.0, 2.0, 3.0), None, 1)
+    ax = (0.5,) * 8
+    g.tick(1.0, state=STATE, setpoint=sp)
+    g.tick(2.0, setpoint=sp)                            # the same setpoint, without the state
+    g.tick(3.0, axes={0: ax})
+    g.tick(4.0, axes={1: ax})                           # another axis
+    g.tick(5.0, command=((0.1,) * 8, 2))
+    g.tick(6.0, command=((0.1,) * 8, 3))                # another mode length
+    g.tick(7.0, motors=(0.25,) * 4)
+    g.tick(8.0, motors=(0.25,) * 6)                     # more motors
+    reports = g.run()
+    ticks = [m for _, m in open_log(g.path).messages("/tick")]
+    assert reports[-1][1]["encode_errors"] == 0 and len(ticks) == 8
+    assert ticks[0]["state"] is not None and ticks[1]["state"] is None
+    assert ticks[0]["setpoint"]["pos_ned_d"] == ticks[1]["setpoint"]["pos_ned_d"] == {"x": 1.0, "y": 2.0, "z": 3.0}
+    assert [a for a in ("roll", "pitch", "yaw") if ticks[2]["axes"][a]] == ["roll"]
+    assert [a for a in ("roll", "pitch", "yaw") if ticks[3]["axes"][a]] == ["pitch"]
+    assert [ticks[4]["command"]["mode"], ticks[5]["command"]["mode"]] == ["rates", "actuator"]
+    assert [len(ticks[6]["motors"]["outputs"]), len(ticks[7]["motors"]["outputs"])] == [4, 6]
