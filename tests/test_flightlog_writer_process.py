@@ -757,3 +757,12 @@ def test_ticks_of_every_shape_in_one_log_each_decode_as_their_own(tmp_path):
     assert [a for a in ("roll", "pitch", "yaw") if ticks[3]["axes"][a]] == ["pitch"]
     assert [ticks[4]["command"]["mode"], ticks[5]["command"]["mode"]] == ["rates", "actuator"]
     assert [len(ticks[6]["motors"]["outputs"]), len(ticks[7]["motors"]["outputs"])] == [4, 6]
+
+
+def test_chunk_frames_ask_a_reader_for_a_1_mib_window_at_most():
+    # a chunk closes once it passes CHUNK_SIZE_BYTES = 1 MiB: a larger window would buy little,
+    # and a reader on a small computer allocates no more than 1 MiB for any frame
+    data = bytes(range(256)) * 6250 + os.urandom(100_000)          # 1.7 MB
+    frame = wp._ChunkCompressor().compress(data)
+    assert zstandard.get_frame_parameters(frame).window_size == 1 << 20
+    assert zstandard.ZstdDecompressor().decompress(frame, max_output_size=len(data)) == data
