@@ -27,7 +27,6 @@ from companion.flightlog.writer import _start_file
 from companion.flightlog.writer_process import _media, _t_ns
 
 FRAME = struct.Struct("!i")
-ALL = r.STATE | r.SETPOINT | r.AXES | r.COMMAND | r.MOTORS | r.TIMING
 
 
 def f32(x):
