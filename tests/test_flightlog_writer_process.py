@@ -307,9 +307,6 @@ def test_a_raw_unbuffered_file_gets_the_whole_log_too(tmp_path, buffering):
     assert log.complete and log.count("/tick") == 2 and f.closed
 
 
-@pytest.mark.xfail(strict=True, reason="writer._start_file flushes the raw file, not the BufferedWriter "
-                   "mcap wraps it in, so the header stays in that buffer at the fork (writer.py: "
-                   "mcap.flush() before file.flush() there; outside this change, reported)")
 def test_a_raw_file_through_the_forked_writer_process(tmp_path):
     p = tmp_path / "raw.mcap"
     with FlightLogWriter(p, {}, fileobj=open(p, "wb", buffering=0)) as w:
