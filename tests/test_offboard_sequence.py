@@ -395,3 +395,150 @@ def test_each_outcome_is_logged_at_its_level():
     d.step()
     out = d.until(lambda a: isinstance(a, Stop))
     assert logs(out) == [("ERROR", "disarm: no COMMAND_ACK for command 400 after 4 tries (0.5 s each)")]
+
+
+# ---------------------------------------------------------------- fifth pass (issue 12): the survivors
+def test_the_state_names_through_a_take_off_a_rejection_and_a_failure():
+    d = Driver()
+    assert d.seq.state == "prestream"
+    d.until(lambda a: isinstance(a, Send))
+    assert d.seq.state == "offboard"                 # DO_SET_MODE outstanding
+    d.step(ack=TEMP_REJECTED)
+    assert d.seq.state == "offboard_retry"
+    d.until(lambda a: isinstance(a, Send))
+    assert d.seq.state == "offboard"
+    d.step(ack=ACCEPTED)
+    assert d.seq.state == "arming"                   # the arm outstanding
+    d.step(ack=DENIED)
+    assert (d.seq.state, d.seq.done) == ("failed", True)
+
+
+def test_fail_from_the_shell_ends_the_sequence_with_its_text():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))           # OFFBOARD outstanding; the shell's send raised
+    text = "link error: OFFBOARD not sent: [Errno 101] Network is unreachable"
+    assert d.seq.fail(text) == [Log("ERROR", text), Stop(text)]
+    assert (d.seq.error, d.seq.state, d.seq.done) == (text, "failed", True)
+    assert d.step(ack=ACCEPTED) == [] and d.step() == []      # an ACK after it changes nothing
+
+
+def test_an_unanswered_arm_fails_naming_command_400():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    assert sends(d.step(ack=ACCEPTED)) == [arm_command(True)]
+    out = d.until(lambda a: isinstance(a, Stop))     # never answered: resent 3 times, then fails
+    text = "no COMMAND_ACK for command 400 after 4 tries (0.5 s each)"
+    assert out == [Log("ERROR", text), Stop(text)]
+    assert d.seq.error == text and d.seq.state == "failed" and not d.seq.armed
+
+
+def test_abort_armed_on_the_ground_disarms_and_ends_interrupted():
+    d = Driver()
+    take_off(d)
+    d.abort = True                                   # armed, landed (never took off)
+    assert d.step() == [arm_command(False)]
+    assert d.step(ack=ACCEPTED) == [Log("INFO", "disarmed"), Stop("interrupted")]
+
+
+def test_abort_while_offboard_is_being_retried_stops_at_once():
+    d = Driver()
+    d.until(lambda a: isinstance(a, Send))
+    d.step(ack=TEMP_REJECTED)                        # waiting retry_wait_s before the next request
+    d.abort = True
+    assert d.step() == [Stop("interrupted")]         # not armed: nothing to land, no new request
+    assert d.seq.state == "done"
+    assert all(d.step() == [] for _ in range(200))
+
+
+def test_abort_while_waiting_for_landed_after_the_mission_lands_with_auto_land():
+    d = Driver()
+    take_off(d)
+    d.landed, d.mission_done = False, True
+    assert d.step() == [] and d.seq.state == "wait_landed"
+    d.abort = True
+    assert d.step() == [land_command()]
+
+
+def test_abort_of_a_vehicle_armed_in_the_air_before_our_arm_lands_it():
+    # the sample says armed and flying (armed by someone else) while we still prestream:
+    # _land goes by the sample's armed flag too, not only our own
+    d = Driver()
+    d.armed, d.landed = True, False
+    d.step()
+    d.abort = True
+    assert d.step() == [land_command()]
+    assert not d.seq.armed
+
+
+def test_mission_done_while_landed_disarms_that_very_tick():
+    d = Driver()
+    take_off(d)
+    d.step()
+    d.mission_done = True                            # on the ground already ("landed")
+    assert d.step() == [arm_command(False)] and d.seq.state == "disarming"
+
+
+def test_auto_land_without_touchdown_force_disarms_after_the_default_60_s():
+    d = Driver()
+    take_off(d)
+    d.landed, d.abort = False, True
+    assert d.step() == [land_command()]
+    d.step(ack=ACCEPTED)
+    t_accepted = d.t
+    out = d.until(lambda a: isinstance(a, Send))
+    assert d.t - t_accepted == pytest.approx(60.0, abs=DT)      # land_timeout_s default
+    assert out == [arm_command(False, force=True)]
+    assert d.step(ack=ACCEPTED) == [Log("INFO", "disarmed"), Stop("interrupted")]
+
+
+def test_a_failsafe_that_never_lands_ends_after_the_default_120_s():
+    d = Driver()
+    take_off(d)
+    d.landed, d.takeover = False, "failsafe: autopilot switched to AUTO.RTL"
+    assert d.step() == [] and d.seq.state == "takeover"
+    t_takeover = d.t
+    out = d.until(lambda a: isinstance(a, Stop))
+    assert d.t - t_takeover == pytest.approx(120.0, abs=DT)     # takeover_timeout_s default
+    assert out == [Log("ERROR", "the autopilot's failsafe did not land and disarm in 120 s"),
+                   Stop("failsafe: autopilot switched to AUTO.RTL")]
+
+
+def test_the_autopilot_disarming_after_a_failsafe_clears_armed():
+    d = Driver()
+    take_off(d)
+    d.landed, d.takeover = False, "failsafe: x"
+    d.step()
+    assert d.seq.armed                               # still ours until the autopilot disarms
+    d.landed, d.armed = True, False
+    assert d.step()[-1] == Stop("failsafe: x")
+    assert not d.seq.armed
+
+
+def _raw_step(seq, t, wall, ack=None):
+    """One step with vehicle time t (None: no sample), nothing streamed, on the ground."""
+    return list(seq.step(t, wall, 0.0, False, True, False, "", False, ack))
+
+
+def test_a_dead_link_from_the_start_resends_and_retries_on_exact_wall_seconds():
+    # prestream_s 0 (allowed: >= 0): OFFBOARD goes out on the first iteration, before any sample.
+    # The wall steps are exact binary fractions, so "after 0.5 s" is an exact edge: a wait of
+    # 0.5 s ends on the step where 0.5 s have passed, as the vehicle-time waits do (>=).
+    seq = OffboardSequence(0.0, 0.5, 3, 10.0, wall_cap=realtime_wall_cap)
+    assert _raw_step(seq, None, 0.0) == [offboard_command()]
+    for w in (0.125, 0.25, 0.375):
+        assert _raw_step(seq, None, w) == []
+    assert _raw_step(seq, None, 0.5) == [Send("OFFBOARD", 176, (1, 6, 0), 1)]   # the resend, whole
+    out = _raw_step(seq, None, 0.625, ack=TEMP_REJECTED)
+    assert texts(out) == ["OFFBOARD rejected (result 1), retrying"] and seq.state == "offboard_retry"
+    for w in (0.75, 0.875, 1.0):                     # the retry wait runs on the wall cap alone
+        assert _raw_step(seq, None, w) == []
+    assert _raw_step(seq, None, 1.125) == [offboard_command()]   # retry_wait_s = 0.5 s after
+
+
+def test_a_retry_wait_begun_before_any_sample_counts_from_the_first_sample():
+    seq = OffboardSequence(0.0, 0.5, 3, 10.0, wall_cap=realtime_wall_cap)
+    assert _raw_step(seq, None, 0.0) == [offboard_command()]
+    _raw_step(seq, None, 0.125, ack=TEMP_REJECTED)   # the wait starts without a vehicle time
+    assert _raw_step(seq, 10.0, 0.25) == []          # the first sample: vehicle time 10 s
+    assert _raw_step(seq, 10.25, 0.375) == []
+    assert _raw_step(seq, 10.5, 0.5) == [offboard_command()]      # 0.5 vehicle s after it
