@@ -166,8 +166,9 @@ class OffboardSequence:
         if ack is not None:
             return ack
         c = self._cmd
-        timed_out = ((self._t is not None and self._cmd_t is not None
-                      and self._t - self._cmd_t >= self.ack_timeout_s)
+        if self._cmd_t is None and self._t is not None:
+            self._cmd_t = self._t         # sent before the first sample: its vehicle time starts now
+        timed_out = ((self._t is not None and self._t - self._cmd_t >= self.ack_timeout_s)
                      or self._frozen_s - self._cmd_wall >= self.wall_cap(self.ack_timeout_s))
         if not timed_out:
             return None

@@ -542,3 +542,23 @@ def test_a_retry_wait_begun_before_any_sample_counts_from_the_first_sample():
     assert _raw_step(seq, 10.0, 0.25) == []          # the first sample: vehicle time 10 s
     assert _raw_step(seq, 10.25, 0.375) == []
     assert _raw_step(seq, 10.5, 0.5) == [offboard_command()]      # 0.5 vehicle s after it
+
+
+def test_a_command_sent_before_the_first_sample_times_out_on_vehicle_time_once_samples_flow():
+    # defect found working the survivor at _waited_out's `_wait_t = self._t`: a command sent
+    # without a vehicle time (prestream_s 0, first iteration) was never resent nor failed while
+    # samples flowed, since its vehicle timeout had no start and the wall cap counts only
+    # sample-less steps: an unanswered OFFBOARD hung the take-off for ever
+    seq = OffboardSequence(0.0, 0.5, 3, 10.0, wall_cap=realtime_wall_cap)
+    assert _raw_step(seq, None, 0.0) == [offboard_command()]
+    resent = []
+    for i in range(1, 1001):                          # 4 s of samples at 250 Hz, from t = 10 s
+        t = round(10.0 + (i - 1) * DT, 6)
+        for a in _raw_step(seq, t, i * DT):
+            resent.append((t, a))
+        if seq.done:
+            break
+    # the first sample (t = 10 s) starts the command's vehicle clock: resent every 0.5 s
+    assert [(pytest.approx(t), a.confirmation) for t, a in resent if isinstance(a, Send)] == \
+        [(10.5, 1), (11.0, 2), (11.5, 3)]
+    assert seq.error == "no COMMAND_ACK for command 176 after 4 tries (0.5 s each)" and t == pytest.approx(12.0)
