@@ -117,7 +117,6 @@ class OffboardSequence:
         self._wait_t = self._wait_wall = None
         self._wait_s = 0.0
         self._offboard_tries = 0
-        self._stop_reason = ""
         self._abort_said = False
         self._takeover = ""
         self._t = None                    # last vehicle time seen
@@ -248,7 +247,7 @@ class OffboardSequence:
             return self._wait_landed(landed)
         if st == "landing":
             if landed or self._waited_out():
-                return self._disarm(not landed, self._stop_reason or "interrupted")
+                return self._disarm(not landed, "interrupted")
             return _NOTHING
         return _NOTHING
 
@@ -291,7 +290,6 @@ class OffboardSequence:
 
     def _disarm(self, force: bool, then_reason: str):
         self.state = "disarming"
-        self._stop_reason = then_reason
 
         def done(cmd, result):
             if result == NO_ACK:
@@ -320,7 +318,6 @@ class OffboardSequence:
                                       f"the autopilot's offboard-loss failsafe lands")]
                         + self._finish("interrupted"))
             self.state = "landing"
-            self._stop_reason = "interrupted"
             self._start_wait(self.land_timeout_s)
             return [Log("WARNING", "interrupted: AUTO.LAND accepted, waiting for touchdown")]
         return self._send(land_command(), on_land)
