@@ -367,6 +367,15 @@ def test_load_scenario_by_name_path_and_its_errors(tmp_path):
     assert (e.value.key, e.value.problem) == ("s.yaml: <root>", "expected a mapping, got list")
 
 
+def test_an_existing_scenario_file_without_a_suffix_is_loaded_by_its_path(tmp_path):
+    # only a name that is no file is looked up among the shipped ones ("hover" -> scenarios/hover.yaml)
+    f = tmp_path / "myfield"
+    f.write_text("name: mine\nduration_s: 7\n")
+    s = load_scenario(f)
+    assert (s.name, s.duration_s, s.source) == ("mine", 7.0, str(f))
+    assert load_scenario(str(f)).source == str(f)
+
+
 def test_config_error_helpers_by_hand():
     e = ce.ConfigError("a.b", "bad")
     assert (str(e), e.key, e.problem, e.where, e.details) == ("a.b: bad", "a.b", "bad", None, "")
