@@ -444,8 +444,10 @@ class FlightLoop:
         if s.main_mode == PX4_MAIN_OFFBOARD:
             self._was_offboard = True
             return
-        if not self._was_offboard or self.abort_requested.is_set() or self.mission_done.is_set():
-            return      # our own AUTO.LAND (duration, Ctrl-C) or the mission's end is no take-over
+        if not self._was_offboard or self.abort_requested.is_set():
+            return      # our own AUTO.LAND (duration, Ctrl-C) is no take-over
+        if self.mission_done.is_set() and (s.landed or not s.armed):
+            return      # nor is a mode change at the mission's end, on the ground; in the air it is
         critical = s.system_status == mavlink.MAV_STATE_CRITICAL
         self.takeover = (f"{FAILSAFE_PREFIX}: autopilot switched to {mode_name(s.main_mode, s.sub_mode)}"
                          + (" (system_status CRITICAL)" if critical else ""))

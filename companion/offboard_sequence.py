@@ -232,12 +232,14 @@ class OffboardSequence:
                 self._wait_t = self._wait_wall = None
                 return self._request_offboard()
             return _NOTHING
+        if st in ("mission", "wait_landed") and takeover:
+            # the autopilot flies (failsafe), also after the mission's end before touchdown: no
+            # disarm of ours, least of all the forced one of a landing that never reports landed
+            self.state = "takeover"
+            self._takeover = takeover
+            self._start_wait(self.takeover_timeout_s)
+            return _NOTHING
         if st == "mission":
-            if takeover:
-                self.state = "takeover"
-                self._takeover = takeover
-                self._start_wait(self.takeover_timeout_s)
-                return _NOTHING
             if mission_done:
                 self.state = "wait_landed"
                 self._start_wait(self.disarm_timeout_s)

@@ -338,9 +338,21 @@ def test_no_take_over_before_offboard_or_after_the_mission():
     lp.step(air(3, 1008, main_mode=3))         # never seen in OFFBOARD during the mission
     assert lp.takeover == "" and lp.end_reason == ""
     lp.step(air(4, 1012))
-    lp.mission_done.set()                      # the mission's end, then AUTO.LAND: no take-over
-    lp.step(air(5, 1016, main_mode=4, sub_mode=6))
-    assert lp.takeover == ""
+    lp.mission_done.set()                      # the mission's end on the ground, then a mode change
+    lp.step(air(5, 1016, main_mode=4, sub_mode=6, landed_state=1))     # landed, armed: no take-over
+    lp.step(air(6, 1020, main_mode=4, sub_mode=6, landed_state=2, armed=False))   # disarmed: none
+    assert lp.takeover == "" and lp.end_reason == ""
+
+
+def test_a_failsafe_after_the_mission_ends_in_the_air_is_a_take_over():
+    # the mission is over but the vehicle is still armed and not landed: the autopilot switching
+    # to AUTO.LAND now flies it, so the sequence must not disarm it (offboard_sequence's test)
+    lp, _ = make()
+    lp.start_mission()
+    lp.step(air(1, 1000))
+    lp.mission_done.set()
+    lp.step(air(2, 1004, main_mode=4, sub_mode=6))
+    assert lp.takeover == "failsafe: autopilot switched to AUTO.LAND" and lp.end_reason == lp.takeover
 
 
 # ----------------------------------------------------------------- the pilot's flight

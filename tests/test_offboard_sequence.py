@@ -282,6 +282,26 @@ def test_takeover_sends_nothing_and_ends_when_the_autopilot_has_disarmed():
     assert not sends([a for _, a in d.log if d.log.index((_, a)) > 3])
 
 
+def test_a_failsafe_after_the_mission_ends_before_touchdown_is_a_takeover_not_a_forced_disarm():
+    # the mission is done, the vehicle still descending (wait_landed), then the autopilot takes
+    # over: the sequence must not disarm it, least of all force it after disarm_timeout_s (10 s)
+    d = Driver()
+    take_off(d)
+    d.landed = False
+    d.mission_done = True
+    for _ in range(250):                 # 1 s of waiting for "landed"
+        assert d.step() == []
+    assert d.seq.state == "wait_landed"
+    d.takeover = "failsafe: autopilot switched to AUTO.LAND"
+    for _ in range(30 * 250):            # 30 s: three disarm timeouts, no command at all
+        assert d.step() == []
+    assert d.seq.state == "takeover" and d.seq.armed
+    d.landed, d.armed = True, False
+    assert d.step() == [Log("INFO", "autopilot landed and disarmed after the failsafe"),
+                        Stop("failsafe: autopilot switched to AUTO.LAND")]
+    assert not any(isinstance(a, Send) and a == arm_command(False, True) for _, a in d.log)
+
+
 def test_takeover_landed_but_still_armed_after_the_timeout_is_disarmed():
     d = Driver()
     take_off(d)
