@@ -514,6 +514,14 @@ class FlightLoop:
     # --------------------------------------------------------------- the run loop
     def run(self, pacer) -> str:
         """Step until stop(); returns the end reason. Link events are forwarded to the log."""
+        try:
+            return self._run(pacer)
+        finally:   # also when interrupted (Ctrl-C twice): the report reads pacer_missed
+            if hasattr(pacer, "done"):
+                pacer.done()
+            self.pacer_missed = getattr(pacer, "missed", 0)
+
+    def _run(self, pacer) -> str:
         last_seq = self._last_seq
         self._lockstep = pacer.kind == "lockstep"
         link_loss_s = self.cfg.get("link.link_loss_s")
@@ -554,9 +562,6 @@ class FlightLoop:
                     self._event(self._last_t or 0.0, "ERROR",
                                 f"link lost: nothing from the autopilot for {link_loss_s} s")
                     self.stop("link lost")
-        if hasattr(pacer, "done"):
-            pacer.done()
-        self.pacer_missed = getattr(pacer, "missed", 0)
         n = self.observer_input_counts
         if n["motors"] or n["command"]:
             self._event(self._last_t or 0.0, "INFO",

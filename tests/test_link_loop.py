@@ -199,7 +199,7 @@ def test_duration_limit_stops_the_loop():
     for k in range(4, 50):                    # ... and says "reached" once, not at every step
         loop.step(sample(k, 1000 + 4 * k))
     reached = [c for c in writer.calls if c[0] == "event" and "duration" in c[1][2]]
-    assert len(reached) == 1 and reached[0][1][2] == "flight duration 1 s reached: landing"
+    assert [c[1] for c in reached] == [(1.0, "INFO", "flight duration 1 s reached: landing")]   # at its vehicle time
 
 
 def test_run_steps_each_sample_once_and_returns_the_end_reason():
@@ -227,11 +227,11 @@ def test_observer_is_fed_the_torque_rebuilt_from_fresh_motor_outputs():
     mixer = MixerParams(arm_m=0.523259, yaw_moment_per_thrust_m=0.044967, idle_speed_fraction=0.190907,
                         output_range=(0.0, 1.0))
     expected = MotorOutputModel(mixer, 120.0).torque(outputs)
-    for k in range(1, 6):
+    for k in range(1, 7):
         s = sample(k, 3000 + 4 * k, pos=(0.0, 0.0, -1.0), landed=False)
         s.motors = outputs
-        if k == 5:
-            s.motors_t_s = s.t_s - 0.004          # last tick's outputs: stale
+        if k >= 5:
+            s.motors_t_s = s.t_s - 0.004          # last tick's outputs: stale (twice)
         loop.step(s)
     axes = [c[1][1] for c in writer.calls if c[0] == "control_axes"]
     # step 1 starts the observers; steps 2..4 use the outputs of their own tick
@@ -240,7 +240,7 @@ def test_observer_is_fed_the_torque_rebuilt_from_fresh_motor_outputs():
     # by hand: F = 120 (0.809093 s + 0.190907)^2 = 48.53, 76.37, 71.75, 42.55 N;
     # roll = l (F2 + F3 - F1 - F4) = 0.523259 * 57.04 = 29.85 N m
     assert expected[0] == pytest.approx(29.85, abs=0.02)
-    assert loop.observer_input_counts == {"motors": 4, "command": 1}
+    assert loop.observer_input_counts == {"motors": 4, "command": 2}
     # stale outputs: the observer is fed the controller's own (box-saturated) command
     assert axes[4]["roll"]["u_obs"] == pytest.approx(axes[3]["roll"]["u_sat"])
 

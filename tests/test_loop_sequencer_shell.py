@@ -7,8 +7,10 @@ import threading
 from types import SimpleNamespace
 
 from companion.config import load_config
+import companion.loop as loop_module
+from companion.evaluation.metrics import PILOT_END
 from companion.link import LinkError
-from companion.loop import OffboardSequencer
+from companion.loop import OffboardSequencer, PilotSequencer
 
 DT = 0.004
 
@@ -55,9 +57,9 @@ class RecordingLoop:
         self.stops.append(reason)
 
 
-def rig():
+def rig(mode="lockstep"):
     link, loop = RecordingLink(), RecordingLoop()
-    seq = OffboardSequencer(link, loop, load_config(None, {"loop.mode": "lockstep"})).start()
+    seq = OffboardSequencer(link, loop, load_config(None, {"loop.mode": mode})).start()
     state = {"t": 0.0, "armed": False, "landed": True}
 
     def tick():
@@ -131,3 +133,86 @@ def test_no_sample_ticks_keep_the_vehicle_time_still():
     for _ in range(1000):                                       # a dead link: only the wall cap runs
         seq.tick(None)
     assert link.sent == [] and loop.stops == []
+
+
+class WallClock:
+    """companion.loop's `time` for the sequencer: monotonic() moved by hand."""
+
+    def __init__(self):
+        self.s = 100.0
+
+    def monotonic(self):
+        return self.s
+
+
+def test_a_dead_links_wall_cap_is_the_ack_timeout_in_realtime_and_5_v_plus_5_s_in_lockstep(monkeypatch):
+    """No sample after OFFBOARD went out (vehicle time stands still): the resend comes after
+    wall_cap(command_timeout_s 0.5 s) wall seconds: 0.5 s in realtime, 5 x 0.5 + 5 = 7.5 s in
+    lockstep (companion/offboard_sequence.py), here in 0.25 s steps of the wall clock."""
+    for mode, resend_after in (("realtime", 2), ("lockstep", 30)):
+        clock = WallClock()
+        monkeypatch.setattr(loop_module, "time", clock)
+        link, loop, seq, state, tick = rig(mode)
+        while not link.sent:
+            tick()
+        n = 0
+        while len(link.sent) == 1 and n < 100:
+            clock.s += 0.25
+            seq.tick(None)
+            n += 1
+        assert n == resend_after, mode
+        assert [(c, conf) for c, _, conf, _ in link.sent] == [(176, 0), (176, 1)]
+
+
+class PilotLoop(RecordingLoop):
+    def __init__(self):
+        super().__init__()
+        self.stop_requested = threading.Event()
+        self.end_reason = ""
+
+    def stop(self, reason):
+        super().stop(reason)
+        self.end_reason = self.end_reason or reason
+        self.stop_requested.set()
+
+
+def pilot_rig():
+    link, loop = RecordingLink(), PilotLoop()
+    seq = PilotSequencer(link, loop, load_config(None))
+    return link, loop, seq
+
+
+def test_the_pilots_sequencer_says_it_waits_for_the_pilot_and_ends_at_the_disarm():
+    link, loop, seq = pilot_rig()
+    assert seq.start() is seq and loop.sequencer is seq
+    assert loop.events == [(0.0, "INFO", "flight.autonomous off: waiting for the pilot to arm and select "
+                                         "OFFBOARD; no mode or arming command will be sent")]
+    seq.tick(None)                                             # no sample yet: nothing
+    loop.last_sample = SimpleNamespace(t_s=1.0, armed=False)
+    seq.tick(loop.last_sample)                                 # disarmed before arming: waits
+    assert loop.stops == [] and not seq.armed
+    loop.last_sample = SimpleNamespace(t_s=2.0, armed=True)
+    seq.tick(loop.last_sample)
+    assert seq.armed and loop.stops == []
+    loop.last_sample = SimpleNamespace(t_s=3.0, armed=False)   # the pilot (or the autopilot) disarmed
+    seq.tick(loop.last_sample)
+    seq.tick(loop.last_sample)                                 # stopping: said once
+    assert loop.stops == [PILOT_END] and link.sent == []       # never a command
+
+
+def test_an_abort_ends_a_pilots_flight_on_the_ground_and_only_warns_in_the_air():
+    link, loop, seq = pilot_rig()
+    loop.last_sample = SimpleNamespace(t_s=1.0, armed=False)
+    loop.end_reason = "interrupted (Ctrl-C)"
+    loop.abort_requested.set()
+    seq.tick(loop.last_sample)
+    assert loop.stops == ["interrupted (Ctrl-C)"]
+    link, loop, seq = pilot_rig()
+    loop.last_sample = SimpleNamespace(t_s=5.0, armed=True)
+    loop.end_reason = "duration reached"
+    loop.abort_requested.set()
+    seq.tick(loop.last_sample)
+    seq.tick(loop.last_sample)
+    assert loop.stops == [] and link.sent == []
+    assert loop.events == [(5.0, "WARNING", "duration reached: the pilot has the vehicle (no mode is switched "
+                                            "by the companion); the flight ends when it is disarmed")]

@@ -318,7 +318,7 @@ def test_a_take_over_is_said_once_with_the_mode_and_the_critical_status():
                                   "to land and disarm")]
     # the autopilot flies: neutral setpoints at the last thrust estimate, the reference where it is
     assert lp.link.sent[-1] == ("act", 1_084_000, (0.0, 0.0, 0.0, thrust_n / THRUST_MAX_N))
-    assert w.of("setpoint")[-1][5:] == ((0.0, 0.0, -2.0), (0.0, 0.0, 0.0), "autopilot")
+    assert w.of("setpoint")[-1] == (1.084, 0.0, 0.0, 0.0, thrust_n, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), "autopilot")
 
 
 def test_a_take_over_without_critical_status_and_the_end_reason_kept():
@@ -518,3 +518,175 @@ def test_a_network_switched_off_is_logged_as_an_error():
     lp.step(air(2, 1004))
     assert [e for e in w.events() if "network" in e[2]] == [
         (1.0, "ERROR", "pitch network switched off, flying on the plain observer estimate: weights not finite")]
+
+
+# ----------------------------------------------------------------- fifth pass (issue 12): run(), pilot, ground
+class RunClock:
+    """companion.loop's `time` for run(): monotonic_ns set by the script (the samples' ages are
+    exact values); perf_counter_ns 1 us per read (step timing is not what these tests check)."""
+
+    def __init__(self):
+        self.mono_ns = 0
+        self.perf_ns = 0
+
+    def perf_counter_ns(self):
+        self.perf_ns += 1000
+        return self.perf_ns
+
+    def monotonic_ns(self):
+        return self.mono_ns
+
+
+class ScriptedPacer:
+    """A realtime pacer that hands out (monotonic ns, sample or None) items and stops the loop
+    with its last item; `missed` as a MonotonicPacer would count them."""
+    kind = "realtime"
+
+    def __init__(self, lp, clock, script, missed=0):
+        self.lp, self.clock, self.script, self.missed = lp, clock, list(script), missed
+        self.done_calls = 0
+
+    def wait(self, last_seq):
+        ns, s = self.script.pop(0)
+        if not self.script:
+            self.lp.stop("script done")
+        self.clock.mono_ns = ns
+        return s
+
+    def done(self):
+        self.done_calls += 1
+
+
+def _arrived(s, ns):
+    s.rx_ns = ns
+    return s
+
+
+def test_run_holds_stale_state_says_stalled_once_and_resumed_and_keeps_the_pacers_misses(monkeypatch):
+    clock = RunClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    lp, w = make()
+    lp.start_mission()
+    a, b = 1_000_000_000, 1_050_000_000                # the two samples' arrival, ns
+    pacer = ScriptedPacer(lp, clock, [
+        (a, _arrived(air(1, 1000), a)),
+        (b, _arrived(air(2, 1004), b)),
+        (b + 250_000_000, None),                       # 0.25 s old > max_sample_age_s 0.1 s: hold
+        (b + 600_000_000, None),                       # 0.6 s > link.sample_timeout_s 0.5 s: stalled
+        (b + 700_000_000, None),                       # still stalled: said once
+        (b + 800_000_000, _arrived(air(3, 1008), b + 800_000_000))], missed=3)
+    assert lp.run(pacer) == "script done"
+    thrust = lp.link.sent[1][2][3]
+    assert thrust > 0.2                                # it carries the vehicle
+    # three holds of one episode: level, no torque, the thrust estimate; then the step at 1.008
+    assert lp.link.sent[2:5] == [("act", 1_004_000, (0.0, 0.0, 0.0, thrust))] * 3
+    assert lp.link.sent[5][1] == 1_008_000 and lp.holds == 1 and not lp.holding
+    ev = [e for e in w.events() if not e[2].startswith("mission starts")]
+    assert ev == [
+        (1.004, "WARNING", f"state stale (0.25 s without a sample): holding level at thrust "
+                           f"{thrust * THRUST_MAX_N:.0f} N"),
+        (1.004, "WARNING", "no state sample for 0.5 s (link stalled)"),
+        (1.008, "INFO", "state samples resumed"),
+        (1.008, "INFO", "observer input: motor outputs 3 steps, own command 0")]
+    # the end-of-flight report's "missed deadlines" adds the pacer's; the reads are given back
+    assert lp.pacer_missed == 3 and pacer.done_calls == 1
+
+
+def test_after_a_take_over_stale_state_is_no_hold_the_last_setpoint_is_repeated(monkeypatch):
+    clock = RunClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    lp, w = make()
+    lp.start_mission()
+    a = 1_000_000_000
+    pacer = ScriptedPacer(lp, clock, [
+        (a, _arrived(air(1, 1000), a)),
+        (a + 4_000_000, _arrived(air(2, 1004, main_mode=3), a + 4_000_000)),   # POSCTL: take-over
+        (a + 300_000_000, None)])
+    lp.run(pacer)
+    assert lp.takeover == "failsafe: autopilot switched to POSCTL"
+    assert lp.holds == 0 and lp.link.sent[-1] == lp.link.sent[-2]      # resent, not held
+    assert not [e for e in w.events() if "stale" in e[2]]
+
+
+def test_an_interrupted_run_still_keeps_the_pacers_misses_and_gives_the_reads_back(monkeypatch):
+    """Ctrl-C twice (companion/flight.py): run() raises; the report still reads pacer_missed."""
+    clock = RunClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    lp, _ = make()
+
+    class Interrupting:
+        kind, missed = "realtime", 2
+
+        def __init__(self):
+            self.samples, self.done_calls = [sample(1, 1000), sample(2, 1004)], 0
+
+        def wait(self, last_seq):
+            if not self.samples:
+                raise KeyboardInterrupt
+            return self.samples.pop(0)
+
+        def done(self):
+            self.done_calls += 1
+
+    pacer = Interrupting()
+    with pytest.raises(KeyboardInterrupt):
+        lp.run(pacer)
+    assert lp.steps == 2 and lp.pacer_missed == 2 and pacer.done_calls == 1
+
+
+def test_a_fresh_loop_shows_phase_idle_on_the_status_line():
+    from companion.status_line import StatusLine
+    lp, _ = make()
+    st = StatusLine(lp, stream=None)
+    # before the first sample (the status line runs while the link waits for it)
+    assert st.text(now=st._last[0] + 1.0) == "vehicle time    0.0 s, phase idle, 0.00x real time"
+
+
+@pytest.mark.parametrize("mode", ["rates", "torque"])
+def test_the_pilots_flight_sends_the_measured_rates_or_logs_the_applied_torque(mode):
+    lp, w = make("adrc", autonomous=False, **{"output.mode": mode})
+    m = (0.55, 0.75, 0.72, 0.5)
+    lp.step(sample(1, 1000, rates=(0.25, -0.5, 0.125), landed_state=2, armed=True, main_mode=2, motors=m))
+    # by hand, default.yaml's mixer: F = 120 (0.809093 s + 0.190907)^2 = 48.53, 76.37, 71.75, 42.55 N
+    f = [120.0 * (0.809093 * x + 0.190907) ** 2 for x in m]
+    thrust = sum(f) / THRUST_MAX_N
+    cmd = w.of("command")[-1]
+    if mode == "rates":       # tracking the pilot: the rate setpoint is the measured body rate
+        assert cmd[1] == (0.25, -0.5, 0.125) and cmd[4] == "rates"
+        kind, t_ms, (rates, th) = lp.link.sent[-1]
+        assert (kind, t_ms, rates) == ("rates", 1000, (0.25, -0.5, 0.125)) and th == pytest.approx(thrust)
+    else:                     # the torque the motors apply: roll = l (F2 + F3 - F1 - F4) = 29.85 N m
+        assert cmd[1][0] == pytest.approx(0.523259 * (f[1] + f[2] - f[0] - f[3]), rel=1e-6)
+        assert cmd[1][0] == pytest.approx(29.85, abs=0.02) and cmd[4] == "torque"
+        assert lp.link.sent[-1][0] == "act" and lp.link.sent[-1][2][3] == pytest.approx(thrust)
+
+
+def test_on_the_ground_and_after_a_gap_the_observers_are_held_at_the_measured_state():
+    lp, _ = make("adrc")
+    lp.start_mission()
+    for k in range(1, 11):                 # standing on its legs, pitched 0.05 rad, rate 0.2 rad/s
+        lp.step(sample(k, 1000 + 4 * k, euler=(0.0, 0.05, 0.0), rates=(0.0, 0.2, 0.0)))
+        assert lp.ground.on_ground
+        pitch = lp.controller.axes[1].eso
+        assert (pitch.z1, pitch.z2, pitch.z3) == (0.05, 0.2, 0.0)      # held, nothing integrated
+    lp2, w2 = make("adrc")
+    lp2.start_mission()
+    for k in range(1, 51):
+        lp2.step(air(k, 1000 + 4 * k))
+    # 0.4 s without a sample (> max_sample_age_s): restarted from the measured angle and rate
+    lp2.step(air(51, 1200 + 400, euler=(0.0, -0.1, 0.0), rates=(0.0, 0.3, 0.0)))
+    pitch = lp2.controller.axes[1].eso
+    assert (pitch.z1, pitch.z2, pitch.z3) == (-0.1, 0.3, 0.0)
+    assert w2.events()[-1] == (1.6, "WARNING", "state samples back after a 0.400 s gap: observers and "
+                                               "networks re-initialised from the measured state")
+
+
+def test_the_pilots_take_off_from_the_ground_waits_the_lift_off_confirm_time():
+    lp, w = make(autonomous=False)
+    lp.step(sample(1, 1000, landed_state=1, armed=True, main_mode=6))      # engaged on the ground
+    assert lp.t0 == 1.0 and lp.ground.on_ground
+    for k in range(1, 30):                                     # 8 mm every 8 ms up, no climb rate
+        lp.step(sample(k + 1, 1000 + 8 * k, pos=(0.0, 0.0, -0.008 * k), landed_state=2, armed=True,
+                       main_mode=6))
+    # 0.05 m passed at k = 7 (t = 1.056 s), held LIFTOFF_CONFIRM_S = 0.1 s: k = 20, t = 1.160 s
+    assert [e for e in w.events() if e[2].startswith("lift-off")] == [(1.16, "INFO", "lift-off at mission time 0.16 s")]
