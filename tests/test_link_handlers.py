@@ -11,6 +11,7 @@ import math
 import socket
 import threading
 import time
+from types import SimpleNamespace
 
 import pytest
 
@@ -327,6 +328,9 @@ def test_attitude_quaternion_validation_and_normalisation(pair):
     assert s.quat_wxyz == pytest.approx((w, x, y, z), abs=1e-6)
     events = [e.text for e in link.drain_events()]
     assert any(t.startswith("link: rejected quaternion: |q|^2 = 1.03") for t in events)
+    # the first rate refused: +2.01 rad/s roll, as float32 carries it
+    assert ("link: rejected attitude value: rates 2.009999990463257, 0.0, 0.0 rad/s (further ones "
+            "counted only)") in events
 
 
 def test_with_attitude_closing_the_quaternion_of_the_same_tick_goes_with_it(pair):
@@ -517,6 +521,8 @@ def test_every_limit_is_inclusive_at_its_bound(pair):
     assert s.pos_ned == (-10.0, -10.0, -10.0) and s.vel_ned == (-3.0, -3.0, -3.0)
     ap.send(ap.mav.actuator_output_status_encode(1, 4, [-1e5, 1e5, -1e5, 1e5] + [0.0] * 28))
     assert _close(link, ap, 1016).motors == (-1e5, 1e5, -1e5, 1e5)
+    ap.send(ap.mav.actuator_output_status_encode(2, 4, [1e5, -1e5, 1e5, -1e5] + [0.0] * 28))
+    assert _close(link, ap, 1018).motors == (1e5, -1e5, 1e5, -1e5)
     link.sample_msg_id = AQ
     ap.send(ap.mav.attitude_quaternion_encode(1020, 1.0, 0.0, 0.0, 0.0, 2.0, -2.0, 2.0))
     ap.send(ap.mav.attitude_quaternion_encode(1024, 1.0, 0.0, 0.0, 0.0, -2.0, 2.0, -2.0))
@@ -622,8 +628,11 @@ def test_setpoint_senders_stamp_fill_and_count(pair):
     link.send_attitude_target(2504, (0.5, 0.5, 0.5, 0.5), 0.25)
     m = ap.receive("SET_ATTITUDE_TARGET")
     assert m.time_boot_ms == 2504 and list(m.q) == [0.5, 0.5, 0.5, 0.5] and m.thrust == 0.25
-    link.send_actuator_controls(2_508_000, 0.0, 0.0, 0.0, 0.5)
-    ap.receive("SET_ACTUATOR_CONTROL_TARGET")
+    link.send_actuator_controls(2_508_000, 0.25, -0.5, 0.125, 0.5)
+    m = ap.receive("SET_ACTUATOR_CONTROL_TARGET")
+    # group 0 (flight control): roll, pitch, yaw, thrust, the other four unused (zero)
+    assert (m.time_usec, m.group_mlx, m.target_system, m.target_component) == (2_508_000, 0, 1, 1)
+    assert list(m.controls) == [0.25, -0.5, 0.125, 0.5, 0.0, 0.0, 0.0, 0.0]
     assert link.counters["tx_setpoints"] == n0 + 3
 
 
@@ -686,5 +695,204 @@ def test_forgetting_a_command_that_is_not_outstanding_changes_nothing(pair):
     ap.send(ap.mav.command_ack_encode(400, 0))
     assert kept.event.wait(2.0) and kept.result == 0
     assert link.send_command(176, (1, 6, 0, 0, 0, 0, 0)) is not None   # seven params are allowed
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="^COMMAND_LONG takes at most 7 params$"):
         link.send_command(176, (0,) * 8)
+
+
+# ----------------------------------------------------------------- fifth pass (issue 12)
+def test_a_udpout_link_sends_from_its_own_ids_and_reads_what_its_peer_answers():
+    """udpout (the companion dials the autopilot): every message leaves as system 1 / component
+    195 as configured, and the answer to it is read from the same socket."""
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(("127.0.0.1", 0))
+    peer.settimeout(2.0)
+    link = CompanionLink(f"udpout:127.0.0.1:{peer.getsockname()[1]}", system_id=1, component_id=195,
+                         heartbeat_hz=0.0, input_limits=LIMITS).start()
+    ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    rx = mavlink.MAVLink(None)
+    rx.robust_parsing = True
+    try:
+        link.send_heartbeat()
+        data, addr = peer.recvfrom(4096)
+        (m,) = rx.parse_buffer(data)
+        assert m.get_type() == "HEARTBEAT" and (m.get_srcSystem(), m.get_srcComponent()) == (1, 195)
+        assert m.type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER == 18
+        peer.sendto(ap.attitude_encode(1000, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0).pack(ap), addr)
+        s = link.wait_sample(0, 2.0)
+        assert s is not None and s.t_ms == 1000 and s.euler == (0.25, 0.0, 0.0)
+        assert link.counters["rx"] == 1 and link.rx_age_s() < math.inf
+    finally:
+        link.close()
+        peer.close()
+
+
+def test_a_stranger_on_the_udpin_port_is_counted_and_never_gets_a_setpoint(pair):
+    link, ap = pair
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stranger.bind(("127.0.0.1", 0))
+    stranger.settimeout(0.2)
+    other = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)
+    try:
+        bad, ignored = link.counters["bad_data"], link.counters["ignored_source"]
+        stranger.sendto(other.heartbeat_encode(2, 12, 0, 0, 0).pack(other), ap.dest)
+        _close(link, ap, 1000)                     # handled in order: the stranger's came first
+        assert link.counters["ignored_source"] == ignored + 1 and link.counters["bad_data"] == bad
+        link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
+        ap.receive("SET_ACTUATOR_CONTROL_TARGET")
+        with pytest.raises(socket.timeout):
+            stranger.recvfrom(4096)
+    finally:
+        stranger.close()
+
+
+def test_before_any_heartbeat_samples_say_no_mode_and_events_vehicle_time_zero():
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, input_limits=LIMITS).start()
+    ap = FakeAutopilot(port)
+    try:
+        ap.send(ap.mav.statustext_encode(6, b"before any sample"))
+        ap.send(ap.mav.attitude_encode(1000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        s = link.wait_sample(0, 2.0)
+        assert s is not None
+        # MAV_STATE_UNINIT (0), no main or sub mode, disarmed, MAV_LANDED_STATE_UNDEFINED
+        assert (s.armed, s.main_mode, s.sub_mode, s.system_status, s.landed_state) == (False, 0, 0, 0, 0)
+        assert link.drain_events() == [link_module.LinkEvent(0.0, "INFO", "autopilot: before any sample")]
+    finally:
+        link.close()
+        ap.close()
+
+
+def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on(pair):
+    link, ap = pair
+    link.drain_events()
+    real = link._parse
+    calls = []
+
+    def raises_once(data):
+        if not calls:
+            calls.append(data)
+            raise ValueError("cannot parse")
+        return real(data)
+    link._parse = raises_once
+    bad = link.counters["bad_data"]
+    ap.send(ap.mav.statustext_encode(6, b"lost with its datagram"))
+    s = _close(link, ap, 1000)                     # the next datagram is read as before
+    assert s.t_ms == 1000 and link.counters["bad_data"] == bad + 1 and link.rejected["handler_error"] == 1
+    assert [(e.level, e.text) for e in link.drain_events()] == [
+        ("ERROR", "link: parser handler failed (1): ValueError: cannot parse")]
+
+
+def test_command_long_tries_retries_plus_one_times_and_counts_each(pair):
+    link, ap = pair
+    n0 = link.counters["tx_commands"]
+    with pytest.raises(link_module.CommandTimeout) as exc:
+        link.command_long(400, (1.0,), timeout_s=0.05, retries=1)
+    assert str(exc.value) == "no COMMAND_ACK for command 400 after 2 tries (0.05 s each)"
+    got = [ap.receive("COMMAND_LONG") for _ in range(2)]
+    assert [(m.command, m.confirmation, m.param1) for m in got] == [(400, 0, 1.0), (400, 1, 1.0)]
+    with pytest.raises(AssertionError):
+        ap.receive("COMMAND_LONG", timeout=0.2)   # no third try
+    assert link.counters["tx_commands"] == n0 + 2
+
+
+def _returns(fn, *a, **kw):
+    """fn(*a, **kw) in a thread: its value or exception (a wait that never ends fails the test)."""
+    out = {}
+
+    def call():
+        try:
+            out["value"] = fn(*a, **kw)
+        except Exception as exc:
+            out["error"] = exc
+    th = threading.Thread(target=call, daemon=True)
+    th.start()
+    th.join(5.0)
+    assert not th.is_alive(), f"{fn.__name__} did not return"
+    return out
+
+
+def test_mode_and_interval_requests_use_the_timeout_and_retries_they_are_given(pair):
+    link, ap = pair
+    out = _returns(link.set_mode_offboard, timeout_s=0.05, retries=0)
+    assert str(out["error"]) == "no COMMAND_ACK for command 176 after 1 tries (0.05 s each)"
+    m = ap.receive("COMMAND_LONG")
+    # DO_SET_MODE: param1 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED (1), param2 PX4 main mode OFFBOARD (6)
+    assert (m.command, m.param1, m.param2, m.param3) == (176, 1.0, 6.0, 0.0)
+    out = _returns(link.set_message_interval, AQ, 250.0, timeout_s=0.05, retries=0)
+    assert str(out["error"]) == "no COMMAND_ACK for command 511 after 1 tries (0.05 s each)"
+    m = ap.receive("COMMAND_LONG")
+    assert (m.command, m.param1, m.param2) == (511, AQ, 4000.0)
+    with pytest.raises(AssertionError):
+        ap.receive("COMMAND_LONG", timeout=0.2)   # one try each
+
+
+def test_an_attitude_quaternion_time_base_move_names_its_message(pair):
+    link, ap = pair
+    link.sample_msg_id = AQ
+    link.drain_events()
+
+    def aq(t_ms):
+        ap.send(ap.mav.attitude_quaternion_encode(t_ms, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    aq(60_000)
+    assert link.wait_sample(0, 2.0).t_ms == 60_000
+    aq(100)                                        # refused: the candidate of a new time base
+    aq(600)                                        # 500 ms after it: confirmed
+    s = link.wait_sample(1, 2.0)
+    assert s is not None and s.t_ms == 600 and link.rejected["attitude_time"] == 1
+    assert ("WARNING", "link: ATTITUDE_QUATERNION time base moved from 60000 ms to 600 ms") in [
+        (e.level, e.text) for e in link.drain_events()]
+
+
+class SteppingClock:
+    """companion.link's `time`: monotonic_ns advances step_ns at every read."""
+
+    def __init__(self, step_ns):
+        self.ns = 5_000_000_000_000
+        self.step_ns = step_ns
+
+    def monotonic_ns(self):
+        self.ns += self.step_ns
+        return self.ns
+
+
+class Budget:
+    """A SpinBudget stand-in: begin() gives spin_s, end() records whether the spin caught the sample."""
+
+    def __init__(self, spin_s):
+        self.spin_s, self.ends = spin_s, []
+
+    def begin(self, t):
+        return self.spin_s
+
+    def end(self, t, ok):
+        self.ends.append(ok)
+
+
+@pytest.mark.parametrize("spin_s, polls_before_select", [(None, 1), (0.05, 5)])
+def test_read_sample_busy_polls_only_within_its_spin_budget_then_blocks(monkeypatch, spin_s, polls_before_select):
+    """No sample comes within the 0.1 s timeout; the clock moves 10 ms at every read. Without a
+    budget the first empty poll already blocks in select(); with 0.05 s it polls at 10, 20, 30,
+    40 ms without blocking and blocks from the poll at 50 ms on; both poll up to 100 ms (10 polls)."""
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0)      # not started: no reader thread
+    try:
+        log = []
+        drain = link._drain
+        monkeypatch.setattr(link, "_drain", lambda: log.append("poll") or drain())
+        monkeypatch.setattr(link_module, "select", SimpleNamespace(
+            select=lambda r, w, x, timeout: log.append("select") or ([], [], [])))
+        monkeypatch.setattr(link_module, "time", SteppingClock(10_000_000))
+        budget = Budget(spin_s) if spin_s is not None else None
+        assert link.read_sample(0, 0.1, budget) is None
+        assert log == ["poll"] * polls_before_select + ["select", "poll"] * (10 - polls_before_select)
+        if budget is not None:
+            assert budget.ends == [False]                      # the spin did not catch a sample
+    finally:
+        link.close()
+
+
+def test_an_unknown_connection_kind_lists_every_form_a_user_can_type():
+    with pytest.raises(LinkError) as exc:
+        parse_connection("serial:/dev/x:1")
+    assert str(exc.value) == ("connection string 'serial:/dev/x:1': expected one of udpin:HOST:PORT, "
+                              "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or /dev/DEVICE,BAUD")
