@@ -762,9 +762,9 @@ def test_before_any_heartbeat_samples_say_no_mode_and_events_vehicle_time_zero()
         ap.close()
 
 
-def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on(pair):
-    link, ap = pair
-    link.drain_events()
+def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on():
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, input_limits=LIMITS)
     real = link._parse
     calls = []
 
@@ -773,13 +773,18 @@ def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on(pair):
             calls.append(data)
             raise ValueError("cannot parse")
         return real(data)
-    link._parse = raises_once
-    bad = link.counters["bad_data"]
-    ap.send(ap.mav.statustext_encode(6, b"lost with its datagram"))
-    s = _close(link, ap, 1000)                     # the next datagram is read as before
-    assert s.t_ms == 1000 and link.counters["bad_data"] == bad + 1 and link.rejected["handler_error"] == 1
-    assert [(e.level, e.text) for e in link.drain_events()] == [
-        ("ERROR", "link: parser handler failed (1): ValueError: cannot parse")]
+    link._parse = raises_once            # before start(): the reader thread's first datagram
+    link.start()
+    ap = FakeAutopilot(port)
+    try:
+        ap.send(ap.mav.statustext_encode(6, b"lost with its datagram"))
+        s = _close(link, ap, 1000)       # the next datagram is read as before
+        assert s.t_ms == 1000 and link.counters["bad_data"] == 1 and link.rejected["handler_error"] == 1
+        assert [(e.level, e.text) for e in link.drain_events()] == [
+            ("ERROR", "link: parser handler failed (1): ValueError: cannot parse")]
+    finally:
+        link.close()
+        ap.close()
 
 
 def test_command_long_tries_retries_plus_one_times_and_counts_each(pair):
