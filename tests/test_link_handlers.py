@@ -717,10 +717,11 @@ def test_a_udpout_link_sends_from_its_own_ids_and_reads_what_its_peer_answers():
         (m,) = rx.parse_buffer(data)
         assert m.get_type() == "HEARTBEAT" and (m.get_srcSystem(), m.get_srcComponent()) == (1, 195)
         assert m.type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER == 18
-        peer.sendto(ap.attitude_encode(1000, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0).pack(ap), addr)
-        s = link.wait_sample(0, 2.0)
-        assert s is not None and s.t_ms == 1000 and s.euler == (0.25, 0.0, 0.0)
-        assert link.counters["rx"] == 1 and link.rx_age_s() < math.inf
+        for seq, t_ms in ((0, 1000), (1, 1004)):    # two: the reader keeps reading after the first
+            peer.sendto(ap.attitude_encode(t_ms, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0).pack(ap), addr)
+            s = link.wait_sample(seq, 2.0)
+            assert s is not None and s.t_ms == t_ms and s.euler == (0.25, 0.0, 0.0)
+        assert link.counters["rx"] == 2 and link.rejected["handler_error"] == 0
     finally:
         link.close()
         peer.close()

@@ -216,3 +216,34 @@ def test_an_abort_ends_a_pilots_flight_on_the_ground_and_only_warns_in_the_air()
     assert loop.stops == [] and link.sent == []
     assert loop.events == [(5.0, "WARNING", "duration reached: the pilot has the vehicle (no mode is switched "
                                             "by the companion); the flight ends when it is disarmed")]
+
+
+def test_after_the_autopilots_failsafe_the_sequencer_waits_for_its_disarm():
+    link, loop, seq, state, tick = rig()
+    while not link.sent:
+        tick()
+    link.sent[0][3].answer(0)
+    tick()
+    link.sent[1][3].answer(0)
+    state["armed"] = True
+    tick()                                                      # the mission starts
+    state["landed"] = False
+    loop.takeover = "failsafe: autopilot switched to AUTO.LAND"
+    for _ in range(10):                                         # armed, the autopilot lands it
+        tick()
+    assert loop.stops == [] and len(link.sent) == 2             # no command to the autopilot
+    state["armed"], state["landed"] = False, True
+    tick()
+    assert loop.events[-1][1:] == ("INFO", "autopilot landed and disarmed after the failsafe")
+    assert loop.stops == ["failsafe: autopilot switched to AUTO.LAND"] and len(link.sent) == 2
+
+
+def test_without_any_sample_the_failure_is_logged_at_vehicle_time_zero(monkeypatch):
+    clock = WallClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    link, loop, seq, state, tick = rig()
+    for _ in range(3):                                          # 60 s of wall time without a sample
+        seq.tick(None)
+        clock.s += 30.0
+    why = "no state samples: could not stream setpoints before OFFBOARD"
+    assert loop.stops == [why] and loop.events == [(0.0, "ERROR", why)] and link.sent == []

@@ -236,6 +236,7 @@ def test_lift_off_and_mission_end_are_logged_at_their_vehicle_time():
     done = [e for e in w.events() if e[2].startswith("mission complete")]
     assert done == [(end_ms / 1000, "INFO", f"mission complete at mission time {end_ms / 1000 - 1.0:.2f} s")]
     assert lp.mission_done.is_set() and lp.link.sent[-1][2] == (0.0, 0.0, 0.0, 0.0)
+    assert w.of("setpoint")[-1][1:5] == (0.0, 0.0, lp.mission.reference(0.0)[2], 0.0)   # level, no thrust
 
 
 def test_lost_control_is_beyond_60_degrees_of_tilt_and_said_once():
@@ -664,11 +665,13 @@ def test_the_pilots_flight_sends_the_measured_rates_or_logs_the_applied_torque(m
 def test_on_the_ground_and_after_a_gap_the_observers_are_held_at_the_measured_state():
     lp, _ = make("adrc")
     lp.start_mission()
-    for k in range(1, 11):                 # standing on its legs, pitched 0.05 rad, rate 0.2 rad/s
-        lp.step(sample(k, 1000 + 4 * k, euler=(0.0, 0.05, 0.0), rates=(0.0, 0.2, 0.0)))
+    for k in range(1, 11):                 # standing on its legs, pitched 0.05 rad, rate 0.2 rad/s,
+        lp.step(sample(k, 1000 + 4 * k, euler=(0.0, 0.05, 0.0), rates=(0.0, 0.2, 0.0),
+                       vel=(0.1, -0.1, 0.0)))  # a drifting horizontal velocity estimate
         assert lp.ground.on_ground
         pitch = lp.controller.axes[1].eso
         assert (pitch.z1, pitch.z2, pitch.z3) == (0.05, 0.2, 0.0)      # held, nothing integrated
+        assert (lp.position.ix, lp.position.iy) == (0.0, 0.0)          # the ground stops any correction
     lp2, w2 = make("adrc")
     lp2.start_mission()
     for k in range(1, 51):
@@ -690,3 +693,97 @@ def test_the_pilots_take_off_from_the_ground_waits_the_lift_off_confirm_time():
                        main_mode=6))
     # 0.05 m passed at k = 7 (t = 1.056 s), held LIFTOFF_CONFIRM_S = 0.1 s: k = 20, t = 1.160 s
     assert [e for e in w.events() if e[2].startswith("lift-off")] == [(1.16, "INFO", "lift-off at mission time 0.16 s")]
+
+
+class WaitLink(Link):
+    """Link that records the timeout each lockstep wait is given, and the loop's own reads."""
+
+    def __init__(self, samples=(), rx_age_s=0.0):
+        super().__init__(samples)
+        self.timeouts, self.reads, self.age = [], [], rx_age_s
+
+    def wait_sample(self, after_seq, timeout_s):
+        self.timeouts.append(timeout_s)
+        return super().wait_sample(after_seq, timeout_s)
+
+    def rx_age_s(self):
+        return self.age
+
+
+class StopWhenDry(LockstepPacer):
+    def wait(self, last_seq):
+        s = super().wait(last_seq)
+        if s is None:
+            self.loop.stop("samples exhausted")
+        return s
+
+
+def test_in_lockstep_the_wait_wakes_up_in_time_to_hold_and_stalled_is_the_pacers_timeout(monkeypatch):
+    clock = RunClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    link = WaitLink([_arrived(air(1, 1000), 0)])
+    lp, w = make(link=link)
+    lp.start_mission()
+    pacer = StopWhenDry(link, 0.3)                  # link.sample_timeout_s as flight.py gives it
+    pacer.loop = lp
+    clock.mono_ns = 400_000_000                     # the dry wait: 0.4 s after the sample
+    lp.run(pacer)
+    # the wait is cut to max_sample_age_s (0.1 s), so a stale state is held in time
+    assert pacer.timeout_s == 0.1 and link.timeouts == [0.1, 0.1]
+    assert (1.0, "WARNING", "no state sample for 0.3 s (link stalled)") in w.events()
+    assert (1.0, "WARNING", "state stale (0.40 s without a sample): holding level at thrust "
+                            f"{lp._last_thrust_n:.0f} N (lockstep: nothing sent, the plant waits for "
+                            "us or has taken over)") in w.events()
+
+
+def test_a_sample_exactly_max_sample_age_old_is_not_stale_yet(monkeypatch):
+    clock = RunClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    lp, _ = make()
+    lp.start_mission()
+    a = 1_000_000_000
+    lp.run(ScriptedPacer(lp, clock, [(a, _arrived(air(1, 1000), a)),
+                                     (a + 100_000_000, None)]))     # 0.1 s: "older than" 0.1 s, not yet
+    assert lp.holds == 0 and lp.link.sent[-1] == lp.link.sent[-2]   # the last setpoint repeated
+
+
+def test_nothing_from_the_autopilot_for_link_loss_s_stops_the_flight_as_link_lost():
+    link = WaitLink([air(1, 1500)], rx_age_s=3.5)  # link.link_loss_s: 3 s
+    lp, w = make(link=link)
+    assert lp.run(LockstepPacer(link, 0.5)) == "link lost"        # it stops by itself
+    assert (1.5, "ERROR", "link lost: nothing from the autopilot for 3.0 s") in w.events()
+
+
+def test_a_run_whose_only_sample_is_at_vehicle_time_zero_stamps_its_summary_zero():
+    link = Link([air(1, 0)])
+    lp, w = make(link=link)
+    lp.start_mission()
+    pacer = StopWhenDry(link, 0.01)
+    pacer.loop = lp
+    lp.run(pacer)
+    assert w.events()[-1] == (0.0, "INFO", "observer input: motor outputs 1 steps, own command 0")
+
+
+def test_the_lockstep_pacer_reads_itself_only_with_a_spin_budget_and_a_link_that_can():
+    class ReadingLink(Link):
+        def __init__(self):
+            super().__init__([sample(1, 1000)])
+            self.reads = []
+
+        def read_sample(self, after_seq, timeout_s, spin):
+            self.reads.append((after_seq, timeout_s, spin))
+            return self.samples[0]
+    own = ReadingLink()
+    pacer = LockstepPacer(own, 0.2, spin_s=0.001)
+    assert pacer.wait(0) is own.samples[0] and own.reads == [(0, 0.2, pacer.spin)]
+    plain = WaitLink([sample(1, 1000)])              # a link without read_sample: the hand-over
+    assert LockstepPacer(plain, 0.2, spin_s=0.001).wait(0).seq == 1 and plain.timeouts == [0.2]
+    assert LockstepPacer(own, 0.2).wait(0).seq == 1 and len(own.reads) == 1     # spin 0: hand-over
+
+
+def test_the_per_step_compute_times_kept_are_bounded():
+    lp, _ = make()
+    lp._keep_compute = 3
+    for k in range(1, 6):
+        lp.step(sample(k, 1000 + 4 * k))
+    assert lp.steps == 5 and len(lp.compute_s) == 3

@@ -66,3 +66,37 @@ def test_plant_opens_a_device_path_with_colons_as_serial(pty_with_colon_name):
         assert conn.port.baudrate == 921600
     finally:
         conn.close()
+
+
+def test_a_serial_link_sends_from_its_own_ids_and_reads_the_autopilot(tmp_path):
+    """CompanionLink on a serial line (a pty): what it sends carries system 1 / component 195
+    as configured, and what the autopilot writes becomes state samples (the reader thread reads
+    the line, not a datagram socket)."""
+    import select
+    import time
+
+    from companion.link import CompanionLink
+    from companion.mav import mavlink
+    master, slave = pty.openpty()
+    link = CompanionLink(os.ttyname(slave) + ",921600", system_id=1, component_id=195,
+                         heartbeat_hz=0.0).start()
+    rx = mavlink.MAVLink(None)
+    rx.robust_parsing = True
+    ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    try:
+        link.send_heartbeat()
+        got = []
+        end = time.monotonic() + 2.0
+        while not got and time.monotonic() < end:
+            if select.select([master], [], [], 0.1)[0]:
+                got = [m for m in rx.parse_buffer(os.read(master, 4096)) or [] if m.get_type() == "HEARTBEAT"]
+        assert got and (got[0].get_srcSystem(), got[0].get_srcComponent()) == (1, 195)
+        for t_ms in (1000, 1004):         # two samples: the reader keeps reading after the first
+            os.write(master, ap.attitude_encode(t_ms, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0).pack(ap))
+            s = link.wait_sample(0 if t_ms == 1000 else 1, 2.0)
+            assert s is not None and s.t_ms == t_ms and s.euler == (0.25, 0.0, 0.0)
+        assert link.rejected["handler_error"] == 0 and link.counters["samples"] == 2
+    finally:
+        link.close()
+        os.close(master)
+        os.close(slave)
