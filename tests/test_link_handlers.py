@@ -22,6 +22,7 @@ from companion.link import (CompanionLink, ConnectionSpec, LinkError, StateSampl
 from companion.mav import mavlink
 from netutil import free_port
 from test_link import FakeAutopilot
+from test_link_validation import assert_only_the_autopilot_gets_a_setpoint, stranger_socket
 
 AQ = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 
@@ -728,22 +729,16 @@ def test_a_udpout_link_sends_from_its_own_ids_and_reads_what_its_peer_answers():
 
 
 def test_a_stranger_on_the_udpin_port_is_counted_and_never_gets_a_setpoint(pair):
+    """As tests/test_link_validation.py's, with a link of its own: mutmut attributes a test to
+    CompanionLink.__init__ only when the link is built for it (not by a module-scoped fixture)."""
     link, ap = pair
-    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    stranger.bind(("127.0.0.1", 0))
-    stranger.settimeout(0.2)
     other = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)
-    try:
+    with stranger_socket() as stranger:
         bad, ignored = link.counters["bad_data"], link.counters["ignored_source"]
         stranger.sendto(other.heartbeat_encode(2, 12, 0, 0, 0).pack(other), ap.dest)
         _close(link, ap, 1000)                     # handled in order: the stranger's came first
         assert link.counters["ignored_source"] == ignored + 1 and link.counters["bad_data"] == bad
-        link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
-        ap.receive("SET_ACTUATOR_CONTROL_TARGET")
-        with pytest.raises(socket.timeout):
-            stranger.recvfrom(4096)
-    finally:
-        stranger.close()
+        assert_only_the_autopilot_gets_a_setpoint(link, ap, stranger)
 
 
 def test_before_any_heartbeat_samples_say_no_mode_and_events_vehicle_time_zero():

@@ -1,6 +1,7 @@
 """Inbound validation in CompanionLink: no field reaches a state sample unchecked, nothing kills the
 reader. A fake autopilot on a real UDP socket (unit tests of the link only; the flood over a
 whole flight is tests/test_e2e_flood.py)."""
+import contextlib
 import math
 import socket
 import time
@@ -158,39 +159,42 @@ def test_a_handler_exception_is_counted_and_the_reader_lives_on(pair):
     assert set(link.rejected) == set(REJECT_KINDS)
 
 
-def test_a_stranger_on_the_udpin_port_never_receives_our_setpoints(pair):
-    link, ap = pair
+@contextlib.contextmanager
+def stranger_socket():
+    """A UDP socket on 127.0.0.1 that is not the autopilot's (0.2 s receive timeout)."""
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     stranger.bind(("127.0.0.1", 0))
     stranger.settimeout(0.2)
     try:
+        yield stranger
+    finally:
+        stranger.close()
+
+
+def assert_only_the_autopilot_gets_a_setpoint(link, ap, stranger):
+    link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
+    ap.receive("SET_ACTUATOR_CONTROL_TARGET")             # the autopilot gets it
+    with pytest.raises(socket.timeout):
+        stranger.recvfrom(4096)                           # the stranger does not
+
+
+def test_a_stranger_on_the_udpin_port_never_receives_our_setpoints(pair):
+    link, ap = pair
+    with stranger_socket() as stranger:
         other = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)
         stranger.sendto(b"\x00garbage", ap.dest)
         stranger.sendto(other.heartbeat_encode(2, 12, 0, 0, 0).pack(other), ap.dest)
         time.sleep(0.1)
-        link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
-        ap.receive("SET_ACTUATOR_CONTROL_TARGET")             # the autopilot gets it
-        with pytest.raises(socket.timeout):
-            stranger.recvfrom(4096)                           # the stranger does not
-    finally:
-        stranger.close()
+        assert_only_the_autopilot_gets_a_setpoint(link, ap, stranger)
 
 
 def test_a_stranger_claiming_the_autopilot_with_bad_values_is_not_learned_as_a_peer(pair):
     link, ap = pair
-    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    stranger.bind(("127.0.0.1", 0))
-    stranger.settimeout(0.2)
-    try:
+    with stranger_socket() as stranger:
         fake = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)   # claims to be the autopilot
         stranger.sendto(fake.attitude_encode(Clock.next(), math.nan, 0, 0, 0, 0, 0).pack(fake), ap.dest)
         time.sleep(0.1)
-        link.send_actuator_controls(1000, 0.0, 0.0, 0.0, 0.0)
-        ap.receive("SET_ACTUATOR_CONTROL_TARGET")
-        with pytest.raises(socket.timeout):
-            stranger.recvfrom(4096)
-    finally:
-        stranger.close()
+        assert_only_the_autopilot_gets_a_setpoint(link, ap, stranger)
 
 
 def test_the_cli_builds_the_link_with_the_configured_input_limits():

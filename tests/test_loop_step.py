@@ -563,11 +563,17 @@ def _arrived(s, ns):
     return s
 
 
-def test_run_holds_stale_state_says_stalled_once_and_resumed_and_keeps_the_pacers_misses(monkeypatch):
+def _on_a_run_clock(monkeypatch, **make_kw):
+    """A loop (make(**make_kw)) whose mission has started, on a RunClock: (clock, loop, writer)."""
     clock = RunClock()
     monkeypatch.setattr(loop_module, "time", clock)
-    lp, w = make()
+    lp, w = make(**make_kw)
     lp.start_mission()
+    return clock, lp, w
+
+
+def test_run_holds_stale_state_says_stalled_once_and_resumed_and_keeps_the_pacers_misses(monkeypatch):
+    clock, lp, w = _on_a_run_clock(monkeypatch)
     a, b = 1_000_000_000, 1_050_000_000                # the two samples' arrival, ns
     pacer = ScriptedPacer(lp, clock, [
         (a, _arrived(air(1, 1000), a)),
@@ -594,10 +600,7 @@ def test_run_holds_stale_state_says_stalled_once_and_resumed_and_keeps_the_pacer
 
 
 def test_after_a_take_over_stale_state_is_no_hold_the_last_setpoint_is_repeated(monkeypatch):
-    clock = RunClock()
-    monkeypatch.setattr(loop_module, "time", clock)
-    lp, w = make()
-    lp.start_mission()
+    clock, lp, w = _on_a_run_clock(monkeypatch)
     a = 1_000_000_000
     pacer = ScriptedPacer(lp, clock, [
         (a, _arrived(air(1, 1000), a)),
@@ -719,11 +722,8 @@ class StopWhenDry(LockstepPacer):
 
 
 def test_in_lockstep_the_wait_wakes_up_in_time_to_hold_and_stalled_is_the_pacers_timeout(monkeypatch):
-    clock = RunClock()
-    monkeypatch.setattr(loop_module, "time", clock)
     link = WaitLink([_arrived(air(1, 1000), 0)])
-    lp, w = make(link=link)
-    lp.start_mission()
+    clock, lp, w = _on_a_run_clock(monkeypatch, link=link)
     pacer = StopWhenDry(link, 0.3)                  # link.sample_timeout_s as flight.py gives it
     pacer.loop = lp
     clock.mono_ns = 400_000_000                     # the dry wait: 0.4 s after the sample
@@ -737,10 +737,7 @@ def test_in_lockstep_the_wait_wakes_up_in_time_to_hold_and_stalled_is_the_pacers
 
 
 def test_a_sample_exactly_max_sample_age_old_is_not_stale_yet(monkeypatch):
-    clock = RunClock()
-    monkeypatch.setattr(loop_module, "time", clock)
-    lp, _ = make()
-    lp.start_mission()
+    clock, lp, _ = _on_a_run_clock(monkeypatch)
     a = 1_000_000_000
     lp.run(ScriptedPacer(lp, clock, [(a, _arrived(air(1, 1000), a)),
                                      (a + 100_000_000, None)]))     # 0.1 s: "older than" 0.1 s, not yet
