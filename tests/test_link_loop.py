@@ -103,9 +103,12 @@ def test_monotonic_pacer_skips_and_counts_missed_periods_after_an_overrun():
     fc.ns += 3_500_000                                    # the step overran by 3.5 periods
     d2 = pacer.wait_deadline()
     assert pacer.missed == 3
-    assert (d2 - d1) % 1_000_000 == 0 and d2 >= fc.ns - 1_000_000
+    # the deadlines d1 + 1, + 2, + 3 ms passed; only the latest, d1 + 3 ms, is run (at once)
+    assert d2 - d1 == 3_000_000 and fc.sleeps[1:] == []
     d3 = pacer.wait_deadline()
     assert d3 - d2 == 1_000_000
+    fc.ns += 2_500_000                                    # overran again: d3 + 1, + 2 ms missed
+    assert pacer.wait_deadline() - d3 == 2_000_000 and pacer.missed == 5
 
 
 def test_realtime_sampler_returns_only_newer_samples():

@@ -247,3 +247,18 @@ def test_without_any_sample_the_failure_is_logged_at_vehicle_time_zero(monkeypat
         clock.s += 30.0
     why = "no state samples: could not stream setpoints before OFFBOARD"
     assert loop.stops == [why] and loop.events == [(0.0, "ERROR", why)] and link.sent == []
+
+
+def test_an_abort_during_the_mission_sends_auto_land():
+    link, loop, seq, state, tick = rig()
+    while not link.sent:
+        tick()
+    link.sent[0][3].answer(0)
+    tick()
+    link.sent[1][3].answer(0)
+    state["armed"], state["landed"] = True, False
+    tick()                                                      # the mission starts
+    loop.abort_requested.set()                                  # Ctrl-C or the duration reached
+    tick()
+    # DO_SET_MODE: custom mode, PX4 main mode AUTO (4), sub mode LAND (6)
+    assert [s[:3] for s in link.sent[2:]] == [(176, (1, 4, 6), 0)]

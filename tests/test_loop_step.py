@@ -748,6 +748,7 @@ def test_nothing_from_the_autopilot_for_link_loss_s_stops_the_flight_as_link_los
     link = WaitLink([air(1, 1500)], rx_age_s=3.5)  # link.link_loss_s: 3 s
     lp, w = make(link=link)
     assert lp.run(LockstepPacer(link, 0.5)) == "link lost"        # it stops by itself
+    assert link.timeouts == [0.1, 0.1]                  # at the first wait without a sample
     assert (1.5, "ERROR", "link lost: nothing from the autopilot for 3.0 s") in w.events()
 
 
@@ -784,3 +785,63 @@ def test_the_per_step_compute_times_kept_are_bounded():
     for k in range(1, 6):
         lp.step(sample(k, 1000 + 4 * k))
     assert lp.steps == 5 and len(lp.compute_s) == 3
+
+
+def test_the_pilots_switch_in_the_air_starts_each_observer_from_the_applied_torque():
+    lp, w = make(autonomous=False)
+    m = (0.55, 0.75, 0.72, 0.5)                           # unequal outputs: a torque is applied
+    lp.step(sample(1, 1000, pos=(1.0, 2.0, -3.0), landed_state=2, armed=True, main_mode=2, motors=m))
+    lp.step(sample(2, 1004, euler=(0.1, -0.05, 0.25), pos=(1.0, 2.0, -3.0), vel=(0.0, 0.0, 0.5),
+                   landed_state=2, armed=True, main_mode=6, motors=m))
+    tau = lp._outputs.torque(m)
+    assert tau[0] == pytest.approx(29.85, abs=0.02)      # by hand: l (F2 + F3 - F1 - F4)
+    # steady before the switch: f = -g0 u_applied, so z3 starts at -g0 tau per axis
+    assert [ax.eso.z3 for ax in lp.controller.axes] == pytest.approx([-ax.g0 * u for ax, u in
+                                                                      zip(lp.controller.axes, tau)])
+    f = [120.0 * (0.809093 * x + 0.190907) ** 2 for x in m]
+    # g - kp_vel_z (0 - vz) - T cos(roll) cos(pitch) / m, then this tick's -0.002 m/s^2 (as above)
+    assert lp.position.iz == pytest.approx(9.8 + 3.0 * 0.5 - sum(f) * math.cos(0.1) * math.cos(-0.05) / 26.8
+                                           - 0.002, rel=1e-5)
+    lp2, _ = make(autonomous=False)                       # the land detector has not said: not on the ground
+    lp2.step(sample(1, 1000, pos=(1.0, 2.0, -3.0), landed_state=0, armed=True, main_mode=6, motors=m))
+    assert lp2.ground.on_ground is False and lp2.mission.reference(0.0)[3] == "hold"
+
+
+def test_each_stale_episode_is_counted():
+    lp, w = make()
+    lp.step(sample(1, 1000))
+    lp.hold(0.25)
+    lp.step(sample(2, 1004))                              # fresh again
+    lp.hold(0.3)
+    assert lp.holds == 2 and len([e for e in w.events() if "state stale" in e[2]]) == 2
+
+
+def test_the_sequencer_is_stepped_with_the_sample_before_its_setpoint_is_sent():
+    lp, _ = make()
+    seen = []
+
+    class Recording:
+        def tick(self, s):
+            seen.append((s, len(lp.link.sent)))
+    lp.sequencer = Recording()
+    s1, s2 = sample(1, 1000), sample(2, 1004)
+    lp.step(s1)
+    lp.step(s2)
+    assert seen == [(s1, 0), (s2, 1)]                     # its commands leave before this tick's setpoint
+
+
+def test_link_events_are_forwarded_every_64_iterations_and_at_once_without_a_sample():
+    link = WaitLink([sample(k, 1000 + 4 * k) for k in range(1, 101)])
+    link.events = [LinkEvent(1.0, "INFO", "mode MODE0 -> POSCTL")]
+    lp, w = make(link=link)
+    seen = []
+
+    class Watching(StopWhenDry):
+        def wait(self, last_seq):
+            seen.append(len(w.of("event")))
+            return super().wait(last_seq)
+    pacer = Watching(link, 0.5)
+    pacer.loop = lp
+    lp.run(pacer)
+    # forwarded after the 64th step: the 65th wait is the first to see it in the log
+    assert seen.index(1) == 64
