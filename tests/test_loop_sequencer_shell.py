@@ -262,3 +262,15 @@ def test_an_abort_during_the_mission_sends_auto_land():
     tick()
     # DO_SET_MODE: custom mode, PX4 main mode AUTO (4), sub mode LAND (6)
     assert [s[:3] for s in link.sent[2:]] == [(176, (1, 4, 6), 0)]
+
+
+def test_an_abort_before_arming_ends_as_interrupted_and_in_the_air_without_a_sample_at_zero():
+    link, loop, seq = pilot_rig()
+    loop.last_sample = SimpleNamespace(t_s=1.0, armed=False)
+    loop.abort_requested.set()
+    seq.tick(loop.last_sample)
+    assert loop.stops == ["interrupted"]                        # no end reason given: "interrupted"
+    link, loop, seq = pilot_rig()
+    seq.armed, loop.end_reason = True, "interrupted (Ctrl-C)"
+    seq.finish_after_abort()                                    # no sample yet: vehicle time 0
+    assert loop.events[-1][:2] == (0.0, "WARNING")

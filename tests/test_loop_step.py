@@ -845,3 +845,31 @@ def test_link_events_are_forwarded_every_64_iterations_and_at_once_without_a_sam
     lp.run(pacer)
     # forwarded after the 64th step: the 65th wait is the first to see it in the log
     assert seen.index(1) == 64
+
+
+def test_every_run_iteration_calls_on_tick_with_the_loop():
+    """The service's systemd watchdog and health (companion/service): once per iteration."""
+    link = Link([sample(k, 1000 + 4 * k) for k in range(1, 4)])
+    lp, _ = make(link=link)
+    ticks = []
+    lp.on_tick = ticks.append
+    pacer = StopWhenDry(link, 0.01)
+    pacer.loop = lp
+    lp.run(pacer)
+    assert ticks == [lp] * 4                              # three samples and the empty wait
+
+
+def test_defaults_a_user_reads_stop_reason_end_before_any_sample_and_px4_torque():
+    lp, w = make()
+    lp.stop()
+    assert lp.end_reason == "stop requested"
+    lp.record_end()                                       # no sample ever: vehicle time 0
+    assert w.events() == [(0.0, "ERROR", "flight end: stop requested")]
+    lp, w = make("px4", **{"output.mode": "attitude"})    # the autopilot's attitude loop: no torque
+    lp.start_mission()
+    lp.step(air(1, 1000))
+    assert w.of("command")[-1][1] == (0.0, 0.0, 0.0)
+    lp, w = make()                                        # the per-axis log carries the step's time
+    lp.start_mission()
+    lp.step(air(1, 1000))
+    assert [a[0] for a in w.of("control_axes")] == [1.0]
