@@ -218,16 +218,22 @@ def test_an_abort_ends_a_pilots_flight_on_the_ground_and_only_warns_in_the_air()
                                             "by the companion); the flight ends when it is disarmed")]
 
 
-def test_after_the_autopilots_failsafe_the_sequencer_waits_for_its_disarm():
+def in_the_mission():
+    """rig() taken through OFFBOARD and arm (both ACCEPTED) to the mission, in the air."""
     link, loop, seq, state, tick = rig()
     while not link.sent:
         tick()
     link.sent[0][3].answer(0)
     tick()
     link.sent[1][3].answer(0)
-    state["armed"] = True
+    state["armed"], state["landed"] = True, False
     tick()                                                      # the mission starts
-    state["landed"] = False
+    assert loop.starts == 1
+    return link, loop, seq, state, tick
+
+
+def test_after_the_autopilots_failsafe_the_sequencer_waits_for_its_disarm():
+    link, loop, seq, state, tick = in_the_mission()
     loop.takeover = "failsafe: autopilot switched to AUTO.LAND"
     for _ in range(10):                                         # armed, the autopilot lands it
         tick()
@@ -250,14 +256,7 @@ def test_without_any_sample_the_failure_is_logged_at_vehicle_time_zero(monkeypat
 
 
 def test_an_abort_during_the_mission_sends_auto_land():
-    link, loop, seq, state, tick = rig()
-    while not link.sent:
-        tick()
-    link.sent[0][3].answer(0)
-    tick()
-    link.sent[1][3].answer(0)
-    state["armed"], state["landed"] = True, False
-    tick()                                                      # the mission starts
+    link, loop, seq, state, tick = in_the_mission()
     loop.abort_requested.set()                                  # Ctrl-C or the duration reached
     tick()
     # DO_SET_MODE: custom mode, PX4 main mode AUTO (4), sub mode LAND (6)
