@@ -236,6 +236,7 @@ def test_lift_off_and_mission_end_are_logged_at_their_vehicle_time():
     done = [e for e in w.events() if e[2].startswith("mission complete")]
     assert done == [(end_ms / 1000, "INFO", f"mission complete at mission time {end_ms / 1000 - 1.0:.2f} s")]
     assert lp.mission_done.is_set() and lp.link.sent[-1][2] == (0.0, 0.0, 0.0, 0.0)
+    assert w.of("setpoint")[-1][1:5] == (0.0, 0.0, lp.mission.reference(0.0)[2], 0.0)   # level, no thrust
 
 
 def test_lost_control_is_beyond_60_degrees_of_tilt_and_said_once():
@@ -318,7 +319,7 @@ def test_a_take_over_is_said_once_with_the_mode_and_the_critical_status():
                                   "to land and disarm")]
     # the autopilot flies: neutral setpoints at the last thrust estimate, the reference where it is
     assert lp.link.sent[-1] == ("act", 1_084_000, (0.0, 0.0, 0.0, thrust_n / THRUST_MAX_N))
-    assert w.of("setpoint")[-1][5:] == ((0.0, 0.0, -2.0), (0.0, 0.0, 0.0), "autopilot")
+    assert w.of("setpoint")[-1] == (1.084, 0.0, 0.0, 0.0, thrust_n, (0.0, 0.0, -2.0), (0.0, 0.0, 0.0), "autopilot")
 
 
 def test_a_take_over_without_critical_status_and_the_end_reason_kept():
@@ -530,3 +531,357 @@ def test_a_network_switched_off_is_logged_as_an_error():
     lp.step(air(2, 1004))
     assert [e for e in w.events() if "network" in e[2]] == [
         (1.0, "ERROR", "pitch network switched off, flying on the plain observer estimate: weights not finite")]
+
+
+# ----------------------------------------------------------------- fifth pass (issue 12): run(), pilot, ground
+class RunClock:
+    """companion.loop's `time` for run(): monotonic_ns set by the script (the samples' ages are
+    exact values); perf_counter_ns 1 us per read (step timing is not what these tests check)."""
+
+    def __init__(self):
+        self.mono_ns = 0
+        self.perf_ns = 0
+
+    def perf_counter_ns(self):
+        self.perf_ns += 1000
+        return self.perf_ns
+
+    def monotonic_ns(self):
+        return self.mono_ns
+
+
+class ScriptedPacer:
+    """A realtime pacer that hands out (monotonic ns, sample or None) items and stops the loop
+    with its last item; `missed` as a MonotonicPacer would count them."""
+    kind = "realtime"
+
+    def __init__(self, lp, clock, script, missed=0):
+        self.lp, self.clock, self.script, self.missed = lp, clock, list(script), missed
+        self.done_calls = 0
+
+    def wait(self, last_seq):
+        ns, s = self.script.pop(0)
+        if not self.script:
+            self.lp.stop("script done")
+        self.clock.mono_ns = ns
+        return s
+
+    def done(self):
+        self.done_calls += 1
+
+
+def _arrived(s, ns):
+    s.rx_ns = ns
+    return s
+
+
+def _on_a_run_clock(monkeypatch, **make_kw):
+    """A loop (make(**make_kw)) whose mission has started, on a RunClock: (clock, loop, writer)."""
+    clock = RunClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    lp, w = make(**make_kw)
+    lp.start_mission()
+    return clock, lp, w
+
+
+def test_run_holds_stale_state_says_stalled_once_and_resumed_and_keeps_the_pacers_misses(monkeypatch):
+    clock, lp, w = _on_a_run_clock(monkeypatch)
+    a, b = 1_000_000_000, 1_050_000_000                # the two samples' arrival, ns
+    pacer = ScriptedPacer(lp, clock, [
+        (a, _arrived(air(1, 1000), a)),
+        (b, _arrived(air(2, 1004), b)),
+        (b + 250_000_000, None),                       # 0.25 s old > max_sample_age_s 0.1 s: hold
+        (b + 600_000_000, None),                       # 0.6 s > link.sample_timeout_s 0.5 s: stalled
+        (b + 700_000_000, None),                       # still stalled: said once
+        (b + 800_000_000, _arrived(air(3, 1008), b + 800_000_000))], missed=3)
+    assert lp.run(pacer) == "script done"
+    thrust = lp.link.sent[1][2][3]
+    assert thrust > 0.2                                # it carries the vehicle
+    # three holds of one episode: level, no torque, the thrust estimate; then the step at 1.008
+    assert lp.link.sent[2:5] == [("act", 1_004_000, (0.0, 0.0, 0.0, thrust))] * 3
+    assert lp.link.sent[5][1] == 1_008_000 and lp.holds == 1 and not lp.holding
+    ev = [e for e in w.events() if not e[2].startswith("mission starts")]
+    assert ev == [
+        (1.004, "WARNING", f"state stale (0.25 s without a sample): holding level at thrust "
+                           f"{thrust * THRUST_MAX_N:.0f} N"),
+        (1.004, "WARNING", "no state sample for 0.5 s (link stalled)"),
+        (1.008, "INFO", "state samples resumed"),
+        (1.008, "INFO", "observer input: motor outputs 3 steps, own command 0")]
+    # the end-of-flight report's "missed deadlines" adds the pacer's; the reads are given back
+    assert lp.pacer_missed == 3 and pacer.done_calls == 1
+
+
+def test_after_a_take_over_stale_state_is_no_hold_the_last_setpoint_is_repeated(monkeypatch):
+    clock, lp, w = _on_a_run_clock(monkeypatch)
+    a = 1_000_000_000
+    pacer = ScriptedPacer(lp, clock, [
+        (a, _arrived(air(1, 1000), a)),
+        (a + 4_000_000, _arrived(air(2, 1004, main_mode=3), a + 4_000_000)),   # POSCTL: take-over
+        (a + 300_000_000, None)])
+    lp.run(pacer)
+    assert lp.takeover == "failsafe: autopilot switched to POSCTL"
+    assert lp.holds == 0 and lp.link.sent[-1] == lp.link.sent[-2]      # resent, not held
+    assert not [e for e in w.events() if "stale" in e[2]]
+
+
+def test_an_interrupted_run_still_keeps_the_pacers_misses_and_gives_the_reads_back(monkeypatch):
+    """Ctrl-C twice (companion/flight.py): run() raises; the report still reads pacer_missed."""
+    clock = RunClock()
+    monkeypatch.setattr(loop_module, "time", clock)
+    lp, _ = make()
+
+    class Interrupting:
+        kind, missed = "realtime", 2
+
+        def __init__(self):
+            self.samples, self.done_calls = [sample(1, 1000), sample(2, 1004)], 0
+
+        def wait(self, last_seq):
+            if not self.samples:
+                raise KeyboardInterrupt
+            return self.samples.pop(0)
+
+        def done(self):
+            self.done_calls += 1
+
+    pacer = Interrupting()
+    with pytest.raises(KeyboardInterrupt):
+        lp.run(pacer)
+    assert lp.steps == 2 and lp.pacer_missed == 2 and pacer.done_calls == 1
+
+
+def test_a_fresh_loop_shows_phase_idle_on_the_status_line():
+    from companion.status_line import StatusLine
+    lp, _ = make()
+    st = StatusLine(lp, stream=None)
+    # before the first sample (the status line runs while the link waits for it)
+    assert st.text(now=st._last[0] + 1.0) == "vehicle time    0.0 s, phase idle, 0.00x real time"
+
+
+@pytest.mark.parametrize("mode", ["rates", "torque"])
+def test_the_pilots_flight_sends_the_measured_rates_or_logs_the_applied_torque(mode):
+    lp, w = make("adrc", autonomous=False, **{"output.mode": mode})
+    m = (0.55, 0.75, 0.72, 0.5)
+    lp.step(sample(1, 1000, rates=(0.25, -0.5, 0.125), landed_state=2, armed=True, main_mode=2, motors=m))
+    # by hand, default.yaml's mixer: F = 120 (0.809093 s + 0.190907)^2 = 48.53, 76.37, 71.75, 42.55 N
+    f = [120.0 * (0.809093 * x + 0.190907) ** 2 for x in m]
+    thrust = sum(f) / THRUST_MAX_N
+    cmd = w.of("command")[-1]
+    if mode == "rates":       # tracking the pilot: the rate setpoint is the measured body rate
+        assert cmd[1] == (0.25, -0.5, 0.125) and cmd[4] == "rates"
+        kind, t_ms, (rates, th) = lp.link.sent[-1]
+        assert (kind, t_ms, rates) == ("rates", 1000, (0.25, -0.5, 0.125)) and th == pytest.approx(thrust)
+    else:                     # the torque the motors apply: roll = l (F2 + F3 - F1 - F4) = 29.85 N m
+        assert cmd[1][0] == pytest.approx(0.523259 * (f[1] + f[2] - f[0] - f[3]), rel=1e-6)
+        assert cmd[1][0] == pytest.approx(29.85, abs=0.02) and cmd[4] == "torque"
+        assert lp.link.sent[-1][0] == "act" and lp.link.sent[-1][2][3] == pytest.approx(thrust)
+
+
+def test_on_the_ground_and_after_a_gap_the_observers_are_held_at_the_measured_state():
+    lp, _ = make("adrc")
+    lp.start_mission()
+    for k in range(1, 11):                 # standing on its legs, pitched 0.05 rad, rate 0.2 rad/s,
+        lp.step(sample(k, 1000 + 4 * k, euler=(0.0, 0.05, 0.0), rates=(0.0, 0.2, 0.0),
+                       vel=(0.1, -0.1, 0.0)))  # a drifting horizontal velocity estimate
+        assert lp.ground.on_ground
+        pitch = lp.controller.axes[1].eso
+        assert (pitch.z1, pitch.z2, pitch.z3) == (0.05, 0.2, 0.0)      # held, nothing integrated
+        assert (lp.position.ix, lp.position.iy) == (0.0, 0.0)          # the ground stops any correction
+    lp2, w2 = make("adrc")
+    lp2.start_mission()
+    for k in range(1, 51):
+        lp2.step(air(k, 1000 + 4 * k))
+    # 0.4 s without a sample (> max_sample_age_s): restarted from the measured angle and rate
+    lp2.step(air(51, 1200 + 400, euler=(0.0, -0.1, 0.0), rates=(0.0, 0.3, 0.0)))
+    pitch = lp2.controller.axes[1].eso
+    assert (pitch.z1, pitch.z2, pitch.z3) == (-0.1, 0.3, 0.0)
+    assert w2.events()[-1] == (1.6, "WARNING", "state samples back after a 0.400 s gap: observers and "
+                                               "networks re-initialised from the measured state")
+
+
+def test_the_pilots_take_off_from_the_ground_waits_the_lift_off_confirm_time():
+    lp, w = make(autonomous=False)
+    lp.step(sample(1, 1000, landed_state=1, armed=True, main_mode=6))      # engaged on the ground
+    assert lp.t0 == 1.0 and lp.ground.on_ground
+    for k in range(1, 30):                                     # 8 mm every 8 ms up, no climb rate
+        lp.step(sample(k + 1, 1000 + 8 * k, pos=(0.0, 0.0, -0.008 * k), landed_state=2, armed=True,
+                       main_mode=6))
+    # 0.05 m passed at k = 7 (t = 1.056 s), held LIFTOFF_CONFIRM_S = 0.1 s: k = 20, t = 1.160 s
+    assert [e for e in w.events() if e[2].startswith("lift-off")] == [(1.16, "INFO", "lift-off at mission time 0.16 s")]
+
+
+class WaitLink(Link):
+    """Link that records the timeout each lockstep wait is given, and the loop's own reads."""
+
+    def __init__(self, samples=(), rx_age_s=0.0):
+        super().__init__(samples)
+        self.timeouts, self.reads, self.age = [], [], rx_age_s
+
+    def wait_sample(self, after_seq, timeout_s):
+        self.timeouts.append(timeout_s)
+        return super().wait_sample(after_seq, timeout_s)
+
+    def rx_age_s(self):
+        return self.age
+
+
+class StopWhenDry(LockstepPacer):
+    def wait(self, last_seq):
+        s = super().wait(last_seq)
+        if s is None:
+            self.loop.stop("samples exhausted")
+        return s
+
+
+def test_in_lockstep_the_wait_wakes_up_in_time_to_hold_and_stalled_is_the_pacers_timeout(monkeypatch):
+    link = WaitLink([_arrived(air(1, 1000), 0)])
+    clock, lp, w = _on_a_run_clock(monkeypatch, link=link)
+    pacer = StopWhenDry(link, 0.3)                  # link.sample_timeout_s as flight.py gives it
+    pacer.loop = lp
+    clock.mono_ns = 400_000_000                     # the dry wait: 0.4 s after the sample
+    lp.run(pacer)
+    # the wait is cut to max_sample_age_s (0.1 s), so a stale state is held in time
+    assert pacer.timeout_s == 0.1 and link.timeouts == [0.1, 0.1]
+    assert (1.0, "WARNING", "no state sample for 0.3 s (link stalled)") in w.events()
+    assert (1.0, "WARNING", "state stale (0.40 s without a sample): holding level at thrust "
+                            f"{lp._last_thrust_n:.0f} N (lockstep: nothing sent, the plant waits for "
+                            "us or has taken over)") in w.events()
+
+
+def test_a_sample_exactly_max_sample_age_old_is_not_stale_yet(monkeypatch):
+    clock, lp, _ = _on_a_run_clock(monkeypatch)
+    a = 1_000_000_000
+    lp.run(ScriptedPacer(lp, clock, [(a, _arrived(air(1, 1000), a)),
+                                     (a + 100_000_000, None)]))     # 0.1 s: "older than" 0.1 s, not yet
+    assert lp.holds == 0 and lp.link.sent[-1] == lp.link.sent[-2]   # the last setpoint repeated
+
+
+def test_nothing_from_the_autopilot_for_link_loss_s_stops_the_flight_as_link_lost():
+    link = WaitLink([air(1, 1500)], rx_age_s=3.5)  # link.link_loss_s: 3 s
+    lp, w = make(link=link)
+    assert lp.run(LockstepPacer(link, 0.5)) == "link lost"        # it stops by itself
+    assert link.timeouts == [0.1, 0.1]                  # at the first wait without a sample
+    assert (1.5, "ERROR", "link lost: nothing from the autopilot for 3.0 s") in w.events()
+
+
+def test_a_run_whose_only_sample_is_at_vehicle_time_zero_stamps_its_summary_zero():
+    link = Link([air(1, 0)])
+    lp, w = make(link=link)
+    lp.start_mission()
+    pacer = StopWhenDry(link, 0.01)
+    pacer.loop = lp
+    lp.run(pacer)
+    assert w.events()[-1] == (0.0, "INFO", "observer input: motor outputs 1 steps, own command 0")
+
+
+def test_the_lockstep_pacer_reads_itself_only_with_a_spin_budget_and_a_link_that_can():
+    class ReadingLink(Link):
+        def __init__(self):
+            super().__init__([sample(1, 1000)])
+            self.reads = []
+
+        def read_sample(self, after_seq, timeout_s, spin):
+            self.reads.append((after_seq, timeout_s, spin))
+            return self.samples[0]
+    own = ReadingLink()
+    pacer = LockstepPacer(own, 0.2, spin_s=0.001)
+    assert pacer.wait(0) is own.samples[0] and own.reads == [(0, 0.2, pacer.spin)]
+    plain = WaitLink([sample(1, 1000)])              # a link without read_sample: the hand-over
+    assert LockstepPacer(plain, 0.2, spin_s=0.001).wait(0).seq == 1 and plain.timeouts == [0.2]
+    assert LockstepPacer(own, 0.2).wait(0).seq == 1 and len(own.reads) == 1     # spin 0: hand-over
+
+
+def test_the_per_step_compute_times_kept_are_bounded():
+    lp, _ = make()
+    lp._keep_compute = 3
+    for k in range(1, 6):
+        lp.step(sample(k, 1000 + 4 * k))
+    assert lp.steps == 5 and len(lp.compute_s) == 3
+
+
+def test_the_pilots_switch_in_the_air_starts_each_observer_from_the_applied_torque():
+    lp, w = make(autonomous=False)
+    m = (0.55, 0.75, 0.72, 0.5)                           # unequal outputs: a torque is applied
+    lp.step(sample(1, 1000, pos=(1.0, 2.0, -3.0), landed_state=2, armed=True, main_mode=2, motors=m))
+    lp.step(sample(2, 1004, euler=(0.1, -0.05, 0.25), pos=(1.0, 2.0, -3.0), vel=(0.0, 0.0, 0.5),
+                   landed_state=2, armed=True, main_mode=6, motors=m))
+    tau = lp._outputs.torque(m)
+    assert tau[0] == pytest.approx(29.85, abs=0.02)      # by hand: l (F2 + F3 - F1 - F4)
+    # steady before the switch: f = -g0 u_applied, so z3 starts at -g0 tau per axis
+    assert [ax.eso.z3 for ax in lp.controller.axes] == pytest.approx([-ax.g0 * u for ax, u in
+                                                                      zip(lp.controller.axes, tau)])
+    f = [120.0 * (0.809093 * x + 0.190907) ** 2 for x in m]
+    # g - kp_vel_z (0 - vz) - T cos(roll) cos(pitch) / m, then this tick's -0.002 m/s^2 (as above)
+    assert lp.position.iz == pytest.approx(9.8 + 3.0 * 0.5 - sum(f) * math.cos(0.1) * math.cos(-0.05) / 26.8
+                                           - 0.002, rel=1e-5)
+    lp2, _ = make(autonomous=False)                       # the land detector has not said: not on the ground
+    lp2.step(sample(1, 1000, pos=(1.0, 2.0, -3.0), landed_state=0, armed=True, main_mode=6, motors=m))
+    assert lp2.ground.on_ground is False and lp2.mission.reference(0.0)[3] == "hold"
+
+
+def test_each_stale_episode_is_counted():
+    lp, w = make()
+    lp.step(sample(1, 1000))
+    lp.hold(0.25)
+    lp.step(sample(2, 1004))                              # fresh again
+    lp.hold(0.3)
+    assert lp.holds == 2 and len([e for e in w.events() if "state stale" in e[2]]) == 2
+
+
+def test_the_sequencer_is_stepped_with_the_sample_before_its_setpoint_is_sent():
+    lp, _ = make()
+    seen = []
+
+    class Recording:
+        def tick(self, s):
+            seen.append((s, len(lp.link.sent)))
+    lp.sequencer = Recording()
+    s1, s2 = sample(1, 1000), sample(2, 1004)
+    lp.step(s1)
+    lp.step(s2)
+    assert seen == [(s1, 0), (s2, 1)]                     # its commands leave before this tick's setpoint
+
+
+def test_link_events_are_forwarded_every_64_iterations_and_at_once_without_a_sample():
+    link = WaitLink([sample(k, 1000 + 4 * k) for k in range(1, 101)])
+    link.events = [LinkEvent(1.0, "INFO", "mode MODE0 -> POSCTL")]
+    lp, w = make(link=link)
+    seen = []
+
+    class Watching(StopWhenDry):
+        def wait(self, last_seq):
+            seen.append(len(w.of("event")))
+            return super().wait(last_seq)
+    pacer = Watching(link, 0.5)
+    pacer.loop = lp
+    lp.run(pacer)
+    # forwarded after the 64th step: the 65th wait is the first to see it in the log
+    assert seen.index(1) == 64
+
+
+def test_every_run_iteration_calls_on_tick_with_the_loop():
+    """The service's systemd watchdog and health (companion/service): once per iteration."""
+    link = Link([sample(k, 1000 + 4 * k) for k in range(1, 4)])
+    lp, _ = make(link=link)
+    ticks = []
+    lp.on_tick = ticks.append
+    pacer = StopWhenDry(link, 0.01)
+    pacer.loop = lp
+    lp.run(pacer)
+    assert ticks == [lp] * 4                              # three samples and the empty wait
+
+
+def test_defaults_a_user_reads_stop_reason_end_before_any_sample_and_px4_torque():
+    lp, w = make()
+    lp.stop()
+    assert lp.end_reason == "stop requested"
+    lp.record_end()                                       # no sample ever: vehicle time 0
+    assert w.events() == [(0.0, "ERROR", "flight end: stop requested")]
+    lp, w = make("px4", **{"output.mode": "attitude"})    # the autopilot's attitude loop: no torque
+    lp.start_mission()
+    lp.step(air(1, 1000))
+    assert w.of("command")[-1][1] == (0.0, 0.0, 0.0)
+    lp, w = make()                                        # the per-axis log carries the step's time
+    lp.start_mission()
+    lp.step(air(1, 1000))
+    assert [a[0] for a in w.of("control_axes")] == [1.0]
