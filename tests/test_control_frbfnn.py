@@ -264,6 +264,25 @@ def test_update_with_a_unit_fractional_step_is_eq41():
     assert n.bias == pytest.approx(0.25 + 2.0 * 0.5, rel=1e-12)
 
 
+def test_adapt_forward_with_a_unit_fractional_step_is_eq41_too():
+    # the fused hot path with q = 0, step_frac = 1 (so its fractional factor is exactly 1): the
+    # same Eq. 41 numbers as update() above, then the forward pass with the new weights
+    n = RbfNetwork([[0, 0, 0, 0]], (1, 1, 1, 1), width=1.0, weights=[0.25], bias=0.25, q=0.0, step=0.3,
+                   step_frac=1.0, nu=0.5)
+    n.forward((1.0, 0.0, 0.0, 0.0))                 # phi = e^-1
+    out = n.adapt_forward(2.0, (1.0, 0.0, 0.0, 0.0))
+    w = 0.25 + 2.0 * 0.5 * math.exp(-1.0)
+    assert n.weights[0] == pytest.approx(w, rel=1e-12) and n.bias == pytest.approx(1.25, rel=1e-12)
+    assert out == pytest.approx(1.25 + w * math.exp(-1.0), rel=1e-12)
+
+
+def test_gaussian_three_inputs_scaled_by_hand():
+    # the general (not the unrolled 4-input) path divides each input by its scale (2, 0.5, 4)
+    n = RbfNetwork([[0.5, 1.0, -0.25]], (2.0, 0.5, 4.0), width=1.0, weights=[2.0], bias=0.0)
+    # x / scale = (0.5, 1.0, 0.25): d^2 = 0 + 0 + (0.25 + 0.25)^2 = 0.25
+    assert n.forward((1.0, 0.5, 1.0)) == pytest.approx(2.0 * math.exp(-0.25), rel=1e-12)
+
+
 def test_update_before_any_forward_moves_only_the_bias():
     n = RbfNetwork([[0, 0, 0, 0], [1, 1, 1, 1]], (1, 1, 1, 1), width=1.0, weights=[0.5, -0.5], q=1.0, step=0.1)
     assert n.phi == [0.0, 0.0]
