@@ -111,6 +111,15 @@ def test_monotonic_pacer_skips_and_counts_missed_periods_after_an_overrun():
     assert pacer.wait_deadline() - d3 == 2_000_000 and pacer.missed == 5
 
 
+def test_monotonic_pacer_a_call_exactly_at_its_deadline_is_on_time():
+    fc = FakeClock()
+    pacer = MonotonicPacer(1000.0, spin_s=1e-4, clock_ns=fc.clock, sleep=fc.sleep)
+    d1 = pacer.wait_deadline()
+    fc.ns = d1 + 1_000_000 - 1_000          # the next read (+1 us) is the next deadline itself
+    d2 = pacer.wait_deadline()
+    assert d2 - d1 == 1_000_000 and pacer.missed == 0 and fc.sleeps[1:] == []
+
+
 def test_realtime_sampler_returns_only_newer_samples():
     fc = FakeClock()
     link = FakeLink([sample(1, 10)])
