@@ -116,9 +116,10 @@ class TreeCpu:
                 if r is None:
                     continue
                 self.cpu[pid] = r[0]
-                self.kind[pid] = ("companion" if pid == self.root else
-                                  "plant" if any("sitl_plant" in a or "sitl-plant" in a for a in r[2])
-                                  else "log writer" if "companion" in " ".join(r[2]) else "other")
+                if r[2]:   # an exited, not yet reaped child has no argv left: keep its kind
+                        self.kind[pid] = ("companion" if pid == self.root else
+                                      "plant" if any("sitl_plant" in a or "sitl-plant" in a for a in r[2])
+                                      else "log writer" if "companion" in " ".join(r[2]) else "other")
 
     def stop(self) -> dict:
         """CPU s per kind (companion, plant, log writer, other)."""
@@ -126,7 +127,8 @@ class TreeCpu:
         self._t.join()
         out: dict = {}
         for pid, s in self.cpu.items():
-            out[self.kind[pid]] = out.get(self.kind[pid], 0.0) + s
+            kind = self.kind.get(pid, "other")
+            out[kind] = out.get(kind, 0.0) + s
         return out
 
 
