@@ -188,12 +188,12 @@ class RbfNetwork:
         two calls (the same operations in the same order), about half their cost. Also leaves
         w_lo, w_hi = min and max of the updated weights (equal to min()/max() whenever the
         weights are finite; a non-finite weight makes the output non-finite)."""
-        qh, fh, nk, expo, fl, nfl, pfl, neg, s0, s1, s2, s3 = self._hot or (0.0,) * 12
         # the reference path for other kernels and a NaN/inf error (update() ignores it)
         if not (self._fast4 and -_INF < error < _INF):
             self.update(error)
             self.w_lo, self.w_hi = min(self.weights), max(self.weights)
             return self.forward(x)
+        qh, fh, nk, expo, fl, nfl, pfl, neg, s0, s1, s2, s3 = self._hot
         w = self.weights
         phi = self._phi
         x0 = x[0] * s0

@@ -495,6 +495,5 @@ def _start_file(file, metadata, attachments):
     for name, data in (attachments or {}).items():
         mcap.add_attachment(create_time=wall, log_time=0, name=str(name),
                             media_type=_media_type(str(name)), data=bytes(data))
-    mcap.flush()   # mcap's own buffer (it wraps an unbuffered file in one), then the file
-    file.flush()
+    mcap.flush()   # through mcap's own buffer (it wraps an unbuffered file in one) into the file
     return mcap, channels

@@ -160,10 +160,9 @@ class _Writer:
                     self.mcap.add_attachment(create_time=wall, log_time=_t_ns(self.last_t),
                                              name=name, media_type=_media(name), data=data)
                 self.mcap.finish()
-                # finish() leaves its last records in mcap's stream: the file itself, or the
-                # BufferedWriter mcap wraps a raw file in (open(..., buffering=0)); flush both
+                # finish() leaves its last records in mcap's stream (the file itself, or the
+                # BufferedWriter mcap wraps a raw file in); flush() pushes them into the file
                 self.mcap.flush()
-                self.file.flush()
             except Exception as e:
                 self._stop_logging(e)
         try:
