@@ -10,7 +10,6 @@ Each flight is companion.flight.fly_sitl: its own plant process on real UDP, a r
 from __future__ import annotations
 
 import argparse
-import hashlib
 import io
 import sys
 import tempfile
@@ -29,21 +28,12 @@ MARKS = ("OFFBOARD accepted", "arm accepted", "mission starts", "lift-off", "AUT
          "flight end")
 
 
-def tick_digest(log) -> tuple[int, str]:
-    """(ticks, sha256 of every tick less its wall-clock timing) of a flight log."""
-    h = hashlib.sha256()
-    n = 0
-    for t, m in log.messages("/tick"):
-        h.update(repr((t, {k: v for k, v in m.items() if k != "timing"})).encode())
-        n += 1
-    return n, h.hexdigest()[:16]
-
-
 def main(argv=None) -> int:
     from companion.config import load_config
     from companion.evaluation.campaign import plant_args_for
     from companion.flight import fly_sitl
     from companion.flightlog import open_log
+    from companion.flightlog.digest import tick_digest
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--controller", default="frbfnn-adrc")

@@ -1,0 +1,18 @@
+"""A flight's /tick stream as one short fingerprint: equal digests mean the same flight, tick for
+tick, less the wall-clock timing field (period and compute time of each step), which is the only
+part of a lockstep flight that depends on the machine (docs/results.md "Reproducibility")."""
+from __future__ import annotations
+
+import hashlib
+
+WALL_CLOCK_FIELDS = ("timing",)
+
+
+def tick_digest(log) -> tuple[int, str]:
+    """(ticks, first 16 hex digits of the sha256 of every tick less its wall-clock fields)."""
+    h = hashlib.sha256()
+    n = 0
+    for t, m in log.messages("/tick"):
+        h.update(repr((t, {k: v for k, v in m.items() if k not in WALL_CLOCK_FIELDS})).encode())
+        n += 1
+    return n, h.hexdigest()[:16]
