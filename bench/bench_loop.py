@@ -32,7 +32,9 @@ from companion.cli import main as companion_main
 from companion.config import build_control_params, parse_config
 from companion.control import Mission, PositionController, make_attitude_controller
 from companion.flightlog import FlightLogWriter, log_path, run_metadata
-from companion.link import CompanionLink, StateSample, quat_from_euler
+from companion.control.output import euler_to_quat as quat_from_euler
+from companion.link import CompanionLink
+from companion.vehicle_state import StateSample
 from companion.loop import FlightLoop
 
 CONTROLLERS = ("adrc", "nneso-adrc", "frbfnn-adrc", "px4")

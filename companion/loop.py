@@ -17,7 +17,8 @@ import math
 import threading
 import time
 
-from companion.link import PX4_MAIN_OFFBOARD, LinkError, StateSample, mode_name
+from companion.link import LinkError
+from companion.vehicle_state import PX4_MAIN_OFFBOARD, StateSample, mode_name
 from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS, PILOT_END
 from companion.mav import mavlink
 from companion.control.ground import LIFTOFF_CONFIRM_S

@@ -17,8 +17,8 @@ import pytest
 
 import companion.link as link_module
 from companion import signing
-from companion.link import (CompanionLink, ConnectionSpec, LinkError, StateSample, euler_from_quat,
-                            mode_name, parse_connection, state_streams)
+from companion.link import (CompanionLink, ConnectionSpec, LinkError, parse_connection, state_streams)
+from companion.vehicle_state import StateSample, euler_from_quat, mode_name
 from companion.mav import mavlink
 from netutil import free_port
 from test_link import FakeAutopilot
@@ -897,3 +897,12 @@ def test_an_unknown_connection_kind_lists_every_form_a_user_can_type():
         parse_connection("serial:/dev/x:1")
     assert str(exc.value) == ("connection string 'serial:/dev/x:1': expected one of udpin:HOST:PORT, "
                               "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or /dev/DEVICE,BAUD")
+
+
+def test_vehicle_state_constants_are_mavlinks():
+    """companion.vehicle_state keeps MAVLink's enum values without importing pymavlink: checked here
+    against pymavlink's generated dialect."""
+    from companion import vehicle_state as vs
+    from companion.mav import mavlink
+    for name in ("UNDEFINED", "ON_GROUND", "IN_AIR", "TAKEOFF", "LANDING"):
+        assert getattr(vs, f"MAV_LANDED_STATE_{name}") == getattr(mavlink, f"MAV_LANDED_STATE_{name}")

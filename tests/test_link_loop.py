@@ -5,7 +5,8 @@ import pytest
 
 from companion.config import build_control_params, parse_config
 from companion.control import Mission, PositionController, make_attitude_controller
-from companion.link import StateSample, quat_from_euler
+from companion.control.output import euler_to_quat as quat_from_euler
+from companion.vehicle_state import StateSample
 from companion.loop import FlightLoop, LockstepPacer, MonotonicPacer, RealtimeSampler
 
 

@@ -10,7 +10,9 @@ import pytest
 import companion.loop as loop_module
 from companion.config import build_control_params, parse_config
 from companion.control import Mission, PositionController, make_attitude_controller
-from companion.link import LinkEvent, StateSample, quat_from_euler
+from companion.control.output import euler_to_quat as quat_from_euler
+from companion.link import LinkEvent
+from companion.vehicle_state import StateSample
 from companion.loop import LOST_CONTROL_TILT_RAD, FlightLoop, LockstepPacer
 from companion.mav import mavlink
 
