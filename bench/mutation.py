@@ -65,8 +65,9 @@ MODULES: dict[str, list[str]] = {
     # shells
     "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py",
                           "tests/test_link_handlers.py", "tests/test_serial_connect.py", "tests/test_spin_wait.py"],
-    "companion/loop.py": ["tests/test_link_loop.py", "tests/test_loop_step.py", "tests/test_spin_wait.py",
-                          "tests/test_loop_sequencer_shell.py"],
+    "companion/flight_tick.py": ["tests/test_flight_tick.py"],
+    "companion/loop.py": ["tests/test_link_loop.py", "tests/test_loop_step.py", "tests/test_spin_wait.py"],
+    "companion/sequencers.py": ["tests/test_loop_sequencer_shell.py"],
     "companion/offboard_sequence.py": ["tests/test_offboard_sequence.py"],
     "companion/spin_wait.py": ["tests/test_spin_wait.py"],
     "sitl_plant/spin_wait.py": ["tests/test_spin_wait.py"],

@@ -22,6 +22,8 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
+from companion.control.excitation import excitation_from_config
+from companion.flight_tick import TickParams
 from companion.link import LinkError, parse_connection
 from companion.signing import SigningKeyError, parse_key
 
@@ -493,3 +495,36 @@ def _as_config_error(exc: ValueError, fallback_key: str) -> ConfigError:
         key, _, problem = msg[len(prefix):].partition("': ")
         return ConfigError(key, problem)
     return ConfigError(fallback_key, msg)
+
+
+# ----------------------------------------------------------------------------- the loop's parameters
+@dataclass(frozen=True)
+class LoopParams:
+    """What the control loop's shell (companion/loop.py) and its offboard sequence read of the
+    configuration; `tick` is what the pure tick reads (companion/flight_tick.py)."""
+    tick: TickParams
+    lockstep: bool                 # loop.mode == lockstep: the plant waits for our setpoints
+    deadline_fraction: float       # loop.deadline_fraction: compute time over this share of the period is a miss
+    sample_timeout_s: float        # link.sample_timeout_s: realtime, no sample this long (wall s): "link stalled"
+    link_loss_s: float             # link.link_loss_s: nothing from the autopilot this long (wall s): link lost
+    offboard_prestream_s: float    # link.offboard_prestream_s: setpoints streamed before OFFBOARD (vehicle s)
+    command_timeout_s: float       # link.command_timeout_s: COMMAND_ACK wait before a resend (vehicle s)
+    command_retries: int           # link.command_retries: resends after the first try
+    disarm_timeout_s: float        # flight.disarm_timeout_s: wait for "landed" after the mission (vehicle s)
+
+
+def build_loop_params(cfg: CompanionConfig) -> LoopParams:
+    """LoopParams from the validated `cfg` (the keys are checked at load: RULES and default.yaml)."""
+    d = cfg.data
+    link, loop, flight = d["link"], d["loop"], d["flight"]
+    excitation = excitation_from_config(d["excitation"])      # checked at load (parse_config)
+    tick = TickParams(rate_hz=float(loop["rate_hz"]), max_sample_age_s=float(link["max_sample_age_s"]),
+                      duration_s=float(flight["duration_s"]), output_mode=d["output"]["mode"],
+                      observer_input=d["attitude"]["observer_input"], excitation=excitation)
+    return LoopParams(
+        tick=tick, lockstep=loop["mode"] == "lockstep",
+        deadline_fraction=float(loop["deadline_fraction"]),
+        sample_timeout_s=float(link["sample_timeout_s"]), link_loss_s=float(link["link_loss_s"]),
+        offboard_prestream_s=float(link["offboard_prestream_s"]),
+        command_timeout_s=float(link["command_timeout_s"]), command_retries=int(link["command_retries"]),
+        disarm_timeout_s=float(flight["disarm_timeout_s"]))

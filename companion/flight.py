@@ -206,8 +206,8 @@ class Flight:
     def _fly(self) -> int:
         from companion.flightlog import FlightLogError
         from companion.link import LinkError
-        from companion.loop import (FlightLoop, LockstepPacer, MonotonicPacer, OffboardSequencer,
-                                    PilotSequencer, RealtimeSampler)
+        from companion.loop import FlightLoop, LockstepPacer, MonotonicPacer, RealtimeSampler
+        from companion.sequencers import OffboardSequencer, PilotSequencer
         cfg = self.cfg
         try:
             self._connect()

@@ -740,6 +740,15 @@ class CompanionLink:
             (1.0, 0.0, 0.0, 0.0), rates_frd[0], rates_frd[1], rates_frd[2], thrust))
         self.counters["tx_setpoints"] += 1
 
+    def send_setpoint(self, sp) -> None:
+        """One tick's companion/setpoint.py Setpoint, encoded as its mode's message."""
+        if sp.mode == "torque":
+            self.send_actuator_controls(sp.t_ms * 1000, sp.value[0], sp.value[1], sp.value[2], sp.thrust)
+        elif sp.mode == "rates":
+            self.send_rates_target(sp.t_ms, sp.value, sp.thrust)
+        else:
+            self.send_attitude_target(sp.t_ms, sp.value, sp.thrust)
+
     def send_command(self, command: int, params=(), confirmation: int = 0) -> PendingCommand:
         """Send one COMMAND_LONG without waiting; the returned PendingCommand gets the result of
         the next COMMAND_ACK for `command` (the reader thread sets it). `forget()` it when giving

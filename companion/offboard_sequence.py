@@ -1,7 +1,7 @@
 """The PX4 offboard take-off/landing sequence as a pure state machine (no I/O, no clock, no threads).
 
 The control loop steps it once per state sample with that sample's vehicle time and what it
-knows (companion/loop.py `OffboardSequencer`); it returns what to do this tick: commands to send
+knows (companion/sequencers.py `OffboardSequencer`); it returns what to do this tick: commands to send
 (before this tick's setpoint, so in lockstep the autopilot handles them before its next physics
 step), log lines, "start the mission", "stop the flight". One command is outstanding at a time;
 its ACK, when the link has one, comes back as `ack` on a later step. Waits count vehicle time;

@@ -17,7 +17,7 @@ from mcap.writer import Writer
 
 from companion.flightlog import FlightLogError, FlightLogWriter, open_log
 from companion.flightlog.recover import recover_log
-from test_link_loop import FakeLink, sample
+from conftest import FakeLink, sample
 
 from companion.config import build_control_params, parse_config
 from companion.control import Mission, PositionController, make_attitude_controller

@@ -1,4 +1,4 @@
-"""companion/loop.py OffboardSequencer: the thin shell between the pure sequence
+"""companion/sequencers.py OffboardSequencer: the thin shell between the pure sequence
 (companion/offboard_sequence.py) and the link and loop: what it sends (command, params,
 confirmation), which ACK it feeds back, which vehicle flags it reads, and what it does with the
 sequence's log lines, mission start and stop. A recording link and loop stand in for the real
@@ -6,11 +6,13 @@ ones; every expected value is written by hand."""
 import threading
 from types import SimpleNamespace
 
+from conftest import FakeTime
+
 from companion.config import load_config
-import companion.loop as loop_module
+import companion.sequencers as sequencers_module
 from companion.evaluation.metrics import PILOT_END
 from companion.link import LinkError
-from companion.loop import OffboardSequencer, PilotSequencer
+from companion.sequencers import OffboardSequencer, PilotSequencer
 
 DT = 0.004
 
@@ -135,29 +137,19 @@ def test_no_sample_ticks_keep_the_vehicle_time_still():
     assert link.sent == [] and loop.stops == []
 
 
-class WallClock:
-    """companion.loop's `time` for the sequencer: monotonic() moved by hand."""
-
-    def __init__(self):
-        self.s = 100.0
-
-    def monotonic(self):
-        return self.s
-
-
 def test_a_dead_links_wall_cap_is_the_ack_timeout_in_realtime_and_5_v_plus_5_s_in_lockstep(monkeypatch):
     """No sample after OFFBOARD went out (vehicle time stands still): the resend comes after
     wall_cap(command_timeout_s 0.5 s) wall seconds: 0.5 s in realtime, 5 x 0.5 + 5 = 7.5 s in
     lockstep (companion/offboard_sequence.py), here in 0.25 s steps of the wall clock."""
     for mode, resend_after in (("realtime", 2), ("lockstep", 30)):
-        clock = WallClock()
-        monkeypatch.setattr(loop_module, "time", clock)
+        clock = FakeTime(mono_ns=100_000_000_000)
+        monkeypatch.setattr(sequencers_module, "time", clock)
         link, loop, seq, state, tick = rig(mode)
         while not link.sent:
             tick()
         n = 0
         while len(link.sent) == 1 and n < 100:
-            clock.s += 0.25
+            clock.mono_ns += 250_000_000
             seq.tick(None)
             n += 1
         assert n == resend_after, mode
@@ -245,12 +237,12 @@ def test_after_the_autopilots_failsafe_the_sequencer_waits_for_its_disarm():
 
 
 def test_without_any_sample_the_failure_is_logged_at_vehicle_time_zero(monkeypatch):
-    clock = WallClock()
-    monkeypatch.setattr(loop_module, "time", clock)
+    clock = FakeTime(mono_ns=100_000_000_000)
+    monkeypatch.setattr(sequencers_module, "time", clock)
     link, loop, seq, state, tick = rig()
     for _ in range(3):                                          # 60 s of wall time without a sample
         seq.tick(None)
-        clock.s += 30.0
+        clock.mono_ns += 30_000_000_000
     why = "no state samples: could not stream setpoints before OFFBOARD"
     assert loop.stops == [why] and loop.events == [(0.0, "ERROR", why)] and link.sent == []
 

@@ -15,7 +15,7 @@ q = 1 is the classical RBF network (NNESO baseline).
 
 Hot path: `adapt_forward(e, x)` is `update(e)` then `forward(x)` in one pass over the neurons, with
 the same floating-point operations in the same order (bit-identical; tests/test_control_frbfnn.py
-and tests/test_control_step_bits.py check it), the classical rule (q = 1) in a pass of its own. P(w) costs one pow per weight per step: every weight moves every step under online
+checks it, tests/test_e2e_tick_digest.py pins the flights), the classical rule (q = 1) in a pass of its own. P(w) costs one pow per weight per step: every weight moves every step under online
 adaptation (phi_i > 0), so a cache of |w|^(1-nu) would never hit; the saving is in the loop, not
 the power (docs/control.md, "Step cost").
 """
