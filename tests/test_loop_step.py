@@ -48,6 +48,17 @@ def test_step_timing_compute_period_and_missed_deadlines(monkeypatch):
     assert lp.missed == 2
 
 
+def test_the_loop_params_are_the_configs_values():
+    from companion.config import LoopParams, build_loop_params
+    cfg = parse_config({}, {"loop.mode": "realtime", "loop.deadline_fraction": 0.5, "link.sample_timeout_s": 0.75,
+                            "link.link_loss_s": 2.5, "link.offboard_prestream_s": 1.25,
+                            "link.command_timeout_s": 0.25, "link.command_retries": 5,
+                            "flight.disarm_timeout_s": 12.0})
+    p = build_loop_params(cfg)
+    assert p == LoopParams(p.tick, False, 0.5, 0.75, 2.5, 1.25, 0.25, 5, 12.0)
+    assert build_loop_params(parse_config({}, {"loop.mode": "lockstep"})).lockstep is True
+
+
 # ----------------------------------------------------------------- what is sent, what is logged
 def test_idle_step_sends_the_ticks_setpoint_and_logs_state_setpoint_command_and_motors():
     lp, w = make()
