@@ -102,8 +102,7 @@ class FlightTick:
     loop, attitude output only); position: PositionController; mission: Mission; vehicle: the
     control core's VehicleParams; autonomous False: the pilot engages by switching to OFFBOARD."""
 
-    def __init__(self, params: TickParams, vehicle, controller, position, mission,
-                 autonomous: bool = True):
+    def __init__(self, params: TickParams, vehicle, controller, position, mission, autonomous: bool):
         self.output_mode = params.output_mode
         if self.output_mode != "attitude" and controller is None:
             raise ValueError(f"{self.output_mode} output needs an attitude controller (px4 flies "
@@ -144,7 +143,7 @@ class FlightTick:
         self._start = True
 
     # --------------------------------------------------------------- one tick
-    def step(self, s: StateSample, stopping: bool = False, aborting: bool = False) -> TickOutput:
+    def step(self, s: StateSample, stopping: bool, aborting: bool) -> TickOutput:
         """One tick for state sample s. stopping: the flight is ending (no new engagement, no
         duration landing); aborting: we asked for AUTO.LAND (that mode change is no take-over)."""
         self._events = []
@@ -157,7 +156,7 @@ class FlightTick:
         if self._start and self.t0 is None:
             self._begin(s, t)
         if self.t0 is not None and not self.takeover and self.autonomous:
-            self._watch_mode(s, t, aborting)
+            self._watch_mode(s, aborting)
         if self.t0 is None:
             law = self._pilot(s) if not self.autonomous else self._idle(s)
         else:
@@ -214,7 +213,7 @@ class FlightTick:
         self._log("INFO", f"mission starts from ({x:.2f}, {y:.2f}, {z:.2f}) m NED; "
                           f"mission time {self.mission.duration_s:.1f} s")
 
-    def _watch_mode(self, s: StateSample, t: float, aborting: bool) -> None:
+    def _watch_mode(self, s: StateSample, aborting: bool) -> None:
         """The autopilot leaving OFFBOARD on its own during the mission (offboard-loss failsafe,
         a pilot's mode switch): stop the mission, never ask for OFFBOARD again (PX4 does not hand
         control back by itself, and a companion must not take it back from a failsafe)."""

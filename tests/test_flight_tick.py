@@ -39,7 +39,7 @@ class Rig:
                                Mission.hover_step(), autonomous)
         self.events, self.records = [], []
 
-    def step(self, s, stopping=False, aborting=False):
+    def step(self, s, stopping=False, aborting=False):   # the flight neither ending nor landing
         out = self.tick.step(s, stopping, aborting)
         assert out.record.setpoint is out.setpoint and out.record.sample is s and out.record.t_s == s.t_s
         self.records.append(out.record)
@@ -68,6 +68,7 @@ def test_the_period_is_the_samples_own_time_difference():
     rig = started()
     rig.step(air(1, 1000))
     axes = rig.tick.controller.axes
+    assert all(ax._started for ax in axes)     # the first sample is no gap: the observers run on
     rig.step(air(2, 1008))                        # 8 ms on: the observers integrate 8 ms
     assert [ax.eso.period_s for ax in axes] == pytest.approx([0.008] * 3)
     rig.step(air(3, 1008))                        # the same stamp again: the nominal 4 ms
@@ -135,7 +136,16 @@ def test_rates_or_torque_output_without_an_attitude_controller_is_refused():
         with pytest.raises(ValueError, match=f"^{mode} output needs an attitude controller \\(px4 "
                                              f"flies attitude output\\)$"):
             FlightTick(build_loop_params(cfg).tick, p.vehicle, None, PositionController(p),
-                       Mission.hover_step())
+                       Mission.hover_step(), True)
+
+
+def test_a_fresh_tick_is_idle_on_the_ground_with_nothing_said():
+    tick = Rig().tick
+    assert (tick.t0, tick.first_t, tick.last_t, tick.takeover, tick.phase) == (None, None, None, "", "idle")
+    assert tick.mission_done is False and tick.lost_control is False and tick.max_tilt_rad == 0.0
+    assert tick.ground.on_ground is True and tick.engagements == 0 and tick.last_thrust_n == 0.0
+    assert tick.excitation is None and tick.mass_kg == 26.8 and tick.gravity == 9.8
+    assert Rig(**{"vehicle.payload_kg": 2.5}).tick.mass_kg == 26.8 + 2.5      # airframe + payload
 
 
 def test_the_tick_params_are_the_configs_values():
@@ -363,9 +373,9 @@ def test_the_duration_reached_lands_once_at_its_vehicle_time():
     rig.step(air(2, 999))
     assert rig.actions() == []
     for k in range(3, 50):                    # from exactly 1 s on; said once, not at every step
-        rig.step(air(k, 1000 + 4 * k), aborting=k > 3)
-    assert rig.actions() == [(1.012, Land("duration reached"))]
-    assert rig.logs("duration") == [(1.012, "INFO", "flight duration 1 s reached: landing")]
+        rig.step(air(k, 1000 + 4 * (k - 3)), aborting=k > 3)
+    assert rig.actions() == [(1.0, Land("duration reached"))]
+    assert rig.logs("duration") == [(1.0, "INFO", "flight duration 1 s reached: landing")]
 
 
 def test_the_duration_is_not_reached_while_stopping_after_a_take_over_or_without_one():
@@ -535,6 +545,16 @@ def test_the_pilots_switch_in_the_air_starts_each_observer_from_the_applied_torq
     assert rig2.tick.ground.on_ground is False and rig2.tick.mission.reference(0.0)[3] == "hold"
 
 
+def test_the_networks_first_target_after_the_switch_takes_the_applied_torque():
+    # observer input "command": the motors feed the observer nothing; the switch still primes
+    # u_applied with the measured torque, which the online network's first target reads
+    rig = Rig("frbfnn-adrc", autonomous=False, **{"attitude.observer_input": "command"})
+    m = (0.55, 0.75, 0.72, 0.5)
+    rig.step(sample(1, 1000, landed_state=2, armed=True, main_mode=2, motors=m))
+    rig.step(sample(2, 1004, landed_state=2, armed=True, main_mode=6, motors=m))
+    assert rig.tick.engagements == 1 and len(rig.records[-1].diag) == 3
+
+
 def test_the_pilots_switch_in_the_air_in_rates_output_leaves_the_observers_unprimed():
     rig = Rig(autonomous=False, **{"output.mode": "rates"})
     m = (0.55, 0.75, 0.72, 0.5)
@@ -545,12 +565,12 @@ def test_the_pilots_switch_in_the_air_in_rates_output_leaves_the_observers_unpri
 def test_the_pilots_switch_on_the_ground_flies_the_mission_from_there():
     rig = Rig(autonomous=False)
     rig.tick.controller.axes[0].z3_start = 0.0
-    rig.step(sample(1, 1000, pos=(4.0, 5.0, 0.0), landed_state=1, armed=True, main_mode=6))
+    rig.step(sample(1, 1000, pos=(4.0, 5.0, -0.25), landed_state=1, armed=True, main_mode=6))
     tick = rig.tick
     assert tick.t0 == 1.0 and tick.ground.on_ground is True and tick.mission is not tick.plan
-    assert tick.ground.liftoff_confirm_s == LIFTOFF_CONFIRM_S and tick.ground.start_down_m == 0.0
+    assert tick.ground.liftoff_confirm_s == LIFTOFF_CONFIRM_S and tick.ground.start_down_m == -0.25
     # zero outputs are the idle speed: 4 x 120 (0.190907)^2 = 17.5 N
-    assert rig.logs()[-1][2].endswith("(4.00, 5.00, 0.00) m NED, thrust 17 N, flying the mission")
+    assert rig.logs()[-1][2].endswith("(4.00, 5.00, -0.25) m NED, thrust 17 N, flying the mission")
     assert all(ax.z3_start == 0.0 and ax.u_applied == 0.0 for ax in tick.controller.axes)
     ref = tick.mission.reference(0.0)
     assert ref[0][0] == pytest.approx(4.0) and ref[0][1] == pytest.approx(5.0) and ref[3] == "takeoff"
@@ -579,7 +599,7 @@ def test_a_new_engagement_starts_a_new_mission():
     assert rig.tick.mission_done
     rig.step(sample(3, 500_004, landed_state=1, armed=True, main_mode=3))   # yields
     rig.step(sample(4, 500_008, landed_state=1, armed=True, main_mode=6))   # engages again
-    assert not rig.tick.mission_done and rig.records[-1].phase == "takeoff"
+    assert rig.tick.mission_done is False and rig.records[-1].phase == "takeoff"
     assert [e for _, e in rig.actions()] == [MissionDone(False), MissionDone(True), MissionDone(False)]
 
 
