@@ -1,5 +1,8 @@
-"""Suite-wide test settings."""
+"""Suite-wide test settings, and the fakes the control loop's unit tests share."""
 from hypothesis import settings
+
+from companion.control.output import euler_to_quat
+from companion.vehicle_state import StateSample
 
 # The suite shares 2 cores with the separate plant/companion processes of the end-to-end tests:
 # Hypothesis's per-example deadline (200 ms) then fails pure-logic property tests at random.
@@ -12,10 +15,6 @@ settings.load_profile("suite")
 # ----------------------------------------------------------------------------- shared fakes
 # The control loop's unit tests (test_flight_tick, test_loop_step, test_link_loop,
 # test_loop_sequencer_shell, test_flightlog_recover) share these: `from conftest import ...`.
-from companion.control.output import euler_to_quat  # noqa: E402
-from companion.vehicle_state import StateSample  # noqa: E402
-
-
 class FakeLink:
     """Stands in for CompanionLink: records every Setpoint sent (`sent`), serves samples from a
     list, hands out queued link events; rx_age_s is what the test sets (`age`)."""
