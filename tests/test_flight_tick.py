@@ -249,7 +249,15 @@ def test_lift_off_and_mission_end_are_said_at_their_vehicle_time():
     r = rig.records[-1]
     assert r.setpoint == Setpoint("torque", end_ms + 4, ZERO3, 0.0) and r.phase == "done"
     assert tuple(r.attitude_sp) == (0.0, 0.0, rig.tick.mission.reference(0.0)[2]) and r.thrust_n == 0.0
-    assert r.ref_pos_ned == rig.tick.mission.reference(1e9)[0] and r.diag is None
+    assert r.ref_pos_ned == rig.tick.mission.reference(1e9)[0] and r.ref_vel_ned == ZERO3 and r.diag is None
+
+
+def test_without_a_position_the_land_detectors_in_the_air_releases_the_ground():
+    rig = started()
+    rig.step(sample(1, 1000))                                  # on the ground, landed
+    nan = float("nan")
+    rig.step(sample(2, 1004, pos=(0.0, 0.0, nan), landed_state=2))   # in the air, no position
+    assert rig.tick.ground.on_ground is False
 
 
 def test_lift_off_is_the_height_test_held_for_the_confirm_time():
@@ -522,6 +530,9 @@ def test_the_pilots_switch_to_offboard_in_the_air_holds_that_point_then_yields()
     assert tick.engagements == 2 and tick.t0 == 1.012
     rig.step(sample(5, 1016, landed_state=1, armed=False, main_mode=6, motors=m))
     assert rig.logs()[-1][2].startswith("pilot took control (disarmed): ")
+    rig.step(sample(6, 1020, landed_state=1, armed=True, main_mode=6, motors=m))
+    rig.step(sample(7, 1024, landed_state=1, armed=True, main_mode=4, sub_mode=6, motors=m))
+    assert rig.logs()[-1][2].startswith("pilot took control (AUTO.LAND): ")
 
 
 def test_the_pilots_switch_in_the_air_starts_each_observer_from_the_applied_torque():
