@@ -3,7 +3,8 @@ import math
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from sitl_plant.autopilot.params import _SPEC, PARAM_NAMES, AutopilotParams, load_autopilot_params, params_from_mapping
+from sitl_plant.autopilot.params import (_SPEC, INTEGER_PARAMS, PARAM_NAMES, AutopilotParams, load_autopilot_params,
+                                         params_from_mapping)
 from sitl_plant.config_errors import ConfigError
 
 
@@ -41,6 +42,8 @@ HYP = settings(derandomize=True, max_examples=150, deadline=None)
 
 def in_range(name):
     lo, hi = RANGES[name]
+    if name in INTEGER_PARAMS:
+        return st.one_of(st.integers(lo, hi), st.integers(lo, hi).map(float))
     return st.one_of(st.sampled_from([lo, hi, (lo + hi) / 2]),
                      st.floats(lo, hi, allow_nan=False, allow_infinity=False),
                      st.integers(math.ceil(lo), math.floor(hi)))
@@ -48,8 +51,9 @@ def in_range(name):
 
 def out_of_range(name):
     lo, hi = RANGES[name]
-    return st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, lo - 1e-3, hi + 1e-3,
-                            lo - 1, hi * 2 + 1, True, False, None, "1.0", [lo]])
+    bad = [math.nan, math.inf, -math.inf, 1e308, -1e308, lo - 1e-3, hi + 1e-3,
+           lo - 1, hi * 2 + 1, True, False, None, "1.0", [lo]]
+    return st.sampled_from(bad + ([lo + 0.5] if name in INTEGER_PARAMS else []))
 
 
 valid_mappings = st.lists(st.sampled_from(PARAM_NAMES), unique=True, max_size=len(PARAM_NAMES)).flatmap(
@@ -91,7 +95,10 @@ def test_an_unknown_key_is_a_config_error_naming_it(d, key):
 # literal ranges (PX4's parameter reference, rates in deg/s) and defaults can.
 LITERAL = [
     ("COM_OF_LOSS_T", 0.1, 60.0, 1.0), ("COM_DISARM_LAND", 0.0, 60.0, 2.0), ("MPC_LAND_SPEED", 0.1, 5.0, 0.7),
-    ("MPC_TILTMAX_AIR", 1.0, 60.0, 20.0), ("MC_ROLL_P", 0.0, 20.0, 4.5), ("MC_PITCH_P", 0.0, 20.0, 4.5),
+    ("MPC_TILTMAX_AIR", 1.0, 60.0, 20.0), ("SYS_CTRL_ALLOC", 0, 1, 1), ("CA_METHOD", 0, 2, 2), ("MC_AIRMODE", 0, 2, 0),
+    ("CA_FAILURE_MODE", 0, 1, 0), ("FD_ACT_EN", 0, 1, 1), ("FD_ACT_MOT_THR", 0.0, 1.0, 0.2),
+    ("FD_ACT_MOT_C2T", 0.0, 50.0, 2.0), ("FD_ACT_MOT_TOUT", 10, 10000, 100), ("SIM_TORQUE_NORM", 0, 1, 0),
+    ("MC_ROLL_P", 0.0, 20.0, 4.5), ("MC_PITCH_P", 0.0, 20.0, 4.5),
     ("MC_YAW_P", 0.0, 20.0, 1.5), ("MC_YAW_WEIGHT", 0.0, 1.0, 0.4), ("MC_ROLLRATE_P", 0.0, 10.0, 0.25),
     ("MC_ROLLRATE_I", 0.0, 10.0, 0.25), ("MC_ROLLRATE_D", 0.0, 1.0, 0.004), ("MC_PITCHRATE_P", 0.0, 10.0, 0.25),
     ("MC_PITCHRATE_I", 0.0, 10.0, 0.25), ("MC_PITCHRATE_D", 0.0, 1.0, 0.004), ("MC_YAWRATE_P", 0.0, 10.0, 1.2),
@@ -177,3 +184,13 @@ def test_a_yaml_error_without_a_position_names_the_file(tmp_path):
     assert (e.value.key, e.value.problem) == (
         str(f), "not valid YAML: unacceptable character #x0007: special characters are not allowed")
     assert e.value.where is None and "position 12" in e.value.details
+
+
+@pytest.mark.parametrize("name", sorted(INTEGER_PARAMS))
+def test_integer_parameters_refuse_a_fraction_and_store_an_int(name):
+    lo, _ = RANGES[name]
+    with pytest.raises(ConfigError) as e:
+        params_from_mapping({name: lo + 0.5})
+    assert e.value.key == f"autopilot.{name}" and "whole number" in e.value.problem
+    v = getattr(params_from_mapping({name: float(lo)}), name)
+    assert v == lo and type(v) is int

@@ -2,14 +2,20 @@
 mixer. Pure: no I/O and no clock; the sim loop passes simulated time and the vehicle state.
 
 step() order per tick: failsafe checks -> pick the behaviour of the mode -> normalised
-(roll, pitch, yaw, thrust) -> QuadXMixer -> 4 throttles (all zero when disarmed).
+(roll, pitch, yaw, thrust) -> output stage -> 4 throttles (all zero when disarmed).
+Output stage (SYS_CTRL_ALLOC): PX4 >= 1.14 control allocation (allocation.RotorAllocation, CA_METHOD,
+MC_AIRMODE) or the <= 1.13 mixer (mixer.QuadXMixer). With CA_FAILURE_MODE 1 the first motor the
+failure detector (failure_detector.py, from the ESC reports passed to step) flags is removed from the
+allocation (ControlAllocator.cpp check_for_motor_failures); a new allocation only.
 """
 from __future__ import annotations
 
 import math
 from . import modes
 from .attitude_control import AttitudeController
+from .allocation import RotorAllocation
 from .failsafe import LevelDescent, OffboardSignal
+from .failure_detector import MotorFailureDetector
 from .mixer import QuadXMixer
 from .params import AutopilotParams
 from .position_control import PositionHold
@@ -22,7 +28,15 @@ SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6   # MAV_SEVERITY
 class FlightController:
     def __init__(self, airframe, params: AutopilotParams | None = None):
         self.params = params or AutopilotParams()
-        self.mixer = QuadXMixer(airframe)
+        p = self.params
+        if p.SYS_CTRL_ALLOC:
+            self.mixer = RotorAllocation(airframe, method=0 if p.CA_METHOD == 0 else 1, airmode=p.MC_AIRMODE,
+                                         torque_units="px4" if p.SIM_TORQUE_NORM else "contract")
+        else:
+            self.mixer = QuadXMixer(airframe)
+        self.failure_detector = MotorFailureDetector(4, p.FD_ACT_MOT_THR, p.FD_ACT_MOT_C2T,
+                                                     p.FD_ACT_MOT_TOUT / 1000.0)
+        self.handled_motor_failure_mask = 0
         self.sm = modes.ModeStateMachine()
         self.signal = OffboardSignal(self.params.COM_OF_LOSS_T)
         self.att = AttitudeController(self.params.gains)
@@ -98,8 +112,10 @@ class FlightController:
         return total_mass_kg * self.g / (4.0 * self.f_max)
 
     # ---- the control step -------------------------------------------------------------------
-    def step(self, t: float, dt: float, q, rates, pos_ned, vel_ned, landed: bool, total_mass_kg: float):
-        """One control tick -> 4 throttles sigma in [0, 1]."""
+    def step(self, t: float, dt: float, q, rates, pos_ned, vel_ned, landed: bool, total_mass_kg: float,
+             esc_reports=None):
+        """One control tick -> 4 throttles sigma in [0, 1]. esc_reports: per motor (time s, current A)
+        or None (no ESC telemetry: the failure detector sees nothing)."""
         self._t, self._q, self._pos = t, q, pos_ned
         self.step_landed = landed
         sm = self.sm
@@ -155,8 +171,28 @@ class FlightController:
                 self.out_q_sp = q_sp
             self.out_rate_sp = self.att.last_rate_sp
         self.out_controls = (roll, pitch, yaw, thrust)
+        if esc_reports is not None:
+            self._check_motor_failures(t, esc_reports)
         self.out_throttle = self.mixer.mix(roll, pitch, yaw, thrust)
         return self.out_throttle
+
+    def _check_motor_failures(self, t: float, esc_reports) -> None:
+        """FailureDetector::updateMotorStatus on last tick's motor commands, then
+        ControlAllocator::check_for_motor_failures (REMOVE_FIRST_FAILING_MOTOR)."""
+        p = self.params
+        if not p.FD_ACT_EN or not isinstance(self.mixer, RotorAllocation):
+            return
+        mask = self.failure_detector.update(t, self.sm.armed, self.mixer.last_actuator, esc_reports)
+        if p.CA_FAILURE_MODE == 0 or mask == self.handled_motor_failure_mask:
+            return
+        if mask and self.handled_motor_failure_mask == 0 and bin(mask).count("1") == 1:
+            self.handled_motor_failure_mask = mask
+            self.mixer.alloc.remove_motors(mask)
+            self.events.append((SEV_CRITICAL, f"Motor {mask.bit_length()} failure: removed from allocation"))
+        elif not mask:
+            self.handled_motor_failure_mask = 0
+            self.mixer.alloc.remove_motors(0)
+            self.events.append((SEV_WARNING, "Motor failure cleared: all motors restored"))
 
     def descent_level_q(self):
         if self.descent.yaw_hold is None:

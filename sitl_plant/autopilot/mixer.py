@@ -65,9 +65,7 @@ class QuadXMixer:
 
     def throttle(self, thrust_n: float) -> float:
         """Steady-state motor curve inverted: thrust N -> sigma in [0, 1]."""
-        if not thrust_n > 0.0:
-            return 0.0
-        return _clip((math.sqrt(thrust_n / self.c_t) - self.idle_rad_s) / self.gain_rad_s, 0.0, 1.0)
+        return thrust_to_throttle(thrust_n, self.c_t, self.idle_rad_s, self.gain_rad_s)
 
     def mix(self, roll: float, pitch: float, yaw: float, thrust: float) -> list[float]:
         """Normalised demand -> 4 throttles sigma in [0, 1] (motor order 1..4)."""
@@ -78,6 +76,13 @@ class QuadXMixer:
         f1, f2, f3, f4 = thrusts_n
         return (f1 + f2 + f3 + f4, self.arm_m * (f2 + f3 - f1 - f4), self.arm_m * (f1 + f3 - f2 - f4),
                 self.k_m * (f1 + f2 - f3 - f4))
+
+
+def thrust_to_throttle(thrust_n: float, c_t: float, idle_rad_s: float, gain_rad_s: float) -> float:
+    """sigma = (sqrt(F/c_T) - omega_b)/C_R clipped to [0, 1]; 0 for F <= 0 or NaN."""
+    if not thrust_n > 0.0:
+        return 0.0
+    return _clip((math.sqrt(thrust_n / c_t) - idle_rad_s) / gain_rad_s, 0.0, 1.0)
 
 
 def _clip(x: float, lo: float, hi: float) -> float:

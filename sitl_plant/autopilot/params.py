@@ -22,6 +22,16 @@ class AutopilotParams:
     COM_DISARM_LAND: float = 2.0     # auto-disarm this long after landing, s
     MPC_LAND_SPEED: float = 0.7      # failsafe / AUTO.LAND descent speed, m/s
     MPC_TILTMAX_AIR: float = 20.0    # loiter tilt limit, deg
+    # output stage (docs/plant.md "Control allocation"); PX4 names and defaults
+    SYS_CTRL_ALLOC: int = 1          # 1: PX4 >= 1.14 control allocation; 0: the <= 1.13 mixer (QuadXMixer)
+    CA_METHOD: int = 2               # 0 pseudo-inverse + clipping, 1 sequential desaturation, 2 auto (= 1)
+    MC_AIRMODE: int = 0              # 0 disabled, 1 roll/pitch, 2 roll/pitch/yaw
+    CA_FAILURE_MODE: int = 0         # 0 ignore, 1 remove the first motor the failure detector flags
+    FD_ACT_EN: int = 1               # motor failure detection from ESC telemetry
+    FD_ACT_MOT_THR: float = 0.2      # undercurrent checked only above this motor command (0..1)
+    FD_ACT_MOT_C2T: float = 2.0      # undercurrent: current below this * command, A
+    FD_ACT_MOT_TOUT: float = 100.0   # for longer than this, ms
+    SIM_TORQUE_NORM: int = 0         # not PX4: wire torque units, 0 docs/architecture.md's, 1 PX4's own
     gains: AttitudeGains = field(default_factory=AttitudeGains)
 
     def param_table(self) -> list[tuple[str, float]]:
@@ -35,6 +45,15 @@ _SPEC = {
     "COM_DISARM_LAND": ("COM_DISARM_LAND", None, (0.0, 60.0), 1.0),
     "MPC_LAND_SPEED": ("MPC_LAND_SPEED", None, (0.1, 5.0), 1.0),
     "MPC_TILTMAX_AIR": ("MPC_TILTMAX_AIR", None, (1.0, 60.0), 1.0),
+    "SYS_CTRL_ALLOC": ("SYS_CTRL_ALLOC", None, (0, 1), 1.0),
+    "CA_METHOD": ("CA_METHOD", None, (0, 2), 1.0),
+    "MC_AIRMODE": ("MC_AIRMODE", None, (0, 2), 1.0),
+    "CA_FAILURE_MODE": ("CA_FAILURE_MODE", None, (0, 1), 1.0),
+    "FD_ACT_EN": ("FD_ACT_EN", None, (0, 1), 1.0),
+    "FD_ACT_MOT_THR": ("FD_ACT_MOT_THR", None, (0.0, 1.0), 1.0),
+    "FD_ACT_MOT_C2T": ("FD_ACT_MOT_C2T", None, (0.0, 50.0), 1.0),
+    "FD_ACT_MOT_TOUT": ("FD_ACT_MOT_TOUT", None, (10, 10000), 1.0),
+    "SIM_TORQUE_NORM": ("SIM_TORQUE_NORM", None, (0, 1), 1.0),
     "MC_ROLL_P": ("att_p", 0, (0.0, 20.0), 1.0),
     "MC_PITCH_P": ("att_p", 1, (0.0, 20.0), 1.0),
     "MC_YAW_P": ("att_p", 2, (0.0, 20.0), 1.0),
@@ -52,6 +71,8 @@ _SPEC = {
     "MC_YAWRATE_MAX": ("rate_max", 2, (1.0, 1800.0), math.pi / 180.0),
 }
 PARAM_NAMES = tuple(_SPEC)
+INTEGER_PARAMS = frozenset(("SYS_CTRL_ALLOC", "CA_METHOD", "MC_AIRMODE", "CA_FAILURE_MODE", "FD_ACT_EN",
+                            "FD_ACT_MOT_TOUT", "SIM_TORQUE_NORM"))   # INT32 in PX4: whole numbers only
 
 
 def _get(p: AutopilotParams, name: str) -> float:
@@ -69,6 +90,10 @@ def params_from_mapping(data: Any, path: str = "autopilot") -> AutopilotParams:
     for name, value in data.items():
         attr, axis, (lo, hi), scale = _SPEC[name]
         v = as_number(value, f"{path}.{name}", lo, hi) * scale
+        if name in INTEGER_PARAMS:
+            if not v.is_integer():
+                raise ConfigError(f"{path}.{name}", f"must be a whole number, got {value!r}")
+            v = int(v)
         if hasattr(AutopilotParams, attr):
             top[attr] = v
         elif axis is None:
