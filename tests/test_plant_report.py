@@ -3,7 +3,7 @@
 import pytest
 
 from sitl_plant.airframe import load_airframe, with_changes
-from sitl_plant.report import balanced_limits, params_report, phase_table
+from sitl_plant.report import allocation_limit, balanced_limits, loe_alpha_bound, params_report, phase_table
 from sitl_plant.scenario import load_scenario, scenario_from_mapping, scenario_names
 
 AF = load_airframe()
@@ -63,3 +63,39 @@ def test_report_covers_every_shipped_scenario():
     txt = params_report(AF, scenario_names())
     for n in scenario_names():
         assert f"Scenario {n}:" in txt
+
+
+# ---------------------------------------------------------------- output stage bounds (issue 19 item 7)
+Y_MAX = AF.yaw_torque_limit_nm / (4.0 * AF.yaw_moment_per_thrust_m)   # the wire's yaw 1.0 per motor, 22.24 N
+
+
+@pytest.mark.parametrize("alpha", [0.3, 0.5, 0.7, 1.0])
+def test_old_mixer_bound_is_f_1_plus_3_alpha_and_px4_the_balanced_one(alpha):
+    # <= 1.13: c1 = F, yaw shed to S = 0 -> a = alpha F, b = (1 + alpha) F/2, total F(1 + 3 alpha).
+    # PX4: the balancing yaw split S = alpha F (1/alpha + 1 - 2) = (1 - alpha) F fits 4 Y_max = 88.95 N for
+    # alpha >= 0.26, so it keeps yaw and gives thrust: 4 alpha F.
+    fm = [alpha * 120.0, 120.0, 120.0, 120.0]
+    assert allocation_limit(fm, 120.0, Y_MAX, "mixer") == pytest.approx(120.0 * (1 + 3 * alpha), rel=1e-9)
+    assert allocation_limit(fm, 120.0, Y_MAX, "px4") == pytest.approx(480.0 * alpha, rel=1e-9)
+
+
+def test_stopped_motor_bounds_by_hand():
+    # motor 1 off: a = 0 and c1 free; mixer S = c1 - 2b >= 0 -> b = F/2, total F = 120 N.
+    # PX4: no balance possible; saturated yaw cut at the 15 % margin, S = 4 * 18 N = 72 N: c1 = F,
+    # F - 2b = 72 -> b = 24 N, total 48 N = 0.4 F (F(0.4 + 3 alpha) at alpha 0)
+    fm = [0.0, 120.0, 120.0, 120.0]
+    assert allocation_limit(fm, 120.0, Y_MAX, "mixer") == pytest.approx(120.0, rel=1e-9)
+    assert allocation_limit(fm, 120.0, Y_MAX, "px4") == pytest.approx(48.0, rel=1e-9)
+
+
+def test_the_issues_alpha_bounds_reproduce():
+    # issue 19: the mixer bound 120 (1 + 3 alpha) = W gives alpha 0.40 (0 kg) and 0.61 (8 kg);
+    # all balanced W/(4 F): 0.547, 0.711; yaw let go W/(2F) - 1: 0.094, 0.421
+    for kg, want in ((0.0, (0.547, 0.094, 0.396, 0.547)), (8.0, (0.711, 0.421, 0.614, 0.711))):
+        w = (AF.mass_kg + kg) * AF.gravity_m_s2
+        got = [loe_alpha_bound(AF, w, b) for b in ("balanced", "yaw_free", "mixer", "px4")]
+        assert got == pytest.approx(want, abs=5e-4)
+    w0 = AF.mass_kg * AF.gravity_m_s2
+    assert loe_alpha_bound(AF, w0, "mixer") == pytest.approx((w0 / 120.0 - 1.0) / 3.0, abs=1e-12)
+    txt = params_report(AF, ["scenario3"])
+    assert "<= 1.13 mixer" in txt and "PX4 >= 1.14 allocation" in txt and "output stage bound" in txt
