@@ -197,7 +197,7 @@ def cmd_run(args) -> int:
         if args.sensor_noise:
             sc = with_sensor_noise(sc, args.sensor_noise)
         sc = vary_initial(sc, args.seed, args.start_spread_m, args.start_spread_yaw_deg)
-        ap_params = load_autopilot_params(args.autopilot_params)
+        ap_params = load_autopilot_params(args.autopilot_params, base=sc.autopilot)
     except ConfigError as e:
         return _fail(e, args.verbose)
     except OSError as e:

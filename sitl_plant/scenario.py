@@ -15,6 +15,7 @@ import yaml
 
 from .config_errors import (ConfigError, located, yaml_error_location, as_number, as_str, as_vector, check_keys, join,
                             require_mapping)
+from .autopilot.params import params_from_mapping
 from .faults import FaultEvent, parse_schedule
 from .pilot import parse_pilot
 from .sensors import SensorConfig, sensor_config_from_mapping
@@ -39,6 +40,7 @@ DEFAULTS = {
     "faults": [],
     "pilot": [],                                # the RC pilot's arm / mode switches (sitl_plant/pilot.py)
     "sensors": {"seed": 0, "noise": {}, "bias": {}},    # ideal sensors unless the scenario says
+    "autopilot": {},      # autopilot parameter overrides (autopilot/params.py), under --autopilot-params
 }
 
 
@@ -65,6 +67,7 @@ class Scenario:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     source: str = ""
     pilot: tuple = ()                           # PilotActions (sitl_plant/pilot.py)
+    autopilot: Mapping = field(default_factory=dict)   # validated PX4 parameter overrides, name -> value
 
     def liquid_at(self, t: float) -> float:
         """Liquid mass (kg) at time t with spraying (decreases linearly to 0)."""
@@ -78,7 +81,7 @@ def _merge(defaults: Mapping, data: Mapping, path: str) -> dict:
     check_keys(data, defaults.keys(), path)
     out = copy.deepcopy(dict(defaults))
     for k, v in data.items():
-        if isinstance(defaults[k], dict) and k not in ("sensors",):
+        if isinstance(defaults[k], dict) and k not in ("sensors", "autopilot"):
             out[k] = _merge(defaults[k], v if v is not None else {}, join(path, k))
         else:
             out[k] = v
@@ -100,6 +103,8 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
              as_vector(tank["offset_frd_m"], "payload.tank.offset_frd_m", 3, -2.0, 2.0),
              as_number(tank["damping_ratio"], "payload.tank.damping_ratio", 0.0, 1.0, lo_open=True))
     faults = parse_schedule(d["faults"], "faults")
+    autopilot = dict(require_mapping(d["autopilot"] if d["autopilot"] is not None else {}, "autopilot"))
+    params_from_mapping(autopilot, "autopilot")   # validated here: the error names autopilot.KEY
     return Scenario(
         name=name, description=desc, duration_s=duration, initial_pos_ned=pos,
         initial_yaw_deg=yaw,
@@ -107,7 +112,7 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
         spray_rate_kg_s=as_number(pay["spray_rate_kg_s"], "payload.spray_rate_kg_s", 0.0, 100.0),
         spray_start_s=as_number(pay["spray_start_s"], "payload.spray_start_s", 0.0),
         tank=t, faults=faults, sensors=sensor_config_from_mapping(d["sensors"], "sensors"),
-        source=source, pilot=parse_pilot(d["pilot"]))
+        source=source, pilot=parse_pilot(d["pilot"]), autopilot=autopilot)
 
 
 def default_scenario() -> Scenario:

@@ -194,3 +194,19 @@ def test_integer_parameters_refuse_a_fraction_and_store_an_int(name):
     assert e.value.key == f"autopilot.{name}" and "whole number" in e.value.problem
     v = getattr(params_from_mapping({name: float(lo)}), name)
     assert v == lo and type(v) is int
+
+
+def test_a_scenario_autopilot_section_is_validated_and_the_file_wins_over_it(tmp_path):
+    from sitl_plant.scenario import scenario_from_mapping
+    sc = scenario_from_mapping({"autopilot": {"SYS_CTRL_ALLOC": 0, "MC_AIRMODE": 1}})
+    assert load_autopilot_params(None, base=sc.autopilot).SYS_CTRL_ALLOC == 0
+    f = tmp_path / "ap.yaml"
+    f.write_text("MC_AIRMODE: 2\n")
+    p = load_autopilot_params(f, base=sc.autopilot)
+    assert (p.SYS_CTRL_ALLOC, p.MC_AIRMODE) == (0, 2)
+    with pytest.raises(ConfigError) as e:
+        scenario_from_mapping({"autopilot": {"CA_METHOD": 1.5}})
+    assert e.value.key == "autopilot.CA_METHOD"
+    with pytest.raises(ConfigError) as e:
+        scenario_from_mapping({"autopilot": [1]})
+    assert e.value.key == "autopilot"

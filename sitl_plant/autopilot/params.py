@@ -105,10 +105,12 @@ def params_from_mapping(data: Any, path: str = "autopilot") -> AutopilotParams:
     return replace(AutopilotParams(), gains=replace(AttitudeGains(), **gains), **top)
 
 
-def load_autopilot_params(path: str | Path | None) -> AutopilotParams:
-    """None -> defaults; else a YAML file of overrides (ConfigError names the bad key)."""
+def load_autopilot_params(path: str | Path | None, base: Any = None) -> AutopilotParams:
+    """None -> defaults; else a YAML file of overrides (ConfigError names the bad key). base: overrides
+    applied first (a scenario's ``autopilot:`` section); the file's values win over them."""
+    base = dict(base or {})
     if path is None:
-        return AutopilotParams()
+        return params_from_mapping(base)
     p = Path(path)
     try:
         text = p.read_text()
@@ -125,4 +127,6 @@ def load_autopilot_params(path: str | Path | None) -> AutopilotParams:
             err.where = f"{p}:{loc[0]}:{loc[1]}"
         err.details = str(e)
         raise err from None
-    return params_from_mapping(data, str(p))
+    data = require_mapping(data if data is not None else {}, str(p))
+    params_from_mapping(data, str(p))           # the file's own errors name the file
+    return params_from_mapping({**base, **data}, str(p))
