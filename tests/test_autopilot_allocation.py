@@ -11,6 +11,7 @@ import math
 import struct
 
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from sitl_plant.airframe import load_airframe
 from sitl_plant.autopilot import modes
@@ -240,3 +241,32 @@ EXPECTED_LEGACY_DIGEST = "d4326f64a55b07118bc977cc34ab0465fe7af02312f14e628a3ada
 def test_sys_ctrl_alloc_0_is_main_s_mixer_bit_for_bit():
     assert output_sequence_digest(FlightController(AF, params_from_mapping({"SYS_CTRL_ALLOC": 0}))) == \
         EXPECTED_LEGACY_DIGEST
+
+
+# ---------------------------------------------------------------- properties over the whole input box
+
+
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@settings(derandomize=True, max_examples=300, deadline=None)
+@given(unit, unit, unit, st.floats(0.0, 1.0, allow_nan=False), st.sampled_from([(1, 0), (1, 1), (1, 2), (0, 0)]))
+def test_thrusts_stay_in_range_and_an_unsaturated_demand_is_met_exactly(r, p, y, t, method_airmode):
+    ra = RotorAllocation(AF, *method_airmode)
+    f = ra.motor_thrusts(r, p, y, t)
+    assert all(0.0 <= v <= AF.max_thrust_n for v in f)
+    old = FlightController(AF, params_from_mapping({"SYS_CTRL_ALLOC": 0})).mixer
+    exact = [t * 480.0 + v for v in _split(r, p, y)]   # inverse of Eq. 1 in N, per motor times 4
+    if all(0.0 <= v / 4.0 <= AF.max_thrust_n for v in exact) and \
+            all(0.0 <= (t * 480.0 + v) / 4.0 <= AF.max_thrust_n for v in _split(r, p, 0.0)):
+        assert f == pytest.approx(old.motor_thrusts(r, p, y, t), abs=1e-9)
+        want = old.body_wrench(old.motor_thrusts(r, p, y, t))
+        assert old.body_wrench(f) == pytest.approx(want, abs=1e-9)
+
+
+def _split(r, p, y):
+    """4 x (s_r tau_r/(4l) + s_p tau_p/(4l) + s_y tau_y/(4k)) with the contract's units."""
+    rp = AF.roll_pitch_torque_max_nm / AF.moment_arm_m
+    yw = AF.yaw_torque_limit_nm / AF.yaw_moment_per_thrust_m
+    s_r, s_p, s_y = (-1, 1, 1, -1), (1, -1, 1, -1), (1, 1, -1, -1)
+    return [s_r[i] * r * rp + s_p[i] * p * rp + s_y[i] * y * yw for i in range(4)]

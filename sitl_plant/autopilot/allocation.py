@@ -84,6 +84,8 @@ def raw_mix(b) -> list:
 
 def desaturation_gain(vec, sp, lo, hi) -> float:
     """computeDesaturationGain: k_min + k_max over the saturated actuators (0 if none)."""
+    if min(sp) >= max(lo) and max(sp) <= min(hi):   # nothing saturated: the loop below would give 0
+        return 0.0
     k_min = k_max = 0.0
     for v, s, a, b in zip(vec, sp, lo, hi):
         if abs(v) < WEAK_EFFECTIVENESS:
@@ -101,7 +103,7 @@ def desaturate(sp, vec, lo, hi, increase_only=False) -> float:
     """desaturateActuators in place: a full step, then half the remaining gain. Returns the gain used
     (increase_only: a negative first gain is refused, 0)."""
     g = desaturation_gain(vec, sp, lo, hi)
-    if increase_only and g < 0.0:
+    if g == 0.0 or (increase_only and g < 0.0):    # nothing saturated (sp unchanged: the second gain is 0)
         return 0.0
     for i, v in enumerate(vec):
         sp[i] += g * v
@@ -123,6 +125,8 @@ class ControlAllocator:
         self.method, self.airmode, self.module = int(method), int(airmode), module
         self.lo = [0.0] * self.n
         self.hi = [1.0] * self.n
+        self._lo_all, self._hi_all = max(self.lo), min(self.hi)
+        self.hi_yaw = [b + (b - a) * MINIMUM_YAW_MARGIN for a, b in zip(self.lo, self.hi)]   # mixYaw
         self.effectiveness = self._conditioned(rotor_effectiveness(self.rotors))
         self.scale = allocation_scale(raw_mix(self.effectiveness)) if module else [1.0] * 6
         self.failed_mask = 0
@@ -165,6 +169,10 @@ class ControlAllocator:
             desaturate(sp, cz, lo, hi)
             desaturate(sp, cy, lo, hi)
         else:
+            sp = [v + cy[i] * yaw for i, v in enumerate(rpz)]
+            if (self._lo_all <= min(rpz) and max(rpz) <= self._hi_all and self._lo_all <= min(sp)
+                    and max(sp) <= self._hi_all):
+                return sp    # neither the mix without yaw nor with it saturates: every step below is a no-op
             sp = rpz
             if self.airmode == 1:                     # mixAirmodeRP
                 desaturate(sp, cz, lo, hi)
@@ -174,8 +182,7 @@ class ControlAllocator:
                 desaturate(sp, cp, lo, hi)
             for i in range(self.n):                   # mixYaw
                 sp[i] += cy[i] * yaw
-            hi_margin = [b + (b - a) * MINIMUM_YAW_MARGIN for a, b in zip(lo, hi)]
-            desaturate(sp, cy, lo, hi_margin)
+            desaturate(sp, cy, lo, self.hi_yaw)
             desaturate(sp, cz, lo, hi, increase_only=True)
         return [lo[i] if sp[i] < lo[i] else hi[i] if sp[i] > hi[i] else sp[i] for i in range(self.n)]
 
