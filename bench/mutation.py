@@ -55,6 +55,8 @@ MODULES: dict[str, list[str]] = {
                                      "tests/test_control_ground.py"],
     # plant pure cores
     "sitl_plant/autopilot/mixer.py": ["tests/test_autopilot_mixer.py"],
+    "sitl_plant/autopilot/allocation.py": ["tests/test_autopilot_allocation.py"],
+    "sitl_plant/autopilot/failure_detector.py": ["tests/test_autopilot_allocation.py"],
     "sitl_plant/autopilot/attitude_control.py": ["tests/test_autopilot_control.py"],
     "sitl_plant/autopilot/setpoints.py": ["tests/test_autopilot_setpoints.py"],
     "sitl_plant/motors.py": ["tests/test_plant_motors.py", "tests/test_plant_dynamics.py"],

@@ -15,8 +15,8 @@ from hypothesis import given, settings, strategies as st
 
 from sitl_plant.airframe import load_airframe
 from sitl_plant.autopilot import modes
-from sitl_plant.autopilot.allocation import (ControlAllocator, RotorAllocation, airframe_rotors, desaturation_gain,
-                                             rotor_effectiveness)
+from sitl_plant.autopilot.allocation import (ControlAllocator, RotorAllocation, airframe_rotors, desaturate,
+                                             desaturation_gain, rotor_effectiveness)
 from sitl_plant.autopilot.failure_detector import MotorFailureDetector
 from sitl_plant.autopilot.flight_controller import FlightController
 from sitl_plant.autopilot.params import params_from_mapping
@@ -94,6 +94,34 @@ def test_desaturation_gain_by_hand():
     assert desaturation_gain([-0.1, -1.0], [1.3, 0.5], [0.0, 0.0], [1.0, 1.0]) == 0.0
     # both ends saturated: k_min + k_max
     assert desaturation_gain([1.0, 1.0], [-0.2, 1.5], [0.0, 0.0], [1.0, 1.0]) == pytest.approx(0.2 - 0.5)
+
+
+def test_the_second_half_step_of_desaturate_by_hand():
+    # v = (1, 0.5), sp = (1.5, -0.3): k = -0.5 (top) and +0.6 (bottom) -> 0.1: (1.6, -0.25); then
+    # k = -0.6 and +0.5 -> -0.1, half of it: (1.55, -0.275), total gain 0.05
+    sp = [1.5, -0.3]
+    assert desaturate(sp, [1.0, 0.5], [0.0, 0.0], [1.0, 1.0]) == pytest.approx(0.05, abs=1e-12)
+    assert sp == pytest.approx([1.55, -0.275], abs=1e-12)
+
+
+def test_airmode_1_raises_thrust_for_pitch_where_airmode_0_gives_pitch_up():
+    # PX4 test geometry, pitch 0.1 at zero thrust: (+-0.025) per motor, two below 0. Airmode 1
+    # (mixAirmodeRP) raises thrust by 0.025: (0.05, 0, 0.05, 0). Airmode 0 may only reduce thrust, so
+    # the pitch step takes pitch out: all 0.
+    rp1 = ControlAllocator(PX4_QUAD_X, 1, 1, module=False).allocate(0.0, 0.1, 0.0, 0.0)
+    rp0 = ControlAllocator(PX4_QUAD_X, 1, 0, module=False).allocate(0.0, 0.1, 0.0, 0.0)
+    assert rp1 == pytest.approx([0.05, 0.0, 0.05, 0.0], abs=TOL) and rp0 == pytest.approx([0.0] * 4, abs=TOL)
+
+
+def test_airmode_2_raises_thrust_for_yaw_where_airmode_0_sheds_it():
+    # thrust 0.05 (6 N a motor) and yaw 1.0 = 4 N m = +-22.24 N a motor: 28.24, 28.24, -16.24, -16.24.
+    # Airmode 2 raises thrust by 16.24 N: 44.48, 44.48, 0, 0 (yaw whole); airmode 0 cuts yaw to what
+    # fits: 12, 12, 0, 0 (yaw 1.08 N m).
+    y = AF.yaw_torque_limit_nm / (4.0 * AF.yaw_moment_per_thrust_m)
+    assert RotorAllocation(AF, 1, 2).motor_thrusts(0.0, 0.0, 1.0, 0.05) == pytest.approx(
+        [2 * y, 2 * y, 0.0, 0.0], abs=1e-9)
+    assert RotorAllocation(AF, 1, 0).motor_thrusts(0.0, 0.0, 1.0, 0.05) == pytest.approx([12.0, 12.0, 0.0, 0.0],
+                                                                                      abs=1e-9)
 
 
 # ---------------------------------------------------------------- normalisation (ControlAllocationPseudoInverse)
