@@ -34,6 +34,7 @@ MINIMUM_YAW_MARGIN = 0.15        # mixYaw: fraction of the range yaw may use abo
 WEAK_EFFECTIVENESS = 0.2         # computeDesaturationGain: entries below this are not used to desaturate
 WEAK_ROW = 0.05                  # ControlAllocator: a row with all |B| <= this is zeroed
 SMALL_MIX = 1e-3                 # normalizeControlAllocationMatrix: mix entries below this set to 0
+FLT_EPSILON = 1.1920929e-07      # C's FLT_EPSILON, PX4's "is zero" test
 
 
 def rotor_effectiveness(rotors) -> list:
@@ -42,7 +43,7 @@ def rotor_effectiveness(rotors) -> list:
     b = [[0.0] * n for _ in range(6)]
     for i, (r, axis, ct, km) in enumerate(rotors):
         norm = math.sqrt(sum(a * a for a in axis))
-        if norm <= 1.1920929e-07 or abs(ct) < 1.1920929e-07:   # bad axis / no thrust: rotor ignored
+        if norm <= FLT_EPSILON or abs(ct) < FLT_EPSILON:   # bad axis / no thrust: rotor ignored
             continue
         a = [v / norm for v in axis]
         cross = (r[1] * a[2] - r[2] * a[1], r[2] * a[0] - r[0] * a[2], r[0] * a[1] - r[1] * a[0])
@@ -59,7 +60,7 @@ def allocation_scale(mix) -> list:
     rp = math.sqrt(max(sum(v * v for v in col(ROLL)), sum(v * v for v in col(PITCH))) / (n / 2.0))
     yaw = max(col(YAW))
     norms = [math.sqrt(row[3] ** 2 + row[4] ** 2 + row[5] ** 2) for row in mix]
-    nonzero = sum(1 for v in norms if v > 1.1920929e-07)
+    nonzero = sum(1 for v in norms if v > FLT_EPSILON)
     thrust = sum(norms) / nonzero if nonzero else 1.0
     return [rp, rp, yaw, thrust, thrust, thrust]
 
@@ -71,7 +72,7 @@ def normalised_mix(b, scale) -> list:
         r = []
         for j, v in enumerate(row):
             s = scale[j]
-            v = v / s if s > 1.1920929e-07 else v
+            v = v / s if s > FLT_EPSILON else v
             r.append(0.0 if abs(v) < SMALL_MIX else v)
         out.append(r)
     return out
