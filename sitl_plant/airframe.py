@@ -12,13 +12,16 @@ from typing import Any, Mapping
 
 import yaml
 
-from .config_errors import ConfigError, as_bool, as_number, as_vector, check_keys, require_mapping
+from .config_errors import (ConfigError, as_bool, as_number, as_str, as_vector, check_keys,
+                            require_mapping)
 
 DEFAULT_AIRFRAME_PATH = Path(__file__).with_name("airframe.yaml")
 
 # PX4 quad X == paper Eq. 1: (sign of x, sign of y, spin) per motor 1..4; spin +1 = CCW seen from
 # above (its drag torque yaws the body positive in FRD), -1 = CW.
 MOTOR_LAYOUT = ((+1, +1, +1), (-1, -1, +1), (+1, -1, -1), (-1, +1, -1))
+
+MOTOR_MODELS = ("torque_limited", "first_order")   # first_order = Table 1's lag as printed
 
 _KEYS = {
     "mass_kg": dict(lo=0.0, lo_open=True),
@@ -32,6 +35,10 @@ _KEYS = {
     "yaw_torque_limit_nm": dict(lo=0.0, lo_open=True),
     "max_thrust_n": dict(lo=0.0, lo_open=True),
     "max_step_s": dict(lo=0.0, lo_open=True, hi=0.01),
+    "motor_torque_limit_nm": dict(lo=0.0, lo_open=True),
+    "motor_brake_torque_nm": dict(lo=0.0),
+    "rotor_drag_coeff": dict(lo=0.0),
+    "air_density_kg_m3": dict(lo=0.0, lo_open=True),
 }
 
 
@@ -52,6 +59,13 @@ class Airframe:
     max_thrust_n: float           # K, N (one motor, full throttle)
     max_step_s: float             # RK4 substep limit, s
     rotor_reaction_torque: bool   # -J_m dOmega_g/dt about body z (False: Eq. 2 as printed)
+    motor_model: str                      # MOTOR_MODELS (docs/plant.md "Motors")
+    motor_torque_limit_nm: float          # Q_max: largest driving shaft torque, N m
+    motor_brake_torque_nm: float          # Q_brake: largest braking shaft torque, N m
+    aerodynamics: bool                    # rotor H-force, body drag, rotor yaw damping (aerodynamics.py)
+    rotor_drag_coeff: float               # c_H: in-plane rotor force per (rad/s)(m/s), N s^2/(rad m)
+    body_drag_area_m2: tuple              # C_D*A along body x, y, z, m^2
+    air_density_kg_m3: float              # rho, kg/m^3
 
     # ---- derived (computed, never typed) ----
     @property
@@ -89,6 +103,16 @@ class Airframe:
         """2 k F_max: what the rotors can physically produce in yaw, N m."""
         return 2.0 * self.yaw_moment_per_thrust_m * self.max_thrust_n
 
+    @property
+    def torque_limited(self) -> bool:
+        """True when the motor speed loop is bounded by the shaft torque limits."""
+        return self.motor_model == "torque_limited"
+
+    @property
+    def max_drag_torque_nm(self) -> float:
+        """C_m omega_max^2: shaft torque needed to hold full speed, N m."""
+        return self.drag_torque_coeff * self.omega_max_rad_s ** 2
+
     def motor_position_frd(self, i: int) -> tuple:
         """Motor i (1..4) position (x, y, 0) in FRD, m."""
         sx, sy, _ = MOTOR_LAYOUT[i - 1]
@@ -110,13 +134,27 @@ class Airframe:
 def airframe_from_mapping(data: Any, path: str = "airframe") -> Airframe:
     """Validate a mapping (all keys required, see airframe.yaml) and build an Airframe."""
     data = require_mapping(data, path)
-    keys = list(_KEYS) + ["inertia_kg_m2", "rotor_reaction_torque"]
+    keys = list(_KEYS) + ["inertia_kg_m2", "rotor_reaction_torque", "motor_model", "aerodynamics",
+                          "body_drag_area_m2"]
     check_keys(data, keys, path, required=keys)
     vals = {k: as_number(data[k], f"{path}.{k}", **rng) for k, rng in _KEYS.items()}
     vals["inertia_kg_m2"] = as_vector(data["inertia_kg_m2"], f"{path}.inertia_kg_m2", 3, lo=1e-9)
-    vals["rotor_reaction_torque"] = as_bool(data["rotor_reaction_torque"],
-                                            f"{path}.rotor_reaction_torque")
-    return Airframe(**vals)
+    vals["body_drag_area_m2"] = as_vector(data["body_drag_area_m2"], f"{path}.body_drag_area_m2",
+                                          3, lo=0.0)
+    for k in ("rotor_reaction_torque", "aerodynamics"):
+        vals[k] = as_bool(data[k], f"{path}.{k}")
+    vals["motor_model"] = as_str(data["motor_model"], f"{path}.motor_model", MOTOR_MODELS)
+    af = Airframe(**vals)
+    if af.torque_limited:
+        # the limits must let the motor reach and hold omega_max, and the rotor must have inertia
+        if not af.motor_torque_limit_nm > af.max_drag_torque_nm:
+            raise ConfigError(f"{path}.motor_torque_limit_nm",
+                              f"{af.motor_torque_limit_nm!r} N m cannot hold full speed: the rotor "
+                              f"drag torque C_m*omega_max^2 is {af.max_drag_torque_nm:.4g} N m")
+        if not af.rotor_inertia_kg_m2 > 0.0:
+            raise ConfigError(f"{path}.rotor_inertia_kg_m2",
+                              "must be > 0 with motor_model: torque_limited")
+    return af
 
 
 def load_airframe(path: str | Path | None = None, overrides: Mapping | None = None) -> Airframe:

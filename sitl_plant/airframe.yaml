@@ -14,3 +14,17 @@ max_thrust_n: 120.0           # K: ONE motor's thrust at full throttle, N (Table
 rotor_reaction_torque: true  # decided: body feels -J_m dOmega_g/dt about z when the rotors spin up/down (h = J_m Omega_g e_z);
                               # false = Eq. 2 as printed (rotor inertia only in the gyroscopic terms). See docs/decisions.md
 max_step_s: 0.001             # RK4 substep limit, s (decided: design notes §2, 1 kHz or faster)
+# ---- motor speed loop (docs/plant.md "Motors": derivation of the limits) ----
+motor_model: torque_limited   # decided: torque_limited = the lag (omega_ss - omega)/T_m as long as the shaft torque
+                              # J_m domega/dt + C_m omega^2 stays inside [-Q_brake, Q_max], else the torque is held at
+                              # the limit; first_order = Table 1's lag as printed (unbounded shaft torque)
+motor_torque_limit_nm: 8.0    # Q_max: peak driving shaft torque (ESC current limit x K_t), N m (decided: 1.48 x the
+                              # drag torque at omega_max, 5.40 N m; must exceed it)
+motor_brake_torque_nm: 8.0    # Q_brake: peak braking shaft torque (active-braking ESC), N m (decided: = Q_max; 0 = an
+                              # ESC that only coasts down)
+# ---- aerodynamics (docs/plant.md "Aerodynamics": sources of the constants) ----
+aerodynamics: true            # decided: rotor H-force/induced drag, body drag, rotor yaw damping on; false = the paper
+rotor_drag_coeff: 2.708e-3    # c_H: in-plane rotor force per rotor = -c_H omega v_perp, N/((rad/s)(m/s)); PX4 Gazebo
+                              # iris rotorDragCoefficient scaled to this rotor at equal H/T per advance ratio
+body_drag_area_m2: [0.25, 0.25, 0.40]   # C_D*A of hub + tank + legs along body x, y, z, m^2 (decided: C_D ~ 1 bluff body)
+air_density_kg_m3: 1.225      # rho: ISA sea level, kg/m^3

@@ -183,7 +183,6 @@ def _watch_parent(pid: int, stop) -> None:
 
 
 def cmd_run(args) -> int:
-    from .airframe import load_airframe
     from .autopilot.endpoint import MavlinkEndpoint
     from .autopilot.flight_controller import FlightController
     from .autopilot.params import load_autopilot_params
@@ -192,8 +191,8 @@ def cmd_run(args) -> int:
     from .sim import SimLoop
     from .vehicle import Vehicle
     try:
-        af = load_airframe()
         sc = load_scenario(args.scenario)
+        af = sc.airframe_model()          # airframe.yaml with the scenario's airframe: overrides
         if args.sensor_noise:
             sc = with_sensor_noise(sc, args.sensor_noise)
         sc = vary_initial(sc, args.seed, args.start_spread_m, args.start_spread_yaw_deg)

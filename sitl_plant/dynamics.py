@@ -9,7 +9,13 @@ the airframe reference point O (its CG, where the IMU and GPS sit). Equations (p
 - rotors' momentum h = J_m Omega_g e_z, Omega_g = -w1-w2+w3+w4: gyroscopic -w x h (Eq. 2's
   -q J_m Omega_g roll, +p J_m Omega_g pitch) and, unless airframe.rotor_reaction_torque is
   false (Eq. 2 as printed), the spin-up reaction -J_m dOmega_g/dt about z;
-- motor lag omega' = (omega_ss - omega)/T_m, held at 0 past the clip [0, omega_max];
+- motor lag omega' = (omega_ss - omega)/T_m, held at 0 past the clip [0, omega_max]; with
+  airframe.motor_model torque_limited the shaft torque J_m omega' + C_m omega^2 is held inside
+  [-Q_brake, Q_max] (motors.torque_limited_rate), so the reaction torque is the physical one;
+- aerodynamics (airframe.aerodynamics, constants in docs/plant.md): per rotor the in-plane
+  H-force -c_H omega_i (v_air + w x r_i)_perp (Martin & Salaun 2010, as PX4's Gazebo motor
+  model), body drag -1/2 rho C_D A |v| v per body axis, and the yaw moment of both plus the
+  rotors' profile-torque damping -2 C_m sum(omega_i) r; air velocity = v - wind (set wind_ned);
 - no liquid: J w' = tau - w x (J w) (Eq. 2 by Newton-Euler), v' = R f + g e_z, f = thrust/m
   (Eq. 3); f is the specific force at O, what the accelerometer reads;
 - liquid (slosh.py modes): Newton-Euler of the whole system written at O. Bodies: airframe
@@ -144,6 +150,15 @@ class QuadrotorModel:
         self.inv_tm = 1.0 / self.t_m
         self.wmax = airframe.omega_max_rad_s
         self.rotor_reaction = bool(airframe.rotor_reaction_torque)
+        self.torque_limited = airframe.torque_limited
+        self.q_max = airframe.motor_torque_limit_nm
+        self.q_brake = airframe.motor_brake_torque_nm
+        self.inv_jm = 1.0 / self.j_m if self.j_m > 0.0 else 0.0
+        self.aero = bool(airframe.aerodynamics)
+        self.c_h = airframe.rotor_drag_coeff
+        self.half_rho_cda = tuple(0.5 * airframe.air_density_kg_m3 * a
+                                  for a in airframe.body_drag_area_m2)
+        self.wind_ned = (0.0, 0.0, 0.0)           # air mass velocity, m/s NED (Vehicle sets it)
         self.g = airframe.gravity_m_s2
         self.f_max = airframe.max_thrust_n
         self.tank_offset = tuple(float(v) for v in tank_offset_frd_m)
@@ -222,6 +237,16 @@ class QuadrotorModel:
         inv_tm, wmax = self.inv_tm, self.wmax
         dw1, dw2, dw3, dw4 = ((wss[0] - w1) * inv_tm, (wss[1] - w2) * inv_tm,
                               (wss[2] - w3) * inv_tm, (wss[3] - w4) * inv_tm)
+        if self.torque_limited:     # shaft torque J_m omega' + C_m omega^2 in [-Q_brake, Q_max]
+            jm, cm, qm, qb = self.j_m, self.c_m, self.q_max, -self.q_brake
+            d1, d2, d3, d4 = cm * w1 * w1, cm * w2 * w2, cm * w3 * w3, cm * w4 * w4
+            s1, s2, s3, s4 = jm * dw1 + d1, jm * dw2 + d2, jm * dw3 + d3, jm * dw4 + d4
+            if not (qb <= s1 <= qm and qb <= s2 <= qm and qb <= s3 <= qm and qb <= s4 <= qm):
+                ij = self.inv_jm
+                dw1 = ((qm if s1 > qm else (qb if s1 < qb else s1)) - d1) * ij
+                dw2 = ((qm if s2 > qm else (qb if s2 < qb else s2)) - d2) * ij
+                dw3 = ((qm if s3 > qm else (qb if s3 < qb else s3)) - d3) * ij
+                dw4 = ((qm if s4 > qm else (qb if s4 < qb else s4)) - d4) * ij
         if not (0.0 < w1 < wmax and 0.0 < w2 < wmax and 0.0 < w3 < wmax and 0.0 < w4 < wmax):
             dw1, dw2, dw3, dw4 = (_clip_rate(w1, dw1, wmax), _clip_rate(w2, dw2, wmax),
                                   _clip_rate(w3, dw3, wmax), _clip_rate(w4, dw4, wmax))
@@ -230,6 +255,37 @@ class QuadrotorModel:
         ty += p * H                                                       # Eq. 2 pitch term
         if self.rotor_reaction:     # -dh/dt of the rotors' momentum h = J_m Omega_g e_z
             tz -= self.j_m * (-dw1 - dw2 + dw3 + dw4)
+        # body -> world rotation (Eq. 3)
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r02 = 2.0 * (qx * qz + qw * qy)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r12 = 2.0 * (qy * qz - qw * qx)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        aero = self.aero
+        if aero:
+            # air-relative velocity of O in body axes, v_b = R^T (v - wind)
+            wn, we, wd = self.wind_ned
+            ux, uy, uz = vx - wn, vy - we, vz - wd
+            bx = r00 * ux + r10 * uy + r20 * uz
+            by = r01 * ux + r11 * uy + r21 * uz
+            bz = r02 * ux + r12 * uy + r22 * uz
+            # rotor i at (x_i, y_i, 0) sees (bx - r y_i, by + r x_i) in its plane; H-force
+            # -c_H omega_i times that (PX4 Gazebo gazebo_motor_model.cpp air_drag), summed
+            ws = w1 + w2 + w3 + w4
+            sx = l * (w1 - w2 + w3 - w4)                                  # sum omega_i x_i
+            sy = l * (w1 - w2 - w3 + w4)                                  # sum omega_i y_i
+            ch = self.c_h
+            kx, ky, kz = self.half_rho_cda
+            fax = -ch * (ws * bx - r * sy) - kx * abs(bx) * bx
+            fay = -ch * (ws * by + r * sx) - ky * abs(by) * by
+            faz = -kz * abs(bz) * bz
+            # yaw moment of the H-forces (d^2 = 2 l^2) and of the rotors' profile torque at
+            # air-relative speed omega_i -+ r, linearised: -2 C_m omega_i r per rotor
+            tz -= ch * (sx * by - sy * bx + 2.0 * l * l * r * ws) + 2.0 * self.c_m * ws * r
         ddx = ddy = 0.0
         if self.liquid_kg <= 0.0:
             # airframe alone, reference point = CG: J w' = tau - w x (J w) (Eq. 2), f = thrust/m
@@ -244,8 +300,11 @@ class QuadrotorModel:
             dp = i00 * tx + i01 * ty + i02 * tz
             dq = i10 * tx + i11 * ty + i12 * tz
             dr = i20 * tx + i21 * ty + i22 * tz
-            ax = ay = 0.0
-            az = -thrust / self.mass
+            if aero:
+                ax, ay, az = fax / self.mass, fay / self.mass, (faz - thrust) / self.mass
+            else:
+                ax = ay = 0.0
+                az = -thrust / self.mass
         else:
             # Newton-Euler of the whole system (airframe, rigid liquid, two slosh masses) written
             # at the airframe reference point O. Unknowns: specific force f at O (body), alpha,
@@ -287,6 +346,10 @@ class QuadrotorModel:
             e0 = d0 * (-(q * cSz - r * cSy) + 2.0 * r * Uy - m1x * Qx)
             e1 = d1 * (-(r * cSx - p * cSz) - 2.0 * r * Ux - m1y * Qy)
             e2 = d2 * (-thrust - (p * cSy - q * cSx) - 2.0 * (p * Uy - q * Ux))
+            if aero:                # external aerodynamic force at O joins the thrust
+                e0 += d0 * fax
+                e1 += d1 * fay
+                e2 += d2 * faz
             # coupling block (f rows, alpha columns); diagonal is zero
             a02, a12, a20, a21 = m1x * ry - Sy, Sx - m1y * rx, Sy, -Sx
             K00 = b00 + jdx - d2 * a20 * a20
@@ -315,16 +378,7 @@ class QuadrotorModel:
                 ddx = Qx - ax - (rz * dq - ry * dr)
                 ddy = Qy - ay - (rx * dr - rz * dp)
         self.last_specific_force = (ax, ay, az)
-        # body -> world rotation of the specific force at O, plus gravity (Eq. 3)
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r02 = 2.0 * (qx * qz + qw * qy)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qw * qx)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        # specific force at O to world, plus gravity (Eq. 3)
         return [vx, vy, vz,
                 r00 * ax + r01 * ay + r02 * az,
                 r10 * ax + r11 * ay + r12 * az,

@@ -1,4 +1,5 @@
-"""Scenario files (scenarios/*.yaml): initial state, liquid payload, fault schedule, sensors.
+"""Scenario files (scenarios/*.yaml): initial state, liquid payload, fault schedule, sensors,
+wind, and overrides of airframe.yaml keys (``airframe:``, e.g. a motor-lag sweep).
 
 ``DEFAULTS`` below is the ONE place for scenario defaults. A bad file raises ConfigError naming
 the key path and the problem (unknown key, wrong type, out of range).
@@ -13,11 +14,13 @@ from typing import Any, List, Mapping
 
 import yaml
 
-from .config_errors import (ConfigError, located, yaml_error_location, as_number, as_str, as_vector, check_keys, join,
-                            require_mapping)
+from .airframe import Airframe, load_airframe
+from .config_errors import (ConfigError, located, yaml_error_location, as_int, as_number, as_str, as_vector,
+                            check_keys, join, require_mapping)
 from .faults import FaultEvent, parse_schedule
 from .pilot import parse_pilot
 from .sensors import SensorConfig, sensor_config_from_mapping
+from .wind import WindConfig
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 
@@ -39,6 +42,13 @@ DEFAULTS = {
     "faults": [],
     "pilot": [],                                # the RC pilot's arm / mode switches (sitl_plant/pilot.py)
     "sensors": {"seed": 0, "noise": {}, "bias": {}},    # ideal sensors unless the scenario says
+    "wind": {                                   # calm unless the scenario says (sitl_plant/wind.py)
+        "mean_ned_m_s": [0.0, 0.0, 0.0],        # steady wind, m/s NED (the air mass velocity)
+        "turbulence_w20_m_s": 0.0,              # Dryden W20 (MIL-F-8785C): light 7.7, moderate 15.4 m/s
+        "turbulence_height_m": 5.0,             # height for the Dryden scales, m (decided: spraying height)
+        "seed": 0,
+    },
+    "airframe": {},                             # overrides of airframe.yaml keys (validated there)
 }
 
 
@@ -65,6 +75,12 @@ class Scenario:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     source: str = ""
     pilot: tuple = ()                           # PilotActions (sitl_plant/pilot.py)
+    wind: WindConfig | None = None              # None: calm (scenario_from_mapping always sets it)
+    airframe: dict = field(default_factory=dict)   # airframe.yaml keys this scenario overrides
+
+    def airframe_model(self, path=None) -> Airframe:
+        """airframe.yaml (or ``path``) with this scenario's ``airframe:`` overrides applied."""
+        return load_airframe(path, overrides=self.airframe)
 
     def liquid_at(self, t: float) -> float:
         """Liquid mass (kg) at time t with spraying (decreases linearly to 0)."""
@@ -78,7 +94,7 @@ def _merge(defaults: Mapping, data: Mapping, path: str) -> dict:
     check_keys(data, defaults.keys(), path)
     out = copy.deepcopy(dict(defaults))
     for k, v in data.items():
-        if isinstance(defaults[k], dict) and k not in ("sensors",):
+        if isinstance(defaults[k], dict) and k not in ("sensors", "airframe"):
             out[k] = _merge(defaults[k], v if v is not None else {}, join(path, k))
         else:
             out[k] = v
@@ -100,6 +116,13 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
              as_vector(tank["offset_frd_m"], "payload.tank.offset_frd_m", 3, -2.0, 2.0),
              as_number(tank["damping_ratio"], "payload.tank.damping_ratio", 0.0, 1.0, lo_open=True))
     faults = parse_schedule(d["faults"], "faults")
+    w = d["wind"]
+    wind = WindConfig(as_vector(w["mean_ned_m_s"], "wind.mean_ned_m_s", 3, -50.0, 50.0),
+                      as_number(w["turbulence_w20_m_s"], "wind.turbulence_w20_m_s", 0.0, 50.0),
+                      as_number(w["turbulence_height_m"], "wind.turbulence_height_m", 0.0, 300.0),
+                      as_int(w["seed"], "wind.seed", 0))
+    overrides = dict(require_mapping(d["airframe"] if d["airframe"] is not None else {}, "airframe"))
+    load_airframe(overrides=overrides)      # validated now: a bad key fails at load, named airframe.<key>
     return Scenario(
         name=name, description=desc, duration_s=duration, initial_pos_ned=pos,
         initial_yaw_deg=yaw,
@@ -107,7 +130,7 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
         spray_rate_kg_s=as_number(pay["spray_rate_kg_s"], "payload.spray_rate_kg_s", 0.0, 100.0),
         spray_start_s=as_number(pay["spray_start_s"], "payload.spray_start_s", 0.0),
         tank=t, faults=faults, sensors=sensor_config_from_mapping(d["sensors"], "sensors"),
-        source=source, pilot=parse_pilot(d["pilot"]))
+        source=source, pilot=parse_pilot(d["pilot"]), wind=wind, airframe=overrides)
 
 
 def default_scenario() -> Scenario:

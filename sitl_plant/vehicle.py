@@ -19,6 +19,7 @@ from .faults import KINDS, FaultSet, apply_fault, validate_event
 from .motors import clean_throttle
 from .scenario import Scenario, default_scenario
 from .sensors import Measurement, Sensors
+from .wind import Wind
 
 LIQUID_UPDATE_PERIOD_S = 0.01     # recompute the load at most at 100 Hz ...
 LIQUID_UPDATE_FRACTION = 0.01     # ... unless the mass changed by more than 1 %
@@ -42,6 +43,12 @@ class Vehicle:
         self.faults = FaultSet(sc.faults)
         # sensors: the scenario's seed and the vehicle's seed together pick the stream
         self.sensors = Sensors(sc.sensors, seed=sc.sensors.seed * 1_000_003 + int(seed))
+        # wind (air mass velocity seen by the aerodynamics): same seed rule, its own stream
+        wc = sc.wind
+        self.wind = (Wind(wc, seed=wc.seed * 1_000_003 + int(seed))
+                     if wc is not None and wc.active else None)
+        if self.wind is not None:
+            self.model.wind_ned = self.wind.velocity_ned
 
     # ------------------------------------------------------------------ inputs
     def set_throttle(self, sigma: Sequence[float]) -> None:
@@ -111,6 +118,8 @@ class Vehicle:
             if spraying and model.liquid_kg > 0.0:
                 self._update_liquid()
             self._update_wss()
+            if self.wind is not None:
+                self.model.wind_ned = self.wind.step(h)
             x = self._x
             resting = self._on_ground and x[PZ] >= 0.0 and model.vertical_force_n(x) >= 0.0
             y = model.rk4_step(x, h, self._wss)

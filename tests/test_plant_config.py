@@ -186,11 +186,12 @@ import dataclasses  # noqa: E402
 
 from sitl_plant import config_errors as ce  # noqa: E402
 from sitl_plant.airframe import MOTOR_LAYOUT, with_changes  # noqa: E402
+from paper_model import PAPER_EXTRA_KEYS  # noqa: E402
 
 ROUND_AF = {"mass_kg": 20.0, "gravity_m_s2": 10.0, "inertia_kg_m2": [1.0, 2.0, 3.0], "arm_length_m": math.sqrt(2.0),
             "drag_torque_coeff": 1e-4, "motor_gain_rad_s": 80.0, "motor_idle_rad_s": 20.0,
             "motor_time_constant_s": 0.02, "rotor_inertia_kg_m2": 0.01, "yaw_torque_limit_nm": 4.0,
-            "max_thrust_n": 100.0, "max_step_s": 0.001, "rotor_reaction_torque": False}
+            "max_thrust_n": 100.0, "max_step_s": 0.001, "rotor_reaction_torque": False, **PAPER_EXTRA_KEYS}
 
 
 def test_airframe_derived_numbers_by_hand():
@@ -229,6 +230,13 @@ AF_EDGES = [
     ("max_step_s", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
     ("inertia_kg_m2", [1e-9, 1.0, 1.0], [1.0, 1e-10, 1.0], "1e-10 out of range: must be >= 1e-09"),
     ("rotor_reaction_torque", True, 1, "expected true or false, got int 1"),
+    ("motor_torque_limit_nm", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("motor_brake_torque_nm", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
+    ("rotor_drag_coeff", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
+    ("air_density_kg_m3", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("body_drag_area_m2", [0.0, 0.0, 0.0], [0.0, -1e-9, 0.0], "-1e-09 out of range: must be >= 0.0"),
+    ("aerodynamics", True, 0, "expected true or false, got int 0"),
+    ("motor_model", "torque_limited", "lag", "'lag' is not one of torque_limited, first_order"),
 ]
 
 
@@ -237,7 +245,7 @@ def test_airframe_range_edges(key, ok, bad, problem):
     assert getattr(airframe_from_mapping({**ROUND_AF, key: ok}), key) == (tuple(ok) if isinstance(ok, list) else ok)
     with pytest.raises(ConfigError) as e:
         airframe_from_mapping({**ROUND_AF, key: bad}, "af")
-    want_key = f"af.{key}[1]" if key == "inertia_kg_m2" else f"af.{key}"
+    want_key = f"af.{key}[1]" if key in ("inertia_kg_m2", "body_drag_area_m2") else f"af.{key}"
     assert (e.value.key, e.value.problem) == (want_key, problem)
 
 

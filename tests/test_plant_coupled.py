@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from sitl_plant.airframe import load_airframe
+from paper_model import paper_airframe
 from sitl_plant.dynamics import (DVX, DVY, DX, DY, P, Q, QW, R, VX, W1, QuadrotorModel,
                                  initial_state, quat_from_euler)
 from sitl_plant.slosh import pendulum_length
 
-AF = load_airframe()
+AF = paper_airframe()      # the paper's equations (tests/paper_model.py)
 G = 9.8
 MA = 26.8
 JA = np.diag([2.280, 2.280, 3.857])

@@ -3,14 +3,15 @@ import math
 
 import pytest
 
-from sitl_plant.airframe import load_airframe, with_changes
+from sitl_plant.airframe import with_changes
+from paper_model import paper_airframe
 from sitl_plant.dynamics import (P, Q, R, QuadrotorModel, W1, euler_from_quat,
                                  initial_state, quat_from_euler)
 from sitl_plant.motors import lag_exact, throttle_for_thrust
 from sitl_plant.scenario import load_scenario
 from sitl_plant.vehicle import Vehicle
 
-AF = load_airframe()
+AF = paper_airframe()      # the paper's equations (tests/paper_model.py)
 CT = 120.0 / 360.07 ** 2          # c_T by hand
 L = 0.74 / math.sqrt(2.0)         # moment arm by hand
 
@@ -240,6 +241,7 @@ def test_no_reaction_torque_when_motor_pinned_at_its_clip():
 # ------------------------------------------------------------------ by hand on a round airframe (issue 12)
 from sitl_plant import dynamics as D  # noqa: E402
 from sitl_plant.airframe import airframe_from_mapping  # noqa: E402
+from paper_model import PAPER_EXTRA_KEYS  # noqa: E402
 from sitl_plant.dynamics import VehicleState, inverse3, rest_on_ground, tank_inertia  # noqa: E402
 
 # m = 20 kg, g = 10, J = (1, 2, 3), l = 1 m, c_T = 0.01 (K = 100 N at omega_max = 100 rad/s),
@@ -248,7 +250,7 @@ ROUND = airframe_from_mapping({
     "mass_kg": 20.0, "gravity_m_s2": 10.0, "inertia_kg_m2": [1.0, 2.0, 3.0], "arm_length_m": math.sqrt(2.0),
     "drag_torque_coeff": 1e-4, "motor_gain_rad_s": 80.0, "motor_idle_rad_s": 20.0, "motor_time_constant_s": 0.02,
     "rotor_inertia_kg_m2": 0.01, "yaw_torque_limit_nm": 4.0, "max_thrust_n": 100.0, "max_step_s": 0.001,
-    "rotor_reaction_torque": True})
+    "rotor_reaction_torque": True, **PAPER_EXTRA_KEYS})
 
 
 def state(w=(50.0,) * 4, rates=(0.0, 0.0, 0.0), euler=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):

@@ -4,13 +4,13 @@ import math
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from sitl_plant.airframe import load_airframe
+from paper_model import paper_airframe
 from sitl_plant.config_errors import ConfigError
 from sitl_plant.faults import KINDS, parse_schedule, phases
 from sitl_plant.scenario import load_scenario, scenario_from_mapping
 from sitl_plant.vehicle import Vehicle
 
-AF = load_airframe()
+AF = paper_airframe()      # the paper's equations (tests/paper_model.py)
 CT = 120.0 / 360.07 ** 2
 CR, WB, WMAX = 291.33, 68.74, 360.07
 

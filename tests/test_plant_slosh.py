@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from sitl_plant.airframe import load_airframe
+from paper_model import paper_airframe
 from sitl_plant.dynamics import DVX, DVY, DX, DY, P, VX, W1, QuadrotorModel, initial_state
 from sitl_plant.scenario import scenario_from_mapping
 from sitl_plant.slosh import (clamp_bounce, fill_height, pendulum_length, slosh_accel,
                               slosh_params, static_displacement, surface_tilt)
 from sitl_plant.vehicle import Vehicle
 
-AF = load_airframe()
+AF = paper_airframe()      # the paper's equations (tests/paper_model.py)
 G = 9.8
 
 
