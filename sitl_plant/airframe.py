@@ -37,7 +37,8 @@ _KEYS = {
     "max_step_s": dict(lo=0.0, lo_open=True, hi=0.01),
     "motor_torque_limit_nm": dict(lo=0.0, lo_open=True),
     "motor_brake_torque_nm": dict(lo=0.0),
-    "rotor_drag_coeff": dict(lo=0.0),
+    "rotor_radius_m": dict(lo=0.0, lo_open=True),
+    "rotor_h_force_ratio": dict(lo=0.0),
     "air_density_kg_m3": dict(lo=0.0, lo_open=True),
 }
 
@@ -63,7 +64,8 @@ class Airframe:
     motor_torque_limit_nm: float          # Q_max: largest driving shaft torque, N m
     motor_brake_torque_nm: float          # Q_brake: largest braking shaft torque, N m
     aerodynamics: bool                    # rotor H-force, body drag, rotor yaw damping (aerodynamics.py)
-    rotor_drag_coeff: float               # c_H: in-plane rotor force per (rad/s)(m/s), N s^2/(rad m)
+    rotor_radius_m: float                 # R: propeller radius, m
+    rotor_h_force_ratio: float            # kappa: in-plane rotor force / thrust per advance ratio V/(omega R)
     body_drag_area_m2: tuple              # C_D*A along body x, y, z, m^2
     air_density_kg_m3: float              # rho, kg/m^3
 
@@ -102,6 +104,12 @@ class Airframe:
     def yaw_torque_physical_max_nm(self) -> float:
         """2 k F_max: what the rotors can physically produce in yaw, N m."""
         return 2.0 * self.yaw_moment_per_thrust_m * self.max_thrust_n
+
+    @property
+    def rotor_drag_coeff(self) -> float:
+        """c_H = kappa c_T / R: in-plane rotor force per rotor = -c_H omega v_perp, N/((rad/s)(m/s))
+        (H = kappa T mu with mu = v/(omega R), T = c_T omega^2)."""
+        return self.rotor_h_force_ratio * self.thrust_coeff / self.rotor_radius_m
 
     @property
     def torque_limited(self) -> bool:

@@ -24,7 +24,9 @@ motor_brake_torque_nm: 8.0    # Q_brake: peak braking shaft torque (active-braki
                               # ESC that only coasts down)
 # ---- aerodynamics (docs/plant.md "Aerodynamics": sources of the constants) ----
 aerodynamics: true            # decided: rotor H-force/induced drag, body drag, rotor yaw damping on; false = the paper
-rotor_drag_coeff: 2.708e-3    # c_H: in-plane rotor force per rotor = -c_H omega v_perp, N/((rad/s)(m/s)); PX4 Gazebo
-                              # iris rotorDragCoefficient scaled to this rotor at equal H/T per advance ratio
+rotor_radius_m: 0.381         # R: propeller radius, m (decided: 30 in props, the largest that clear their neighbours
+                              # 1.047 m apart; gives a static C_T = 0.089)
+rotor_h_force_ratio: 1.21     # kappa: rotor H-force + induced drag / thrust per advance ratio mu = V/(omega R); the
+                              # in-plane force per rotor is -c_H omega v_perp, c_H = kappa c_T / R (PX4 Gazebo iris)
 body_drag_area_m2: [0.25, 0.25, 0.40]   # C_D*A of hub + tank + legs along body x, y, z, m^2 (decided: C_D ~ 1 bluff body)
 air_density_kg_m3: 1.225      # rho: ISA sea level, kg/m^3

@@ -407,3 +407,25 @@ def test_parent_watch_polls_while_the_parent_lives(monkeypatch, capsys):
     cli._watch_parent(77, stopped.set)
     assert stopped.wait(5.0) and died == [] and parent == [1]
     assert "sitl-plant: parent process 77 is gone; stopping" in capsys.readouterr().out
+
+
+def test_run_flies_the_scenario_airframe_overrides_and_names_a_bad_one(wired, monkeypatch, tmp_path):
+    # a motor-lag sweep point: T_m and the torque limit from the scenario's airframe: section
+    import sitl_plant.vehicle as vehicle_mod
+    seen = {}
+    real = vehicle_mod.Vehicle
+
+    def vehicle(af, sc, seed):
+        seen["af"] = af
+        return real(af, sc, seed=seed)
+    monkeypatch.setattr(vehicle_mod, "Vehicle", vehicle)
+    sc = tmp_path / "lag.yaml"
+    sc.write_text("name: lag\nairframe:\n  motor_time_constant_s: 0.12\n  motor_torque_limit_nm: 10.0\n")
+    code, _, err = run(["run", "--scenario", str(sc), "--duration", "1"])
+    assert code == 0 and err == ""
+    assert (seen["af"].motor_time_constant_s, seen["af"].motor_torque_limit_nm) == (0.12, 10.0)
+    sc.write_text("name: lag\nairframe:\n  motor_time_constant_s: 0\n")
+    wired.calls.clear()
+    code, out, err = run(["run", "--scenario", str(sc)])
+    assert code == 2 and "open_link" not in wired.calls
+    assert err.strip() == f"{sc}:3:3: airframe.motor_time_constant_s: 0.0 out of range: must be > 0.0"
