@@ -12,10 +12,8 @@ the airframe reference point O (its CG, where the IMU and GPS sit). Equations (p
 - motor lag omega' = (omega_ss - omega)/T_m, held at 0 past the clip [0, omega_max]; with
   airframe.motor_model torque_limited the shaft torque J_m omega' + C_m omega^2 is held inside
   [-Q_brake, Q_max] (motors.torque_limited_rate), so the reaction torque is the physical one;
-- aerodynamics (airframe.aerodynamics, constants in docs/plant.md): per rotor the in-plane
-  H-force -c_H omega_i (v_air + w x r_i)_perp (Martin & Salaun 2010, as PX4's Gazebo motor
-  model), body drag -1/2 rho C_D A |v| v per body axis, and the yaw moment of both plus the
-  rotors' profile-torque damping -2 C_m sum(omega_i) r; air velocity = v - wind (set wind_ned);
+- aerodynamics (airframe.aerodynamics; aerodynamics.py): rotor H-force, body drag and the yaw
+  damping moment, a force at O in the rotor plane plus a yaw moment, in air moving at wind_ned;
 - no liquid: J w' = tau - w x (J w) (Eq. 2 by Newton-Euler), v' = R f + g e_z, f = thrust/m
   (Eq. 3); f is the specific force at O, what the accelerometer reads;
 - liquid (slosh.py modes): Newton-Euler of the whole system written at O. Bodies: airframe
@@ -35,6 +33,7 @@ import math
 from dataclasses import dataclass
 from typing import List, Sequence
 
+from .aerodynamics import aero_constants, aero_loads
 from .airframe import Airframe
 from .slosh import SloshParams, clamp_bounce, slosh_params
 
@@ -155,9 +154,7 @@ class QuadrotorModel:
         self.q_brake = airframe.motor_brake_torque_nm
         self.inv_jm = 1.0 / self.j_m if self.j_m > 0.0 else 0.0
         self.aero = bool(airframe.aerodynamics)
-        self.c_h = airframe.rotor_drag_coeff
-        self.half_rho_cda = tuple(0.5 * airframe.air_density_kg_m3 * a
-                                  for a in airframe.body_drag_area_m2)
+        self._aero_k = aero_constants(airframe)
         self.wind_ned = (0.0, 0.0, 0.0)           # air mass velocity, m/s NED (Vehicle sets it)
         self.g = airframe.gravity_m_s2
         self.f_max = airframe.max_thrust_n
@@ -214,8 +211,9 @@ class QuadrotorModel:
             out.append(0.0 if f < 0.0 else (fm if f > fm else f))
         return tuple(out)
 
-    def derivative(self, x: Sequence[float], wss: Sequence[float]) -> List[float]:
-        """dx/dt for state x with motor steady speeds wss (rad/s, faults already applied)."""
+    def derivative(self, x: Sequence[float], wss: Sequence[float], loads=None) -> List[float]:
+        """dx/dt for state x with motor steady speeds wss (rad/s, faults already applied);
+        ``loads``: the aerodynamic loads to use (aerodynamics.aero_loads), computed from x if None."""
         (px, py, pz, vx, vy, vz, qw, qx, qy, qz, p, q, r,
          w1, w2, w3, w4, dx, dy, dvx, dvy) = x
         # motor_thrusts inlined (hot path): Eq. 14 alpha F + tau, limited to [0, F_max]
@@ -232,7 +230,6 @@ class QuadrotorModel:
         l = self.l
         tx = l * (F2 + F3 - F1 - F4)                                      # Eq. 1 u2
         ty = l * (F1 + F3 - F2 - F4)                                      # Eq. 1 u3
-        tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)           # Eq. 1 u4
         # motor lag; no speed change past the clip at [0, omega_max] (rk4_step limits omega there)
         inv_tm, wmax = self.inv_tm, self.wmax
         dw1, dw2, dw3, dw4 = ((wss[0] - w1) * inv_tm, (wss[1] - w2) * inv_tm,
@@ -240,6 +237,7 @@ class QuadrotorModel:
         if self.torque_limited:     # shaft torque J_m omega' + C_m omega^2 in [-Q_brake, Q_max]
             jm, cm, qm, qb = self.j_m, self.c_m, self.q_max, -self.q_brake
             d1, d2, d3, d4 = cm * w1 * w1, cm * w2 * w2, cm * w3 * w3, cm * w4 * w4
+            tz = d1 + d2 - d3 - d4                                        # Eq. 1 u4
             s1, s2, s3, s4 = jm * dw1 + d1, jm * dw2 + d2, jm * dw3 + d3, jm * dw4 + d4
             if not (qb <= s1 <= qm and qb <= s2 <= qm and qb <= s3 <= qm and qb <= s4 <= qm):
                 ij = self.inv_jm
@@ -247,6 +245,8 @@ class QuadrotorModel:
                 dw2 = ((qm if s2 > qm else (qb if s2 < qb else s2)) - d2) * ij
                 dw3 = ((qm if s3 > qm else (qb if s3 < qb else s3)) - d3) * ij
                 dw4 = ((qm if s4 > qm else (qb if s4 < qb else s4)) - d4) * ij
+        else:
+            tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)       # Eq. 1 u4
         if not (0.0 < w1 < wmax and 0.0 < w2 < wmax and 0.0 < w3 < wmax and 0.0 < w4 < wmax):
             dw1, dw2, dw3, dw4 = (_clip_rate(w1, dw1, wmax), _clip_rate(w2, dw2, wmax),
                                   _clip_rate(w3, dw3, wmax), _clip_rate(w4, dw4, wmax))
@@ -255,37 +255,10 @@ class QuadrotorModel:
         ty += p * H                                                       # Eq. 2 pitch term
         if self.rotor_reaction:     # -dh/dt of the rotors' momentum h = J_m Omega_g e_z
             tz -= self.j_m * (-dw1 - dw2 + dw3 + dw4)
-        # body -> world rotation (Eq. 3)
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r02 = 2.0 * (qx * qz + qw * qy)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qw * qx)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
         aero = self.aero
-        if aero:
-            # air-relative velocity of O in body axes, v_b = R^T (v - wind)
-            wn, we, wd = self.wind_ned
-            ux, uy, uz = vx - wn, vy - we, vz - wd
-            bx = r00 * ux + r10 * uy + r20 * uz
-            by = r01 * ux + r11 * uy + r21 * uz
-            bz = r02 * ux + r12 * uy + r22 * uz
-            # rotor i at (x_i, y_i, 0) sees (bx - r y_i, by + r x_i) in its plane; H-force
-            # -c_H omega_i times that (PX4 Gazebo gazebo_motor_model.cpp air_drag), summed
-            ws = w1 + w2 + w3 + w4
-            sx = l * (w1 - w2 + w3 - w4)                                  # sum omega_i x_i
-            sy = l * (w1 - w2 - w3 + w4)                                  # sum omega_i y_i
-            ch = self.c_h
-            kx, ky, kz = self.half_rho_cda
-            fax = -ch * (ws * bx - r * sy) - kx * abs(bx) * bx
-            fay = -ch * (ws * by + r * sx) - ky * abs(by) * by
-            faz = -kz * abs(bz) * bz
-            # yaw moment of the H-forces (d^2 = 2 l^2) and of the rotors' profile torque at
-            # air-relative speed omega_i -+ r, linearised: -2 C_m omega_i r per rotor
-            tz -= ch * (sx * by - sy * bx + 2.0 * l * l * r * ws) + 2.0 * self.c_m * ws * r
+        if aero:                    # aerodynamics.py; rk4_step holds them over its step
+            fax, fay, faz, mza = aero_loads(x, self.wind_ned, self._aero_k) if loads is None else loads
+            tz += mza
         ddx = ddy = 0.0
         if self.liquid_kg <= 0.0:
             # airframe alone, reference point = CG: J w' = tau - w x (J w) (Eq. 2), f = thrust/m
@@ -378,7 +351,16 @@ class QuadrotorModel:
                 ddx = Qx - ax - (rz * dq - ry * dr)
                 ddy = Qy - ay - (rx * dr - rz * dp)
         self.last_specific_force = (ax, ay, az)
-        # specific force at O to world, plus gravity (Eq. 3)
+        # body -> world rotation of the specific force at O, plus gravity (Eq. 3)
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r01 = 2.0 * (qx * qy - qw * qz)
+        r02 = 2.0 * (qx * qz + qw * qy)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r12 = 2.0 * (qy * qz - qw * qx)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
         return [vx, vy, vz,
                 r00 * ax + r01 * ay + r02 * az,
                 r10 * ax + r11 * ay + r12 * az,
@@ -392,16 +374,19 @@ class QuadrotorModel:
                 dvx, dvy, ddx, ddy]
 
     def rk4_step(self, x: List[float], h: float, wss: Sequence[float]) -> List[float]:
-        """One classical RK4 step of length h (s); renormalises the quaternion, bounds slosh."""
+        """One classical RK4 step of length h (s), the aerodynamic loads held at their start value;
+        renormalises the quaternion, bounds slosh."""
         f = self.derivative
         h2, h3, h6 = 0.5 * h, h / 3.0, h / 6.0
-        k1 = f(x, wss)
+        # aerodynamic loads held over the step (their time constants are seconds, h <= 1 ms)
+        ld = aero_loads(x, self.wind_ned, self._aero_k) if self.aero else None
+        k1 = f(x, wss, ld)
         x2 = [a + h2 * b for a, b in zip(x, k1)]
-        k2 = f(x2, wss)
+        k2 = f(x2, wss, ld)
         x3 = [a + h2 * b for a, b in zip(x, k2)]
-        k3 = f(x3, wss)
+        k3 = f(x3, wss, ld)
         x4 = [a + h * b for a, b in zip(x, k3)]
-        k4 = f(x4, wss)
+        k4 = f(x4, wss, ld)
         y = [a + h6 * (b1 + b4) + h3 * (b2 + b3) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
         n = math.sqrt(y[QW] ** 2 + y[QX] ** 2 + y[QY] ** 2 + y[QZ] ** 2)
         y[QW] /= n

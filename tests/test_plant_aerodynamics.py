@@ -7,9 +7,20 @@ C_D A = (0.25, 0.25, 0.40) m^2, rho = 1.225 kg/m^3, l = 0.523259 m, C_m = 4.162e
 import math
 
 import pytest
-
 from paper_model import paper_airframe
-from sitl_plant.dynamics import DVX, PZ, Q, R, VX, VY, VZ, W1, QuadrotorModel, initial_state, quat_from_euler
+
+from sitl_plant.dynamics import (
+    DVX,
+    PZ,
+    VX,
+    VY,
+    VZ,
+    W1,
+    Q,
+    QuadrotorModel,
+    R,
+    initial_state,
+)
 
 AF = paper_airframe(aerodynamics=True)            # the aerodynamics alone (the paper's motor lag)
 W_HOVER = 266.34635323412385                       # empty hover speed, rad/s
@@ -69,18 +80,19 @@ def test_yaw_rate_decays_with_the_rotor_drag_moment_time_constant():
     # rotor i at (x_i, y_i) moves at r (-y_i, x_i) through the air: H-force moment -c_H omega_i d^2 r
     # (d^2 = 2 l^2 = 0.5476 m^2), plus each rotor's profile torque at omega_i -+ r: -2 C_m omega_i r.
     # D = 4 omega_h (2 C_m + c_H d^2) = 1065.385 (8.324e-5 + 1.60965e-3) = 1.80358 N m s,
-    # tau = J_zz / D = 3.857 / 1.80358 = 2.13853 s. RK4 over 2 tau from r = 1 rad/s: r = e^-t/tau.
+    # tau = J_zz / D = 3.857 / 1.80358 = 2.13853 s. RK4 over 2 tau from r = 1 rad/s: r = e^-t/tau,
+    # to the first-order error of holding the loads over each step of h: h t / (2 tau^2) = 1.1e-4 at 1 s.
     d2 = 0.74 ** 2
     damping = 4.0 * W_HOVER * (2.0 * 4.162e-5 + C_H * d2)
     tau = 3.857 / damping
     assert (damping, tau) == (pytest.approx(1.80358, rel=1e-5), pytest.approx(2.13853, rel=1e-5))
     m = QuadrotorModel(AF)
     x = hover_state(r=1.0)
-    h, n = 0.001, int(round(2.0 * tau / 0.001))
+    h, n = 0.001, round(2.0 * tau / 0.001)
     for k in range(1, n + 1):
         x = m.rk4_step(x, h, [W_HOVER] * 4)
         if k in (1000, n):
-            assert x[R] == pytest.approx(math.exp(-k * h / tau), rel=1e-6)
+            assert x[R] == pytest.approx(math.exp(-k * h / tau), rel=1.2 * h * k * h / (2.0 * tau ** 2))
     # thrust = weight, so it hovers: only the yaw moved
     assert x[PZ] == pytest.approx(-50.0, abs=1e-6)
     # the paper's plant keeps spinning

@@ -7,11 +7,12 @@ Q_max = Q_brake = 8 N m, omega_max = 360.07 rad/s, empty hover omega_h = 266.346
 import math
 
 import pytest
-from hypothesis import given, strategies as st
-
+from hypothesis import given
+from hypothesis import strategies as st
 from paper_model import paper_airframe
+
 from sitl_plant.config_errors import ConfigError
-from sitl_plant.dynamics import R, W1, QuadrotorModel, initial_state
+from sitl_plant.dynamics import W1, QuadrotorModel, R, initial_state
 from sitl_plant.motors import lag_rate, shaft_torque, torque_limited_rate
 
 AF = paper_airframe(motor_model="torque_limited")   # aerodynamics off: the motor alone

@@ -7,8 +7,8 @@ import hashlib
 import math
 
 import pytest
-
 from paper_model import paper_airframe
+
 from sitl_plant.scenario import scenario_from_mapping
 from sitl_plant.vehicle import Vehicle
 

@@ -40,7 +40,7 @@ def test_wind_statistics_for_a_seed():
         m, sd = statistics.fmean(s), statistics.pstdev(s)
         assert m == pytest.approx(mean, abs=0.2)
         assert sd == pytest.approx(w.sigma[axis], rel=0.05)
-        lag = int(round(w.length_m[axis] / 5.0 / h))
+        lag = round(w.length_m[axis] / 5.0 / h)
         c = sum((s[i] - m) * (s[i + lag] - m) for i in range(len(s) - lag)) / (len(s) - lag) / sd ** 2
         assert c == pytest.approx(math.exp(-1.0), abs=0.04)
 
