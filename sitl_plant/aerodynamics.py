@@ -5,6 +5,8 @@
   the same term as PX4's Gazebo motor model, PX4-SITL_gazebo-classic src/gazebo_motor_model.cpp
   `air_drag`), with the rotor's own velocity w x r_i = r (-y_i, x_i) from the yaw rate.
   c_H = kappa c_T / R (airframe.rotor_drag_coeff).
+- Rotor heave damping along the rotor axis, per rotor: -c_V omega_i v_z (a climbing rotor sees more
+  inflow and loses thrust; blade-element momentum theory at hover, airframe.rotor_heave_coeff).
 - Body drag -1/2 rho C_D A |v_b| v_b per body axis (C_D A = airframe.body_drag_area_m2).
 - Yaw moment: that of the H-forces about O, -c_H sum omega_i (x_i v_y - y_i v_x + d^2 r), and the
   rotors' profile torque at their air-relative speed omega_i -+ r, C_m (omega_i -+ r)^2, linearised:
@@ -19,6 +21,7 @@ from typing import NamedTuple, Sequence
 
 class AeroConstants(NamedTuple):
     c_h: float           # rotor in-plane force per (rad/s)(m/s), N/((rad/s)(m/s))
+    c_v: float           # rotor axial (heave) force per (rad/s)(m/s), N/((rad/s)(m/s))
     arm_m: float         # l: x and y of each rotor (X frame), m
     kx: float            # 1/2 rho C_D A along body x, kg/m
     ky: float
@@ -32,7 +35,7 @@ def aero_constants(airframe) -> AeroConstants:
     half_rho = 0.5 * af.air_density_kg_m3
     l = af.moment_arm_m
     kx, ky, kz = (half_rho * a for a in af.body_drag_area_m2)
-    return AeroConstants(af.rotor_drag_coeff, l, kx, ky, kz,
+    return AeroConstants(af.rotor_drag_coeff, af.rotor_heave_coeff, l, kx, ky, kz,
                          af.rotor_drag_coeff * 2.0 * l * l + 2.0 * af.drag_torque_coeff)
 
 
@@ -41,7 +44,7 @@ def aero_loads(x: Sequence[float], wind_ned: Sequence[float], k: AeroConstants) 
     (dynamics.py layout: velocity 3..5, quaternion 6..9, r 12, motor speeds 13..16) in air moving
     at wind_ned (m/s NED)."""
     _, _, _, vx, vy, vz, qw, qx, qy, qz, _, _, r, w1, w2, w3, w4 = x[:17]
-    ch, l, kx, ky, kz, yaw_damping = k
+    ch, cv, l, kx, ky, kz, yaw_damping = k
     ux, uy, uz = vx - wind_ned[0], vy - wind_ned[1], vz - wind_ned[2]
     # air-relative velocity of O in body axes: v_b = R^T u = u - 2 q_w (q_v x u) + 2 q_v x (q_v x u)
     cx, cy, cz = qy * uz - qz * uy, qz * ux - qx * uz, qx * uy - qy * ux
@@ -53,6 +56,6 @@ def aero_loads(x: Sequence[float], wind_ned: Sequence[float], k: AeroConstants) 
     sy = l * (w1 - w2 - w3 + w4)          # sum omega_i y_i
     fx = -ch * (ws * bx - r * sy) - kx * abs(bx) * bx
     fy = -ch * (ws * by + r * sx) - ky * abs(by) * by
-    fz = -kz * abs(bz) * bz
+    fz = -cv * ws * bz - kz * abs(bz) * bz
     mz = -ch * (sx * by - sy * bx) - yaw_damping * ws * r
     return fx, fy, fz, mz

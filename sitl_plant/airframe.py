@@ -39,6 +39,7 @@ _KEYS = {
     "motor_brake_torque_nm": dict(lo=0.0),
     "rotor_radius_m": dict(lo=0.0, lo_open=True),
     "rotor_h_force_ratio": dict(lo=0.0),
+    "rotor_solidity_lift_slope": dict(lo=0.0),
     "air_density_kg_m3": dict(lo=0.0, lo_open=True),
 }
 
@@ -66,6 +67,7 @@ class Airframe:
     aerodynamics: bool                    # rotor H-force, body drag, rotor yaw damping (aerodynamics.py)
     rotor_radius_m: float                 # R: propeller radius, m
     rotor_h_force_ratio: float            # kappa: in-plane rotor force / thrust per advance ratio V/(omega R)
+    rotor_solidity_lift_slope: float      # sigma*a: blade solidity x lift-curve slope, 1/rad (heave damping)
     body_drag_area_m2: tuple              # C_D*A along body x, y, z, m^2
     air_density_kg_m3: float              # rho, kg/m^3
 
@@ -110,6 +112,17 @@ class Airframe:
         """c_H = kappa c_T / R: in-plane rotor force per rotor = -c_H omega v_perp, N/((rad/s)(m/s))
         (H = kappa T mu with mu = v/(omega R), T = c_T omega^2)."""
         return self.rotor_h_force_ratio * self.thrust_coeff / self.rotor_radius_m
+
+    @property
+    def rotor_heave_coeff(self) -> float:
+        """c_V: axial rotor force per rotor = -c_V omega v_axial, N/((rad/s)(m/s)): the hover heave
+        damping of blade-element momentum theory, Z_w = 2 rho A Omega R sigma a lambda0/(16 lambda0 +
+        sigma a) per rotor (Padfield, Helicopter Flight Dynamics, 3.2), lambda0 = sqrt(c_T/(2 rho A))/R
+        the hover inflow ratio (the same at any omega), A = pi R^2."""
+        rho, big_r, sa = self.air_density_kg_m3, self.rotor_radius_m, self.rotor_solidity_lift_slope
+        area = math.pi * big_r * big_r
+        lam = math.sqrt(self.thrust_coeff / (2.0 * rho * area)) / big_r
+        return 2.0 * rho * area * big_r * sa * lam / (16.0 * lam + sa)
 
     @property
     def torque_limited(self) -> bool:

@@ -18,15 +18,17 @@ max_step_s: 0.001             # RK4 substep limit, s (decided: design notes §2,
 motor_model: torque_limited   # decided: torque_limited = the lag (omega_ss - omega)/T_m as long as the shaft torque
                               # J_m domega/dt + C_m omega^2 stays inside [-Q_brake, Q_max], else the torque is held at
                               # the limit; first_order = Table 1's lag as printed (unbounded shaft torque)
-motor_torque_limit_nm: 8.0    # Q_max: peak driving shaft torque (ESC current limit x K_t), N m (decided: 1.48 x the
-                              # drag torque at omega_max, 5.40 N m; must exceed it)
-motor_brake_torque_nm: 8.0    # Q_brake: peak braking shaft torque (active-braking ESC), N m (decided: = Q_max; 0 = an
-                              # ESC that only coasts down)
+motor_torque_limit_nm: 10.8   # Q_max: peak driving shaft torque = K_t x the ESC's burst current, N m (decided: 2 x the
+                              # drag torque at omega_max, C_m omega_max^2 = 5.40 N m, which it must exceed)
+motor_brake_torque_nm: 10.8   # Q_brake: peak braking shaft torque of an active-braking ESC, N m (decided: = Q_max;
+                              # 0 = an ESC that only coasts down)
 # ---- aerodynamics (docs/plant.md "Aerodynamics": sources of the constants) ----
 aerodynamics: true            # decided: rotor H-force/induced drag, body drag, rotor yaw damping on; false = the paper
 rotor_radius_m: 0.381         # R: propeller radius, m (decided: 30 in props, the largest that clear their neighbours
                               # 1.047 m apart; gives a static C_T = 0.089)
 rotor_h_force_ratio: 1.21     # kappa: rotor H-force + induced drag / thrust per advance ratio mu = V/(omega R); the
                               # in-plane force per rotor is -c_H omega v_perp, c_H = kappa c_T / R (PX4 Gazebo iris)
+rotor_solidity_lift_slope: 0.57   # sigma*a: solidity 0.10 (2 blades, ~6 cm chord) x lift slope 5.7 /rad, 1/rad
+                              # (decided); sets the hover heave damping of each rotor (docs/plant.md)
 body_drag_area_m2: [0.25, 0.25, 0.40]   # C_D*A of hub + tank + legs along body x, y, z, m^2 (decided: C_D ~ 1 bluff body)
 air_density_kg_m3: 1.225      # rho: ISA sea level, kg/m^3

@@ -3,7 +3,7 @@
 and drag in the liquid-coupled solve (docs/plant.md "Aerodynamics").
 
 Shipped constants: c_H = kappa c_T / R = 1.21 * 9.25566e-4 / 0.381 = 2.93946e-3 N/((rad/s)(m/s)),
-C_D A = (0.25, 0.25, 0.40) m^2, rho = 1.225 kg/m^3, l = 0.523259 m, C_m = 4.162e-5, J_zz = 3.857."""
+c_V (heave) = 0.0103053, C_D A = (0.25, 0.25, 0.40) m^2, rho = 1.225 kg/m^3, l = 0.523259 m, C_m = 4.162e-5, J_zz = 3.857."""
 import math
 
 import pytest
@@ -25,6 +25,7 @@ from sitl_plant.dynamics import (
 AF = paper_airframe(aerodynamics=True)            # the aerodynamics alone (the paper's motor lag)
 W_HOVER = 266.34635323412385                       # empty hover speed, rad/s
 C_H = 1.21 * (120.0 / 360.07 ** 2) / 0.381
+C_V = 0.0103053
 
 
 def hover_state(vel=(0.0, 0.0, 0.0), yaw=0.0, r=0.0, w=W_HOVER):
@@ -36,9 +37,16 @@ def hover_state(vel=(0.0, 0.0, 0.0), yaw=0.0, r=0.0, w=W_HOVER):
     return x
 
 
-def test_rotor_drag_coefficient_is_derived_from_the_rotor():
+def test_rotor_coefficients_are_derived_from_the_rotor():
     assert AF.rotor_drag_coeff == pytest.approx(C_H, rel=1e-12)
     assert C_H == pytest.approx(2.93946e-3, rel=1e-5)
+    # heave: A = pi 0.381^2 = 0.456037 m^2, lambda0 = sqrt(c_T/(2 rho A))/R = 0.0755433,
+    # c_V = 2 rho A R sigma a lambda0 / (16 lambda0 + sigma a) = 0.0103053 N/((rad/s)(m/s))
+    area = math.pi * 0.381 ** 2
+    lam = math.sqrt((120.0 / 360.07 ** 2) / (2.0 * 1.225 * area)) / 0.381
+    assert (area, lam) == (pytest.approx(0.456037, rel=1e-5), pytest.approx(0.0755433, rel=1e-5))
+    assert AF.rotor_heave_coeff == pytest.approx(C_V, rel=1e-5)
+    assert C_V == pytest.approx(2.0 * 1.225 * area * 0.381 * 0.57 * lam / (16.0 * lam + 0.57), rel=1e-5)
 
 
 def test_drag_force_at_5_m_s_by_hand():
@@ -57,10 +65,11 @@ def test_drag_force_at_5_m_s_by_hand():
     # heading east while flying north: the force is still against the motion (body y now)
     d = m.derivative(hover_state((5.0, 0.0, 0.0), yaw=math.pi / 2), [W_HOVER] * 4)
     assert (d[VX], d[VY]) == (pytest.approx(-(rotors + body) / 26.8, rel=1e-12), pytest.approx(0.0, abs=1e-12))
-    # sinking at 5 m/s: no rotor term (along the rotor axis), body z C_D A 0.40: 0.5*1.225*0.4*25
-    # = 6.125 N up -> -0.228545 m/s^2
-    d = m.derivative(hover_state((0.0, 0.0, 5.0)), [W_HOVER] * 4)
-    assert d[VZ] == pytest.approx(-6.125 / 26.8, rel=1e-9)
+    # sinking at 1 m/s: the rotors' heave damping c_V (4 omega_h) 1 = 10.9791 N (below) and the body's
+    # z drag 0.5*1.225*0.40*1 = 0.245 N, both up: -(10.9791 + 0.245)/26.8 = -0.418811 m/s^2
+    d = m.derivative(hover_state((0.0, 0.0, 1.0)), [W_HOVER] * 4)
+    assert d[VZ] == pytest.approx(-(AF.rotor_heave_coeff * 4.0 * W_HOVER + 0.245) / 26.8, rel=1e-9)
+    assert d[VZ] == pytest.approx(-0.418811, rel=1e-5)
     # without aerodynamics nothing of this
     assert QuadrotorModel(paper_airframe()).derivative(hover_state((5.0, 0.0, 0.0)), [W_HOVER] * 4)[VX] == 0.0
 

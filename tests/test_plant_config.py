@@ -234,6 +234,7 @@ AF_EDGES = [
     ("motor_brake_torque_nm", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
     ("rotor_h_force_ratio", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
     ("rotor_radius_m", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
+    ("rotor_solidity_lift_slope", 0.0, -1e-9, "-1e-09 out of range: must be >= 0.0"),
     ("air_density_kg_m3", 1e-9, 0.0, "0.0 out of range: must be > 0.0"),
     ("body_drag_area_m2", [0.0, 0.0, 0.0], [0.0, -1e-9, 0.0], "-1e-09 out of range: must be >= 0.0"),
     ("aerodynamics", True, 0, "expected true or false, got int 0"),

@@ -3,7 +3,8 @@ numbers: shaft-torque-limited spin-up and spin-down times, the small-step lag, a
 from the physical shaft torque (docs/plant.md "Motors").
 
 Shipped airframe: J_m = 0.0212 kg m^2, C_m = 4.162e-5 N m/(rad/s)^2, T_m = 0.02 s,
-Q_max = Q_brake = 8 N m, omega_max = 360.07 rad/s, empty hover omega_h = 266.346 rad/s."""
+omega_max = 360.07 rad/s, empty hover omega_h = 266.346 rad/s; shipped Q_max = Q_brake = 10.8 N m
+(2 x C_m omega_max^2), the hand numbers use 8 N m."""
 import math
 
 import pytest
@@ -15,13 +16,19 @@ from sitl_plant.config_errors import ConfigError
 from sitl_plant.dynamics import W1, QuadrotorModel, R, initial_state
 from sitl_plant.motors import lag_rate, shaft_torque, torque_limited_rate
 
-AF = paper_airframe(motor_model="torque_limited")   # aerodynamics off: the motor alone
+# aerodynamics off (the motor alone), and round limits of 8 N m for the hand numbers below
+AF = paper_airframe(motor_model="torque_limited", motor_torque_limit_nm=8.0, motor_brake_torque_nm=8.0)
 J, C, QMAX, QBRAKE = 0.0212, 4.162e-5, 8.0, 8.0
 W_HOVER = 266.34635323412385                         # sqrt(m g / (4 c_T)), empty
 W_MAX = 360.07
 
 
 def test_shipped_numbers_are_the_ones_derived_here():
+    from sitl_plant.airframe import load_airframe
+    shipped = load_airframe()
+    assert (shipped.motor_model, shipped.motor_torque_limit_nm, shipped.motor_brake_torque_nm) == (
+        "torque_limited", 10.8, 10.8)
+    assert shipped.motor_torque_limit_nm == pytest.approx(2.0 * shipped.max_drag_torque_nm, rel=1e-3)
     assert (AF.rotor_inertia_kg_m2, AF.drag_torque_coeff, AF.motor_torque_limit_nm,
             AF.motor_brake_torque_nm, AF.motor_time_constant_s) == (J, C, QMAX, QBRAKE, 0.02)
     assert AF.hover_speed_rad_s(AF.mass_kg) == pytest.approx(W_HOVER, rel=1e-12)
