@@ -30,17 +30,22 @@ def flying_vehicle(af, scenario_name):
     return v
 
 
-def bench_advance(af, scenario_name, sim_seconds):
+def bench_advance(af, scenario_name, sim_seconds, clock=time.perf_counter, settle_s=0.0):
+    """(us per advance(1 ms), simulated s per clock s) with a wobbling hover throttle; settle_s of
+    hover first (untimed) lets the motors reach their speed."""
     v = flying_vehicle(af, scenario_name)
     s = af.hover_throttle(v.total_mass)
+    if settle_s > 0.0:
+        v.set_throttle([s] * 4)
+        v.advance(settle_s)
     n = int(sim_seconds / 0.001)
-    t0 = time.perf_counter()
+    t0 = clock()
     for i in range(n):
         if i % 4 == 0:
             d = 0.002 * ((i // 4) % 7 - 3)
             v.set_throttle([s + d, s - d, s + d, s - d])
         v.advance(0.001)
-    wall = time.perf_counter() - t0
+    wall = clock() - t0
     return wall / n * 1e6, sim_seconds / wall
 
 

@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 import time
 
+from bench_plant import bench_advance
+
 from sitl_plant.airframe import load_airframe
-from sitl_plant.scenario import load_scenario
-from sitl_plant.vehicle import Vehicle
 
 VARIANTS = {
     "paper": {"motor_model": "first_order", "aerodynamics": False},
@@ -24,22 +24,9 @@ VARIANTS = {
 }
 
 
-def advance_us(af, scenario_name: str, steps: int = 400) -> float:
-    """CPU us per advance(1 ms) of a vehicle flying at 50 m, throttle wobbling as bench_plant.py's."""
-    v = Vehicle(af, load_scenario(scenario_name))
-    v._x[2] = -50.0
-    v._on_ground = False
-    v.set_armed(True)
-    s = af.hover_throttle(v.total_mass)
-    v.set_throttle([s] * 4)
-    v.advance(1.0)                       # motors at speed (torque-limited spin-up ~0.5 s)
-    t0 = time.process_time()
-    for i in range(steps):
-        if i % 4 == 0:
-            d = 0.002 * ((i // 4) % 7 - 3)
-            v.set_throttle([s + d, s - d, s + d, s - d])
-        v.advance(0.001)
-    return (time.process_time() - t0) / steps * 1e6
+def advance_us(af, scenario_name: str) -> float:
+    """CPU us per advance(1 ms) over 0.4 s at 50 m, after 1 s of hover (motors at speed)."""
+    return bench_advance(af, scenario_name, 0.4, clock=time.process_time, settle_s=1.0)[0]
 
 
 def main():

@@ -16,7 +16,8 @@ Derivation and constants: docs/plant.md "Aerodynamics".
 """
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 
 class AeroConstants(NamedTuple):
