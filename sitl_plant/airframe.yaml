@@ -14,3 +14,23 @@ max_thrust_n: 120.0           # K: ONE motor's thrust at full throttle, N (Table
 rotor_reaction_torque: true  # decided: body feels -J_m dOmega_g/dt about z when the rotors spin up/down (h = J_m Omega_g e_z);
                               # false = Eq. 2 as printed (rotor inertia only in the gyroscopic terms). See docs/decisions.md
 max_step_s: 0.001             # RK4 substep limit, s (decided: design notes §2, 1 kHz or faster)
+# ---- motor speed loop (docs/plant.md "Motors": derivation of the limits) ----
+motor_model: first_order      # first_order = Table 1's lag as printed (unbounded shaft torque); torque_limited = the
+                              # lag (omega_ss - omega)/T_m as long as the shaft torque J_m domega/dt + C_m omega^2 stays
+                              # inside [-Q_brake, Q_max], else held at the limit. Decided: first_order stays the default
+                              # until the companion's yaw loop and observer cope with a slew-limited motor (docs/plant.md
+                              # "Motors": with torque_limited the network controllers lose control)
+motor_torque_limit_nm: 10.8   # Q_max: peak driving shaft torque = K_t x the ESC's burst current, N m (decided: 2 x the
+                              # drag torque at omega_max, C_m omega_max^2 = 5.40 N m, which it must exceed)
+motor_brake_torque_nm: 10.8   # Q_brake: peak braking shaft torque of an active-braking ESC, N m (decided: = Q_max;
+                              # 0 = an ESC that only coasts down)
+# ---- aerodynamics (docs/plant.md "Aerodynamics": sources of the constants) ----
+aerodynamics: true            # decided: rotor H-force/induced drag, body drag, rotor yaw damping on; false = the paper
+rotor_radius_m: 0.381         # R: propeller radius, m (decided: 30 in props, the largest that clear their neighbours
+                              # 1.047 m apart; gives a static C_T = 0.089)
+rotor_h_force_ratio: 1.21     # kappa: rotor H-force + induced drag / thrust per advance ratio mu = V/(omega R); the
+                              # in-plane force per rotor is -c_H omega v_perp, c_H = kappa c_T / R (PX4 Gazebo iris)
+rotor_solidity_lift_slope: 0.57   # sigma*a: solidity 0.10 (2 blades, ~6 cm chord) x lift slope 5.7 /rad, 1/rad
+                              # (decided); sets the hover heave damping of each rotor (docs/plant.md)
+body_drag_area_m2: [0.25, 0.25, 0.40]   # C_D*A of hub + tank + legs along body x, y, z, m^2 (decided: C_D ~ 1 bluff body)
+air_density_kg_m3: 1.225      # rho: ISA sea level, kg/m^3

@@ -9,7 +9,11 @@ the airframe reference point O (its CG, where the IMU and GPS sit). Equations (p
 - rotors' momentum h = J_m Omega_g e_z, Omega_g = -w1-w2+w3+w4: gyroscopic -w x h (Eq. 2's
   -q J_m Omega_g roll, +p J_m Omega_g pitch) and, unless airframe.rotor_reaction_torque is
   false (Eq. 2 as printed), the spin-up reaction -J_m dOmega_g/dt about z;
-- motor lag omega' = (omega_ss - omega)/T_m, held at 0 past the clip [0, omega_max];
+- motor lag omega' = (omega_ss - omega)/T_m, held at 0 past the clip [0, omega_max]; with
+  airframe.motor_model torque_limited the shaft torque J_m omega' + C_m omega^2 is held inside
+  [-Q_brake, Q_max] (motors.torque_limited_rate), so the reaction torque is the physical one;
+- aerodynamics (airframe.aerodynamics; aerodynamics.py): rotor H-force, body drag and the yaw
+  damping moment, a force at O in the rotor plane plus a yaw moment, in air moving at wind_ned;
 - no liquid: J w' = tau - w x (J w) (Eq. 2 by Newton-Euler), v' = R f + g e_z, f = thrust/m
   (Eq. 3); f is the specific force at O, what the accelerometer reads;
 - liquid (slosh.py modes): Newton-Euler of the whole system written at O. Bodies: airframe
@@ -29,6 +33,7 @@ import math
 from dataclasses import dataclass
 from typing import List, Sequence
 
+from .aerodynamics import aero_constants, aero_loads
 from .airframe import Airframe
 from .slosh import SloshParams, clamp_bounce, slosh_params
 
@@ -144,6 +149,13 @@ class QuadrotorModel:
         self.inv_tm = 1.0 / self.t_m
         self.wmax = airframe.omega_max_rad_s
         self.rotor_reaction = bool(airframe.rotor_reaction_torque)
+        self.torque_limited = airframe.torque_limited
+        self.q_max = airframe.motor_torque_limit_nm
+        self.q_brake = airframe.motor_brake_torque_nm
+        self.inv_jm = 1.0 / self.j_m if self.j_m > 0.0 else 0.0
+        self.aero = bool(airframe.aerodynamics)
+        self._aero_k = aero_constants(airframe)
+        self.wind_ned = (0.0, 0.0, 0.0)           # air mass velocity, m/s NED (Vehicle sets it)
         self.g = airframe.gravity_m_s2
         self.f_max = airframe.max_thrust_n
         self.tank_offset = tuple(float(v) for v in tank_offset_frd_m)
@@ -199,8 +211,9 @@ class QuadrotorModel:
             out.append(0.0 if f < 0.0 else (fm if f > fm else f))
         return tuple(out)
 
-    def derivative(self, x: Sequence[float], wss: Sequence[float]) -> List[float]:
-        """dx/dt for state x with motor steady speeds wss (rad/s, faults already applied)."""
+    def derivative(self, x: Sequence[float], wss: Sequence[float], loads=None) -> List[float]:
+        """dx/dt for state x with motor steady speeds wss (rad/s, faults already applied);
+        ``loads``: the aerodynamic loads to use (aerodynamics.aero_loads), computed from x if None."""
         (px, py, pz, vx, vy, vz, qw, qx, qy, qz, p, q, r,
          w1, w2, w3, w4, dx, dy, dvx, dvy) = x
         # motor_thrusts inlined (hot path): Eq. 14 alpha F + tau, limited to [0, F_max]
@@ -217,11 +230,23 @@ class QuadrotorModel:
         l = self.l
         tx = l * (F2 + F3 - F1 - F4)                                      # Eq. 1 u2
         ty = l * (F1 + F3 - F2 - F4)                                      # Eq. 1 u3
-        tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)           # Eq. 1 u4
         # motor lag; no speed change past the clip at [0, omega_max] (rk4_step limits omega there)
         inv_tm, wmax = self.inv_tm, self.wmax
         dw1, dw2, dw3, dw4 = ((wss[0] - w1) * inv_tm, (wss[1] - w2) * inv_tm,
                               (wss[2] - w3) * inv_tm, (wss[3] - w4) * inv_tm)
+        if self.torque_limited:     # shaft torque J_m omega' + C_m omega^2 in [-Q_brake, Q_max]
+            jm, cm, qm, qb = self.j_m, self.c_m, self.q_max, -self.q_brake
+            d1, d2, d3, d4 = cm * w1 * w1, cm * w2 * w2, cm * w3 * w3, cm * w4 * w4
+            tz = d1 + d2 - d3 - d4                                        # Eq. 1 u4
+            s1, s2, s3, s4 = jm * dw1 + d1, jm * dw2 + d2, jm * dw3 + d3, jm * dw4 + d4
+            if not (qb <= s1 <= qm and qb <= s2 <= qm and qb <= s3 <= qm and qb <= s4 <= qm):
+                ij = self.inv_jm
+                dw1 = ((qm if s1 > qm else (qb if s1 < qb else s1)) - d1) * ij
+                dw2 = ((qm if s2 > qm else (qb if s2 < qb else s2)) - d2) * ij
+                dw3 = ((qm if s3 > qm else (qb if s3 < qb else s3)) - d3) * ij
+                dw4 = ((qm if s4 > qm else (qb if s4 < qb else s4)) - d4) * ij
+        else:
+            tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)       # Eq. 1 u4
         if not (0.0 < w1 < wmax and 0.0 < w2 < wmax and 0.0 < w3 < wmax and 0.0 < w4 < wmax):
             dw1, dw2, dw3, dw4 = (_clip_rate(w1, dw1, wmax), _clip_rate(w2, dw2, wmax),
                                   _clip_rate(w3, dw3, wmax), _clip_rate(w4, dw4, wmax))
@@ -230,6 +255,10 @@ class QuadrotorModel:
         ty += p * H                                                       # Eq. 2 pitch term
         if self.rotor_reaction:     # -dh/dt of the rotors' momentum h = J_m Omega_g e_z
             tz -= self.j_m * (-dw1 - dw2 + dw3 + dw4)
+        aero = self.aero
+        if aero:                    # aerodynamics.py; rk4_step holds them over its step
+            fax, fay, faz, mza = aero_loads(x, self.wind_ned, self._aero_k) if loads is None else loads
+            tz += mza
         ddx = ddy = 0.0
         if self.liquid_kg <= 0.0:
             # airframe alone, reference point = CG: J w' = tau - w x (J w) (Eq. 2), f = thrust/m
@@ -244,8 +273,11 @@ class QuadrotorModel:
             dp = i00 * tx + i01 * ty + i02 * tz
             dq = i10 * tx + i11 * ty + i12 * tz
             dr = i20 * tx + i21 * ty + i22 * tz
-            ax = ay = 0.0
-            az = -thrust / self.mass
+            if aero:
+                ax, ay, az = fax / self.mass, fay / self.mass, (faz - thrust) / self.mass
+            else:
+                ax = ay = 0.0
+                az = -thrust / self.mass
         else:
             # Newton-Euler of the whole system (airframe, rigid liquid, two slosh masses) written
             # at the airframe reference point O. Unknowns: specific force f at O (body), alpha,
@@ -287,6 +319,10 @@ class QuadrotorModel:
             e0 = d0 * (-(q * cSz - r * cSy) + 2.0 * r * Uy - m1x * Qx)
             e1 = d1 * (-(r * cSx - p * cSz) - 2.0 * r * Ux - m1y * Qy)
             e2 = d2 * (-thrust - (p * cSy - q * cSx) - 2.0 * (p * Uy - q * Ux))
+            if aero:                # external aerodynamic force at O joins the thrust
+                e0 += d0 * fax
+                e1 += d1 * fay
+                e2 += d2 * faz
             # coupling block (f rows, alpha columns); diagonal is zero
             a02, a12, a20, a21 = m1x * ry - Sy, Sx - m1y * rx, Sy, -Sx
             K00 = b00 + jdx - d2 * a20 * a20
@@ -338,16 +374,19 @@ class QuadrotorModel:
                 dvx, dvy, ddx, ddy]
 
     def rk4_step(self, x: List[float], h: float, wss: Sequence[float]) -> List[float]:
-        """One classical RK4 step of length h (s); renormalises the quaternion, bounds slosh."""
+        """One classical RK4 step of length h (s), the aerodynamic loads held at their start value;
+        renormalises the quaternion, bounds slosh."""
         f = self.derivative
         h2, h3, h6 = 0.5 * h, h / 3.0, h / 6.0
-        k1 = f(x, wss)
+        # aerodynamic loads held over the step (their time constants are seconds, h <= 1 ms)
+        ld = aero_loads(x, self.wind_ned, self._aero_k) if self.aero else None
+        k1 = f(x, wss, ld)
         x2 = [a + h2 * b for a, b in zip(x, k1)]
-        k2 = f(x2, wss)
+        k2 = f(x2, wss, ld)
         x3 = [a + h2 * b for a, b in zip(x, k2)]
-        k3 = f(x3, wss)
+        k3 = f(x3, wss, ld)
         x4 = [a + h * b for a, b in zip(x, k3)]
-        k4 = f(x4, wss)
+        k4 = f(x4, wss, ld)
         y = [a + h6 * (b1 + b4) + h3 * (b2 + b3) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
         n = math.sqrt(y[QW] ** 2 + y[QX] ** 2 + y[QY] ** 2 + y[QZ] ** 2)
         y[QW] /= n

@@ -1,4 +1,5 @@
-"""Scenario files (scenarios/*.yaml): initial state, liquid payload, fault schedule, sensors.
+"""Scenario files (scenarios/*.yaml): initial state, liquid payload, fault schedule, sensors,
+wind, and overrides of airframe.yaml keys (``airframe:``, e.g. a motor-lag sweep).
 
 ``DEFAULTS`` below is the ONE place for scenario defaults. A bad file raises ConfigError naming
 the key path and the problem (unknown key, wrong type, out of range).
@@ -13,12 +14,14 @@ from typing import Any, List, Mapping
 
 import yaml
 
-from .config_errors import (ConfigError, located, yaml_error_location, as_number, as_str, as_vector, check_keys, join,
-                            require_mapping)
+from .airframe import Airframe, load_airframe
 from .autopilot.params import params_from_mapping
+from .config_errors import (ConfigError, located, yaml_error_location, as_int, as_number, as_str, as_vector,
+                            check_keys, join, require_mapping)
 from .faults import FaultEvent, parse_schedule
 from .pilot import parse_pilot
 from .sensors import SensorConfig, sensor_config_from_mapping
+from .wind import WindConfig
 
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 
@@ -41,6 +44,13 @@ DEFAULTS = {
     "pilot": [],                                # the RC pilot's arm / mode switches (sitl_plant/pilot.py)
     "sensors": {"seed": 0, "noise": {}, "bias": {}},    # ideal sensors unless the scenario says
     "autopilot": {},      # autopilot parameter overrides (autopilot/params.py), under --autopilot-params
+    "wind": {                                   # calm unless the scenario says (sitl_plant/wind.py)
+        "mean_ned_m_s": [0.0, 0.0, 0.0],        # steady wind, m/s NED (the air mass velocity)
+        "turbulence_w20_m_s": 0.0,              # Dryden W20 (MIL-F-8785C): light 7.7, moderate 15.4 m/s
+        "turbulence_height_m": 5.0,             # height for the Dryden scales, m (decided: spraying height)
+        "seed": 0,
+    },
+    "airframe": {},                             # overrides of airframe.yaml keys (validated there)
 }
 
 
@@ -68,6 +78,12 @@ class Scenario:
     source: str = ""
     pilot: tuple = ()                           # PilotActions (sitl_plant/pilot.py)
     autopilot: Mapping = field(default_factory=dict)   # validated PX4 parameter overrides, name -> value
+    wind: WindConfig | None = None              # None: calm (scenario_from_mapping always sets it)
+    airframe: dict = field(default_factory=dict)   # airframe.yaml keys this scenario overrides
+
+    def airframe_model(self, path=None) -> Airframe:
+        """airframe.yaml (or ``path``) with this scenario's ``airframe:`` overrides applied."""
+        return load_airframe(path, overrides=self.airframe)
 
     def liquid_at(self, t: float) -> float:
         """Liquid mass (kg) at time t with spraying (decreases linearly to 0)."""
@@ -81,7 +97,7 @@ def _merge(defaults: Mapping, data: Mapping, path: str) -> dict:
     check_keys(data, defaults.keys(), path)
     out = copy.deepcopy(dict(defaults))
     for k, v in data.items():
-        if isinstance(defaults[k], dict) and k not in ("sensors", "autopilot"):
+        if isinstance(defaults[k], dict) and k not in ("sensors", "autopilot", "airframe"):
             out[k] = _merge(defaults[k], v if v is not None else {}, join(path, k))
         else:
             out[k] = v
@@ -105,6 +121,13 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
     faults = parse_schedule(d["faults"], "faults")
     autopilot = dict(require_mapping(d["autopilot"] if d["autopilot"] is not None else {}, "autopilot"))
     params_from_mapping(autopilot, "autopilot")   # validated here: the error names autopilot.KEY
+    w = d["wind"]
+    wind = WindConfig(as_vector(w["mean_ned_m_s"], "wind.mean_ned_m_s", 3, -50.0, 50.0),
+                      as_number(w["turbulence_w20_m_s"], "wind.turbulence_w20_m_s", 0.0, 50.0),
+                      as_number(w["turbulence_height_m"], "wind.turbulence_height_m", 0.0, 300.0),
+                      as_int(w["seed"], "wind.seed", 0))
+    overrides = dict(require_mapping(d["airframe"] if d["airframe"] is not None else {}, "airframe"))
+    load_airframe(overrides=overrides)      # validated now: a bad key fails at load, named airframe.<key>
     return Scenario(
         name=name, description=desc, duration_s=duration, initial_pos_ned=pos,
         initial_yaw_deg=yaw,
@@ -112,7 +135,7 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
         spray_rate_kg_s=as_number(pay["spray_rate_kg_s"], "payload.spray_rate_kg_s", 0.0, 100.0),
         spray_start_s=as_number(pay["spray_start_s"], "payload.spray_start_s", 0.0),
         tank=t, faults=faults, sensors=sensor_config_from_mapping(d["sensors"], "sensors"),
-        source=source, pilot=parse_pilot(d["pilot"]), autopilot=autopilot)
+        source=source, pilot=parse_pilot(d["pilot"]), autopilot=autopilot, wind=wind, airframe=overrides)
 
 
 def default_scenario() -> Scenario:
