@@ -22,7 +22,7 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
-from companion.link import LinkError, parse_connection
+from companion.link_connection import LinkError, parse_connection
 from companion.signing import SigningKeyError, parse_key
 
 CONTROLLERS = ("frbfnn-adrc", "adrc", "nneso-adrc", "px4")

@@ -16,6 +16,7 @@ from types import SimpleNamespace
 import pytest
 
 import companion.link as link_module
+import companion.link_connection as connection_module
 from companion import signing
 from companion.link import (CompanionLink, ConnectionSpec, LinkError, parse_connection, state_streams)
 from companion.vehicle_state import StateSample, euler_from_quat, mode_name
@@ -132,8 +133,9 @@ def test_parse_connection_edges_refused_with_the_reason(text, words):
 
 # ----------------------------------------------------------------- over a socket
 class StoppedClock:
-    """companion.link's `time` with monotonic_ns held still (and moved by hand): the arrival stamps
-    and ages the link computes are then exact values, not measurements. The rest is real time."""
+    """companion.link's (and link_connection's) `time` with monotonic_ns held still (and moved by
+    hand): the arrival stamps and ages the link computes are then exact values, not
+    measurements. The rest is real time."""
 
     def __init__(self):
         self.ns = 7_000_000_000_000
@@ -469,6 +471,7 @@ def test_heartbeat_changes_become_events_once(pair):
 def test_the_first_heartbeat_says_mode_and_arming_and_starts_the_ages(monkeypatch):
     clock = StoppedClock()
     monkeypatch.setattr(link_module, "time", clock)     # before the link: every stamp is the fake's
+    monkeypatch.setattr(connection_module, "time", clock)
     port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0).start()
     ap = FakeAutopilot(port)
@@ -761,7 +764,7 @@ def test_before_any_heartbeat_samples_say_no_mode_and_events_vehicle_time_zero()
 def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on():
     port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, input_limits=LIMITS)
-    real = link._parse
+    real = link._connection.parse
     calls = []
 
     def raises_once(data):
@@ -769,7 +772,7 @@ def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on():
             calls.append(data)
             raise ValueError("cannot parse")
         return real(data)
-    link._parse = raises_once            # before start(): the reader thread's first datagram
+    link._connection.parse = raises_once            # before start(): the reader thread's first datagram
     link.start()
     ap = FakeAutopilot(port)
     try:
@@ -845,7 +848,7 @@ def test_an_attitude_quaternion_time_base_move_names_its_message(pair):
 
 
 class SteppingClock:
-    """companion.link's `time`: monotonic_ns advances step_ns at every read."""
+    """companion.link_connection's `time`: monotonic_ns advances step_ns at every read."""
 
     def __init__(self, step_ns):
         self.ns = 5_000_000_000_000
@@ -878,11 +881,12 @@ def test_read_sample_busy_polls_only_within_its_spin_budget_then_blocks(monkeypa
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0)      # not started: no reader thread
     try:
         log = []
-        drain = link._drain
-        monkeypatch.setattr(link, "_drain", lambda: log.append("poll") or drain())
-        monkeypatch.setattr(link_module, "select", SimpleNamespace(
+        connection = link._connection
+        drain = connection.drain
+        monkeypatch.setattr(connection, "drain", lambda: log.append("poll") or drain())
+        monkeypatch.setattr(connection_module, "select", SimpleNamespace(
             select=lambda r, w, x, timeout: log.append("select") or ([], [], [])))
-        monkeypatch.setattr(link_module, "time", SteppingClock(10_000_000))
+        monkeypatch.setattr(connection_module, "time", SteppingClock(10_000_000))
         budget = Budget(spin_s) if spin_s is not None else None
         assert link.read_sample(0, 0.1, budget) is None
         assert log == ["poll"] * polls_before_select + ["select", "poll"] * (10 - polls_before_select)

@@ -124,14 +124,14 @@ def test_read_sample_dispatches_in_the_callers_thread_and_the_reader_thread_park
     link, ap = lockstep_pair
     reader = next(th for th in link._threads if th.name == "mav-reader")
     calls = []
-    orig = link._drain
+    orig = link._connection.drain
 
     def drain():
         n = orig()
         if n:
             calls.append(threading.current_thread())
         return n
-    link._drain = drain
+    link._connection.drain = drain
     b = companion_spin.SpinBudget(spin_s)
     seq, since = 0, None
     for k in range(1, 60):
@@ -184,8 +184,8 @@ def test_the_reader_thread_takes_the_socket_back_when_the_loop_stops_reading(loc
 
 
 def test_release_reads_gives_the_socket_back_at_once(lockstep_pair, monkeypatch):
-    import companion.link
-    monkeypatch.setattr(companion.link, "READ_LEASE_NS", int(30e9))   # a lease that never lapses here
+    import companion.link_connection
+    monkeypatch.setattr(companion.link_connection, "READ_LEASE_NS", int(30e9))   # a lease that never lapses here
     link, ap = lockstep_pair
     attitude_quaternion(ap, 30)
     assert link.read_sample(0, 2.0, None).t_ms == 30
