@@ -62,6 +62,7 @@ MODULES: dict[str, list[str]] = {
     "sitl_plant/faults.py": ["tests/test_plant_faults.py"],
     "sitl_plant/slosh.py": ["tests/test_plant_slosh.py", "tests/test_plant_coupled.py"],
     "sitl_plant/sensors.py": ["tests/test_plant_sensors.py"],
+    "companion/link_decode.py": ["tests/test_link_decode.py"],
     # shells
     "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py",
                           "tests/test_link_handlers.py", "tests/test_serial_connect.py", "tests/test_spin_wait.py"],
