@@ -31,7 +31,7 @@ from companion.link_connection import (READ_LEASE_NS, READ_LEASE_S, SERIAL_BAUD_
                                        SERIAL_DEFAULT_BAUD, SETPOINT_IDS, STREAM_IDS, Connection,
                                        ConnectionSpec, LinkError, open_connection, parse_connection)
 from companion.link_decode import (REJECT_KINDS, STATUSTEXT_LEVELS, InputLimits,  # noqa: F401
-                                   LinkEvent, StateDecoder, rejected_summary)
+                                   LinkEvent, StateDecoder, check_command_ack_target, rejected_summary)
 from companion.mav import mavlink
 from companion.vehicle_state import StateSample
 
@@ -101,7 +101,7 @@ class CompanionLink:
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: d.on_extended_sys_state,
             mavlink.MAVLINK_MSG_ID_STATUSTEXT: d.on_statustext,
-            mavlink.MAVLINK_MSG_ID_COMMAND_ACK: self._commands.on_command_ack,
+            mavlink.MAVLINK_MSG_ID_COMMAND_ACK: self._on_command_ack,
         }
 
     @staticmethod
@@ -188,6 +188,13 @@ class CompanionLink:
             self._last_heartbeat_ns = time.monotonic_ns()
             self._heartbeat_seen.set()
         return taken
+
+    def _on_command_ack(self, m):
+        """An ACK for another system or component (a ground station's) is counted, never ours."""
+        not_ours = check_command_ack_target(m, self.system_id, self.component_id)
+        if not_ours is not None:
+            return self._decoder.reject(not_ours)
+        return self._commands.on_command_ack(m)
 
     def _on_signing_reject(self, kind: str, msg_id: int) -> None:
         """Reader thread: the first rejection of each kind becomes a flight-log event (the

@@ -24,7 +24,8 @@ from companion.vehicle_state import PX4_MAIN_MAX, PX4_SUB_MAX, StateSample, eule
 
 # what StateDecoder.rejected counts (docs/companion.md "Inbound validation")
 REJECT_KINDS = ("attitude_value", "attitude_time", "quaternion", "position_value", "position_time",
-                "actuator_value", "landed_state", "heartbeat", "statustext", "handler_error")
+                "actuator_value", "landed_state", "heartbeat", "statustext", "ack_not_ours",
+                "handler_error")
 _CONTROL_CHARS = {c: "?" for c in list(range(0x20)) + [0x7F]}
 
 # MAV_SEVERITY -> flight-log level
@@ -183,6 +184,20 @@ def check_statustext(m):
     text = raw if isinstance(raw, str) else bytes(raw).decode("utf-8", "replace")
     text = text.split("\x00", 1)[0][:STATUSTEXT_MAX_CHARS].translate(_CONTROL_CHARS)
     return STATUSTEXT_LEVELS[m.severity], "autopilot: " + text
+
+
+def check_command_ack_target(m, system_id: int, component_id: int):
+    """COMMAND_ACK -> None when it answers us (system_id, component_id), else Rejected. Its
+    target_system / target_component name the sender of the command it answers (common.xml; PX4
+    fills them from the command's source: mavlink_main.cpp, Commander's answer_command); 0 is
+    "not given" (a MAVLink 1 ACK, or an autopilot that leaves the extension empty) and matches,
+    as MAVSDK's MavlinkCommandSender::receive_command_ack does. So a ground station's DENIED ARM
+    is never taken for the companion's."""
+    ts, tc = m.target_system, m.target_component
+    if (ts and ts != system_id) or (tc and tc != component_id):
+        return Rejected("ack_not_ours", f"COMMAND_ACK of command {m.command} result {m.result} "
+                                        f"for {ts}/{tc}")
+    return None
 
 
 def sample_time_step(t_ms: int, last_ms: int | None, candidate_ms: int | None, max_jump_ms: float) -> str:

@@ -12,9 +12,10 @@ import pytest
 
 from companion.control.output import euler_to_quat
 from companion.link_decode import (NO_HEARTBEAT, REJECT_KINDS, Heartbeat, InputLimits, LinkEvent, Rejected,
-                                   StateDecoder, check_actuators, check_attitude, check_heartbeat,
-                                   check_landed_state, check_position, check_quaternion, check_rates,
-                                   check_statustext, heartbeat_events, rejected_summary, sample_time_step)
+                                   StateDecoder, check_actuators, check_attitude, check_command_ack_target,
+                                   check_heartbeat, check_landed_state, check_position, check_quaternion,
+                                   check_rates, check_statustext, heartbeat_events, rejected_summary,
+                                   sample_time_step)
 from companion.mav import mavlink
 from companion.vehicle_state import StateSample, euler_from_quat
 
@@ -56,7 +57,7 @@ def test_input_limits_from_the_config_section_keys_and_the_jump_in_ms():
 
 def test_reject_kinds_are_the_counters_of_a_new_decoder():
     d = StateDecoder(LIM)
-    assert d.rejected == dict.fromkeys(REJECT_KINDS, 0) and len(REJECT_KINDS) == 10
+    assert d.rejected == dict.fromkeys(REJECT_KINDS, 0) and len(REJECT_KINDS) == 11
     assert d.sample_msg_id == ATT and d.seq == 0 and d.t_s == 0.0 and list(d.events) == []
 
 
@@ -234,6 +235,16 @@ def test_sample_time_steps(t, last, cand, step):
 def test_rejected_summary_names_the_non_zero_kinds():
     assert rejected_summary(dict.fromkeys(REJECT_KINDS, 0)) == "none"
     assert rejected_summary({"attitude_value": 3, "quaternion": 0, "heartbeat": 1}) == "3 attitude value, 1 heartbeat"
+
+
+@pytest.mark.parametrize("target, ours", [
+    ((1, 191), True), ((0, 0), True), ((1, 0), True), ((0, 191), True),   # 0: not given (MAVLink 1)
+    ((255, 190), False), ((1, 195), False), ((2, 191), False), ((255, 0), False), ((0, 190), False),
+])
+def test_a_command_ack_is_ours_only_when_it_names_our_system_and_component_or_none(target, ours):
+    m = Msg(command=400, result=2, target_system=target[0], target_component=target[1])
+    want = None if ours else Rejected("ack_not_ours", f"COMMAND_ACK of command 400 result 2 for {target[0]}/{target[1]}")
+    assert check_command_ack_target(m, 1, 191) == want
 
 
 # ----------------------------------------------------------------- the decoder

@@ -910,3 +910,22 @@ def test_vehicle_state_constants_are_mavlinks():
     from companion.mav import mavlink
     for name in ("UNDEFINED", "ON_GROUND", "IN_AIR", "TAKEOFF", "LANDING"):
         assert getattr(vs, f"MAV_LANDED_STATE_{name}") == getattr(mavlink, f"MAV_LANDED_STATE_{name}")
+
+
+# ----------------------------------------------------------------- ACKs for us only (issue 20)
+def test_a_ground_stations_denied_arm_is_not_ours_and_our_own_ack_still_is(pair):
+    """A ground station (255/190) arms while we do; the autopilot DENIES the station's and, after it,
+    ACCEPTS ours (1/191). Matched by command alone, the first would be taken as our answer."""
+    link, ap = pair
+    link.drain_events()
+    pending = link.send_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+    ap.receive("COMMAND_LONG")
+    ap.send(ap.mav.command_ack_encode(400, mavlink.MAV_RESULT_DENIED, 0, 0, 255, 190))
+    _close(link, ap, 1000)                           # handled in order: the station's ACK came first
+    assert not pending.answered and link.rejected["ack_not_ours"] == 1
+    assert [(e.level, e.text) for e in link.drain_events()] == [
+        ("WARNING", "link: rejected ack not ours: COMMAND_ACK of command 400 result 2 for 255/190 "
+                    "(further ones counted only)")]
+    ap.send(ap.mav.command_ack_encode(400, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 1, 191))
+    assert pending.event.wait(2.0) and pending.result == mavlink.MAV_RESULT_ACCEPTED
+    assert link.rejected_summary() == "1 ack not ours"
