@@ -181,8 +181,8 @@ def check_statustext(m):
     if not 0 <= m.severity <= 7:
         return Rejected("statustext", f"severity {m.severity!r}")
     raw = m.text
-    text = raw if isinstance(raw, str) else bytes(raw).decode("utf-8", "replace")
-    text = text.split("\x00", 1)[0][:STATUSTEXT_MAX_CHARS].translate(_CONTROL_CHARS)
+    text = raw if isinstance(raw, str) else bytes(raw).decode(errors="replace")     # UTF-8
+    text = text.partition("\x00")[0][:STATUSTEXT_MAX_CHARS].translate(_CONTROL_CHARS)
     return STATUSTEXT_LEVELS[m.severity], "autopilot: " + text
 
 
@@ -235,7 +235,7 @@ class StateDecoder:
         self.seq = 0                   # of the last sample closed
         self.t_s = 0.0                 # vehicle time of the last sample closed (s)
         self.pos, self.vel, self.pos_t_s = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), -1.0
-        self.quat, self.quat_t_ms = None, -1      # of the last ATTITUDE_QUATERNION when ATTITUDE closes
+        self.tick_quat = None          # (t_ms, quaternion) of the last ATTITUDE_QUATERNION when ATTITUDE closes
         self.motors, self.motors_t_s = (0.0, 0.0, 0.0, 0.0), math.nan
         self.heartbeat: Heartbeat | None = None
         self.landed_state = 0
@@ -269,10 +269,8 @@ class StateDecoder:
             return None          # validated, but ATTITUDE_QUATERNION closes the samples
         euler, rates = got
         t_ms = m.time_boot_ms
-        if self.quat is not None and self.quat_t_ms == t_ms:
-            quat = self.quat
-        else:
-            quat = quat_from_euler(*euler)
+        tq = self.tick_quat
+        quat = tq[1] if tq is not None and tq[0] == t_ms else quat_from_euler(*euler)
         return self._close_sample(t_ms, euler, rates, quat, "ATTITUDE", rx_ns)
 
     def on_attitude_quaternion(self, m, rx_ns: int):
@@ -281,8 +279,7 @@ class StateDecoder:
             return self.reject(got)
         q, n2 = got
         if self.sample_msg_id != mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            self.quat = q                  # goes with the ATTITUDE of the same tick
-            self.quat_t_ms = m.time_boot_ms
+            self.tick_quat = (m.time_boot_ms, q)      # goes with the ATTITUDE of the same tick
             return None
         rates = check_rates(m.rollspeed, m.pitchspeed, m.yawspeed, self.limits)
         if type(rates) is Rejected:

@@ -136,6 +136,8 @@ def test_an_older_position_is_refused_unless_the_step_back_is_a_reboot():
 def test_actuator_outputs_bounds_and_time():
     out = [1e5, -1e5, 0.5, 0.25] + [7.0] * 28
     assert check_actuators(Msg(actuator=out, time_usec=900_500)) == ((1e5, -1e5, 0.5, 0.25), 0.9005)
+    for b in (1e5, -1e5):                                    # inclusive at both ends, every output
+        assert check_actuators(Msg(actuator=[b] * 4, time_usec=0)) == ((b,) * 4, 0.0)
     for i in range(4):
         for bad in (1.0001e5, -1.0001e5, math.nan):
             a = [0.5, 0.5, 0.5, 0.5] + [0.0] * 28
@@ -320,11 +322,11 @@ def test_with_attitude_closing_the_quaternion_of_the_same_tick_goes_with_it_as_s
     d = StateDecoder(LIM)
     q = (0.9, 0.3, 0.3, 0.1)                                 # |q|^2 = 1.0: not normalised here
     assert d.on_attitude_quaternion(aq(1000, q, rates=(9.0, 0.0, 0.0)), 0) is None   # rates unchecked
-    assert d.quat == q and d.quat_t_ms == 1000 and d.seq == 0
+    assert d.tick_quat == (1000, q) and d.seq == 0
     assert d.on_attitude(att(1000, 0.1), 0).quat_wxyz == q
     assert d.on_attitude(att(1004, 0.1), 0).quat_wxyz == euler_to_quat(0.1, 0.0, 0.0)   # another tick
     assert d.on_attitude_quaternion(aq(1008, (2.0, 0.0, 0.0, 0.0)), 0) is False
-    assert d.quat == q and d.rejected["quaternion"] == 1
+    assert d.tick_quat == (1000, q) and d.rejected["quaternion"] == 1
 
 
 def test_with_attitude_quaternion_closing_attitude_is_validated_only():
