@@ -228,7 +228,7 @@ def test_statustext_is_cut_at_nul_and_50_characters_and_cleaned_of_control_chara
     (5, None, None, "next"), (1001, 1000, None, "next"), (1500, 1000, None, "next"),
     (1501, 1000, None, "refused"), (1000, 1000, None, "refused"), (999, 1000, None, "refused"),
     (150, 1000, 100, "moved"), (600, 1000, 100, "moved"), (601, 1000, 100, "refused"),
-    (100, 1000, 100, "refused"), (99, 1000, 100, "refused"),
+    (101, 1000, 100, "moved"), (100, 1000, 100, "refused"), (99, 1000, 100, "refused"),
 ])
 def test_sample_time_steps(t, last, cand, step):
     assert sample_time_step(t, last, cand, 500.0) == step
