@@ -151,8 +151,8 @@ def test_a_scenario_sweeps_the_motor_lag_and_torque_limit(tm):
     # 63 % point at T_m, and a hover -> full step is bounded by Q_max whatever T_m (here 10 N m:
     # (10 - 2.9525)/0.0212 = 332.42 rad/s^2)
     from sitl_plant.scenario import scenario_from_mapping
-    sc = scenario_from_mapping({"airframe": {"motor_time_constant_s": tm, "motor_torque_limit_nm": 10.0,
-                                             "aerodynamics": False}})
+    sc = scenario_from_mapping({"airframe": {"motor_model": "torque_limited", "motor_time_constant_s": tm,
+                                             "motor_torque_limit_nm": 10.0, "aerodynamics": False}})
     af = sc.airframe_model()
     assert (af.motor_time_constant_s, af.motor_torque_limit_nm, af.motor_model) == (tm, 10.0, "torque_limited")
     step = 0.5          # rad/s: 0.0212*0.5/0.12 .. /0.02 = 0.09 .. 0.53 N m of the 7 N m headroom
