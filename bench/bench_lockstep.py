@@ -9,7 +9,9 @@ a separate process, and the floors it is measured against, between two processes
   state messages, parse_buffer, one setpoint back), no physics: us per round trip;
 - `wire_floor()`: the same through the programs' own codec (PacketEncoder, DatagramParser);
 - `udp_floor()`: raw UDP datagrams of the same sizes, no MAVLink: us per round trip;
-- `tick_codec_us()`: in-process pack/parse of one tick, pymavlink against the programs' codec.
+- `tick_codec_us()`: in-process pack/parse of one tick, pymavlink against the programs' codec;
+- `signing_us()` (with --signing): in-process signing and checking of one setpoint, pymavlink's own
+  signing against the programs' guard (mavwire.signing).
 
     python bench/bench_lockstep.py [--sim-s 5] [--rate-hz 1000] [--signing] [--n 5000] [--spin]
 
@@ -31,6 +33,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from companion.link import CompanionLink, ConnectionSpec, request_state_streams  # noqa: E402
 from companion.mav import mavlink  # noqa: E402
+from mavwire import signing as wire_signing  # noqa: E402
+from mavwire.datagram import DatagramParser, PacketEncoder  # noqa: E402
+from mavwire.spin_wait import SpinBudget  # noqa: E402
 
 HOVER = 26.8 * 9.8 / 480.0
 RP_MAX = 2 * 0.74 / math.sqrt(2) * 120.0
@@ -56,7 +61,6 @@ def exchange(sim_s: float = 5.0, rate_hz: float = 1000.0, signing: bool = False,
     None: the reader thread hands each sample over (wait_sample, before issue 7's spin), plant
     blocking. -> {us_per_exchange, cpu_us_per_exchange (this process), sim_s_per_wall_s,
     exchanges, plant: its exit lines, spin: the companion's spin summary}."""
-    from companion.spin_wait import SpinBudget
     key = SIGNING_KEY if signing else None
     link = CompanionLink(ConnectionSpec("udpin", host="127.0.0.1", port=0), signing_key=key)
     port = link.conn.port.getsockname()[1]
@@ -148,7 +152,6 @@ def _peer(kind: str, port: int, spin: bool) -> None:
     dest = ("127.0.0.1", port)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     raw = _tick_datagram(mav, 1)
-    from companion.datagram import DatagramParser, PacketEncoder
     out = _Parts()
     mav.file = out
     enc = PacketEncoder(mav, (31, 32, 375))
@@ -189,7 +192,6 @@ def _floor(kind: str, n: int, spin: bool) -> float:
         mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
         mav.robust_parsing = True
         setpoint = mav.set_actuator_control_target_encode(0, 0, 1, 1, [0.0] * 8).pack(mav)
-        from companion.datagram import DatagramParser, PacketEncoder
         out = _Parts()
         mav.file = out
         enc = PacketEncoder(mav, (139,))
@@ -243,7 +245,6 @@ def tick_codec_us(n: int = 3000) -> dict:
     """In-process us to pack and to parse one tick's state messages (position, motors, quaternion)
     and one setpoint: pymavlink's encode/pack and parse_buffer against PacketEncoder and
     DatagramParser (the programs' hot path). Best of 3."""
-    from companion.datagram import DatagramParser, PacketEncoder
 
     class Sink:
         def write(self, buf):
@@ -254,13 +255,7 @@ def tick_codec_us(n: int = 3000) -> dict:
     setpoint = tx.set_actuator_control_target_encode(5000, 0, 1, 1, [0.1] * 8).pack(tx)
 
     def best(fn):
-        out = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            for i in range(n):
-                fn(i)
-            out.append((time.perf_counter() - t0) / n * 1e6)
-        return min(out)
+        return _best_us(fn, n)
     rx = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
     rx.robust_parsing = True
     fast = DatagramParser(rx, (31, 32, 375, 139)).parse
@@ -275,6 +270,43 @@ def tick_codec_us(n: int = 3000) -> dict:
         "parse_setpoint_pymavlink_us": best(lambda i: rx.parse_buffer(setpoint)),
         "parse_setpoint_parser_us": best(lambda i: fast(setpoint)),
     }
+
+
+def _best_us(fn, n: int) -> float:
+    """Best of 3 runs of fn(i) for i in range(n): us per call."""
+    out = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for i in range(n):
+            fn(i)
+        out.append((time.perf_counter() - t0) / n * 1e6)
+    return min(out)
+
+
+def signing_us(n: int = 3000) -> dict:
+    """In-process us to sign one setpoint (SET_ACTUATOR_CONTROL_TARGET, pack + sign) and to check
+    one (parse_buffer of the signed packet): pymavlink's own signing (mavutil's setup_signing)
+    against the programs' guard (mavwire.signing.enable). Every packet is new (fresh timestamp),
+    so each check runs the HMAC. Best of 3."""
+    def pair(guard: bool):
+        tx, rx = mavlink.MAVLink(None, 1, 191), mavlink.MAVLink(None, 1, 1)
+        rx.robust_parsing = True
+        for m in (tx, rx):
+            if guard:
+                wire_signing.enable(m, SIGNING_KEY)
+            else:
+                m.signing.secret_key, m.signing.sign_outgoing = SIGNING_KEY, True
+                m.signing.timestamp = wire_signing.now_timestamp()
+        return tx, rx
+    out = {}
+    for name, guard in (("pymavlink", False), ("guard", True)):
+        tx, rx = pair(guard)
+        msg = tx.set_actuator_control_target_encode(5000, 0, 1, 1, [0.1] * 8)
+        out[f"sign_setpoint_{name}_us"] = _best_us(lambda i: msg.pack(tx), n)
+        pkts = [msg.pack(tx) for _ in range(3 * n)]
+        it = iter(pkts)
+        out[f"check_setpoint_{name}_us"] = _best_us(lambda i: rx.parse_buffer(next(it)), n)
+    return out
 
 
 def main() -> None:
@@ -297,6 +329,8 @@ def main() -> None:
     else:
         floors = True
     for k, v in (tick_codec_us() if floors else {}).items():
+        print(f"{k:30s} {v:7.1f} us")
+    for k, v in (signing_us() if floors and a.signing else {}).items():
         print(f"{k:30s} {v:7.1f} us")
     for spin in ((False, True) if a.spin else (False,) if floors else ()):
         how = "busy-polled" if spin else "blocking"

@@ -68,8 +68,10 @@ MODULES: dict[str, list[str]] = {
     "companion/loop.py": ["tests/test_link_loop.py", "tests/test_loop_step.py", "tests/test_spin_wait.py",
                           "tests/test_loop_sequencer_shell.py"],
     "companion/offboard_sequence.py": ["tests/test_offboard_sequence.py"],
-    "companion/spin_wait.py": ["tests/test_spin_wait.py"],
-    "sitl_plant/spin_wait.py": ["tests/test_spin_wait.py"],
+    # the wire both programs share
+    "mavwire/spin_wait.py": ["tests/test_spin_wait.py"],
+    "mavwire/datagram.py": ["tests/test_datagram.py"],
+    "mavwire/signing.py": ["tests/test_signing.py", "tests/test_link_handlers.py", "tests/test_endpoint_handling.py"],
     "sitl_plant/autopilot/endpoint.py": ["tests/test_endpoint_link.py", "tests/test_endpoint_handling.py",
                                          "tests/test_endpoint_command_timing.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],

@@ -79,7 +79,7 @@ for details), 3 failsafe (the autopilot took control and landed)."""
 
 def _signing_key_arg(text: str) -> str:
     """--signing-key HEX|@FILE, checked here so the error names the option (never the key)."""
-    from companion.signing import SigningKeyError, parse_key
+    from mavwire.signing import SigningKeyError, parse_key
     try:
         parse_key(text)
     except SigningKeyError as exc:
@@ -251,7 +251,7 @@ def _load(args, extra: dict):
 
 def cmd_sitl(args) -> int:
     from companion.flight import fly_sitl
-    from companion.signing import new_key
+    from mavwire.signing import new_key
     from companion.status_line import StatusLine
     if args.signing and args.signing_key:
         raise UsageError("give --signing (a fresh key) or --signing-key, not both")

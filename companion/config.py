@@ -23,7 +23,7 @@ from typing import Any, Callable, Mapping
 import yaml
 
 from companion.link import LinkError, parse_connection
-from companion.signing import SigningKeyError, parse_key
+from mavwire.signing import SigningKeyError, parse_key
 
 CONTROLLERS = ("frbfnn-adrc", "adrc", "nneso-adrc", "px4")
 LOOP_MODES = ("lockstep", "realtime")

@@ -399,7 +399,7 @@ def _signing_summary(link) -> str:
     """'; signed, rejected: N unsigned, N badly signed, N replayed' for the link: line ('' unsigned)."""
     if link.signing is None:
         return ""
-    from companion.signing import KIND_TEXT
+    from mavwire.signing import KIND_TEXT
     r = link.signing.rejected
     return "; signed, rejected: " + ", ".join(f"{r[k]} {KIND_TEXT[k]}" for k in KIND_TEXT)
 

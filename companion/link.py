@@ -12,7 +12,7 @@ A second small thread sends the companion HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER
 Setpoints are sent from the caller's thread (`send_actuator_controls`, `send_attitude_target`).
 
 `open_connection()` is the ONE place a pymavlink connection is created (MAVLink 2 forced,
-auto version detection off, then MAVLink 2 signing when a key is given: companion/signing.py).
+auto version detection off, then MAVLink 2 signing when a key is given: mavwire/signing.py).
 """
 from __future__ import annotations
 
@@ -23,8 +23,8 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-from companion import signing
-from companion.datagram import DatagramParser, PacketEncoder
+from mavwire import signing
+from mavwire.datagram import DatagramParser, PacketEncoder
 from companion.mav import mavlink, mavutil
 from companion.control.output import euler_to_quat as quat_from_euler
 from companion.vehicle_state import (PX4_MAIN_MAX, PX4_MAIN_OFFBOARD, PX4_SUB_MAX, StateSample,
@@ -46,11 +46,11 @@ ATTITUDE_TARGET_RATES_ONLY = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 READ_LEASE_S = 0.25
 READ_LEASE_NS = int(READ_LEASE_S * 1e9)
 
-# the messages of every tick (decoded by companion.datagram.DatagramParser)
+# the messages of every tick (decoded by mavwire.datagram.DatagramParser)
 STREAM_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
               mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, mavlink.MAVLINK_MSG_ID_ATTITUDE)
 
-# the setpoints of every tick (packed by companion.datagram.PacketEncoder)
+# the setpoints of every tick (packed by mavwire.datagram.PacketEncoder)
 SETPOINT_IDS = (mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
 # what CompanionLink.rejected counts (docs/companion.md "Inbound validation")
@@ -141,7 +141,7 @@ def open_connection(spec: ConnectionSpec, system_id: int, component_id: int,
     received bytes (and, when it switches, replace `conn.mav` and with it the signing state);
     clearing `first_byte` disables it, and the v2 dialect is already loaded (companion.mav).
     With `signing_key` (32 bytes), everything sent is signed and unsigned, badly signed and
-    replayed input is rejected: `conn.signing_guard` (companion/signing.py) counts it; else None.
+    replayed input is rejected: `conn.signing_guard` (mavwire/signing.py) counts it; else None.
     """
     try:
         if spec.kind == "serial":   # directly: mavlink_connection() takes a path with ':' for UDP
@@ -357,7 +357,7 @@ class CompanionLink:
     def read_sample(self, after_seq: int, timeout_s: float, spin=None) -> StateSample | None:
         """wait_sample() for lockstep, in the caller's thread: it reads and dispatches the socket
         itself (no reader-thread hand-over: one wake-up per tick instead of two), busy-polling the
-        non-blocking socket for `spin.begin()` s (companion.spin_wait.SpinBudget; None: never),
+        non-blocking socket for `spin.begin()` s (mavwire.spin_wait.SpinBudget; None: never),
         then blocking in select(). Every message goes through the same _drain() and handlers as
         in the reader thread. The reader thread reads whenever the loop does not: before the
         first call, READ_LEASE_S after the last one (or at once after release_reads()), and on

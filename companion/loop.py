@@ -35,13 +35,13 @@ class LockstepPacer:
 
     spin_s (config loop.lockstep_spin_s) > 0: the loop thread reads its own socket
     (CompanionLink.read_sample: no reader-thread hand-over), busy-polling up to an adaptive
-    budget of at most spin_s (companion/spin_wait.py) before it blocks. 0 (the default): the
+    budget of at most spin_s (mavwire/spin_wait.py) before it blocks. 0 (the default): the
     reader thread hands each sample over (docs/mavlink.md "Lockstep waits": own reads lost here
     when the cores were shared)."""
     kind = "lockstep"
 
     def __init__(self, link, timeout_s: float, spin_s: float = 0.0):
-        from companion.spin_wait import SpinBudget
+        from mavwire.spin_wait import SpinBudget
         self.link = link
         self.timeout_s = timeout_s
         self.missed = 0   # lockstep never misses a deadline: the plant waits for us

@@ -69,7 +69,7 @@ def _spin_s(text: str) -> float:
 
 def _signing_key(text: str) -> bytes:
     """--signing-key HEX|@FILE -> the 32-byte key; the error names the problem, never the key."""
-    from .autopilot.signing import SigningKeyError, parse_key
+    from mavwire.signing import SigningKeyError, parse_key
     try:
         return parse_key(text)
     except SigningKeyError as exc:

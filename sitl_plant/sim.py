@@ -4,7 +4,7 @@ Per tick at simulated time t (dt = 1/rate_hz):
   read the link -> emit the streams due at t (ATTITUDE last) -> [lockstep: if that closed a state
   sample, wait for a setpoint stamped >= t] -> autopilot step -> Vehicle.advance(dt).
 Lockstep waits busy-poll the non-blocking link for an adaptive budget of at most spin_s
-(spin_wait.SpinBudget; 0 = never), then block in select() (never in a blocking recv_match),
+(mavwire.spin_wait.SpinBudget; 0 = never), then block in select() (never in a blocking recv_match),
 keep handling commands while waiting, and after lockstep_timeout_s wall seconds
 without an answer reports it (STATUSTEXT) and runs free at real-time pace until setpoints return.
 Lockstep waits only at ticks that closed a sample: with ATTITUDE at 250 Hz and rate_hz 1000 the
@@ -19,9 +19,10 @@ import select
 import time
 from dataclasses import dataclass
 
+from mavwire.spin_wait import SpinBudget
+
 from .autopilot.endpoint import MavlinkEndpoint
 from .autopilot.flight_controller import SEV_INFO, SEV_WARNING, FlightController
-from .spin_wait import SpinBudget
 
 MAX_REALTIME_LAG_S = 0.5   # realtime pacing: if this far behind the wall clock, stop trying to catch up
 

@@ -1,28 +1,20 @@
-"""DatagramParser (both programs' copies): the same messages, fields, headers and parser state as
-pymavlink's parse_buffer for valid, corrupted and signed datagrams."""
+"""The per-tick codec (mavwire/datagram.py, both programs' one codec) against pymavlink as the
+independent reference: DatagramParser gives the same messages, fields, headers and parser state
+as pymavlink's parse_buffer for valid, corrupted and signed datagrams; PacketEncoder packs what
+pymavlink packs, byte for byte, and pymavlink decodes what it packs (signed too)."""
 import struct
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import companion.datagram as companion_datagram
-import companion.signing as companion_signing
-import sitl_plant.autopilot.datagram as plant_datagram
+import mavwire.datagram as D
+import mavwire.signing as signing
 from companion.mav import mavlink
+from mavref import pymavlink_signing
 
-ROOT = Path(__file__).resolve().parent.parent
-BOTH = pytest.mark.parametrize("D", [companion_datagram, plant_datagram], ids=["companion", "plant"])
 IDS = (31, 32, 375, 30, 139, 82)   # the streams and both setpoints
 KEY = bytes(range(32))
 floats = st.floats(width=32, allow_nan=True, allow_infinity=True)
-
-
-def test_the_two_copies_are_equal_below_their_docstrings():
-    def body(path):
-        text = (ROOT / path).read_text()
-        return text[text.index('"""', 3) + 3:].replace("from companion.mav import", "from .mav import")
-    assert body("companion/datagram.py") == body("sitl_plant/autopilot/datagram.py")
 
 
 def receiver():
@@ -56,10 +48,9 @@ def same(a, b):
             assert x.get_msgbuf() == y.get_msgbuf() and x.get_crc() == y.get_crc()
 
 
-@BOTH
 @given(vals=st.lists(floats, min_size=8, max_size=8), t=st.integers(0, 2**32 - 1))
 @settings(max_examples=150, deadline=None)
-def test_valid_datagrams_decode_as_pymavlink_does(D, vals, t):
+def test_valid_datagrams_decode_as_pymavlink_does(vals, t):
     data = tick(vals, t)
     ref, mine = receiver(), receiver()
     out = D.DatagramParser(mine, IDS).parse(data)
@@ -67,11 +58,10 @@ def test_valid_datagrams_decode_as_pymavlink_does(D, vals, t):
     assert len(out) == 6
 
 
-@BOTH
 @given(vals=st.lists(floats, min_size=8, max_size=8), cut=st.integers(0, 400), flip=st.integers(0, 400),
        bit=st.integers(0, 7), prefix=st.binary(max_size=6), suffix=st.binary(max_size=20))
 @settings(max_examples=300, deadline=None)
-def test_corrupted_datagrams_give_what_pymavlink_gives(D, vals, cut, flip, bit, prefix, suffix):
+def test_corrupted_datagrams_give_what_pymavlink_gives(vals, cut, flip, bit, prefix, suffix):
     data = bytearray(tick(vals, 1234))
     if flip < len(data):
         data[flip] ^= 1 << bit
@@ -84,8 +74,7 @@ def test_corrupted_datagrams_give_what_pymavlink_gives(D, vals, cut, flip, bit, 
     same(ref.parse_buffer(nxt), parser.parse(nxt))
 
 
-@BOTH
-def test_mavlink1_and_unknown_ids_go_to_pymavlink(D):
+def test_mavlink1_and_unknown_ids_go_to_pymavlink():
     mav1 = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     v1 = mav1.attitude_encode(5, 0.1, 0.2, 0.3, 0, 0, 0).pack(mav1, force_mavlink1=True)
     hb = mav1.heartbeat_encode(2, 12, 0, 0, 3).pack(mav1)
@@ -96,14 +85,13 @@ def test_mavlink1_and_unknown_ids_go_to_pymavlink(D):
     assert [m.get_type() for m in out][-2:] == ["ATTITUDE", "HEARTBEAT"]
 
 
-@BOTH
-def test_a_signing_link_gets_no_unsigned_message_through_the_fast_path(D):
+def test_a_signing_link_gets_no_unsigned_message_through_the_fast_path():
     sender = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     unsigned = tick([0.5] * 8, 9, sender)
     mine = receiver()
-    companion_signing.enable(mine, KEY)
+    signing.enable(mine, KEY)
     assert not D.DatagramParser(mine, IDS).parse(unsigned)            # all refused by the guard
-    companion_signing.enable(sender, KEY)
+    signing.enable(sender, KEY)
     signed = tick([0.5] * 8, 10, sender)
     out = D.DatagramParser(mine, IDS).parse(signed)
     assert [m.get_type() for m in out] == ["LOCAL_POSITION_NED", "ACTUATOR_OUTPUT_STATUS", "ATTITUDE_QUATERNION",
@@ -115,7 +103,7 @@ def test_a_short_payload_is_zero_extended_and_extensions_read():
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     m = mav.attitude_quaternion_encode(3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, [0.0, 0.5, 0.0, 0.0])
     data = m.pack(mav)
-    out = companion_datagram.DatagramParser(receiver(), IDS).parse(data)
+    out = D.DatagramParser(receiver(), IDS).parse(data)
     assert out[0].repr_offset_q == [0.0, 0.5, 0.0, 0.0] and out[0].rollspeed == 0.0
     assert struct.unpack("<I", bytes(out[0].get_msgbuf()[10:14]))[0] == 3
 
@@ -133,7 +121,7 @@ def senders(sign=False):
     b = mavlink.MAVLink(Sink(), srcSystem=1, srcComponent=1)
     if sign:
         for m in (a, b):
-            companion_signing.enable(m, KEY)
+            signing.enable(m, KEY)
     return a, b
 
 
@@ -144,10 +132,9 @@ def args_for(vals, t):
             (82, (t, 1, 1, 7, list(a[:4]), a[4], a[5], a[6], a[7]))]
 
 
-@BOTH
 @given(vals=st.lists(floats, min_size=8, max_size=8), t=st.integers(0, 2**32 - 1), seq=st.integers(0, 255))
 @settings(max_examples=150, deadline=None)
-def test_encoded_packets_are_pymavlinks_byte_for_byte(D, vals, t, seq):
+def test_encoded_packets_are_pymavlinks_byte_for_byte(vals, t, seq):
     ref, mine = senders()
     ref.seq = mine.seq = seq
     enc = D.PacketEncoder(mine, IDS)
@@ -159,13 +146,47 @@ def test_encoded_packets_are_pymavlinks_byte_for_byte(D, vals, t, seq):
            (ref.seq, ref.total_packets_sent, ref.total_bytes_sent)
 
 
-@BOTH
-def test_a_signing_link_encodes_signed_packets(D):
+def test_a_signing_link_encodes_signed_packets():
     _, mine = senders(sign=True)
     enc = D.PacketEncoder(mine, IDS)
     for mid, args in args_for([0.25] * 8, 5):
         enc.send(mid, *args)
     rx = receiver()
-    companion_signing.enable(rx, KEY)
+    signing.enable(rx, KEY)
     out = D.DatagramParser(rx, IDS).parse(b"".join(mine.file.out))
     assert len(out) == 6 and all(m._signed for m in out)
+
+
+def _same_field(decoded, given) -> bool:
+    """decoded == given as a float32 field holds it (arrays element-wise, NaN equal to NaN)."""
+    if isinstance(given, (list, tuple)):
+        return len(decoded) == len(given) and all(map(_same_field, decoded, given))
+    if isinstance(given, float):
+        given = struct.unpack("<f", struct.pack("<f", given))[0]
+        return decoded == given or (decoded != decoded and given != given)
+    return decoded == given
+
+
+@given(vals=st.lists(floats, min_size=8, max_size=8), t=st.integers(0, 2**32 - 1), sign=st.booleans())
+@settings(max_examples=100, deadline=None)
+def test_pymavlink_decodes_what_the_encoder_packs_to_the_arguments(vals, t, sign):
+    """Not only the same bytes as pymavlink's send: pymavlink's own decoder (with pymavlink's own
+    signing check when the link signs) reads every argument back (as float32, NaN-safe)."""
+    _, mine = senders(sign=sign)
+    enc = D.PacketEncoder(mine, IDS)
+    rx = receiver()
+    if sign:
+        pymavlink_signing(rx, KEY)
+    for mid, args in args_for(vals, t):
+        enc.send(mid, *args)
+        (m,) = rx.parse_buffer(mine.file.out[-1])
+        assert m.get_msgId() == mid and m._signed == sign
+        ref = mavlink.mavlink_map[mid](*args)
+        assert all(_same_field(getattr(m, n), getattr(ref, n)) for n in ref.fieldnames), (m, ref)
+
+
+def test_the_codec_takes_its_dialect_from_the_mavlink_object_and_refuses_anything_else():
+    mav = receiver()
+    assert D.dialect_of(mav) is mavlink
+    with pytest.raises(TypeError, match="not a pymavlink MAVLink object"):
+        D.DatagramParser(object(), IDS)

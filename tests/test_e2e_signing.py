@@ -17,7 +17,7 @@ import time
 from mcap.reader import make_reader
 
 from companion.mav import mavlink
-from companion.signing import enable
+from mavwire.signing import enable
 from netutil import free_port, stop_process
 
 KEY_HEX = "c4e1f07a93b25d68e0a7f41c39d6b28e5f0a1c7d3e9b4a6f8021d5c7e3b9f4a1"

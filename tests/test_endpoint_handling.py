@@ -504,7 +504,7 @@ def test_a_closed_socket_is_a_link_error_not_a_crash(lk):
 def test_signed_endpoint_refuses_unsigned_commands_and_signs_its_tick():
     import time
 
-    import companion.signing as companion_signing   # the companion's copy: the other end of the wire
+    from mavref import pymavlink_signing    # the other end of the wire: pymavlink's own signing
     from netutil import free_port
     from sitl_plant.airframe import load_airframe
     from sitl_plant.autopilot.endpoint import MavlinkEndpoint
@@ -520,8 +520,7 @@ def test_signed_endpoint_refuses_unsigned_commands_and_signs_its_tick():
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         plain = mavlink.MAVLink(None, 255, 190)
-        signed = mavlink.MAVLink(None, 255, 190)
-        companion_signing.enable(signed, key)
+        signed = pymavlink_signing(mavlink.MAVLink(None, 255, 190), key)
         sock.sendto(plain.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(plain), ("127.0.0.1", port))
         sock.sendto(plain.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(plain), ("127.0.0.1", port))
         end = time.monotonic() + 2.0

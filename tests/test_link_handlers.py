@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import pytest
 
 import companion.link as link_module
-from companion import signing
+from mavwire import signing
 from companion.link import (CompanionLink, ConnectionSpec, LinkError, parse_connection, state_streams)
 from companion.vehicle_state import StateSample, euler_from_quat, mode_name
 from companion.mav import mavlink

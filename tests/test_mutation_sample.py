@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.mutation,
 @pytest.mark.parametrize("module", sorted(SAMPLE))
 def test_a_seeded_sample_of_mutants_is_all_killed(module, tmp_path):
     work = tmp_path / "project"
-    for name in ("companion", "sitl_plant", "tests", "bench", "docs"):
+    for name in ("companion", "sitl_plant", "mavwire", "tests", "bench", "docs"):
         shutil.copytree(ROOT / name, work / name,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "mutants"))
     for name in ("pyproject.toml", "README.md"):

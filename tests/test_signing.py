@@ -1,4 +1,6 @@
-"""MAVLink 2 signing: key parsing, the signing guard (both programs' copies), the config/CLI
+"""MAVLink 2 signing (mavwire/signing.py, both programs' one guard): key parsing, the guard against
+pymavlink's own signing as the independent reference (each signs, the other verifies; the same
+decisions on genuine traffic, and where and why the guard decides otherwise), the config/CLI
 surface, and a signed session that survives an unsigned garbage datagram arriving first."""
 import os
 import select
@@ -9,18 +11,18 @@ import time
 
 import pytest
 import yaml
+from hypothesis import given, settings, strategies as st
 
-import companion.signing as companion_signing
-import sitl_plant.autopilot.signing as plant_signing
+import mavwire.signing as S
 from companion.config import REDACTED, ConfigError, load_config, parse_config
 from companion.link import CompanionLink
 from companion.mav import mavlink
+from mavref import pymavlink_signing
 from netutil import free_port
 
 KEY_HEX = "7f3c0a9be15d24c86a0f4e37b29c5d18e6a4f0b3c7d2918e5a6b4c3d2e1f0a9b"
 KEY = bytes.fromhex(KEY_HEX)
 OTHER_KEY = bytes.fromhex("11" * 32)
-BOTH = pytest.mark.parametrize("S", [companion_signing, plant_signing], ids=["companion", "plant"])
 
 
 def leaks(text, key_hex=KEY_HEX) -> bool:
@@ -29,29 +31,18 @@ def leaks(text, key_hex=KEY_HEX) -> bool:
     return any(key_hex[i:i + 8] in low for i in range(len(key_hex) - 7))
 
 
-def test_the_two_copies_are_the_same_code():
-    """The programs never import each other, so the guard exists twice: keep them equal."""
-    def body(mod):
-        text = open(mod.__file__).read()
-        return text[text.index('"""', 3) + 3:]
-    assert body(companion_signing) == body(plant_signing)
-
-
 # ----------------------------------------------------------------- key parsing
-@BOTH
 @pytest.mark.parametrize("text", [KEY_HEX, KEY_HEX.upper(), f"  {KEY_HEX}\n"])
-def test_hex_keys(S, text):
+def test_hex_keys(text):
     assert S.parse_key(text) == KEY
 
 
-@BOTH
-def test_key_files(S, tmp_path):
+def test_key_files(tmp_path):
     f = tmp_path / "key"
     f.write_text(KEY_HEX + "\n")
     assert S.parse_key(f"@{f}") == KEY
 
 
-@BOTH
 @pytest.mark.parametrize("text, problem", [
     ("", "64 hex digits or @FILE"),
     (KEY_HEX[:-1], "got 63 characters"),
@@ -60,15 +51,14 @@ def test_key_files(S, tmp_path):
     ("0" * 64, "all zeros"),
     ("@", "needs a file name"),
 ])
-def test_bad_keys_name_the_problem_and_never_echo_the_key(S, text, problem):
+def test_bad_keys_name_the_problem_and_never_echo_the_key(text, problem):
     with pytest.raises(S.SigningKeyError) as e:
         S.parse_key(text)
     msg = str(e.value)
     assert problem in msg and "\n" not in msg and not leaks(msg)
 
 
-@BOTH
-def test_bad_key_files(S, tmp_path):
+def test_bad_key_files(tmp_path):
     missing = tmp_path / "nope"
     with pytest.raises(S.SigningKeyError, match="cannot read key file .*nope"):
         S.parse_key(f"@{missing}")
@@ -88,8 +78,7 @@ def _arm(m):
     return m.command_long_encode(1, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0).pack(m)
 
 
-@BOTH
-def test_guard_accepts_signed_rejects_unsigned_bad_and_replayed_and_counts_by_kind(S):
+def test_guard_accepts_signed_rejects_unsigned_bad_and_replayed_and_counts_by_kind():
     seen = []
     rx = mavlink.MAVLink(None, 1, 1)
     rx.robust_parsing = True
@@ -117,8 +106,7 @@ def test_guard_accepts_signed_rejects_unsigned_bad_and_replayed_and_counts_by_ki
     assert rx.parse_buffer(own) == [] and g.rejected["replay"] == 2
 
 
-@BOTH
-def test_a_forged_packet_with_a_future_timestamp_does_not_lock_out_the_real_sender(S):
+def test_a_forged_packet_with_a_future_timestamp_does_not_lock_out_the_real_sender():
     """pymavlink records a stream's timestamp before it checks the HMAC: one forged packet stamped
     far in the future would make every genuine packet after it a 'replay'. The guard checks the
     HMAC first."""
@@ -145,15 +133,14 @@ def test_plain_pymavlink_is_locked_out_by_that_forged_packet():
     forger = mavlink.MAVLink(None, 1, 191)
     for m, key in ((companion, KEY), (rx, KEY), (forger, OTHER_KEY)):
         m.signing.secret_key, m.signing.sign_outgoing = key, True
-        m.signing.timestamp = companion_signing.now_timestamp()
+        m.signing.timestamp = S.now_timestamp()
     forger.signing.timestamp = 2 ** 48 - 10
     assert rx.parse_buffer(_arm(companion))[0].get_type() == "COMMAND_LONG"
     rx.parse_buffer(_arm(forger))
     assert rx.parse_buffer(_arm(companion))[0].get_type() == "BAD_DATA"
 
 
-@BOTH
-def test_outgoing_timestamps_follow_the_wall_clock_and_increase(S):
+def test_outgoing_timestamps_follow_the_wall_clock_and_increase():
     m = mavlink.MAVLink(None, 1, 1)
     S.enable(m, KEY)
     stamps = []
@@ -164,8 +151,7 @@ def test_outgoing_timestamps_follow_the_wall_clock_and_increase(S):
     assert abs(stamps[0] - S.now_timestamp()) < 5 * S.UNITS_PER_S
 
 
-@BOTH
-def test_unknown_message_ids_must_be_signed_too(S):
+def test_unknown_message_ids_must_be_signed_too():
     """pymavlink returns messages of ids it does not know before any signature check."""
     rx = mavlink.MAVLink(None, 1, 1)
     rx.robust_parsing = True
@@ -174,6 +160,97 @@ def test_unknown_message_ids_must_be_signed_too(S):
     raw = bytearray(_arm(tx))
     raw[7:10] = (60000).to_bytes(3, "little")       # an id the dialect lacks; CRC is not checked
     assert rx.parse_buffer(bytes(raw)) == [] and g.rejected["unsigned"] == 1
+
+
+# ----------------------------------------------------------------- against pymavlink's own signing
+def _sender(sys_id=1, comp_id=191):
+    return mavlink.MAVLink(None, sys_id, comp_id)
+
+
+def _pymavlink_receiver(**kw):
+    rx = mavlink.MAVLink(None, 1, 1)
+    rx.robust_parsing = True
+    return pymavlink_signing(rx, KEY, **kw)
+
+
+def _guarded_receiver():
+    rx = mavlink.MAVLink(None, 1, 1)
+    rx.robust_parsing = True
+    return rx, S.enable(rx, KEY)
+
+
+def test_what_the_guard_signs_pymavlink_verifies_with_the_link_id_and_the_timestamp():
+    tx = _sender()
+    S.enable(tx, KEY, link_id=7)
+    rx = _pymavlink_receiver()
+    pkts = [_arm(tx), tx.heartbeat_encode(2, 12, 0, 0, 0).pack(tx),
+            tx.set_actuator_control_target_encode(5, 0, 1, 1, [0.5] * 8).pack(tx)]
+    got = [m for p in pkts for m in rx.parse_buffer(p)]
+    assert [m.get_type() for m in got] == ["COMMAND_LONG", "HEARTBEAT", "SET_ACTUATOR_CONTROL_TARGET"]
+    assert all(m._signed and m._link_id == 7 for m in got)
+    stamp = int.from_bytes(pkts[-1][-12:-6], "little")
+    assert rx.signing.stream_timestamps == {(7, 1, 191): stamp}
+    wrong = _sender()
+    S.enable(wrong, OTHER_KEY, link_id=7)
+    assert [m.get_type() for m in rx.parse_buffer(_arm(wrong))] == ["BAD_DATA"]
+
+
+def test_what_pymavlink_signs_the_guard_accepts_and_a_wrong_key_it_refuses():
+    rx, g = _guarded_receiver()
+    tx = pymavlink_signing(_sender(), KEY, link_id=3)
+    got = rx.parse_buffer(_arm(tx)) + rx.parse_buffer(tx.heartbeat_encode(2, 12, 0, 0, 0).pack(tx))
+    assert [m.get_type() for m in got] == ["COMMAND_LONG", "HEARTBEAT"] and all(m._signed for m in got)
+    assert set(rx.signing.stream_timestamps) == {(3, 1, 191)}
+    assert g.rejected == {"unsigned": 0, "bad_signature": 0, "replay": 0}
+    assert rx.parse_buffer(_arm(pymavlink_signing(_sender(), OTHER_KEY, link_id=3))) == []
+    assert g.rejected["bad_signature"] == 1
+
+
+def test_a_sender_behind_the_wall_clock_is_a_stale_stream_to_pymavlink_but_the_guard_never_is():
+    """pymavlink stamps its first packet when signing is set up and adds 1 (10 us) per packet
+    after, so a sender set up two minutes ago that sent little since is more than the 60 s a
+    fresh peer allows a new stream behind; the guard's stamp never falls behind the wall clock."""
+    two_minutes_ago = S.now_timestamp() - 120 * S.UNITS_PER_S
+    behind = pymavlink_signing(_sender(), KEY, timestamp=two_minutes_ago)
+    assert [m.get_type() for m in _pymavlink_receiver().parse_buffer(_arm(behind))] == ["BAD_DATA"]
+    guarded = _sender()
+    S.enable(guarded, KEY)
+    guarded.signing.timestamp = two_minutes_ago           # as if set up two minutes ago
+    assert [m.get_type() for m in _pymavlink_receiver().parse_buffer(_arm(guarded))] == ["COMMAND_LONG"]
+
+
+# (sender, link id, timestamp offset from now in 10 us units, forged): offsets keep 1 s away from
+# the 60 s new-stream limit, so the wall clock moving while the test runs cannot decide a case
+_OFFSETS = st.one_of(st.integers(-7200 * S.UNITS_PER_S, -61 * S.UNITS_PER_S),
+                     st.integers(-59 * S.UNITS_PER_S, 3600 * S.UNITS_PER_S),
+                     st.sampled_from([0, 1, 2, -1]))
+_PACKETS = st.lists(st.tuples(st.sampled_from([(1, 191), (2, 1), (1, 190)]), st.sampled_from([0, 1]),
+                              _OFFSETS, st.booleans()), min_size=1, max_size=12)
+
+
+@given(packets=_PACKETS, repeat=st.integers(0, 11))
+@settings(max_examples=200)
+def test_the_guard_decides_genuine_traffic_as_pymavlink_does_and_no_forgery_changes_it(packets, repeat):
+    """Each packet signed by pymavlink with its link id and timestamp (or forged: the other key);
+    one of them sent twice. On the genuine packets the guard accepts exactly what pymavlink
+    accepts (new-stream age, replays per (link id, system, component), the receiver's own
+    timestamp following what it accepts), as if the forgeries had never been sent; pymavlink
+    itself, fed the forgeries too, may then refuse genuine packets (the lock-out above)."""
+    now = S.now_timestamp()
+    wire = []
+    for (sys_id, comp), link_id, offset, forged in packets:
+        tx = pymavlink_signing(_sender(sys_id, comp), OTHER_KEY if forged else KEY, link_id=link_id,
+                               timestamp=now + offset)
+        wire.append((forged, _arm(tx)))
+    wire.insert(repeat % (len(wire) + 1), wire[repeat % len(wire)])
+    reference = _pymavlink_receiver(timestamp=now)
+    expected = [[m.get_type() for m in reference.parse_buffer(p)] == ["COMMAND_LONG"]
+                for forged, p in wire if not forged]
+    rx, g = _guarded_receiver()
+    decided = [(forged, [m.get_type() for m in rx.parse_buffer(p)] == ["COMMAND_LONG"]) for forged, p in wire]
+    assert [ok for forged, ok in decided if not forged] == expected
+    assert not any(ok for forged, ok in decided if forged)
+    assert g.rejected["bad_signature"] == sum(f for f, _ in wire)
 
 
 # ----------------------------------------------------------------- config and CLI surface
@@ -245,7 +322,7 @@ def test_companion_signed_session_survives_an_unsigned_garbage_datagram_first(ga
         # pymavlink's own receive path would auto-detect the version from these bytes
         link.conn.auto_mavlink_version(garbage)
         ap = mavlink.MAVLink(None, 1, 1)
-        companion_signing.enable(ap, KEY)
+        S.enable(ap, KEY)
         time.sleep(0.1)
         sock.sendto(ap.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 0).pack(ap),
                     ("127.0.0.1", port))
@@ -280,7 +357,7 @@ def test_plant_signed_session_survives_an_unsigned_garbage_datagram_first(garbag
         sock.sendto(garbage, ("127.0.0.1", port))
         conn.auto_mavlink_version(garbage)
         companion = mavlink.MAVLink(None, 1, 191)
-        plant_signing.enable(companion, KEY)
+        S.enable(companion, KEY)
         sock.sendto(companion.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(companion),
                     ("127.0.0.1", port))
         end = time.monotonic() + 2.0

@@ -1,19 +1,15 @@
-"""The lockstep waits' spin-then-block policy (companion/spin_wait.py and the plant's copy) and the
+"""The lockstep waits' spin-then-block policy (mavwire/spin_wait.py, both programs' one policy) and the
 companion loop reading its own socket (CompanionLink.read_sample) against a fake autopilot."""
-import inspect
 import math
 import threading
 import time
 
 import pytest
 
-import companion.spin_wait as companion_spin
-import sitl_plant.spin_wait as plant_spin
+from mavwire import spin_wait
 from companion.link import READ_LEASE_S
 from companion.mav import mavlink
 from test_link import pair  # noqa: F401  (the fixture: a link and a fake autopilot)
-
-COPIES = [companion_spin, plant_spin]
 
 
 def run_waits(b, n, exchange_s, latency_s, answered_spinning=None, t=0.0):
@@ -39,72 +35,56 @@ def arms(b, n, exchange_of, latency_s=100e-6):
     return seen
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_zero_budget_never_spins(mod):
-    b = mod.SpinBudget(0.0)
+def test_zero_budget_never_spins():
+    b = spin_wait.SpinBudget(0.0)
     assert arms(b, 2000, lambda s: 400e-6).count(True) == 0
     assert b.begin(0.0) == 0.0 and b.waits == 2000 and b.spun_ok == 0
     with pytest.raises(ValueError):
-        mod.SpinBudget(-1e-6)
+        spin_wait.SpinBudget(-1e-6)
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_budget_follows_the_reply_latency_within_its_bounds(mod):
-    b = mod.SpinBudget(500e-6)
+def test_budget_follows_the_reply_latency_within_its_bounds():
+    b = spin_wait.SpinBudget(500e-6)
     assert b.begin(0.0) == pytest.approx(500e-6)        # starts at the full budget
     b.end(0.0, True)
     run_waits(b, 100, 200e-6, 60e-6)                     # (within the first window: no exploring)
     assert b.begin(1.0) == pytest.approx(4 * 60e-6, rel=0.05)   # SPIN_MARGIN x the latency
-    b = mod.SpinBudget(500e-6)
+    b = spin_wait.SpinBudget(500e-6)
     run_waits(b, 100, 200e-6, 5e-6)
-    assert b.begin(3.0) == pytest.approx(mod.MIN_BUDGET_S)
-    b = mod.SpinBudget(500e-6)
+    assert b.begin(3.0) == pytest.approx(spin_wait.MIN_BUDGET_S)
+    b = spin_wait.SpinBudget(500e-6)
     run_waits(b, 100, 2e-3, 1e-3, answered_spinning=True)   # capped at max_s
     assert b.begin(5.0) == pytest.approx(500e-6)
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_spins_that_rarely_see_the_reply_stop_spinning(mod):
-    b = mod.SpinBudget(500e-6)
-    run_waits(b, mod.WINDOW, 1e-3, 900e-6, answered_spinning=False)
+def test_spins_that_rarely_see_the_reply_stop_spinning():
+    b = spin_wait.SpinBudget(500e-6)
+    run_waits(b, spin_wait.WINDOW, 1e-3, 900e-6, answered_spinning=False)
     assert not b.spinning and b.begin(1.0) == 0.0 and b.switches == 1
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_spinning_that_slows_the_exchange_is_given_up_though_every_spin_succeeds(mod):
+def test_spinning_that_slows_the_exchange_is_given_up_though_every_spin_succeeds():
     # two CPU-bound jobs on the cores: spinning answers every wait but each exchange is 2.4x slower
-    b = mod.SpinBudget(500e-6)
-    seen = arms(b, 60 * mod.WINDOW, lambda spinning: 420e-6 if spinning else 175e-6)
-    late = seen[20 * mod.WINDOW:]
+    b = spin_wait.SpinBudget(500e-6)
+    seen = arms(b, 60 * spin_wait.WINDOW, lambda spinning: 420e-6 if spinning else 175e-6)
+    late = seen[20 * spin_wait.WINDOW:]
     assert not b._exploit and late.count(True) <= len(late) / 16   # explores 1 window in <= 17
-    assert b.explore_every > mod.FIRST_EXPLORE_EVERY                # and less and less often
+    assert b.explore_every > spin_wait.FIRST_EXPLORE_EVERY                # and less and less often
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_blocking_that_slows_the_exchange_gives_way_to_spinning(mod):
-    b = mod.SpinBudget(500e-6)
-    arms(b, 4 * mod.WINDOW, lambda spinning: 420e-6 if spinning else 175e-6)
+def test_blocking_that_slows_the_exchange_gives_way_to_spinning():
+    b = spin_wait.SpinBudget(500e-6)
+    arms(b, 4 * spin_wait.WINDOW, lambda spinning: 420e-6 if spinning else 175e-6)
     assert not b._exploit
     # the cores free up: blocking now costs a wake-up per exchange, spinning does not
-    seen = arms(b, 40 * mod.WINDOW, lambda spinning: 120e-6 if spinning else 250e-6)
-    assert b._exploit and seen[-10 * mod.WINDOW:].count(False) <= 10 * mod.WINDOW / 2
+    seen = arms(b, 40 * spin_wait.WINDOW, lambda spinning: 120e-6 if spinning else 250e-6)
+    assert b._exploit and seen[-10 * spin_wait.WINDOW:].count(False) <= 10 * spin_wait.WINDOW / 2
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_an_arm_no_faster_than_the_margin_is_not_switched_to(mod):
-    b = mod.SpinBudget(500e-6)
-    arms(b, 40 * mod.WINDOW, lambda spinning: 200e-6 if spinning else 200e-6 * (1 - mod.MARGIN / 2))
+def test_an_arm_no_faster_than_the_margin_is_not_switched_to():
+    b = spin_wait.SpinBudget(500e-6)
+    arms(b, 40 * spin_wait.WINDOW, lambda spinning: 200e-6 if spinning else 200e-6 * (1 - spin_wait.MARGIN / 2))
     assert b._exploit and b.switches == 0
-
-
-def test_the_plant_has_the_same_policy_as_the_companion():
-    """Two programs, one wire: each has its own copy; they must not drift apart."""
-    def body(mod):
-        src = inspect.getsource(mod)
-        return [line for line in src.splitlines() if "own copy" not in line and "same policy" not in line]
-    if any("_mutmut_" in inspect.getsource(m) for m in (companion_spin, plant_spin)):
-        pytest.skip("one copy is mutmut's instrumented source (bench/mutation.py): not comparable")
-    assert body(companion_spin) == body(plant_spin)
 
 
 # ----------------------------------------------------------------- the loop reading its own socket
@@ -132,7 +112,7 @@ def test_read_sample_dispatches_in_the_callers_thread_and_the_reader_thread_park
             calls.append(threading.current_thread())
         return n
     link._drain = drain
-    b = companion_spin.SpinBudget(spin_s)
+    b = spin_wait.SpinBudget(spin_s)
     seq, since = 0, None
     for k in range(1, 60):
         attitude_quaternion(ap, 10 * k)
@@ -159,7 +139,7 @@ def test_acks_statustext_and_mode_events_are_handled_while_the_loop_reads(lockst
     ap.send(ap.mav.statustext_encode(4, b"hello from the autopilot"))
     ap.heartbeat(custom_mode=6 << 16, armed=True)
     attitude_quaternion(ap, 20)
-    s = link.read_sample(seq, 2.0, companion_spin.SpinBudget(500e-6))
+    s = link.read_sample(seq, 2.0, spin_wait.SpinBudget(500e-6))
     cmd.join(2.0)
     assert s.t_ms == 20 and s.armed and s.offboard
     assert result["r"] == mavlink.MAV_RESULT_ACCEPTED
@@ -174,7 +154,7 @@ def test_acks_statustext_and_mode_events_are_handled_while_the_loop_reads(lockst
 def test_the_reader_thread_takes_the_socket_back_when_the_loop_stops_reading(lockstep_pair):
     link, ap = lockstep_pair
     attitude_quaternion(ap, 10)
-    s = link.read_sample(0, 2.0, companion_spin.SpinBudget(500e-6))
+    s = link.read_sample(0, 2.0, spin_wait.SpinBudget(500e-6))
     # after the lease lapses (no release: the loop died mid-flight) the reader thread reads again
     ap.send(ap.mav.statustext_encode(6, b"after the lease"))
     attitude_quaternion(ap, 20)
@@ -237,7 +217,7 @@ def window(b, t, exchanges, latency_s=None, ok=None):
     end of its exchange; ok (default: the arm is spinning) says the reply came while polling.
     -> (the clock at the end, the arm of the window)."""
     if isinstance(exchanges, float):
-        exchanges = [exchanges] * companion_spin.WINDOW
+        exchanges = [exchanges] * spin_wait.WINDOW
     arm = b.spinning
     for c in exchanges:
         b.begin(t if latency_s is None else t + c - latency_s)
@@ -256,22 +236,20 @@ def windows(b, t, n, spin_exchange, block_exchange, **kw):
     return t, seen
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_a_new_budget_and_its_argument_check(mod):
-    b = mod.SpinBudget(1e-3)
+def test_a_new_budget_and_its_argument_check():
+    b = spin_wait.SpinBudget(1e-3)
     assert (b.max_s, b.spinning, b._exploit, b.explore_every) == (1e-3, True, True, 2)
     assert b.mean_s == 250e-6 and b.begin(0.0) == pytest.approx(1e-3, rel=1e-12)  # 4 x 250 us
     assert (b.waits, b.spun_ok, b.switches, b._n, b._ok, b._cycles, b._sum) == (0, 0, 0, 0, 0, 0, 0.0)
-    z = mod.SpinBudget(0)
+    z = spin_wait.SpinBudget(0)
     assert z.max_s == 0.0 and type(z.max_s) is float and not z.spinning and not z._exploit
     for bad, shown in ((-1e-6, "-1e-06"), (math.nan, "nan")):
         with pytest.raises(ValueError, match=rf"^spin budget must be >= 0 s, got {shown}$"):
-            mod.SpinBudget(bad)
+            spin_wait.SpinBudget(bad)
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_each_wait_moves_the_latency_mean_and_the_window_counters(mod):
-    b = mod.SpinBudget(1e-3)
+def test_each_wait_moves_the_latency_mean_and_the_window_counters():
+    b = spin_wait.SpinBudget(1e-3)
     m = 250e-6
     b.begin(0.5)
     b.end(0.5 + E, True)                     # latency E: m += (E - m) / 16
@@ -292,12 +270,11 @@ def test_each_wait_moves_the_latency_mean_and_the_window_counters(mod):
     for _ in range(200):                     # replies after 5 us: the floor MIN_BUDGET_S
         b.begin(1.0)
         b.end(1.0 + 5e-6, True)
-    assert 4 * b.mean_s < mod.MIN_BUDGET_S and b.begin(2.0) == 50e-6
+    assert 4 * b.mean_s < spin_wait.MIN_BUDGET_S and b.begin(2.0) == 50e-6
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_latency_clamps_and_which_exchanges_are_timed(mod):
-    b = mod.SpinBudget(1e-3)
+def test_latency_clamps_and_which_exchanges_are_timed():
+    b = spin_wait.SpinBudget(1e-3)
     b.begin(0.0)
     b.end(0.0, True)                         # latency 0: m = 250 us x 15/16
     assert b.mean_s == pytest.approx(250e-6 * 15 / 16, rel=1e-12)
@@ -321,10 +298,9 @@ def test_latency_clamps_and_which_exchanges_are_timed(mod):
     assert (b._cycles, b._n, b.waits) == (2, 6, 6)
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_a_window_is_WINDOW_waits_and_keeps_its_mean_exchange(mod):
-    b = mod.SpinBudget(500e-6)
-    t, _ = window(b, 0.0, [E] * (mod.WINDOW - 1))
+def test_a_window_is_WINDOW_waits_and_keeps_its_mean_exchange():
+    b = spin_wait.SpinBudget(500e-6)
+    t, _ = window(b, 0.0, [E] * (spin_wait.WINDOW - 1))
     assert (b._n, b._ok, b._cycles) == (127, 127, 126) and b._sum == 126 * E
     assert b._prev_mean is None and b._windows == 0
     t, _ = window(b, t, [2 * E])             # the 128th wait ends the window
@@ -332,15 +308,14 @@ def test_a_window_is_WINDOW_waits_and_keeps_its_mean_exchange(mod):
     assert b._prev_mean == (126 * E + 2 * E) / 127 and b._windows == 1     # 127 timed exchanges
     t, _ = window(b, t, [E] * 64 + [STALL] * 64)   # 64 timed ones are enough for a mean ...
     assert b._prev_mean == E and b._windows == 2 and not b.spinning   # (2nd window: explore)
-    b = mod.SpinBudget(500e-6)
+    b = spin_wait.SpinBudget(500e-6)
     t, _ = window(b, 0.0, E)
     window(b, t, [E] * 63 + [STALL] * 65)   # ... 63 are not
     assert b._prev_mean is None
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_equal_arms_explore_less_and_less_often_up_to_one_window_in_33(mod):
-    b = mod.SpinBudget(500e-6)
+def test_equal_arms_explore_less_and_less_often_up_to_one_window_in_33():
+    b = spin_wait.SpinBudget(500e-6)
     t, seen = 0.0, []
     every = []
     for _ in range(6):
@@ -354,9 +329,8 @@ def test_equal_arms_explore_less_and_less_often_up_to_one_window_in_33(mod):
     assert seen == expected and b._exploit and b.switches == 0
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_a_faster_explored_arm_is_kept_and_exploration_starts_over(mod):
-    b = mod.SpinBudget(500e-6)
+def test_a_faster_explored_arm_is_kept_and_exploration_starts_over():
+    b = spin_wait.SpinBudget(500e-6)
     # spinning: exchanges E, replies after E/4 = 61 us; blocking: exchanges E/2
     t, seen = windows(b, 0.0, 3, E, E / 2, latency_s=E / 4)
     assert seen == [True, True, False]
@@ -374,29 +348,26 @@ def test_a_faster_explored_arm_is_kept_and_exploration_starts_over(mod):
     assert seen == [False] * 8 + [True] and b._exploit and b.switches == 2 and b.explore_every == 2
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_exploring_blocking_keeps_the_spin_latency_mean(mod):
-    b = mod.SpinBudget(500e-6)
+def test_exploring_blocking_keeps_the_spin_latency_mean():
+    b = spin_wait.SpinBudget(500e-6)
     t, seen = windows(b, 0.0, 3, E, E, latency_s=E / 4)
     assert seen == [True, True, False] and b.spinning
     m = b.mean_s
     assert m < 70e-6 and b.begin(t) == pytest.approx(4 * m, rel=1e-12)   # not reset to max_s / 4
 
 
-@pytest.mark.parametrize("mod", COPIES)
 @pytest.mark.parametrize("ratio, kept", [(3850 / 4096, True), (3933 / 4096, False)])
-def test_the_explored_arm_must_be_MARGIN_faster(mod, ratio, kept):
+def test_the_explored_arm_must_be_MARGIN_faster(ratio, kept):
     # 0.940 x and 0.960 x the exploit window's mean exchange: 5 % is the line
-    b = mod.SpinBudget(500e-6)
+    b = spin_wait.SpinBudget(500e-6)
     _, seen = windows(b, 0.0, 3, E, E * ratio)
     assert seen == [True, True, False]
     assert b._exploit is not kept and b.switches == int(kept)
     assert b.explore_every == (2 if kept else 4)
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_window_means_count_only_timed_exchanges(mod):
-    b = mod.SpinBudget(500e-6)
+def test_window_means_count_only_timed_exchanges():
+    b = spin_wait.SpinBudget(500e-6)
     t, _ = window(b, 0.0, E)
     # half the spinning exchanges stalled: its mean is still E (not E / 2) ...
     t, _ = window(b, t, [E, STALL] * 64)
@@ -406,41 +377,37 @@ def test_window_means_count_only_timed_exchanges(mod):
     assert not b._exploit and b.switches == 1
 
 
-@pytest.mark.parametrize("mod", COPIES)
 @pytest.mark.parametrize("timed, kept", [(64, True), (63, False)])
-def test_an_exploration_needs_half_a_window_of_timed_exchanges(mod, timed, kept):
-    b = mod.SpinBudget(500e-6)
+def test_an_exploration_needs_half_a_window_of_timed_exchanges(timed, kept):
+    b = spin_wait.SpinBudget(500e-6)
     t, _ = windows(b, 0.0, 2, E, E)
-    t, arm = window(b, t, [E / 2] * timed + [STALL] * (mod.WINDOW - timed))
+    t, arm = window(b, t, [E / 2] * timed + [STALL] * (spin_wait.WINDOW - timed))
     assert arm is False and b._exploit is not kept and b.explore_every == (2 if kept else 4)
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_an_exploration_after_a_stalled_exploit_window_is_not_judged(mod):
-    b = mod.SpinBudget(500e-6)
+def test_an_exploration_after_a_stalled_exploit_window_is_not_judged():
+    b = spin_wait.SpinBudget(500e-6)
     t, _ = window(b, 0.0, E)
-    t, _ = window(b, t, [STALL] * mod.WINDOW)       # no mean for the window before exploring
+    t, _ = window(b, t, [STALL] * spin_wait.WINDOW)       # no mean for the window before exploring
     assert b._prev_mean is None and not b.spinning
     window(b, t, E / 4)                             # blocking 4x faster, but nothing to compare with
     assert b._exploit and b.switches == 0 and b.explore_every == 4
 
 
-@pytest.mark.parametrize("mod", COPIES)
 @pytest.mark.parametrize("answered, blocks", [(64, False), (63, True)])
-def test_spinning_stops_when_fewer_than_half_the_waits_are_answered(mod, answered, blocks):
-    b = mod.SpinBudget(500e-6)
+def test_spinning_stops_when_fewer_than_half_the_waits_are_answered(answered, blocks):
+    b = spin_wait.SpinBudget(500e-6)
     t = 0.0
-    for k in range(mod.WINDOW):
+    for k in range(spin_wait.WINDOW):
         b.begin(t)
         t += E
         b.end(t, k < answered)
     assert b.spinning is not blocks and b._exploit is not blocks and b.switches == int(blocks)
-    assert b.spun_ok == answered and b.waits == mod.WINDOW
+    assert b.spun_ok == answered and b.waits == spin_wait.WINDOW
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_giving_up_spinning_restarts_the_exploration_count(mod):
-    b = mod.SpinBudget(500e-6)
+def test_giving_up_spinning_restarts_the_exploration_count():
+    b = spin_wait.SpinBudget(500e-6)
     t, seen = windows(b, 0.0, 4, E, E)          # spin, spin, explore blocking (no faster), spin
     assert seen == [True, True, False, True] and b.explore_every == 4 and b._windows == 1
     t, arm = window(b, t, E, ok=False)          # no spin answered: block now
@@ -450,9 +417,8 @@ def test_giving_up_spinning_restarts_the_exploration_count(mod):
     assert seen == [False, False, True] and b.switches == 1
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_every_give_up_and_every_switch_back_is_counted(mod):
-    b = mod.SpinBudget(500e-6)
+def test_every_give_up_and_every_switch_back_is_counted():
+    b = spin_wait.SpinBudget(500e-6)
     t = 0.0
     for k in range(3):
         t, arm = window(b, t, E, ok=False)          # no spin answered: block now
@@ -462,9 +428,8 @@ def test_every_give_up_and_every_switch_back_is_counted(mod):
     assert b.summary().endswith(": 384 of 1536 waits answered while spinning, 6 switches, now spinning")
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_an_explored_spin_that_rarely_sees_the_reply_is_not_kept(mod):
-    b = mod.SpinBudget(500e-6)
+def test_an_explored_spin_that_rarely_sees_the_reply_is_not_kept():
+    b = spin_wait.SpinBudget(500e-6)
     t, _ = window(b, 0.0, E, ok=False)          # -> blocking
     t, seen = windows(b, t, 2, E, E)
     assert seen == [False, False] and b.spinning
@@ -472,15 +437,14 @@ def test_an_explored_spin_that_rarely_sees_the_reply_is_not_kept(mod):
     assert not b._exploit and not b.spinning and b.switches == 1 and b.explore_every == 4
 
 
-@pytest.mark.parametrize("mod", COPIES)
-def test_summary_lines(mod):
-    z = mod.SpinBudget(0.0)
+def test_summary_lines():
+    z = spin_wait.SpinBudget(0.0)
     for k in range(3):
         assert z.begin(k) == 0.0
         z.end(k + 0.5, k == 0)
     assert z.summary() == "never spinning (budget 0): 3 waits blocked"
     assert (z.waits, z.spun_ok) == (3, 1)
-    b = mod.SpinBudget(250.4999e-6)            # in whole us, rounded: 250
+    b = spin_wait.SpinBudget(250.4999e-6)            # in whole us, rounded: 250
     assert b.summary() == ("spin budget <= 250 us: 0 of 0 waits answered while spinning, "
                            "0 switches, now spinning")
     t, _ = windows(b, 0.0, 2, E, E)

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import math
 
+from mavwire import signing
+from mavwire.datagram import DatagramParser, PacketEncoder
+
 from . import modes
 from .flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
-from . import signing
-from .datagram import DatagramParser, PacketEncoder
 from .mav import PLANT_COMPONENT_ID, PLANT_SYSTEM_ID, mavlink, mavutil
 from .setpoints import validate_actuator_controls, validate_attitude_target
 

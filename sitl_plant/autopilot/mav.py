@@ -4,7 +4,7 @@ Import this module before anything else that imports pymavlink: it sets ``MAVLIN
 mavutil loads the v2.0 dialect, and ``open_link`` switches off pymavlink's auto version
 detection (``mavfile.first_byte``/``auto_mavlink_version``) so the link can never downgrade
 (a version switch would also replace ``conn.mav`` and drop its signing state); then, with a key,
-sets up MAVLink 2 signing (signing.py) before the first packet.
+sets up MAVLink 2 signing (mavwire/signing.py) before the first packet.
 """
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ import os
 os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil  # noqa: E402  (must follow the env var)
+
+from mavwire import signing  # noqa: E402
 
 if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # pymavlink was imported earlier without MAVLINK20
     mavutil.set_dialect(mavutil.current_dialect)
@@ -50,7 +52,6 @@ def open_link(connect: str = DEFAULT_CONNECT, source_system: int = PLANT_SYSTEM_
     MAVLink-2-only link (non-blocking where possible).
     With `signing_key` (32 bytes) the link signs what it sends and rejects unsigned, badly signed
     and replayed input: ``conn.signing_guard`` (signing.SigningGuard), else None."""
-    from . import signing
     serial = parse_serial(connect)
     if serial is not None:   # directly: mavlink_connection() takes a path with ':' for UDP
         conn = mavutil.mavserial(serial[0], baud=serial[1], source_system=source_system,

@@ -1,7 +1,8 @@
 """MAVLink 2 message signing on one pymavlink connection (key parsing, checking, counting).
 
-The plant has its own copy of this module (sitl_plant/autopilot/signing.py): the two programs
-never import each other. tests/test_signing.py runs the same tests against both copies.
+Both programs use it (companion/link.py, sitl_plant/autopilot/endpoint.py); it needs no dialect:
+the pymavlink MAVLink object it guards brings its own. tests/test_signing.py checks it against
+pymavlink's own signing as the independent reference (each side signs, the other verifies).
 
 What pymavlink does (dialects/v20 `MAVLink.decode`): with `signing.secret_key` set, a signed
 message goes through `check_signature`; an unsigned one, or a signed one that failed, is offered

@@ -1,12 +1,23 @@
 """Fast decoding and encoding of the per-tick MAVLink stream (one UDP datagram at a time).
 
-The companion has its own copy of this module (companion/datagram.py): the two programs never
-import each other. tests/test_datagram.py runs the same tests against both copies; keep them
-equal below this docstring.
+Both programs use it (companion/link.py, sitl_plant/autopilot/endpoint.py). The message classes,
+formats and CRC_EXTRA come from the dialect of the pymavlink MAVLink object each codec is given
+(the program has forced MAVLink 2 before it made that object). tests/test_datagram.py checks it
+against pymavlink as the independent reference: the same messages as `parse_buffer`, the same
+bytes as `send`, and what one encodes the other decodes.
 """
 from __future__ import annotations
 
-from .mav import mavlink
+import sys
+
+
+def dialect_of(mav):
+    """The pymavlink dialect module (mavlink_map, MAVLink_header, ...) `mav` was made from."""
+    for cls in type(mav).__mro__:
+        module = sys.modules.get(cls.__module__)
+        if hasattr(module, "mavlink_map"):
+            return module
+    raise TypeError(f"{type(mav).__name__} is not a pymavlink MAVLink object")
 
 
 class DatagramParser:
@@ -23,7 +34,9 @@ class DatagramParser:
     def __init__(self, mav, msg_ids):
         from fastcrc import crc16
         self.mav = mav
+        mavlink = dialect_of(mav)
         self._crc = crc16.mcrf4xx
+        self._header = mavlink.MAVLink_header
         self._types = {}
         for mid in msg_ids:
             cls = mavlink.mavlink_map[mid]
@@ -35,7 +48,7 @@ class DatagramParser:
         mav = self.mav
         if mav.signing.secret_key is not None or len(mav.buf) - mav.buf_index:
             return mav.parse_buffer(data)
-        types, crc16, header = self._types, self._crc, mavlink.MAVLink_header
+        types, crc16, header = self._types, self._crc, self._header
         out = []
         i, n = 0, len(data)
         while i < n:
@@ -88,6 +101,7 @@ class PacketEncoder:
         import struct
         from fastcrc import crc16
         self.mav = mav
+        mavlink = dialect_of(mav)
         self._crc = crc16.mcrf4xx
         self._header = struct.Struct("<BBBBBBBHB").pack
         self._crc_bytes = struct.Struct("<H").pack

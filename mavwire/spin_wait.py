@@ -17,9 +17,10 @@ end of one wait to the end of the next), and runs two arms in windows of WINDOW 
   were answered while spinning stops spinning at once (two flights on two cores: four
   processes, spins rarely see the reply).
 
-In lockstep both sides see the same exchange time, so the companion's and the plant's copies of
-this policy judge the same figure. max_s = 0 never spins (every wait blocks, as before issue 7).
-The companion has the same policy (companion/spin_wait.py): the two programs share no code.
+In lockstep both sides see the same exchange time, so the companion's and the plant's waiters
+(each its own SpinBudget) judge the same figure. max_s = 0 never spins (every wait blocks, as
+before issue 7).
+Both programs use it: companion/link.py (CompanionLink.read_sample) and sitl_plant/sim.py.
 """
 from __future__ import annotations
 
