@@ -51,11 +51,17 @@ def same(a, b):
 @given(vals=st.lists(floats, min_size=8, max_size=8), t=st.integers(0, 2**32 - 1))
 @settings(max_examples=150, deadline=None)
 def test_valid_datagrams_decode_as_pymavlink_does(vals, t):
+    """... and by the parser itself: pymavlink's parse_buffer (the slow path every fallback takes,
+    which would give the same messages) is never called for a whole tick, alone or after one."""
     data = tick(vals, t)
     ref, mine = receiver(), receiver()
-    out = D.DatagramParser(mine, IDS).parse(data)
+    parser = D.DatagramParser(mine, IDS)
+    fallbacks = []
+    mine.parse_buffer = lambda d: fallbacks.append(d)
+    out = parser.parse(data)
     same(ref.parse_buffer(data), out)
-    assert len(out) == 6
+    same(ref.parse_buffer(data), parser.parse(data))
+    assert len(out) == 6 and fallbacks == []
 
 
 @given(vals=st.lists(floats, min_size=8, max_size=8), cut=st.integers(0, 400), flip=st.integers(0, 400),
@@ -80,9 +86,16 @@ def test_mavlink1_and_unknown_ids_go_to_pymavlink():
     hb = mav1.heartbeat_encode(2, 12, 0, 0, 3).pack(mav1)
     data = tick([0.5] * 8, 7) + v1 + hb
     ref, mine = receiver(), receiver()
-    out = D.DatagramParser(mine, IDS).parse(data)
+    parser = D.DatagramParser(mine, IDS)
+    out = parser.parse(data)
     same(ref.parse_buffer(data), out)
     assert [m.get_type() for m in out][-2:] == ["ATTITUDE", "HEARTBEAT"]
+    # pymavlink consumed all it was given: the next tick takes the fast path again
+    fallbacks = []
+    mine.parse_buffer = lambda d: fallbacks.append(d)
+    nxt = tick([0.25] * 8, 8)
+    same(ref.parse_buffer(nxt), parser.parse(nxt))
+    assert fallbacks == []
 
 
 def test_a_signing_link_gets_no_unsigned_message_through_the_fast_path():
@@ -188,5 +201,5 @@ def test_pymavlink_decodes_what_the_encoder_packs_to_the_arguments(vals, t, sign
 def test_the_codec_takes_its_dialect_from_the_mavlink_object_and_refuses_anything_else():
     mav = receiver()
     assert D.dialect_of(mav) is mavlink
-    with pytest.raises(TypeError, match="not a pymavlink MAVLink object"):
+    with pytest.raises(TypeError, match="^object is not a pymavlink MAVLink object$"):
         D.DatagramParser(object(), IDS)
