@@ -21,7 +21,7 @@ import math
 import threading
 import time
 
-from companion import signing
+from mavwire import signing
 from companion.config import defaults
 from companion.control.output import euler_to_quat as quat_from_euler
 from companion.link_commands import (MAV_RESULT_NAMES, CommandProtocol, CommandTimeout,  # noqa: F401
@@ -229,7 +229,7 @@ class CompanionLink:
     def read_sample(self, after_seq: int, timeout_s: float, spin=None) -> StateSample | None:
         """wait_sample() for lockstep, in the caller's thread: it reads and dispatches the socket
         itself (no reader-thread hand-over: one wake-up per tick instead of two), busy-polling the
-        non-blocking socket for `spin.begin()` s (companion.spin_wait.SpinBudget; None: never),
+        non-blocking socket for `spin.begin()` s (mavwire.spin_wait.SpinBudget; None: never),
         then blocking in select(). Every message goes through the same drain() and handlers as
         in the reader thread. The reader thread reads whenever the loop does not: before the
         first call, READ_LEASE_S after the last one (or at once after release_reads()), and on

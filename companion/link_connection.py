@@ -2,7 +2,7 @@
 
 `parse_connection()` reads the connection strings users type; `open_connection()` is the ONE
 place a pymavlink connection is created (MAVLink 2 forced, auto version detection off, then
-MAVLink 2 signing when a key is given: companion/signing.py). `Connection` owns that connection:
+MAVLink 2 signing when a key is given: mavwire/signing.py). `Connection` owns that connection:
 the send lock, the packet encoder of the per-tick setpoints, and the reads: the reader thread
 (`reader_loop`) or, in lockstep, the loop's own thread (`read_until`), which park each other with
 a read lease. Every message read goes through ONE `drain()`, which counts it, drops what does not
@@ -16,19 +16,19 @@ import threading
 import time
 from dataclasses import dataclass
 
-from companion import signing
-from companion.datagram import DatagramParser, PacketEncoder
+from mavwire import signing
+from mavwire.datagram import DatagramParser, PacketEncoder
 from companion.mav import mavlink, mavutil
 
 # read_until(): the reader thread stays off the socket this long after the loop's last read
 READ_LEASE_S = 0.25
 READ_LEASE_NS = int(READ_LEASE_S * 1e9)
 
-# the messages of every tick (decoded by companion.datagram.DatagramParser)
+# the messages of every tick (decoded by mavwire.datagram.DatagramParser)
 STREAM_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
               mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, mavlink.MAVLINK_MSG_ID_ATTITUDE)
 
-# the setpoints of every tick (packed by companion.datagram.PacketEncoder)
+# the setpoints of every tick (packed by mavwire.datagram.PacketEncoder)
 SETPOINT_IDS = (mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
 
@@ -107,7 +107,7 @@ def open_connection(spec: ConnectionSpec, system_id: int, component_id: int,
     received bytes (and, when it switches, replace `conn.mav` and with it the signing state);
     clearing `first_byte` disables it, and the v2 dialect is already loaded (companion.mav).
     With `signing_key` (32 bytes), everything sent is signed and unsigned, badly signed and
-    replayed input is rejected: `conn.signing_guard` (companion/signing.py) counts it; else None.
+    replayed input is rejected: `conn.signing_guard` (mavwire/signing.py) counts it; else None.
     """
     try:
         if spec.kind == "serial":   # directly: mavlink_connection() takes a path with ':' for UDP
@@ -207,7 +207,7 @@ class Connection:
     def read_until(self, found, timeout_s: float, spin=None):
         """Read and dispatch the socket in the caller's thread until `found()` is not None ->
         that value; None on timeout or close. Busy-polls the non-blocking socket for
-        `spin.begin()` s (companion.spin_wait.SpinBudget; None: never), then blocks in select().
+        `spin.begin()` s (mavwire.spin_wait.SpinBudget; None: never), then blocks in select().
         The reader thread parks for READ_LEASE_S after each read (release_reads(): at once)."""
         clock = time.monotonic_ns
         t0 = clock()
