@@ -55,6 +55,8 @@ MODULES: dict[str, list[str]] = {
                                      "tests/test_control_ground.py"],
     # plant pure cores
     "sitl_plant/autopilot/mixer.py": ["tests/test_autopilot_mixer.py"],
+    "sitl_plant/autopilot/allocation.py": ["tests/test_autopilot_allocation.py"],
+    "sitl_plant/autopilot/failure_detector.py": ["tests/test_autopilot_allocation.py"],
     "sitl_plant/autopilot/attitude_control.py": ["tests/test_autopilot_control.py"],
     "sitl_plant/autopilot/setpoints.py": ["tests/test_autopilot_setpoints.py"],
     "sitl_plant/motors.py": ["tests/test_plant_motors.py", "tests/test_plant_dynamics.py"],
@@ -62,6 +64,7 @@ MODULES: dict[str, list[str]] = {
     "sitl_plant/faults.py": ["tests/test_plant_faults.py"],
     "sitl_plant/slosh.py": ["tests/test_plant_slosh.py", "tests/test_plant_coupled.py"],
     "sitl_plant/sensors.py": ["tests/test_plant_sensors.py"],
+    "companion/link_decode.py": ["tests/test_link_decode.py"],
     # shells
     "companion/link.py": ["tests/test_link.py", "tests/test_link_validation.py", "tests/test_link_loop.py",
                           "tests/test_link_handlers.py", "tests/test_serial_connect.py", "tests/test_spin_wait.py"],
@@ -69,8 +72,10 @@ MODULES: dict[str, list[str]] = {
     "companion/loop.py": ["tests/test_link_loop.py", "tests/test_loop_step.py", "tests/test_spin_wait.py"],
     "companion/sequencers.py": ["tests/test_loop_sequencer_shell.py"],
     "companion/offboard_sequence.py": ["tests/test_offboard_sequence.py"],
-    "companion/spin_wait.py": ["tests/test_spin_wait.py"],
-    "sitl_plant/spin_wait.py": ["tests/test_spin_wait.py"],
+    # the wire both programs share
+    "mavwire/spin_wait.py": ["tests/test_spin_wait.py"],
+    "mavwire/datagram.py": ["tests/test_datagram.py"],
+    "mavwire/signing.py": ["tests/test_signing.py", "tests/test_link_handlers.py", "tests/test_endpoint_handling.py"],
     "sitl_plant/autopilot/endpoint.py": ["tests/test_endpoint_link.py", "tests/test_endpoint_handling.py",
                                          "tests/test_endpoint_command_timing.py"],
     "companion/flightlog/reader.py": ["tests/test_flightlog_reader.py", "tests/test_flightlog_crash.py"],

@@ -24,8 +24,8 @@ import yaml
 
 from companion.control.excitation import excitation_from_config
 from companion.flight_tick import TickParams
-from companion.link import LinkError, parse_connection
-from companion.signing import SigningKeyError, parse_key
+from companion.link_connection import LinkError, parse_connection
+from mavwire.signing import SigningKeyError, parse_key
 
 CONTROLLERS = ("frbfnn-adrc", "adrc", "nneso-adrc", "px4")
 LOOP_MODES = ("lockstep", "realtime")

@@ -20,8 +20,8 @@ from companion.config import build_control_params, build_loop_params
 from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS
 from companion.flight_tick import EndReason, FlightTick, Land, MissionDone
 from companion.offboard_sequence import Log
-from companion.spin_wait import SpinBudget
 from companion.vehicle_state import StateSample
+from mavwire.spin_wait import SpinBudget
 
 
 # ----------------------------------------------------------------------------- pacers
@@ -30,7 +30,7 @@ class LockstepPacer:
 
     spin_s (config loop.lockstep_spin_s) > 0: the loop thread reads its own socket
     (CompanionLink.read_sample: no reader-thread hand-over), busy-polling up to an adaptive
-    budget of at most spin_s (companion/spin_wait.py) before it blocks. 0 (the default): the
+    budget of at most spin_s (mavwire/spin_wait.py) before it blocks. 0 (the default): the
     reader thread hands each sample over (docs/mavlink.md "Lockstep waits": own reads lost here
     when the cores were shared)."""
     kind = "lockstep"

@@ -69,7 +69,7 @@ def _spin_s(text: str) -> float:
 
 def _signing_key(text: str) -> bytes:
     """--signing-key HEX|@FILE -> the 32-byte key; the error names the problem, never the key."""
-    from .autopilot.signing import SigningKeyError, parse_key
+    from mavwire.signing import SigningKeyError, parse_key
     try:
         return parse_key(text)
     except SigningKeyError as exc:
@@ -183,7 +183,6 @@ def _watch_parent(pid: int, stop) -> None:
 
 
 def cmd_run(args) -> int:
-    from .airframe import load_airframe
     from .autopilot.endpoint import MavlinkEndpoint
     from .autopilot.flight_controller import FlightController
     from .autopilot.params import load_autopilot_params
@@ -192,12 +191,12 @@ def cmd_run(args) -> int:
     from .sim import SimLoop
     from .vehicle import Vehicle
     try:
-        af = load_airframe()
         sc = load_scenario(args.scenario)
+        af = sc.airframe_model()          # airframe.yaml with the scenario's airframe: overrides
         if args.sensor_noise:
             sc = with_sensor_noise(sc, args.sensor_noise)
         sc = vary_initial(sc, args.seed, args.start_spread_m, args.start_spread_yaw_deg)
-        ap_params = load_autopilot_params(args.autopilot_params)
+        ap_params = load_autopilot_params(args.autopilot_params, base=sc.autopilot)
     except ConfigError as e:
         return _fail(e, args.verbose)
     except OSError as e:

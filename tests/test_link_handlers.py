@@ -16,7 +16,8 @@ from types import SimpleNamespace
 import pytest
 
 import companion.link as link_module
-from companion import signing
+import companion.link_connection as connection_module
+from mavwire import signing
 from companion.link import (CompanionLink, ConnectionSpec, LinkError, parse_connection, state_streams)
 from companion.vehicle_state import StateSample, euler_from_quat, mode_name
 from companion.mav import mavlink
@@ -132,8 +133,9 @@ def test_parse_connection_edges_refused_with_the_reason(text, words):
 
 # ----------------------------------------------------------------- over a socket
 class StoppedClock:
-    """companion.link's `time` with monotonic_ns held still (and moved by hand): the arrival stamps
-    and ages the link computes are then exact values, not measurements. The rest is real time."""
+    """companion.link's (and link_connection's) `time` with monotonic_ns held still (and moved by
+    hand): the arrival stamps and ages the link computes are then exact values, not
+    measurements. The rest is real time."""
 
     def __init__(self):
         self.ns = 7_000_000_000_000
@@ -469,6 +471,7 @@ def test_heartbeat_changes_become_events_once(pair):
 def test_the_first_heartbeat_says_mode_and_arming_and_starts_the_ages(monkeypatch):
     clock = StoppedClock()
     monkeypatch.setattr(link_module, "time", clock)     # before the link: every stamp is the fake's
+    monkeypatch.setattr(connection_module, "time", clock)
     port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0).start()
     ap = FakeAutopilot(port)
@@ -761,7 +764,7 @@ def test_before_any_heartbeat_samples_say_no_mode_and_events_vehicle_time_zero()
 def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on():
     port = free_port()
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0, input_limits=LIMITS)
-    real = link._parse
+    real = link._connection.parse
     calls = []
 
     def raises_once(data):
@@ -769,7 +772,7 @@ def test_a_parser_that_raises_is_counted_said_and_the_reader_goes_on():
             calls.append(data)
             raise ValueError("cannot parse")
         return real(data)
-    link._parse = raises_once            # before start(): the reader thread's first datagram
+    link._connection.parse = raises_once            # before start(): the reader thread's first datagram
     link.start()
     ap = FakeAutopilot(port)
     try:
@@ -845,7 +848,7 @@ def test_an_attitude_quaternion_time_base_move_names_its_message(pair):
 
 
 class SteppingClock:
-    """companion.link's `time`: monotonic_ns advances step_ns at every read."""
+    """companion.link_connection's `time`: monotonic_ns advances step_ns at every read."""
 
     def __init__(self, step_ns):
         self.ns = 5_000_000_000_000
@@ -878,11 +881,12 @@ def test_read_sample_busy_polls_only_within_its_spin_budget_then_blocks(monkeypa
     link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.0)      # not started: no reader thread
     try:
         log = []
-        drain = link._drain
-        monkeypatch.setattr(link, "_drain", lambda: log.append("poll") or drain())
-        monkeypatch.setattr(link_module, "select", SimpleNamespace(
+        connection = link._connection
+        drain = connection.drain
+        monkeypatch.setattr(connection, "drain", lambda: log.append("poll") or drain())
+        monkeypatch.setattr(connection_module, "select", SimpleNamespace(
             select=lambda r, w, x, timeout: log.append("select") or ([], [], [])))
-        monkeypatch.setattr(link_module, "time", SteppingClock(10_000_000))
+        monkeypatch.setattr(connection_module, "time", SteppingClock(10_000_000))
         budget = Budget(spin_s) if spin_s is not None else None
         assert link.read_sample(0, 0.1, budget) is None
         assert log == ["poll"] * polls_before_select + ["select", "poll"] * (10 - polls_before_select)
@@ -906,3 +910,22 @@ def test_vehicle_state_constants_are_mavlinks():
     from companion.mav import mavlink
     for name in ("UNDEFINED", "ON_GROUND", "IN_AIR", "TAKEOFF", "LANDING"):
         assert getattr(vs, f"MAV_LANDED_STATE_{name}") == getattr(mavlink, f"MAV_LANDED_STATE_{name}")
+
+
+# ----------------------------------------------------------------- ACKs for us only (issue 20)
+def test_a_ground_stations_denied_arm_is_not_ours_and_our_own_ack_still_is(pair):
+    """A ground station (255/190) arms while we do; the autopilot DENIES the station's and, after it,
+    ACCEPTS ours (1/191). Matched by command alone, the first would be taken as our answer."""
+    link, ap = pair
+    link.drain_events()
+    pending = link.send_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+    ap.receive("COMMAND_LONG")
+    ap.send(ap.mav.command_ack_encode(400, mavlink.MAV_RESULT_DENIED, 0, 0, 255, 190))
+    _close(link, ap, 1000)                           # handled in order: the station's ACK came first
+    assert not pending.answered and link.rejected["ack_not_ours"] == 1
+    assert [(e.level, e.text) for e in link.drain_events()] == [
+        ("WARNING", "link: rejected ack not ours: COMMAND_ACK of command 400 result 2 for 255/190 "
+                    "(further ones counted only)")]
+    ap.send(ap.mav.command_ack_encode(400, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 1, 191))
+    assert pending.event.wait(2.0) and pending.result == mavlink.MAV_RESULT_ACCEPTED
+    assert link.rejected_summary() == "1 ack not ours"
