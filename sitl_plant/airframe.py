@@ -12,7 +12,8 @@ from typing import Any, Mapping
 
 import yaml
 
-from .config_errors import ConfigError, as_bool, as_number, as_vector, check_keys, require_mapping
+from .config_errors import (ConfigError, as_bool, as_number, as_str, as_vector, check_keys,
+                            require_mapping)
 
 DEFAULT_AIRFRAME_PATH = Path(__file__).with_name("airframe.yaml")
 
@@ -32,7 +33,21 @@ _KEYS = {
     "yaw_torque_limit_nm": dict(lo=0.0, lo_open=True),
     "max_thrust_n": dict(lo=0.0, lo_open=True),
     "max_step_s": dict(lo=0.0, lo_open=True, hi=0.01),
+    # ESC telemetry (esc.py)
+    "esc_motor_kv_rpm_per_v": dict(lo=0.0, lo_open=True),
+    "esc_winding_resistance_ohm": dict(lo=0.0),
+    "esc_no_load_current_a": dict(lo=0.0),
+    "battery_voltage_v": dict(lo=0.0, lo_open=True),
+    "battery_resistance_ohm": dict(lo=0.0),
+    # ground contact (ground_contact.py)
+    "landing_gear_half_track_m": dict(lo=0.0, lo_open=True),
+    "landing_gear_height_m": dict(lo=0.0, lo_open=True),
+    "leg_stiffness_n_m": dict(lo=0.0, lo_open=True),
+    "leg_damping_n_s_m": dict(lo=0.0),
+    "ground_friction_coeff": dict(lo=0.0),
+    "hard_landing_speed_m_s": dict(lo=0.0, lo_open=True),
 }
+GROUND_CONTACT_MODELS = ("spring_damper", "rigid")
 
 
 @dataclass(frozen=True)
@@ -52,6 +67,18 @@ class Airframe:
     max_thrust_n: float           # K, N (one motor, full throttle)
     max_step_s: float             # RK4 substep limit, s
     rotor_reaction_torque: bool   # -J_m dOmega_g/dt about body z (False: Eq. 2 as printed)
+    esc_motor_kv_rpm_per_v: float      # KV, rev/min per V (K_t = 60/(2 pi KV)), esc.py
+    esc_winding_resistance_ohm: float  # R_w, ohm
+    esc_no_load_current_a: float       # I_0 per ESC, A
+    battery_voltage_v: float           # V_0, open-circuit pack voltage, V
+    battery_resistance_ohm: float      # R_b, pack internal resistance, ohm
+    ground_contact: str                # spring_damper | rigid (rest_on_ground, the paper's stop)
+    landing_gear_half_track_m: float   # legs at (+-a, +-a, h) FRD, m
+    landing_gear_height_m: float       # h: contact points below the CG, m
+    leg_stiffness_n_m: float           # k per leg, N/m
+    leg_damping_n_s_m: float           # c per leg, N s/m
+    ground_friction_coeff: float       # mu, Coulomb
+    hard_landing_speed_m_s: float      # touchdown sink speed reported as a hard landing, m/s
 
     # ---- derived (computed, never typed) ----
     @property
@@ -110,12 +137,14 @@ class Airframe:
 def airframe_from_mapping(data: Any, path: str = "airframe") -> Airframe:
     """Validate a mapping (all keys required, see airframe.yaml) and build an Airframe."""
     data = require_mapping(data, path)
-    keys = list(_KEYS) + ["inertia_kg_m2", "rotor_reaction_torque"]
+    keys = list(_KEYS) + ["inertia_kg_m2", "rotor_reaction_torque", "ground_contact"]
     check_keys(data, keys, path, required=keys)
     vals = {k: as_number(data[k], f"{path}.{k}", **rng) for k, rng in _KEYS.items()}
     vals["inertia_kg_m2"] = as_vector(data["inertia_kg_m2"], f"{path}.inertia_kg_m2", 3, lo=1e-9)
     vals["rotor_reaction_torque"] = as_bool(data["rotor_reaction_torque"],
                                             f"{path}.rotor_reaction_torque")
+    vals["ground_contact"] = as_str(data["ground_contact"], f"{path}.ground_contact",
+                                    GROUND_CONTACT_MODELS)
     return Airframe(**vals)
 
 

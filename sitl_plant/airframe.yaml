@@ -14,3 +14,20 @@ max_thrust_n: 120.0           # K: ONE motor's thrust at full throttle, N (Table
 rotor_reaction_torque: true  # decided: body feels -J_m dOmega_g/dt about z when the rotors spin up/down (h = J_m Omega_g e_z);
                               # false = Eq. 2 as printed (rotor inertia only in the gyroscopic terms). See docs/decisions.md
 max_step_s: 0.001             # RK4 substep limit, s (decided: design notes §2, 1 kHz or faster)
+
+# ESC telemetry (sitl_plant/esc.py; decided, docs/plant.md "ESC telemetry"): a 12S pack and KV 100 motors,
+# the class of motor that turns a 30-inch rotor of Table 1 (omega_max 360 rad/s needs 34 V of back-EMF)
+esc_motor_kv_rpm_per_v: 100.0     # KV, rev/min per volt; K_t = 60/(2 pi KV) = 0.0955 N m/A
+esc_winding_resistance_ohm: 0.05  # R_w: phase winding resistance, ohm
+esc_no_load_current_a: 0.5        # I_0: ESC + motor no-load current, A
+battery_voltage_v: 44.4           # V_0: 12S Li-ion/LiPo pack, nominal, V
+battery_resistance_ohm: 0.02      # R_b: pack internal resistance, ohm
+# Ground contact (sitl_plant/ground_contact.py; decided, docs/plant.md "Ground contact")
+ground_contact: spring_damper     # spring_damper: four legs on springs (touchdown speed, tilt, tip-over);
+                                  # rigid: stop and level on touchdown (the model before, no bounce)
+landing_gear_half_track_m: 0.35   # a: legs at (+-a, +-a, h) in FRD, m (a 0.70 m square footprint)
+landing_gear_height_m: 0.45       # h: leg contact points below the CG, m (tip-over at atan(a/h) = 37.9 deg)
+leg_stiffness_n_m: 10000.0        # k per leg: vertical mode sqrt(4k/m) = 38.6 rad/s (6.2 Hz) at 26.8 kg
+leg_damping_n_s_m: 150.0          # c per leg: damping ratio 4c/(2 sqrt(4 k m)) = 0.29 at 26.8 kg
+ground_friction_coeff: 0.6        # mu: skid on grass/soil (Coulomb, regularised below 0.05 m/s)
+hard_landing_speed_m_s: 1.5       # touchdown sink speed reported as a hard landing, m/s

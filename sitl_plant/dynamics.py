@@ -151,6 +151,7 @@ class QuadrotorModel:
         self.damping_ratio = float(damping_ratio)
         self.loe_alpha = [1.0, 1.0, 1.0, 1.0]     # Eq. 14 per motor (faults.py keeps them in sync)
         self.loe_offset_n = [0.0, 0.0, 0.0, 0.0]
+        self.drag_scale = None    # per-motor rotor drag factor (propeller fault), None = all 1
         self.last_specific_force = (0.0, 0.0, -self.g)
         self.set_liquid(liquid_kg)
 
@@ -217,7 +218,11 @@ class QuadrotorModel:
         l = self.l
         tx = l * (F2 + F3 - F1 - F4)                                      # Eq. 1 u2
         ty = l * (F1 + F3 - F2 - F4)                                      # Eq. 1 u3
-        tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)           # Eq. 1 u4
+        ds = self.drag_scale
+        if ds is None:
+            tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)       # Eq. 1 u4
+        else:                      # propeller fault: a broken rotor drags less (faults.py)
+            tz = self.c_m * (ds[0] * w1 * w1 + ds[1] * w2 * w2 - ds[2] * w3 * w3 - ds[3] * w4 * w4)
         # motor lag; no speed change past the clip at [0, omega_max] (rk4_step limits omega there)
         inv_tm, wmax = self.inv_tm, self.wmax
         dw1, dw2, dw3, dw4 = ((wss[0] - w1) * inv_tm, (wss[1] - w2) * inv_tm,

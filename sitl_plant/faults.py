@@ -4,6 +4,10 @@ Kinds (``KINDS``):
 - ``gain``  b* in (0, 1]: omega_ss = b*·C_R·sigma + omega_b + c            (Eq. 13, gain fault)
 - ``bias``  fraction of C_R in [-1, 1], SIGN EXPLICIT: c = bias·C_R rad/s  (Eq. 13, additive fault)
 - ``loe``   alpha in [0, 1] (+ optional ``offset_n`` tau, N): F_F = alpha·F + tau   (Eq. 14 on thrust)
+- ``propeller`` fraction of the propeller left in [0, 1] (a broken blade): thrust AND rotor drag
+            torque scaled by it (blade-element: both grow with blade area), so the ESC, still turning
+            the commanded speed, draws less current: alpha of Eq. 14 set to it, drag scale d = it
+            (a later ``loe`` replaces alpha on thrust only, the drag stays the broken propeller's)
 - ``off``   motor stopped: omega_ss = 0
 - ``stuck`` omega_ss frozen at its value when the fault happens, or at the nominal speed of a given
             throttle ``magnitude`` in [0, 1]
@@ -20,7 +24,7 @@ from typing import Any, Iterable, List, Optional, Sequence
 from .config_errors import (ConfigError, as_int, as_number, as_str, check_keys, join,
                             require_mapping)
 
-KINDS = ("gain", "bias", "loe", "off", "stuck", "clear")
+KINDS = ("gain", "bias", "loe", "propeller", "off", "stuck", "clear")
 
 
 @dataclass
@@ -33,11 +37,13 @@ class MotorFault:
     loe_offset_n: float = 0.0    # tau of Eq. 14 on thrust, N
     off: bool = False
     stuck_rad_s: Optional[float] = None   # frozen omega_ss, rad/s
+    drag_scale: float = 1.0      # rotor drag torque factor (propeller fault), esc.py / dynamics
 
     @property
     def healthy(self) -> bool:
         return (self.gain == 1.0 and self.bias_rad_s == 0.0 and self.loe_alpha == 1.0
-                and self.loe_offset_n == 0.0 and not self.off and self.stuck_rad_s is None)
+                and self.loe_offset_n == 0.0 and not self.off and self.stuck_rad_s is None
+                and self.drag_scale == 1.0)
 
     def steady_speed(self, sigma: float, gain_rad_s: float, idle_rad_s: float,
                      omega_max: float) -> float:
@@ -77,7 +83,7 @@ def validate_event(kind: str, magnitude: Optional[float], offset_n: float, path:
                    max_thrust_n: float = 1e9) -> None:
     """Range checks per kind (raise ConfigError naming path)."""
     mpath = join(path, "magnitude")
-    if kind in ("gain", "bias", "loe") and magnitude is None:
+    if kind in ("gain", "bias", "loe", "propeller") and magnitude is None:
         raise ConfigError(mpath, f"required for kind {kind!r}")
     if kind == "gain":
         as_number(magnitude, mpath, 0.0, 1.0, lo_open=True)
@@ -86,6 +92,8 @@ def validate_event(kind: str, magnitude: Optional[float], offset_n: float, path:
     elif kind == "loe":
         as_number(magnitude, mpath, 0.0, 1.0)
         as_number(offset_n, join(path, "offset_n"), -max_thrust_n, max_thrust_n)
+    elif kind == "propeller":
+        as_number(magnitude, mpath, 0.0, 1.0)
     elif kind == "stuck":
         if magnitude is not None:
             as_number(magnitude, mpath, 0.0, 1.0)
@@ -138,6 +146,9 @@ def apply_fault(fault: MotorFault, kind: str, magnitude: Optional[float], offset
     elif kind == "loe":
         fault.loe_alpha = float(magnitude)
         fault.loe_offset_n = float(offset_n)
+    elif kind == "propeller":
+        fault.loe_alpha = fault.drag_scale = float(magnitude)
+        fault.loe_offset_n = 0.0
     elif kind == "off":
         fault.off = True
     elif kind == "stuck":

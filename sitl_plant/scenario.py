@@ -38,7 +38,21 @@ DEFAULTS = {
     },
     "faults": [],
     "pilot": [],                                # the RC pilot's arm / mode switches (sitl_plant/pilot.py)
-    "sensors": {"seed": 0, "noise": {}, "bias": {}},    # ideal sensors unless the scenario says
+    # no noise or bias unless the scenario says; the IMU and attitude estimate as PX4 hands
+    # them to a controller (sensors.py, estimator.py; model: ideal = the true state, no lag)
+    "sensors": {
+        "seed": 0, "noise": {}, "bias": {},
+        "model": "estimator",
+        "imu": {
+            "delay_s": 0.004,            # IMU sample to estimate (decided: PX4 IMU_INTEG_RATE 200 Hz window + driver FIFO)
+            "gyro_range_deg_s": 2000.0,  # +-2000 deg/s (PX4's IMU drivers' gyro range)
+            "accel_range_g": 16.0,       # +-16 g (PX4's IMU drivers' accel range)
+            "gyro_cutoff_hz": 40.0,      # PX4 IMU_GYRO_CUTOFF default
+            "accel_cutoff_hz": 30.0,     # PX4 IMU_ACCEL_CUTOFF default
+        },
+        "attitude_time_constant_s": 0.5,  # pull of the aided reference on the gyro-integrated attitude (decided)
+        "esc": {"rpm": 20.0, "voltage_v": 0.05, "current_a": 0.2},   # ESC telemetry noise sigmas (decided)
+    },
 }
 
 
@@ -106,7 +120,8 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
         liquid_kg=as_number(pay["liquid_kg"], "payload.liquid_kg", 0.0, 1000.0),
         spray_rate_kg_s=as_number(pay["spray_rate_kg_s"], "payload.spray_rate_kg_s", 0.0, 100.0),
         spray_start_s=as_number(pay["spray_start_s"], "payload.spray_start_s", 0.0),
-        tank=t, faults=faults, sensors=sensor_config_from_mapping(d["sensors"], "sensors"),
+        tank=t, faults=faults,
+        sensors=sensor_config_from_mapping(d["sensors"], "sensors", DEFAULTS["sensors"]),
         source=source, pilot=parse_pilot(d["pilot"]))
 
 
@@ -171,5 +186,5 @@ def with_sensor_noise(sc: Scenario, noise: Mapping[str, float]) -> Scenario:
     its own for the channels given; its biases and seed are kept. ConfigError names a bad one."""
     s = sc.sensors
     merged = {**dict(s.noise), **dict(noise)}
-    return replace(sc, sensors=sensor_config_from_mapping(
-        {"noise": merged, "bias": dict(s.bias), "seed": s.seed}, "--sensor-noise"))
+    checked = sensor_config_from_mapping({"noise": merged}, "--sensor-noise")
+    return replace(sc, sensors=replace(s, noise=checked.noise))

@@ -6,6 +6,9 @@
 Starts disarmed (motors off, omega_ss = 0), landed at the scenario's initial position.
 Applies the scenario's fault schedule at substep boundaries (<= max_step_s late) and drains the
 liquid by spraying (mass/inertia/slosh recomputed at <= 100 Hz, or at once on a > 1 % change).
+Ground: airframe.ground_contact ``spring_damper`` (ground_contact.py: legs on springs, touchdown,
+hard landing and tip-over recorded in ``ground_events``) or ``rigid`` (stop and level on touchdown).
+ESC telemetry (esc.py) from the motor state: ``esc_sample()``.
 """
 from __future__ import annotations
 
@@ -13,15 +16,18 @@ import math
 from typing import Optional, Sequence
 
 from .airframe import Airframe
-from .dynamics import (PZ, QW, QX, QY, QZ, W1, DX, DY, DVX, DVY, QuadrotorModel,
+from .dynamics import (PZ, VZ, QW, QX, QY, QZ, W1, DX, DY, DVX, DVY, QuadrotorModel,
                        VehicleState, initial_state, rest_on_ground)
+from .esc import EscSample, EscTelemetry
 from .faults import KINDS, FaultSet, apply_fault, validate_event
+from .ground_contact import GroundContact, tilt_rad
 from .motors import clean_throttle
 from .scenario import Scenario, default_scenario
-from .sensors import Measurement, Sensors
+from .sensors import Measurement, NormalBlocks, Sensors
 
 LIQUID_UPDATE_PERIOD_S = 0.01     # recompute the load at most at 100 Hz ...
 LIQUID_UPDATE_FRACTION = 0.01     # ... unless the mass changed by more than 1 %
+TOUCHDOWN_MIN_SPEED_M_S = 0.05    # a new contact sinking slower than this is no touchdown event
 
 
 class Vehicle:
@@ -42,6 +48,17 @@ class Vehicle:
         self.faults = FaultSet(sc.faults)
         # sensors: the scenario's seed and the vehicle's seed together pick the stream
         self.sensors = Sensors(sc.sensors, seed=sc.sensors.seed * 1_000_003 + int(seed))
+        # ESC telemetry noise: its own stream, so sampling it changes no other draw
+        self.esc = EscTelemetry(airframe, sc.sensors.esc,
+                                NormalBlocks([sc.sensors.seed, int(seed), 2]).draw)
+        self._x_prev, self._h_last = self._x, 1.0
+        # ground: None = rigid (rest_on_ground); else legs on springs
+        self.contact = GroundContact(airframe) if airframe.ground_contact == "spring_damper" else None
+        self.ground_events: list = []     # (t, kind, sink speed m/s, tilt deg), kind in GROUND_EVENTS
+        self._tipped = False
+        if self.contact is not None and self._on_ground:    # start resting on the legs, settled
+            self._x[PZ] = self.contact.static_sink_m(self.model.mass, airframe.gravity_m_s2)
+            self.contact.apply(self._x, 0.0, self.model.mass, self.model.Jinv)   # legs' force now
 
     # ------------------------------------------------------------------ inputs
     def set_throttle(self, sigma: Sequence[float]) -> None:
@@ -75,6 +92,8 @@ class Vehicle:
                     self._wss[motor - 1])
         self.model.loe_alpha[motor - 1] = f.loe_alpha
         self.model.loe_offset_n[motor - 1] = f.loe_offset_n
+        ds = [self.faults[i].drag_scale for i in range(1, 5)]
+        self.model.drag_scale = None if ds == [1.0, 1.0, 1.0, 1.0] else ds
         self.faults.history.append((self._t, motor, kind, magnitude))
         self._wss_dirty = True
 
@@ -112,17 +131,41 @@ class Vehicle:
                 self._update_liquid()
             self._update_wss()
             x = self._x
-            resting = self._on_ground and x[PZ] >= 0.0 and model.vertical_force_n(x) >= 0.0
-            y = model.rk4_step(x, h, self._wss)
-            if resting:
-                rest_on_ground(y, h)
-                y[0], y[1] = x[0], x[1]
-            elif y[PZ] > 0.0:              # touched down: stop on the ground, never fall through
-                rest_on_ground(y, 0.0)
-                resting = True
-            self._on_ground = resting
+            if self.contact is not None:
+                y = model.rk4_step(x, h, self._wss)
+                self._on_ground = self._contact_step(x, y, h)
+            else:
+                resting = self._on_ground and x[PZ] >= 0.0 and model.vertical_force_n(x) >= 0.0
+                y = model.rk4_step(x, h, self._wss)
+                if resting:
+                    rest_on_ground(y, h)
+                    y[0], y[1] = x[0], x[1]
+                elif y[PZ] > 0.0:              # touched down: stop on the ground, never fall through
+                    rest_on_ground(y, 0.0)
+                    resting = True
+                self._on_ground = resting
             self._x = y
             self._t = t_end if k == n - 1 else self._t + h
+        self._x_prev, self._h_last = x, h      # the last substep, for the motors' d(omega)/dt
+
+    def _contact_step(self, x, y, h: float) -> bool:
+        """Spring-damper ground contact after the free-flight step x -> y; records touchdowns,
+        hard landings and a tip-over. -> landed (a leg on the ground, thrust below weight)."""
+        c = self.contact
+        was = c.legs_down or c.hub_down
+        if not (c.near(y[PZ]) and c.apply(y, h, self.model.mass, self.model.Jinv)):
+            c.legs_down, c.hub_down, c.force_body = 0, False, (0.0, 0.0, 0.0)
+            return False
+        t = self._t + h
+        tilt = tilt_rad(y[QW], y[QX], y[QY], y[QZ])
+        if not was and x[VZ] > TOUCHDOWN_MIN_SPEED_M_S:
+            sink = x[VZ]
+            kind = "hard landing" if sink > self.airframe.hard_landing_speed_m_s else "touchdown"
+            self.ground_events.append((t, kind, sink, math.degrees(tilt)))
+        if not self._tipped and (c.hub_down or tilt > c.tip_angle_rad):
+            self._tipped = True
+            self.ground_events.append((t, "tip-over", y[VZ], math.degrees(tilt)))
+        return c.legs_down > 0 and self.model.vertical_force_n(y) >= 0.0
 
     def _update_liquid(self) -> None:
         target = self.scenario.liquid_at(self._t)
@@ -172,8 +215,28 @@ class Vehicle:
         self._update_wss()
         return tuple(self._wss)
 
+    @property
+    def tipped_over(self) -> bool:
+        """The vehicle tipped over on the ground (spring_damper contact only)."""
+        return self._tipped
+
+    def esc_sample(self) -> EscSample:
+        """ESC telemetry now (esc.py): speeds, d(omega)/dt over the last substep, drag scales."""
+        x, xp, h = self._x, self._x_prev, self._h_last
+        w = (x[W1], x[W1 + 1], x[W1 + 2], x[W1 + 3])
+        dw = tuple((a - b) / h for a, b in zip(w, xp[W1:W1 + 4]))
+        ds = tuple(self.faults[i].drag_scale for i in range(1, 5))
+        return self.esc.sample(w, dw, ds, self._armed)
+
     def _specific_force(self) -> tuple:
         x = self._x
+        if self.contact is not None:   # thrust plus the legs' push, over the mass
+            self._update_wss()
+            self.model.derivative(x, self._wss)
+            ax, ay, az = self.model.last_specific_force
+            fx, fy, fz = self.contact.force_body
+            m = self.model.mass
+            return (ax + fx / m, ay + fy / m, az + fz / m)
         if self._on_ground:   # the ground carries the weight: accelerometer reads -g (world up)
             qw, qx, qy, qz = x[QW], x[QX], x[QY], x[QZ]
             g = self.airframe.gravity_m_s2

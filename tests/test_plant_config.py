@@ -190,7 +190,12 @@ from sitl_plant.airframe import MOTOR_LAYOUT, with_changes  # noqa: E402
 ROUND_AF = {"mass_kg": 20.0, "gravity_m_s2": 10.0, "inertia_kg_m2": [1.0, 2.0, 3.0], "arm_length_m": math.sqrt(2.0),
             "drag_torque_coeff": 1e-4, "motor_gain_rad_s": 80.0, "motor_idle_rad_s": 20.0,
             "motor_time_constant_s": 0.02, "rotor_inertia_kg_m2": 0.01, "yaw_torque_limit_nm": 4.0,
-            "max_thrust_n": 100.0, "max_step_s": 0.001, "rotor_reaction_torque": False}
+            "max_thrust_n": 100.0, "max_step_s": 0.001, "rotor_reaction_torque": False,
+            # ESC telemetry and ground contact (issue 19)
+            "esc_motor_kv_rpm_per_v": 100.0, "esc_winding_resistance_ohm": 0.05, "esc_no_load_current_a": 0.5,
+            "battery_voltage_v": 44.4, "battery_resistance_ohm": 0.02, "ground_contact": "spring_damper",
+            "landing_gear_half_track_m": 0.35, "landing_gear_height_m": 0.45, "leg_stiffness_n_m": 10000.0,
+            "leg_damping_n_s_m": 150.0, "ground_friction_coeff": 0.6, "hard_landing_speed_m_s": 1.5}
 
 
 def test_airframe_derived_numbers_by_hand():

@@ -163,7 +163,7 @@ def fault_entry(draw):
          "kind": kind}
     if kind == "bias":
         e["magnitude"] = draw(st.floats(-1.0, 1.0))
-    elif kind in ("gain", "loe"):
+    elif kind in ("gain", "loe", "propeller"):
         e["magnitude"] = draw(st.floats(0.05, 1.0))
     elif kind == "stuck" and draw(st.booleans()):
         e["magnitude"] = draw(st.floats(0.0, 1.0))
@@ -359,7 +359,7 @@ def test_apply_fault_sets_each_kind_by_hand():
     assert f.off
     apply_fault(f, "clear", None, 0.0, 100.0, 10.0, 55.0)
     assert f == MotorFault()
-    with pytest.raises(ValueError, match="unknown fault kind 'melt'; kinds: gain, bias, loe, off, stuck, clear"):
+    with pytest.raises(ValueError, match="unknown fault kind 'melt'; kinds: gain, bias, loe, propeller, off, stuck, clear"):
         apply_fault(f, "melt", 0.5, 0.0, 100.0, 10.0, 55.0)
 
 

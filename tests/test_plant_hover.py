@@ -13,6 +13,12 @@ def af():
     return load_airframe()
 
 
+@pytest.fixture(scope="module")
+def af_rigid():
+    """The rigid ground (stop and level on touchdown); spring legs: test_plant_ground_contact.py"""
+    return load_airframe(overrides={"ground_contact": "rigid"})
+
+
 def hover_vehicle(af, z0=-2.0):
     sc = load_scenario("hover")
     v = Vehicle(af, sc)
@@ -53,7 +59,8 @@ def test_hover_at_computed_throttle_stays_within_mm(af):
     assert not v.landed
 
 
-def test_starts_landed_and_disarmed_rests_on_ground(af):
+def test_starts_landed_and_disarmed_rests_on_ground(af_rigid):
+    af = af_rigid
     v = Vehicle(af, load_scenario("hover"))
     assert v.landed and not v.armed
     v.set_throttle([1.0] * 4)          # ignored while disarmed: motors off
@@ -64,7 +71,8 @@ def test_starts_landed_and_disarmed_rests_on_ground(af):
     assert v.landed
 
 
-def test_armed_below_weight_never_falls_through_then_takes_off(af):
+def test_armed_below_weight_never_falls_through_then_takes_off(af_rigid):
+    af = af_rigid
     v = Vehicle(af, load_scenario("hover"))
     v.set_armed(True)
     v.set_throttle([0.5] * 4)          # thrust < weight
@@ -77,7 +85,8 @@ def test_armed_below_weight_never_falls_through_then_takes_off(af):
     assert not v.landed
 
 
-def test_falls_back_and_lands_without_going_below_ground(af):
+def test_falls_back_and_lands_without_going_below_ground(af_rigid):
+    af = af_rigid
     v = hover_vehicle(af, z0=-1.0)
     v.set_throttle([0.3] * 4)
     zmax = -1.0

@@ -14,7 +14,7 @@ CH = ("attitude_rad", "gyro_rad_s", "accel_m_s2", "pos_m", "vel_m_s")
 
 def noisy(seed_in_file=3, seed=0, sigma=0.05, bias=None):
     sc = scenario_from_mapping({"sensors": {"seed": seed_in_file, "noise": {c: sigma for c in CH},
-                                            "bias": bias or {}}})
+                                            "bias": bias or {}, "model": "ideal"}})
     v = Vehicle(AF, sc, seed=seed)
     v.set_armed(True)
     v.set_throttle([0.3] * 4)
