@@ -209,7 +209,7 @@ def cmd_run(args) -> int:
     vehicle = Vehicle(af, sc, seed=args.seed)
     fc = FlightController(af, ap_params)
     ep = MavlinkEndpoint(conn, fc, inject_fault=vehicle.inject_fault, tick_s=1.0 / args.rate_hz,
-                         home_ned=sc.initial_pos_ned)
+                         home_ned=sc.initial_pos_ned, esc=vehicle.esc_sample)
     from .pilot import PilotSchedule
     loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,
                    lockstep_timeout_s=args.lockstep_timeout, spin_s=args.lockstep_spin_s,
@@ -241,7 +241,19 @@ def cmd_run(args) -> int:
     if args.lockstep:
         print(f"sitl-plant: lockstep waits: {loop.spin.summary()}", flush=True)
     print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
+    print(f"sitl-plant: ground: {ground_summary(vehicle.ground_events)}", flush=True)
     return 0
+
+
+def ground_summary(events) -> str:
+    """The plant's end report on ground contact: touchdowns, hard landings, a tip-over."""
+    if not events:
+        return "no touchdown"
+    n = {k: sum(1 for e in events if e[1] == k) for k in ("touchdown", "hard landing", "tip-over")}
+    worst = max(events, key=lambda e: e[2])
+    text = (f"{n['touchdown'] + n['hard landing']} touchdowns, {n['hard landing']} hard landings, "
+            f"fastest {worst[2]:.2f} m/s at {worst[0]:.2f} s")
+    return text + (", TIPPED OVER" if n["tip-over"] else "")
 
 
 def main(argv=None) -> int:

@@ -23,7 +23,6 @@ from typing import Sequence
 
 RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 ESC_FAILURE_MOTOR_STUCK = 32          # MAVLink ESC_FAILURE_FLAGS bit
-ESC_CONNECTION_TYPE_DSHOT = 5         # MAVLink ESC_CONNECTION_TYPE
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass
 
 from .autopilot.endpoint import MavlinkEndpoint
-from .autopilot.flight_controller import SEV_INFO, SEV_WARNING, FlightController
+from .autopilot.flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
 from .spin_wait import SpinBudget
 
 MAX_REALTIME_LAG_S = 0.5   # realtime pacing: if this far behind the wall clock, stop trying to catch up
@@ -56,6 +56,7 @@ class SimLoop:
         self.spin = SpinBudget(spin_s)          # lockstep: busy-poll this long before select()
         self._fd = getattr(endpoint.conn, "fd", None)
         self._faults_seen = len(vehicle.faults.history)
+        self._ground_seen = 0
 
     def _pilot_acts(self, t: float) -> None:
         """The scenario's RC pilot: arm / mode switch through the same checks as the commands."""
@@ -77,6 +78,15 @@ class SimLoop:
             size = "" if magnitude is None else f" {magnitude:g}"
             self.ep.statustext(SEV_WARNING, f"SIM: motor {motor} fault {kind}{size} at {t:.2f} s")
         self._faults_seen = len(history)
+
+    def _announce_ground(self) -> None:
+        """Hard landings and a tip-over are physics too: said as "SIM: ..." like faults."""
+        events = self.vehicle.ground_events
+        for t, kind, sink, tilt in events[self._ground_seen:]:
+            if kind != "touchdown":
+                sev = SEV_CRITICAL if kind == "tip-over" else SEV_WARNING
+                self.ep.statustext(sev, f"SIM: {kind} {sink:.2f} m/s tilt {tilt:.0f} deg at {t:.2f} s")
+        self._ground_seen = len(events)
 
     def request_stop(self, *_args) -> None:
         self.stop_requested = True
@@ -167,6 +177,8 @@ class SimLoop:
             v.advance(dt)
             if len(v.faults.history) > self._faults_seen:
                 self._announce_faults()
+            if len(v.ground_events) > self._ground_seen:
+                self._announce_ground()
             stats.ticks += 1
             if report is not None and stats.ticks % 1024 == 0 and self.clock() >= next_report:
                 next_report += report_period_s

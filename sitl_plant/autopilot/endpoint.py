@@ -15,6 +15,7 @@ from . import modes
 from .flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
 from . import signing
 from .datagram import DatagramParser, PacketEncoder
+from .esc_wire import ESC_CONNECTION_TYPE_DSHOT, ESC_INFO, ESC_STATUS, esc_info, esc_status
 from .mav import PLANT_COMPONENT_ID, PLANT_SYSTEM_ID, mavlink, mavutil
 from .setpoints import validate_actuator_controls, validate_attitude_target
 
@@ -24,10 +25,12 @@ ATTITUDE_TARGET, HIGHRES_IMU, AUTOPILOT_VERSION, HOME_POSITION = 83, 105, 148, 2
 EXTENDED_SYS_STATE, ACTUATOR_OUTPUT_STATUS = 245, 375
 
 # default stream intervals, s (docs/architecture.md); order = send order: ATTITUDE_QUATERNION,
-# then ATTITUDE last (the sample-closing messages)
+# then ATTITUDE last (the sample-closing messages). ESC_INFO / ESC_STATUS at 10 Hz as PX4's
+# MAVLINK_MODE_ONBOARD streams them (mavlink_main.cpp configure_streams_to_default)
 DEFAULT_INTERVALS_S = {
     HEARTBEAT: 1.0, SYS_STATUS: 1.0, EXTENDED_SYS_STATE: 1.0, HOME_POSITION: 2.0,
     HIGHRES_IMU: 0.02, LOCAL_POSITION_NED: 1.0 / 30.0, ACTUATOR_OUTPUT_STATUS: 0.1,
+    ESC_INFO: 0.1, ESC_STATUS: 0.1,
     ATTITUDE_TARGET: 0.1, ATTITUDE_QUATERNION: 0.02, ATTITUDE: 0.02,
 }
 REQUESTABLE = set(DEFAULT_INTERVALS_S) | {AUTOPILOT_VERSION}
@@ -77,7 +80,7 @@ class PacketBatch:
 
 class MavlinkEndpoint:
     def __init__(self, conn, fc: FlightController, inject_fault=None, tick_s: float = 0.001,
-                 home_ned=(0.0, 0.0, 0.0)):
+                 home_ned=(0.0, 0.0, 0.0), esc=None):
         self.conn = conn
         self.mav = conn.mav
         # everything sent goes through one batch, flushed at the end of each emit() and poll()
@@ -88,6 +91,10 @@ class MavlinkEndpoint:
         self._encode = PacketEncoder(self.mav, TICK_IDS).send
         self.fc = fc
         self.inject_fault = inject_fault          # callable(motor 1..4, kind, magnitude) or None
+        self.esc = esc                            # callable() -> esc.EscSample, or None (no ESC streams)
+        self._esc_sample = (None, None)           # (t, sample): ESC_INFO and ESC_STATUS share one
+        self._esc_counter = 0
+        self._esc_errors = [0, 0, 0, 0]
         self.tick_s = float(tick_s)
         self.home_ned = tuple(home_ned)
         self.counters = {k: 0 for k in COUNTER_NAMES}
@@ -422,9 +429,27 @@ class MavlinkEndpoint:
                                    [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, us)
         elif msg_id == ACTUATOR_OUTPUT_STATUS:
             self._encode(ACTUATOR_OUTPUT_STATUS, us, 0b1111, list(fc.out_throttle) + [0.0] * 28)
+        elif msg_id in (ESC_INFO, ESC_STATUS):
+            self._send_esc(msg_id, t, us)
         elif msg_id == ATTITUDE_TARGET:
             q_sp = fc.out_q_sp
             mask = 0 if q_sp is not None else 128
             r = fc.out_rate_sp
             mav.attitude_target_send(ms, mask, list(q_sp or (1.0, 0.0, 0.0, 0.0)), r[0], r[1], r[2],
                                      fc.out_controls[3])
+
+    def _send_esc(self, msg_id: int, t: float, us: int) -> None:
+        """ESC_INFO / ESC_STATUS from one ESC sample per tick (PX4 sends both from esc_status)."""
+        if self.esc is None:
+            return
+        if self._esc_sample[0] != t:
+            self._esc_sample = (t, self.esc())
+            self._esc_counter += 1
+            for i, f in enumerate(self._esc_sample[1].failure_flags):
+                self._esc_errors[i] += 1 if f else 0
+        e = self._esc_sample[1]
+        if msg_id == ESC_STATUS:
+            self.mav.send(esc_status(us, e.rpm, e.voltage_v, e.current_a))
+        else:
+            self.mav.send(esc_info(us, self._esc_counter, e.failure_flags, self._esc_errors,
+                                   ESC_CONNECTION_TYPE_DSHOT))
