@@ -8,9 +8,10 @@ rest height, so a level vehicle's leg penetrates by exactly p_z. Per point in co
     normal force    F_n = max(k e + c v_c,z, 0)              (up; no pull on the ground)
     friction        F_t = -mu F_n v_t/|v_t|, viscous below V_SLIP_M_S (regularised Coulomb)
 Forces act at the contact points: sum F (world) and sum (R r) x F (world, then to body).
-The vehicle integrates free flight with RK4 and then applies the contact impulse over the step
-(semi-implicit Euler: velocity from the force at the new position, position next step): stable
-for sqrt(4k/m) h << 2 (38.6 rad/s x 1 ms = 0.04). Level and resting on four legs:
+The vehicle adds the contact impulse over the step to the velocity and then integrates free
+flight with RK4 from it (symplectic Euler for the contact: the position moves with the updated
+velocity): stable for sqrt(4k/m) h << 2 (38.6 rad/s x 1 ms = 0.04), and at rest on the legs the
+impulse cancels gravity's exactly. Level and resting on four legs:
     vertical mode  omega_n = sqrt(4k/m), damping ratio zeta = 4c/(2 sqrt(4 k m)),
     static sink    e = m g/(4 k).
 Tip-over: the CG passes over the line through two feet when the tilt exceeds atan(a/h), or a

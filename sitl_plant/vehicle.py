@@ -131,9 +131,9 @@ class Vehicle:
                 self._update_liquid()
             self._update_wss()
             x = self._x
-            if self.contact is not None:
+            if self.contact is not None:     # the legs' impulse first, then free flight
+                self._on_ground = self._contact_step(x, h)
                 y = model.rk4_step(x, h, self._wss)
-                self._on_ground = self._contact_step(x, y, h)
             else:
                 resting = self._on_ground and x[PZ] >= 0.0 and model.vertical_force_n(x) >= 0.0
                 y = model.rk4_step(x, h, self._wss)
@@ -148,24 +148,24 @@ class Vehicle:
             self._t = t_end if k == n - 1 else self._t + h
         self._x_prev, self._h_last = x, h      # the last substep, for the motors' d(omega)/dt
 
-    def _contact_step(self, x, y, h: float) -> bool:
-        """Spring-damper ground contact after the free-flight step x -> y; records touchdowns,
+    def _contact_step(self, x, h: float) -> bool:
+        """Spring-damper ground contact over the coming step (adds the legs' impulse to x's
+        velocity: at rest on the legs the impulse cancels gravity's exactly); records touchdowns,
         hard landings and a tip-over. -> landed (a leg on the ground, thrust below weight)."""
         c = self.contact
         was = c.legs_down or c.hub_down
-        if not (c.near(y[PZ]) and c.apply(y, h, self.model.mass, self.model.Jinv)):
+        sink = x[VZ]
+        if not (c.near(x[PZ]) and c.apply(x, h, self.model.mass, self.model.Jinv)):
             c.legs_down, c.hub_down, c.force_body = 0, False, (0.0, 0.0, 0.0)
             return False
-        t = self._t + h
-        tilt = tilt_rad(y[QW], y[QX], y[QY], y[QZ])
-        if not was and x[VZ] > TOUCHDOWN_MIN_SPEED_M_S:
-            sink = x[VZ]
+        tilt = tilt_rad(x[QW], x[QX], x[QY], x[QZ])
+        if not was and sink > TOUCHDOWN_MIN_SPEED_M_S:
             kind = "hard landing" if sink > self.airframe.hard_landing_speed_m_s else "touchdown"
-            self.ground_events.append((t, kind, sink, math.degrees(tilt)))
+            self.ground_events.append((self._t, kind, sink, math.degrees(tilt)))
         if not self._tipped and (c.hub_down or tilt > c.tip_angle_rad):
             self._tipped = True
-            self.ground_events.append((t, "tip-over", y[VZ], math.degrees(tilt)))
-        return c.legs_down > 0 and self.model.vertical_force_n(y) >= 0.0
+            self.ground_events.append((self._t, "tip-over", sink, math.degrees(tilt)))
+        return c.legs_down > 0 and self.model.vertical_force_n(x) >= 0.0
 
     def _update_liquid(self) -> None:
         target = self.scenario.liquid_at(self._t)
