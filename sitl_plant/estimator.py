@@ -93,6 +93,7 @@ class AttitudeEstimator:
         self.q_hat = None
         self.rates = (0.0, 0.0, 0.0)
         self.accel = (0.0, 0.0, 0.0)
+        self._g, self._q_ref = (0.0, 0.0, 0.0), None     # the previous sample's gyro, reference
 
     def step(self, t: float, gyro, accel, quat_ref) -> tuple:
         self._line.push(t, (tuple(gyro), tuple(accel), tuple(quat_ref)))
@@ -102,14 +103,20 @@ class AttitudeEstimator:
         a = (clip(a[0], ar), clip(a[1], ar), clip(a[2], ar))
         if self._t is None:             # first sample: start on the reference, filters settled
             self._t, self.q_hat, self.rates, self.accel = t, q_ref, g, a
+            self._g, self._q_ref = g, q_ref
             return self.q_hat, self.rates, self.accel
         dt = t - self._t
         if dt <= 0.0:
             return self.q_hat, self.rates, self.accel
         self._t = t
-        e = quat_error_vector(self.q_hat, q_ref)
-        k = self.inv_tau
-        self.q_hat = integrate_quat(self.q_hat, (g[0] + k * e[0], g[1] + k * e[1], g[2] + k * e[2]), dt)
+        # over (t - dt, t]: the gyro's trapezoid, the correction from the interval's start (where
+        # q_hat and the reference belong to the same time)
+        e = quat_error_vector(self.q_hat, self._q_ref)
+        k, gp = self.inv_tau, self._g
+        self.q_hat = integrate_quat(self.q_hat, (0.5 * (gp[0] + g[0]) + k * e[0],
+                                                 0.5 * (gp[1] + g[1]) + k * e[1],
+                                                 0.5 * (gp[2] + g[2]) + k * e[2]), dt)
+        self._g, self._q_ref = g, q_ref
         kg, ka = lowpass_gain(self.gyro_cutoff, dt), lowpass_gain(self.accel_cutoff, dt)
         r, f = self.rates, self.accel
         self.rates = tuple(y + kg * (u - y) for y, u in zip(r, g))
