@@ -240,8 +240,8 @@ def cmd_run(args) -> int:
           f"(speed {stats.speed:.2f} sim s/wall s, {stats.exchanges} lockstep exchanges)")
     if args.lockstep:
         print(f"sitl-plant: lockstep waits: {loop.spin.summary()}", flush=True)
+    print(f"sitl-plant: ground: {ground_summary(vehicle.ground_events)}")
     print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
-    print(f"sitl-plant: ground: {ground_summary(vehicle.ground_events)}", flush=True)
     return 0
 
 

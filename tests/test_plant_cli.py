@@ -211,8 +211,8 @@ def wired(monkeypatch):
         return Conn()
 
     class Endpoint:
-        def __init__(self, conn, fc, inject_fault, tick_s, home_ned):
-            rec.calls["endpoint"] = dict(tick_s=tick_s, home_ned=home_ned, conn=conn)
+        def __init__(self, conn, fc, inject_fault, tick_s, home_ned, esc):
+            rec.calls["endpoint"] = dict(tick_s=tick_s, home_ned=home_ned, conn=conn, esc=esc)
             self.counters = {"rx": 3, "bad": 1}
 
     class Loop:
@@ -258,6 +258,7 @@ def test_run_wires_the_parsed_options_and_prints_how_it_ended(wired):
         "sitl-plant: scenario hover, lockstep, 250 Hz, udpout:127.0.0.1:14540, for 2 simulated s",
         "sitl-plant: simulated 1.500 s in 0.500 s wall (speed 3.00 sim s/wall s, 7 lockstep exchanges)",
         "sitl-plant: lockstep waits: SPIN",
+        "sitl-plant: ground: no touchdown",
         "sitl-plant: counters rx=3 bad=1"]
 
 

@@ -127,3 +127,24 @@ def test_esc_messages_decode_with_a_dialect_generated_from_the_definitions(tmp_p
     assert list(i.failure_flags) == [0, 0, 32, 0] and list(i.error_count) == [0, 0, 3, 0]
     assert list(i.temperature) == [32767] * 4            # INT16_MAX: not supplied
     assert struct.calcsize("<Q4i4f4fB") == 57 and struct.calcsize("<Q4IH4H4h4B") == 46
+
+
+def test_endpoint_streams_both_at_10_hz_over_udp():
+    """PX4's onboard link streams ESC_INFO and ESC_STATUS at 10 Hz (mavlink_main.cpp); this
+    pymavlink decodes neither (MAVLink_unknown, get_type UNKNOWN_290 / UNKNOWN_291)."""
+    from sitl_plant.autopilot.endpoint import MavlinkEndpoint
+    from test_endpoint_link import Link
+    lk = Link()
+    try:
+        lk.ep = MavlinkEndpoint(lk.ep.conn, lk.fc, esc=lk.vehicle.esc_sample)
+        got = []
+        for k in range(100):                      # 1 s at 100 Hz
+            lk.tick(k * 0.01)
+            got.extend(lk.recv_all(0.05 if k == 0 else 0.002))
+        got.extend(lk.recv_all(0.1))
+        kinds = [m.get_type() for m in got]
+        assert kinds.count("UNKNOWN_291") == 10 and kinds.count("UNKNOWN_290") == 10
+        assert {m.get_msgId() for m in got if m.get_type().startswith("UNKNOWN_")} == {-2}
+    finally:
+        lk.gcs.close()
+        lk.ep.conn.close()

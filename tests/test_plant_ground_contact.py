@@ -81,3 +81,10 @@ def test_rigid_ground_is_the_old_stop():
     v = Vehicle(load_airframe(overrides={"ground_contact": "rigid"}), default_scenario())
     v.advance(0.5)
     assert v.state.pos_ned == (0.0, 0.0, 0.0) and v.contact is None
+
+
+def test_end_report_line():
+    from sitl_plant.cli import ground_summary
+    assert ground_summary([]) == "no touchdown"
+    ev = [(1.0, "touchdown", 0.4, 2.0), (5.0, "hard landing", 2.1, 3.0), (5.1, "tip-over", 0.3, 40.0)]
+    assert ground_summary(ev) == "2 touchdowns, 1 hard landings, fastest 2.10 m/s at 5.00 s, TIPPED OVER"
