@@ -36,7 +36,8 @@ class GroundContact:
         self.k, self.c = af.leg_stiffness_n_m, af.leg_damping_n_s_m
         self.mu = af.ground_friction_coeff
         self.tip_angle_rad = math.atan2(a, h)
-        # last step's result (read by the vehicle: landed, accelerometer, events)
+        # last step's result (read by the vehicle: landed, accelerometer, events); a point
+        # touches when it penetrates, whether or not the spring-damper pushes (it never pulls)
         self.legs_down = 0
         self.hub_down = False
         self.force_body = (0.0, 0.0, 0.0)
@@ -78,13 +79,13 @@ class GroundContact:
             ux = vx + r00 * cx + r01 * cy + r02 * cz
             uy = vy + r10 * cx + r11 * cy + r12 * cz
             uz = vz + r20 * cx + r21 * cy + r22 * cz
-            fn = k * e + c * uz
-            if fn <= 0.0:
-                continue
-            if i < 4:
+            if i < 4:            # touching (geometrically), even while the damper has let go
                 legs += 1
             else:
                 hub = True
+            fn = k * e + c * uz
+            if fn <= 0.0:
+                continue
             s = math.sqrt(ux * ux + uy * uy)
             g = mu * fn / (s if s > V_SLIP_M_S else V_SLIP_M_S)
             f0, f1, f2 = -g * ux, -g * uy, -fn
