@@ -88,3 +88,18 @@ def test_end_report_line():
     assert ground_summary([]) == "no touchdown"
     ev = [(1.0, "touchdown", 0.4, 2.0), (5.0, "hard landing", 2.1, 3.0), (5.1, "tip-over", 0.3, 40.0)]
     assert ground_summary(ev) == "2 touchdowns, 1 hard landings, fastest 2.10 m/s at 5.00 s, TIPPED OVER"
+
+
+def test_sim_loop_says_hard_landings_and_tip_over_not_plain_touchdowns():
+    from types import SimpleNamespace
+    from sitl_plant.sim import SimLoop
+    said = []
+    ep = SimpleNamespace(conn=None, statustext=lambda sev, text: said.append((sev, text)))
+    v = Vehicle(AF, default_scenario())
+    loop = SimLoop(v, None, ep)
+    v.ground_events += [(1.0, "touchdown", 0.4, 2.0), (3.1, "hard landing", 2.42, 0.4),
+                        (3.2, "tip-over", 0.3, 41.0)]
+    loop._announce_ground()
+    loop._announce_ground()                     # each said once
+    assert said == [(4, "SIM: hard landing 2.42 m/s tilt 0 deg at 3.10 s"),
+                    (2, "SIM: tip-over 0.30 m/s tilt 41 deg at 3.20 s")]
