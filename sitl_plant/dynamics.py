@@ -59,6 +59,13 @@ def euler_from_quat(w: float, x: float, y: float, z: float) -> tuple:
     return roll, pitch, yaw
 
 
+def rotation_matrix(qw: float, qx: float, qy: float, qz: float) -> tuple:
+    """Body -> world rotation R of a unit quaternion, row-major 9-tuple (derivative inlines it)."""
+    return (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+            2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx),
+            2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+
+
 @dataclass(frozen=True)
 class VehicleState:
     """Snapshot of the true state (SI, NED/FRD)."""

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 
+from .dynamics import rotation_matrix
+
 V_SLIP_M_S = 0.05          # friction is viscous below this slip speed (regularised Coulomb), m/s
 
 
@@ -54,15 +56,7 @@ class GroundContact:
         """Add the contact impulse over dt (s) to x's velocity and body rates (mutates x; x is the
         flat dynamics state). -> True if any point touches."""
         px, py, pz, vx, vy, vz, qw, qx, qy, qz, p, q, r = x[0:13]
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r01 = 2.0 * (qx * qy - qw * qz)
-        r02 = 2.0 * (qx * qz + qw * qy)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r12 = 2.0 * (qy * qz - qw * qx)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_matrix(qw, qx, qy, qz)
         k, c, mu, zg = self.k, self.c, self.mu, self.ground_z
         fx = fy = fz = tx = ty = tz = 0.0
         legs = 0
