@@ -4,6 +4,7 @@
                    [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
                    [--parent-pid PID] [--signing-key HEX|@FILE] [--lockstep-spin-s S]
                    [--start-spread-m R] [--start-spread-yaw-deg D] [--sensor-noise CH=SIGMA,...]
+                   [--esc-streams]
     sitl-plant params [--scenario S ...]
 
 `run` runs until SIGINT or SIGTERM (or, with --parent-pid, until that process is gone) unless
@@ -115,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--sensor-noise", type=_noise, default=None, metavar="CH=SIGMA,...",
                    help="white-noise sigma per sensor channel, replacing the scenario's "
                         "(attitude_rad, gyro_rad_s, accel_m_s2, pos_m, vel_m_s)")
+    r.add_argument("--esc-streams", action="store_true",
+                   help="stream ESC_INFO and ESC_STATUS from the start at PX4's onboard 10 Hz "
+                        "(default: off until a client sets their interval)")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
     r.add_argument("--lockstep-spin-s", type=_spin_s, default=DEFAULT_SPIN_S, metavar="S",
@@ -209,7 +213,8 @@ def cmd_run(args) -> int:
     vehicle = Vehicle(af, sc, seed=args.seed)
     fc = FlightController(af, ap_params)
     ep = MavlinkEndpoint(conn, fc, inject_fault=vehicle.inject_fault, tick_s=1.0 / args.rate_hz,
-                         home_ned=sc.initial_pos_ned, esc=vehicle.esc_sample)
+                         home_ned=sc.initial_pos_ned, esc=vehicle.esc_sample,
+                         esc_streams=args.esc_streams)
     from .pilot import PilotSchedule
     loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,
                    lockstep_timeout_s=args.lockstep_timeout, spin_s=args.lockstep_spin_s,

@@ -211,8 +211,9 @@ def wired(monkeypatch):
         return Conn()
 
     class Endpoint:
-        def __init__(self, conn, fc, inject_fault, tick_s, home_ned, esc):
-            rec.calls["endpoint"] = dict(tick_s=tick_s, home_ned=home_ned, conn=conn, esc=esc)
+        def __init__(self, conn, fc, inject_fault, tick_s, home_ned, esc, esc_streams):
+            rec.calls["endpoint"] = dict(tick_s=tick_s, home_ned=home_ned, conn=conn, esc=esc,
+                                         esc_streams=esc_streams)
             self.counters = {"rx": 3, "bad": 1}
 
     class Loop:
@@ -248,6 +249,7 @@ def test_run_wires_the_parsed_options_and_prints_how_it_ended(wired):
     assert wired.calls["open_link"] == ("udpout:127.0.0.1:14540", None)
     assert wired.calls["endpoint"]["tick_s"] == 1.0 / 250.0
     assert wired.calls["endpoint"]["home_ned"] == (0.0, 0.0, 0.0)
+    assert wired.calls["endpoint"]["esc_streams"] is False and callable(wired.calls["endpoint"]["esc"])
     loop = wired.calls["loop"]
     assert (loop["rate_hz"], loop["lockstep"], loop["lockstep_timeout_s"], loop["pilot"]) == (250.0, True, 0.5, None)
     assert loop["spin_s"] == 0.002

@@ -131,12 +131,20 @@ def test_esc_messages_decode_with_a_dialect_generated_from_the_definitions(tmp_p
 
 def test_endpoint_streams_both_at_10_hz_over_udp():
     """PX4's onboard link streams ESC_INFO and ESC_STATUS at 10 Hz (mavlink_main.cpp); this
-    pymavlink decodes neither (MAVLink_unknown, get_type UNKNOWN_290 / UNKNOWN_291)."""
+    pymavlink decodes neither (MAVLink_unknown, get_type UNKNOWN_290 / UNKNOWN_291). They start
+    off unless asked for (esc_streams=True, or SET_MESSAGE_INTERVAL)."""
     from sitl_plant.autopilot.endpoint import MavlinkEndpoint
     from test_endpoint_link import Link
     lk = Link()
     try:
+        lk.tick(0.0)
+        lk.recv_all()
+        assert lk.ep.intervals[290] is None and lk.ep.intervals[291] is None    # no esc source
+        assert lk.command(511, 291, 0) == 3                                  # UNSUPPORTED then
         lk.ep = MavlinkEndpoint(lk.ep.conn, lk.fc, esc=lk.vehicle.esc_sample)
+        assert lk.ep.intervals[290] is None                                  # off at the start
+        assert lk.command(511, 290, 0) == 0 and lk.ep.intervals[290] == 0.1  # PX4's 10 Hz
+        lk.ep = MavlinkEndpoint(lk.ep.conn, lk.fc, esc=lk.vehicle.esc_sample, esc_streams=True)
         got = []
         for k in range(100):                      # 1 s at 100 Hz
             lk.tick(k * 0.01)

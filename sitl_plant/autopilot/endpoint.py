@@ -26,7 +26,9 @@ EXTENDED_SYS_STATE, ACTUATOR_OUTPUT_STATUS = 245, 375
 
 # default stream intervals, s (docs/architecture.md); order = send order: ATTITUDE_QUATERNION,
 # then ATTITUDE last (the sample-closing messages). ESC_INFO / ESC_STATUS at 10 Hz as PX4's
-# MAVLINK_MODE_ONBOARD streams them (mavlink_main.cpp configure_streams_to_default)
+# MAVLINK_MODE_ONBOARD streams them (mavlink_main.cpp configure_streams_to_default); they start
+# off unless the endpoint is made with esc_streams=True (ESC_STREAMS_NOTE), and a client turns
+# them on with MAV_CMD_SET_MESSAGE_INTERVAL (interval 0: these 10 Hz)
 DEFAULT_INTERVALS_S = {
     HEARTBEAT: 1.0, SYS_STATUS: 1.0, EXTENDED_SYS_STATE: 1.0, HOME_POSITION: 2.0,
     HIGHRES_IMU: 0.02, LOCAL_POSITION_NED: 1.0 / 30.0, ACTUATOR_OUTPUT_STATUS: 0.1,
@@ -34,6 +36,10 @@ DEFAULT_INTERVALS_S = {
     ATTITUDE_TARGET: 0.1, ATTITUDE_QUATERNION: 0.02, ATTITUDE: 0.02,
 }
 REQUESTABLE = set(DEFAULT_INTERVALS_S) | {AUTOPILOT_VERSION}
+ESC_IDS = (ESC_INFO, ESC_STATUS)
+# why ESC streams start off: the companion (companion/link.py) counts a message of an id its
+# pymavlink lacks (MAVLink_unknown, msgid -2) as bad data, and with signing companion/signing.py
+# verifies such messages after the rest of their datagram, so their timestamps read as replays
 TICK_IDS = (ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, ACTUATOR_OUTPUT_STATUS)  # PacketEncoder
 SETPOINT_IDS = (mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
@@ -80,7 +86,7 @@ class PacketBatch:
 
 class MavlinkEndpoint:
     def __init__(self, conn, fc: FlightController, inject_fault=None, tick_s: float = 0.001,
-                 home_ned=(0.0, 0.0, 0.0), esc=None):
+                 home_ned=(0.0, 0.0, 0.0), esc=None, esc_streams: bool = False):
         self.conn = conn
         self.mav = conn.mav
         # everything sent goes through one batch, flushed at the end of each emit() and poll()
@@ -99,6 +105,9 @@ class MavlinkEndpoint:
         self.home_ned = tuple(home_ned)
         self.counters = {k: 0 for k in COUNTER_NAMES}
         self.intervals = dict(DEFAULT_INTERVALS_S)   # msg id -> interval s, or None = off
+        if esc is None or not esc_streams:
+            for i in ESC_IDS:
+                self.intervals[i] = None
         self.next_due = {k: 0.0 for k in self.intervals}
         self.latest_setpoint_ms = -1              # newest stamp of a valid setpoint (lockstep)
         self.t = 0.0
@@ -275,7 +284,7 @@ class MavlinkEndpoint:
             result = self._set_interval(p[0], p[1])
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             msg_id = int(p[0]) if math.isfinite(p[0]) else -1
-            if msg_id in REQUESTABLE:
+            if msg_id in REQUESTABLE and not (msg_id in ESC_IDS and self.esc is None):
                 result, send_after = modes.RESULT_ACCEPTED, msg_id
             else:
                 result = modes.RESULT_UNSUPPORTED
@@ -296,7 +305,7 @@ class MavlinkEndpoint:
         if not (math.isfinite(msg_id_f) and math.isfinite(interval_us)):
             return modes.RESULT_DENIED
         msg_id = int(msg_id_f)
-        if msg_id not in DEFAULT_INTERVALS_S:
+        if msg_id not in DEFAULT_INTERVALS_S or (msg_id in ESC_IDS and self.esc is None):
             return modes.RESULT_UNSUPPORTED
         if interval_us == -1:
             self.intervals[msg_id] = None
