@@ -2,8 +2,9 @@
 
 Contact points in FRD: four legs at (+-a, +-a, h) below the CG and the four rotor hubs at the
 motor positions (+-l, +-l, 0) (what a tipped vehicle lands on). Positions are the CG's, and
-z = 0 still means standing on the ground: the ground is the world plane z = h under the CG's
-rest height, so a level vehicle's leg penetrates by exactly p_z. Per point in contact
+z = 0 still means standing on the ground: the ground is the world plane z = h - e_0 (e_0 the
+static sink m g/(4k) of the mass at the start, which the vehicle takes off), so a level
+vehicle's leg penetrates by p_z + e_0. Per point in contact
 (penetration e > 0, world velocity v_c = v + R(w x r)):
     normal force    F_n = max(k e + c v_c,z, 0)              (up; no pull on the ground)
     friction        F_t = -mu F_n v_t/|v_t|, viscous below V_SLIP_M_S (regularised Coulomb)
@@ -33,7 +34,7 @@ class GroundContact:
         self.legs = ((a, a, h), (-a, -a, h), (a, -a, h), (-a, a, h))
         self.hubs = tuple(af.motor_position_frd(i) for i in range(1, 5))
         self.points = self.legs + self.hubs
-        self.ground_z = h                                   # world z of the ground plane, m
+        self.ground_z = h          # world z of the ground plane, m (the vehicle takes off the start's sink)
         self.reach = max(math.sqrt(px * px + py * py + pz * pz) for px, py, pz in self.points)
         self.k, self.c = af.leg_stiffness_n_m, af.leg_damping_n_s_m
         self.mu = af.ground_friction_coeff

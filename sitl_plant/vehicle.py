@@ -56,9 +56,11 @@ class Vehicle:
         self.contact = GroundContact(airframe) if airframe.ground_contact == "spring_damper" else None
         self.ground_events: list = []     # (t, kind, sink speed m/s, tilt deg), kind in GROUND_EVENTS
         self._tipped = False
-        if self.contact is not None and self._on_ground:    # start resting on the legs, settled
-            self._x[PZ] = self.contact.static_sink_m(self.model.mass, airframe.gravity_m_s2)
-            self.contact.apply(self._x, 0.0, self.model.mass, self.model.Jinv)   # legs' force now
+        if self.contact is not None:   # z = 0: the CG resting on the legs, loaded as at the start
+            c = self.contact
+            c.ground_z -= c.static_sink_m(self.model.mass, airframe.gravity_m_s2)
+            if self._on_ground:
+                c.apply(self._x, 0.0, self.model.mass, self.model.Jinv)   # the legs' force now
 
     # ------------------------------------------------------------------ inputs
     def set_throttle(self, sigma: Sequence[float]) -> None:

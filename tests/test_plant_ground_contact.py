@@ -15,14 +15,14 @@ M, G, K, C = AF.mass_kg, AF.gravity_m_s2, AF.leg_stiffness_n_m, AF.leg_damping_n
 
 def test_static_sink_is_weight_over_four_springs():
     v = Vehicle(AF, default_scenario())
+    assert v.contact.ground_z == pytest.approx(AF.landing_gear_height_m - M * G / (4 * K))
     v.advance(1.0)
-    # e = m g/(4 k) = 26.8*9.8/40000 = 6.566 mm; the accelerometer reads -g. The step splitting
-    # (impulse, then RK4 over h = 1 ms) lets the damper see the half step's g h/2, so the rest
-    # point is (m g - 2 c g h)/(4 k) = 6.4925 mm: 1.1 % (0.07 mm) short, O(h)
-    h = AF.max_step_s
-    assert v.state.pos_ned[2] == pytest.approx((M * G - 2 * C * G * h) / (4 * K), rel=1e-6)
-    assert v.state.pos_ned[2] == pytest.approx(M * G / (4 * K), rel=0.012)
+    # the legs reach the static sink e = m g/(4 k) = 26.8*9.8/40000 = 6.566 mm into the ground at
+    # z = 0, so resting means z = 0. The step splitting (impulse, then RK4 over h = 1 ms) lets the damper
+    # see the half step's g h/2: the rest point is -2 c g h/(4 k) = -0.0735 mm, O(h)
     assert M * G / (4 * K) == pytest.approx(0.006566, abs=1e-6)
+    h = AF.max_step_s
+    assert v.state.pos_ned[2] == pytest.approx(-2 * C * G * h / (4 * K), rel=1e-3)   # settling: e^-11 t
     assert v.state.accel_frd[2] == pytest.approx(-G, rel=1e-3)
     assert v.landed and v.ground_events == []
 
@@ -57,11 +57,12 @@ def dropped(height_m, roll_deg=0.0):
 
 
 def test_touchdown_speed_decides_a_hard_landing():
-    soft, hard = dropped(0.03), dropped(0.30)        # legs touch at z = 0: fall of h from rest
+    soft, hard = dropped(0.03), dropped(0.30)   # legs touch at z = -e_0 (6.6 mm up): a fall of H - e_0
+    e0 = M * G / (4 * K)
     (t, kind, sink, tilt), = soft.ground_events[:1]
-    assert kind == "touchdown" and sink == pytest.approx(math.sqrt(2 * G * 0.03), rel=0.02)   # 0.77 m/s
+    assert kind == "touchdown" and sink == pytest.approx(math.sqrt(2 * G * (0.03 - e0)), rel=0.01)   # 0.68 m/s
     t, kind, sink, tilt = hard.ground_events[0]
-    assert kind == "hard landing" and sink == pytest.approx(math.sqrt(2 * G * 0.30), rel=0.02)   # 2.42 m/s
+    assert kind == "hard landing" and sink == pytest.approx(math.sqrt(2 * G * (0.30 - e0)), rel=0.01)   # 2.40 m/s
     assert not soft.tipped_over and not hard.tipped_over
     assert soft.landed and hard.landed
 
