@@ -12,9 +12,10 @@ Forces act at the contact points: sum F (world) and sum (R r) x F (world, then t
 The vehicle adds the contact impulse over the step to the velocity and then integrates free
 flight with RK4 from it (symplectic Euler for the contact: the position moves with the updated
 velocity): stable for sqrt(4k/m) h << 2 (38.6 rad/s x 1 ms = 0.04), and at rest on the legs the
-impulse cancels gravity's exactly. Level and resting on four legs:
+impulse balances gravity's. Level and resting on four legs:
     vertical mode  omega_n = sqrt(4k/m), damping ratio zeta = 4c/(2 sqrt(4 k m)),
-    static sink    e = m g/(4 k).
+    static sink    e = m g/(4 k) (the split step rests 2 c g h/(4 k) shallower: the damper sees
+                   gravity's half-step velocity g h/2).
 Tip-over: the CG passes over the line through two feet when the tilt exceeds atan(a/h), or a
 rotor hub touches the ground.
 """
@@ -49,9 +50,10 @@ class GroundContact:
         """Could any point touch the ground at this CG height? (cheap test for the hot path)"""
         return pz > self.ground_z - self.reach
 
-    def static_sink_m(self, mass_kg: float, g: float) -> float:
-        """e = m g/(4 k): a level vehicle's rest penetration on four legs, m."""
-        return mass_kg * g / (4.0 * self.k)
+    def static_sink_m(self, mass_kg: float, g: float, step_s: float) -> float:
+        """A level vehicle's rest penetration on four legs, m: m g/(4 k), less the damper's share
+        of gravity's half-step velocity in the split step, 2 c g h/(4 k) (O(h), 1 % at 1 ms)."""
+        return (mass_kg * g - 2.0 * self.c * g * step_s) / (4.0 * self.k)
 
     def apply(self, x, dt: float, mass: float, jinv) -> bool:
         """Add the contact impulse over dt (s) to x's velocity and body rates (mutates x; x is the

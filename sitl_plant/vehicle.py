@@ -58,7 +58,7 @@ class Vehicle:
         self._tipped = False
         if self.contact is not None:   # z = 0: the CG resting on the legs, loaded as at the start
             c = self.contact
-            c.ground_z -= c.static_sink_m(self.model.mass, airframe.gravity_m_s2)
+            c.ground_z -= c.static_sink_m(self.model.mass, airframe.gravity_m_s2, airframe.max_step_s)
             if self._on_ground:
                 c.apply(self._x, 0.0, self.model.mass, self.model.Jinv)   # the legs' force now
 

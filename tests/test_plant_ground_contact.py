@@ -14,15 +14,15 @@ M, G, K, C = AF.mass_kg, AF.gravity_m_s2, AF.leg_stiffness_n_m, AF.leg_damping_n
 
 
 def test_static_sink_is_weight_over_four_springs():
-    v = Vehicle(AF, default_scenario())
-    assert v.contact.ground_z == pytest.approx(AF.landing_gear_height_m - M * G / (4 * K))
-    v.advance(1.0)
-    # the legs reach the static sink e = m g/(4 k) = 26.8*9.8/40000 = 6.566 mm into the ground at
-    # z = 0, so resting means z = 0. The step splitting (impulse, then RK4 over h = 1 ms) lets the damper
-    # see the half step's g h/2: the rest point is -2 c g h/(4 k) = -0.0735 mm, O(h)
+    # e = m g/(4 k) = 26.8*9.8/40000 = 6.566 mm; the split step (impulse, then RK4 over
+    # h = 1 ms) lets the damper see gravity's half-step velocity g h/2, so it rests 2 c g h/(4 k)
+    # = 0.0735 mm shallower. The ground sits that rest sink up: resting means z = 0
     assert M * G / (4 * K) == pytest.approx(0.006566, abs=1e-6)
     h = AF.max_step_s
-    assert v.state.pos_ned[2] == pytest.approx(-2 * C * G * h / (4 * K), rel=1e-3)   # settling: e^-11 t
+    v = Vehicle(AF, default_scenario())
+    assert v.contact.ground_z == pytest.approx(AF.landing_gear_height_m - (M * G - 2 * C * G * h) / (4 * K))
+    v.advance(1.0)
+    assert v.state.pos_ned[2] == pytest.approx(0.0, abs=1e-9)
     assert v.state.accel_frd[2] == pytest.approx(-G, rel=1e-3)
     assert v.landed and v.ground_events == []
 
@@ -32,9 +32,11 @@ def test_vertical_mode_natural_frequency_and_damping_ratio():
     wn, zeta = math.sqrt(4 * K / M), 4 * C / (2 * math.sqrt(4 * K * M))
     assert (wn, zeta) == pytest.approx((38.633, 0.2898), abs=1e-3)
     v = Vehicle(AF, default_scenario())
+    z, dt = [], 1e-4
+    for _ in range(10000):              # settle at this step's rest point (it moves with h, O(h))
+        v.advance(dt)
     z0 = v.state.pos_ned[2]
     v._x[5] = 0.2                       # a 0.2 m/s push down into the springs
-    z, dt = [], 1e-4
     for _ in range(4000):
         v.advance(dt)
         z.append(v.state.pos_ned[2] - z0)
@@ -58,7 +60,7 @@ def dropped(height_m, roll_deg=0.0):
 
 def test_touchdown_speed_decides_a_hard_landing():
     soft, hard = dropped(0.03), dropped(0.30)   # legs touch at z = -e_0 (6.6 mm up): a fall of H - e_0
-    e0 = M * G / (4 * K)
+    e0 = (M * G - 2 * C * G * AF.max_step_s) / (4 * K)
     (t, kind, sink, tilt), = soft.ground_events[:1]
     assert kind == "touchdown" and sink == pytest.approx(math.sqrt(2 * G * (0.03 - e0)), rel=0.01)   # 0.68 m/s
     t, kind, sink, tilt = hard.ground_events[0]
