@@ -59,8 +59,10 @@ class Vehicle:
         if self.contact is not None:   # z = 0: the CG resting on the legs, loaded as at the start
             c = self.contact
             c.ground_z -= c.static_sink_m(self.model.mass, airframe.gravity_m_s2, airframe.max_step_s)
-            if self._on_ground:
-                c.apply(self._x, 0.0, self.model.mass, self.model.Jinv)   # the legs' force now
+            if self._on_ground:   # the legs' force now, as at rest (damper at gravity's g h/2)
+                x = list(self._x)
+                x[VZ] = 0.5 * airframe.gravity_m_s2 * airframe.max_step_s
+                c.apply(x, 0.0, self.model.mass, self.model.Jinv)
 
     # ------------------------------------------------------------------ inputs
     def set_throttle(self, sigma: Sequence[float]) -> None:
