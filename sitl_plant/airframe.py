@@ -41,7 +41,21 @@ _KEYS = {
     "rotor_h_force_ratio": dict(lo=0.0),
     "rotor_solidity_lift_slope": dict(lo=0.0),
     "air_density_kg_m3": dict(lo=0.0, lo_open=True),
+    # ESC telemetry (esc.py)
+    "esc_motor_kv_rpm_per_v": dict(lo=0.0, lo_open=True),
+    "esc_winding_resistance_ohm": dict(lo=0.0),
+    "esc_no_load_current_a": dict(lo=0.0),
+    "battery_voltage_v": dict(lo=0.0, lo_open=True),
+    "battery_resistance_ohm": dict(lo=0.0),
+    # ground contact (ground_contact.py)
+    "landing_gear_half_track_m": dict(lo=0.0, lo_open=True),
+    "landing_gear_height_m": dict(lo=0.0, lo_open=True),
+    "leg_stiffness_n_m": dict(lo=0.0, lo_open=True),
+    "leg_damping_n_s_m": dict(lo=0.0),
+    "ground_friction_coeff": dict(lo=0.0),
+    "hard_landing_speed_m_s": dict(lo=0.0, lo_open=True),
 }
+GROUND_CONTACT_MODELS = ("spring_damper", "rigid")
 
 
 @dataclass(frozen=True)
@@ -70,6 +84,18 @@ class Airframe:
     rotor_solidity_lift_slope: float      # sigma*a: blade solidity x lift-curve slope, 1/rad (heave damping)
     body_drag_area_m2: tuple              # C_D*A along body x, y, z, m^2
     air_density_kg_m3: float              # rho, kg/m^3
+    esc_motor_kv_rpm_per_v: float      # KV, rev/min per V (K_t = 60/(2 pi KV)), esc.py
+    esc_winding_resistance_ohm: float  # R_w, ohm
+    esc_no_load_current_a: float       # I_0 per ESC, A
+    battery_voltage_v: float           # V_0, open-circuit pack voltage, V
+    battery_resistance_ohm: float      # R_b, pack internal resistance, ohm
+    ground_contact: str                # spring_damper | rigid (rest_on_ground, the paper's stop)
+    landing_gear_half_track_m: float   # legs at (+-a, +-a, h) FRD, m
+    landing_gear_height_m: float       # h: contact points below the CG, m
+    leg_stiffness_n_m: float           # k per leg, N/m
+    leg_damping_n_s_m: float           # c per leg, N s/m
+    ground_friction_coeff: float       # mu, Coulomb
+    hard_landing_speed_m_s: float      # touchdown sink speed reported as a hard landing, m/s
 
     # ---- derived (computed, never typed) ----
     @property
@@ -156,7 +182,7 @@ def airframe_from_mapping(data: Any, path: str = "airframe") -> Airframe:
     """Validate a mapping (all keys required, see airframe.yaml) and build an Airframe."""
     data = require_mapping(data, path)
     keys = list(_KEYS) + ["inertia_kg_m2", "rotor_reaction_torque", "motor_model", "aerodynamics",
-                          "body_drag_area_m2"]
+                          "body_drag_area_m2", "ground_contact"]
     check_keys(data, keys, path, required=keys)
     vals = {k: as_number(data[k], f"{path}.{k}", **rng) for k, rng in _KEYS.items()}
     vals["inertia_kg_m2"] = as_vector(data["inertia_kg_m2"], f"{path}.inertia_kg_m2", 3, lo=1e-9)
@@ -165,6 +191,8 @@ def airframe_from_mapping(data: Any, path: str = "airframe") -> Airframe:
     for k in ("rotor_reaction_torque", "aerodynamics"):
         vals[k] = as_bool(data[k], f"{path}.{k}")
     vals["motor_model"] = as_str(data["motor_model"], f"{path}.motor_model", MOTOR_MODELS)
+    vals["ground_contact"] = as_str(data["ground_contact"], f"{path}.ground_contact",
+                                    GROUND_CONTACT_MODELS)
     af = Airframe(**vals)
     if af.torque_limited:
         # the limits must let the motor reach and hold omega_max, and the rotor must have inertia

@@ -6,6 +6,9 @@
 Starts disarmed (motors off, omega_ss = 0), landed at the scenario's initial position.
 Applies the scenario's fault schedule at substep boundaries (<= max_step_s late) and drains the
 liquid by spraying (mass/inertia/slosh recomputed at <= 100 Hz, or at once on a > 1 % change).
+Ground: airframe.ground_contact ``spring_damper`` (ground_contact.py: legs on springs, touchdown,
+hard landing and tip-over recorded in ``ground_events``) or ``rigid`` (stop and level on touchdown).
+ESC telemetry (esc.py) from the motor state: ``esc_sample()``.
 """
 from __future__ import annotations
 
@@ -13,16 +16,19 @@ import math
 from typing import Optional, Sequence
 
 from .airframe import Airframe
-from .dynamics import (PZ, QW, QX, QY, QZ, W1, DX, DY, DVX, DVY, QuadrotorModel,
+from .dynamics import (PZ, VZ, QW, QX, QY, QZ, W1, DX, DY, DVX, DVY, QuadrotorModel,
                        VehicleState, initial_state, rest_on_ground)
+from .esc import EscSample, EscTelemetry
 from .faults import KINDS, FaultSet, apply_fault, validate_event
+from .ground_contact import GroundContact, tilt_rad
 from .motors import clean_throttle
 from .scenario import Scenario, default_scenario
-from .sensors import Measurement, Sensors
+from .sensors import Measurement, NormalBlocks, Sensors
 from .wind import Wind
 
 LIQUID_UPDATE_PERIOD_S = 0.01     # recompute the load at most at 100 Hz ...
 LIQUID_UPDATE_FRACTION = 0.01     # ... unless the mass changed by more than 1 %
+TOUCHDOWN_MIN_SPEED_M_S = 0.05    # a new contact sinking slower than this is no touchdown event
 
 
 class Vehicle:
@@ -49,6 +55,21 @@ class Vehicle:
                      if wc is not None and wc.active else None)
         if self.wind is not None:
             self.model.wind_ned = self.wind.velocity_ned
+        # ESC telemetry noise: its own stream, so sampling it changes no other draw
+        self.esc = EscTelemetry(airframe, sc.sensors.esc,
+                                NormalBlocks([sc.sensors.seed, int(seed), 2]).draw)
+        self._x_prev, self._h_last = self._x, 1.0
+        # ground: None = rigid (rest_on_ground); else legs on springs
+        self.contact = GroundContact(airframe) if airframe.ground_contact == "spring_damper" else None
+        self.ground_events: list = []     # (t, kind, sink speed m/s, tilt deg), kind in GROUND_EVENTS
+        self._tipped = False
+        if self.contact is not None:   # z = 0: the CG resting on the legs, loaded as at the start
+            c = self.contact
+            c.ground_z -= c.static_sink_m(self.model.mass, airframe.gravity_m_s2, airframe.max_step_s)
+            if self._on_ground:   # the legs' force now, as at rest (damper at gravity's g h/2)
+                x = list(self._x)
+                x[VZ] = 0.5 * airframe.gravity_m_s2 * airframe.max_step_s
+                c.apply(x, 0.0, self.model.mass, self.model.Jinv)
 
     # ------------------------------------------------------------------ inputs
     def set_throttle(self, sigma: Sequence[float]) -> None:
@@ -82,6 +103,8 @@ class Vehicle:
                     self._wss[motor - 1])
         self.model.loe_alpha[motor - 1] = f.loe_alpha
         self.model.loe_offset_n[motor - 1] = f.loe_offset_n
+        ds = [self.faults[i].drag_scale for i in range(1, 5)]
+        self.model.drag_scale = None if ds == [1.0, 1.0, 1.0, 1.0] else ds
         self.faults.history.append((self._t, motor, kind, magnitude))
         self._wss_dirty = True
 
@@ -121,17 +144,41 @@ class Vehicle:
             if self.wind is not None:
                 self.model.wind_ned = self.wind.step(h)
             x = self._x
-            resting = self._on_ground and x[PZ] >= 0.0 and model.vertical_force_n(x) >= 0.0
-            y = model.rk4_step(x, h, self._wss)
-            if resting:
-                rest_on_ground(y, h)
-                y[0], y[1] = x[0], x[1]
-            elif y[PZ] > 0.0:              # touched down: stop on the ground, never fall through
-                rest_on_ground(y, 0.0)
-                resting = True
-            self._on_ground = resting
+            if self.contact is not None:     # the legs' impulse first, then free flight
+                self._on_ground = self._contact_step(x, h)
+                y = model.rk4_step(x, h, self._wss)
+            else:
+                resting = self._on_ground and x[PZ] >= 0.0 and model.vertical_force_n(x) >= 0.0
+                y = model.rk4_step(x, h, self._wss)
+                if resting:
+                    rest_on_ground(y, h)
+                    y[0], y[1] = x[0], x[1]
+                elif y[PZ] > 0.0:              # touched down: stop on the ground, never fall through
+                    rest_on_ground(y, 0.0)
+                    resting = True
+                self._on_ground = resting
             self._x = y
             self._t = t_end if k == n - 1 else self._t + h
+        self._x_prev, self._h_last = x, h      # the last substep, for the motors' d(omega)/dt
+
+    def _contact_step(self, x, h: float) -> bool:
+        """Spring-damper ground contact over the coming step (adds the legs' impulse to x's
+        velocity: at rest on the legs the impulse cancels gravity's exactly); records touchdowns,
+        hard landings and a tip-over. -> landed (a leg on the ground, thrust below weight)."""
+        c = self.contact
+        was = c.legs_down or c.hub_down
+        sink = x[VZ]
+        if not (c.near(x[PZ]) and c.apply(x, h, self.model.mass, self.model.Jinv)):
+            c.legs_down, c.hub_down, c.force_body = 0, False, (0.0, 0.0, 0.0)
+            return False
+        tilt = tilt_rad(x[QW], x[QX], x[QY], x[QZ])
+        if not was and sink > TOUCHDOWN_MIN_SPEED_M_S:
+            kind = "hard landing" if sink > self.airframe.hard_landing_speed_m_s else "touchdown"
+            self.ground_events.append((self._t, kind, sink, math.degrees(tilt)))
+        if not self._tipped and (c.hub_down or tilt > c.tip_angle_rad):
+            self._tipped = True
+            self.ground_events.append((self._t, "tip-over", sink, math.degrees(tilt)))
+        return c.legs_down > 0 and self.model.vertical_force_n(x) >= 0.0
 
     def _update_liquid(self) -> None:
         target = self.scenario.liquid_at(self._t)
@@ -181,8 +228,28 @@ class Vehicle:
         self._update_wss()
         return tuple(self._wss)
 
+    @property
+    def tipped_over(self) -> bool:
+        """The vehicle tipped over on the ground (spring_damper contact only)."""
+        return self._tipped
+
+    def esc_sample(self) -> EscSample:
+        """ESC telemetry now (esc.py): speeds, d(omega)/dt over the last substep, drag scales."""
+        x, xp, h = self._x, self._x_prev, self._h_last
+        w = (x[W1], x[W1 + 1], x[W1 + 2], x[W1 + 3])
+        dw = tuple((a - b) / h for a, b in zip(w, xp[W1:W1 + 4]))
+        ds = tuple(self.faults[i].drag_scale for i in range(1, 5))
+        return self.esc.sample(w, dw, ds, self._armed)
+
     def _specific_force(self) -> tuple:
         x = self._x
+        if self.contact is not None:   # thrust plus the legs' push, over the mass
+            self._update_wss()
+            self.model.derivative(x, self._wss)
+            ax, ay, az = self.model.last_specific_force
+            fx, fy, fz = self.contact.force_body
+            m = self.model.mass
+            return (ax + fx / m, ay + fy / m, az + fz / m)
         if self._on_ground:   # the ground carries the weight: accelerometer reads -g (world up)
             qw, qx, qy, qz = x[QW], x[QX], x[QY], x[QZ]
             g = self.airframe.gravity_m_s2

@@ -8,6 +8,13 @@ keeps every digest. A change that is meant to change a flight updates the digest
 commit and says why. Recompute them with `python bench/tick_digest.py` (it flies the same
 flights; `--full` flies the whole missions too).
 
+The plant flies `plant_model: paper` (every term beyond the paper's Eqs. 1-3 off, the <= 1.13
+mixer), so that what is pinned is the companion's behaviour, not the plant's fidelity.
+
+The digest covers every tick but the last TAIL_TICKS: at the very end of a flight the loop's stop
+and the autopilot's disarm race, and under load a flight has been seen to log one tick fewer
+(38101 for 38102); the count may differ by that much, the stream before it may not.
+
 The flights are cut with --duration so that the suite stays short: scenario 1 (8 kg sloshing, no
 fault) 12 s of mission; scenarios 2 and 3 36 s, past the gain faults at 35 s; all then land (the
 cut hands the vehicle to AUTO.LAND mid-square, so these flights end "NO (position)": what is pinned
@@ -16,14 +23,19 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
+import yaml
 
 from companion.flightlog import open_log
 from companion.flightlog.digest import tick_digest
 
-# (scenario, controller, output, mission, duration_s) -> (ticks, digest)
+SCENARIOS = Path(__file__).resolve().parent.parent / "sitl_plant" / "scenarios"
+TAIL_TICKS = 10         # ticks at the end left out of the digest (the end-of-flight race above)
+
+# (scenario, controller, output, mission, duration_s) -> (ticks, digest of all but the last TAIL_TICKS)
 PINNED = {
     ("scenario1", "frbfnn-adrc", "torque", "paper", 12.0): (15502, "63a74de1bc8d2c22"),
     ("scenario1", "adrc", "torque", "paper", 12.0): (15502, "aebafe80c3816d5b"),
@@ -35,17 +47,24 @@ PINNED = {
 }
 
 
-def fly(flight, log_dir, timeout_s=600):
-    """Fly one pinned flight with `companion sitl`; (process, ticks, digest)."""
+def fly(flight, log_dir, repin=False, timeout_s=600):
+    """Fly one pinned flight with `companion sitl`; (process, ticks, digest). The digest leaves out
+    the last TAIL_TICKS of the pinned count or, with ``repin`` or a flight not pinned, of this one."""
     scenario, controller, output, mission, duration = flight
-    p = subprocess.run([sys.executable, "-m", "companion", "sitl", "--scenario", scenario,
+    log_dir.mkdir(parents=True)
+    paper = log_dir / f"{scenario}.yaml"       # the shipped scenario on the paper's plant
+    paper.write_text(yaml.safe_dump({**yaml.safe_load((SCENARIOS / f"{scenario}.yaml").read_text()),
+                                     "plant_model": "paper"}))
+    p = subprocess.run([sys.executable, "-m", "companion", "sitl", "--scenario", str(paper),
                         "--controller", controller, "--output", output, "--mission", mission,
                         "--rate-hz", "1000", "--duration", str(duration), "--log-dir", str(log_dir)],
                        capture_output=True, text=True, timeout=timeout_s)
     logs = list(log_dir.glob("*.mcap"))
     if len(logs) != 1:
         return p, 0, ""
-    n, digest = tick_digest(open_log(logs[0]))
+    log = open_log(logs[0])
+    n_pinned = PINNED[flight][0] if flight in PINNED and not repin else tick_digest(log)[0]
+    n, digest = tick_digest(log, limit=n_pinned - TAIL_TICKS)
     return p, n, digest
 
 
@@ -63,5 +82,6 @@ def test_the_tick_stream_of_a_pinned_flight_is_unchanged(flown, flight):
     p, n, digest = flown[flight]
     assert "Traceback" not in p.stderr, p.stderr
     assert n > 0, p.stdout + p.stderr
-    assert (n, digest) == PINNED[flight], (
+    want_n, want_digest = PINNED[flight]
+    assert want_n - TAIL_TICKS < n <= want_n + 1 and digest == want_digest, (
         f"{flight}: /tick stream changed: {n} ticks, digest {digest} (pinned {PINNED[flight]})")

@@ -513,3 +513,23 @@ def test_motor_positions_scale_with_the_arm():
         assert af.motor_position_frd(i) == pytest.approx(want)
     shipped = load_airframe()                    # d = 0.74 m: l = 0.5233 m
     assert shipped.motor_position_frd(3) == pytest.approx((0.74 / math.sqrt(2.0), -0.74 / math.sqrt(2.0), 0.0))
+
+
+def test_plant_model_paper_sets_every_switch_to_the_papers_and_the_scenario_still_wins():
+    from sitl_plant.scenario import PAPER_PLANT
+    sc = scenario_from_mapping({"plant_model": "paper"})
+    assert sc.plant_model == "paper"
+    assert sc.airframe == PAPER_PLANT["airframe"] == {"motor_model": "first_order", "aerodynamics": False,
+                                                      "ground_contact": "rigid"}
+    af = sc.airframe_model()
+    assert (af.motor_model, af.aerodynamics, af.ground_contact) == ("first_order", False, "rigid")
+    assert sc.sensors.model == "ideal" and dict(sc.autopilot) == {"SYS_CTRL_ALLOC": 0}
+    # the scenario's own entries win over the preset's, the rest of the preset stays
+    own = scenario_from_mapping({"plant_model": "paper", "airframe": {"aerodynamics": True},
+                                 "sensors": {"model": "estimator"}, "autopilot": {"SYS_CTRL_ALLOC": 1}})
+    assert own.airframe == {"motor_model": "first_order", "aerodynamics": True, "ground_contact": "rigid"}
+    assert own.sensors.model == "estimator" and dict(own.autopilot) == {"SYS_CTRL_ALLOC": 1}
+    full = scenario_from_mapping({})
+    assert (full.plant_model, full.airframe, dict(full.autopilot), full.sensors.model) == ("full", {}, {}, "estimator")
+    with pytest.raises(ConfigError, match="plant_model"):
+        scenario_from_mapping({"plant_model": "printed"})

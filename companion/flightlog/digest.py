@@ -8,11 +8,13 @@ import hashlib
 WALL_CLOCK_FIELDS = ("timing",)
 
 
-def tick_digest(log) -> tuple[int, str]:
-    """(ticks, first 16 hex digits of the sha256 of every tick less its wall-clock fields)."""
+def tick_digest(log, limit: int | None = None) -> tuple[int, str]:
+    """(ticks, first 16 hex digits of the sha256 of every tick less its wall-clock fields); with
+    ``limit``, the sha256 covers only the first ``limit`` ticks (the count is still all of them)."""
     h = hashlib.sha256()
     n = 0
     for t, m in log.messages("/tick"):
-        h.update(repr((t, {k: v for k, v in m.items() if k not in WALL_CLOCK_FIELDS})).encode())
+        if limit is None or n < limit:
+            h.update(repr((t, {k: v for k, v in m.items() if k not in WALL_CLOCK_FIELDS})).encode())
         n += 1
     return n, h.hexdigest()[:16]
