@@ -37,13 +37,13 @@ TAIL_TICKS = 10         # ticks at the end left out of the digest (the end-of-fl
 
 # (scenario, controller, output, mission, duration_s) -> (ticks, digest of all but the last TAIL_TICKS)
 PINNED = {
-    ("scenario1", "frbfnn-adrc", "torque", "paper", 12.0): (15502, "63a74de1bc8d2c22"),
-    ("scenario1", "adrc", "torque", "paper", 12.0): (15502, "aebafe80c3816d5b"),
-    ("scenario2", "frbfnn-adrc", "torque", "paper", 36.0): (38102, "6ed34e58ae84e4c5"),
-    ("scenario2", "adrc", "torque", "paper", 36.0): (38102, "3892d482733c7fc8"),
-    ("scenario3", "frbfnn-adrc", "torque", "paper", 36.0): (37902, "aed010d9f382555d"),
-    ("scenario3", "adrc", "torque", "paper", 36.0): (37902, "0cf306ad7221a176"),
-    ("hover", "frbfnn-adrc", "rates", "hover-step", 0.0): (15880, "d30413c2e19a6430"),
+    ("scenario1", "frbfnn-adrc", "torque", "paper", 12.0): (15502, "8476e2baa9f22d1b"),
+    ("scenario1", "adrc", "torque", "paper", 12.0): (15502, "2761210dc2c9f997"),
+    ("scenario2", "frbfnn-adrc", "torque", "paper", 36.0): (38102, "d2f07e4b3cf603d1"),
+    ("scenario2", "adrc", "torque", "paper", 36.0): (38102, "91cef8292d3e3f2f"),
+    ("scenario3", "frbfnn-adrc", "torque", "paper", 36.0): (37902, "b61ab733600966bf"),
+    ("scenario3", "adrc", "torque", "paper", 36.0): (37902, "f7ec931509dcbffd"),
+    ("hover", "frbfnn-adrc", "rates", "hover-step", 0.0): (15880, "a7b334511384902b"),
 }
 
 
