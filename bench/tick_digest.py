@@ -30,7 +30,7 @@ def main(argv=None) -> int:
         flights += [(s, c, o, m, 0.0) for s, c, o, m, _ in PINNED if m == "paper"]
     with tempfile.TemporaryDirectory() as tmp:
         with ThreadPoolExecutor(max_workers=a.jobs) as pool:
-            results = list(pool.map(lambda i: fly(flights[i], Path(tmp) / f"f{i}"), range(len(flights))))
+            results = list(pool.map(lambda i: fly(flights[i], Path(tmp) / f"f{i}", repin=True), range(len(flights))))
     for flight, (p, n, digest) in zip(flights, results):
         status = "" if p.returncode == 0 else f"  # exit {p.returncode}: {p.stderr.strip().splitlines()[-1:]}"
         print(f"    {flight!r}: ({n}, {digest!r}),{status}")

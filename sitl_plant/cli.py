@@ -4,6 +4,7 @@
                    [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
                    [--parent-pid PID] [--signing-key HEX|@FILE] [--lockstep-spin-s S]
                    [--start-spread-m R] [--start-spread-yaw-deg D] [--sensor-noise CH=SIGMA,...]
+                   [--esc-streams]
     sitl-plant params [--scenario S ...]
 
 `run` runs until SIGINT or SIGTERM (or, with --parent-pid, until that process is gone) unless
@@ -115,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--sensor-noise", type=_noise, default=None, metavar="CH=SIGMA,...",
                    help="white-noise sigma per sensor channel, replacing the scenario's "
                         "(attitude_rad, gyro_rad_s, accel_m_s2, pos_m, vel_m_s)")
+    r.add_argument("--esc-streams", action="store_true",
+                   help="stream ESC_INFO and ESC_STATUS from the start at PX4's onboard 10 Hz "
+                        "(default: off until a client sets their interval)")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
     r.add_argument("--lockstep-spin-s", type=_spin_s, default=DEFAULT_SPIN_S, metavar="S",
@@ -208,7 +212,8 @@ def cmd_run(args) -> int:
     vehicle = Vehicle(af, sc, seed=args.seed)
     fc = FlightController(af, ap_params)
     ep = MavlinkEndpoint(conn, fc, inject_fault=vehicle.inject_fault, tick_s=1.0 / args.rate_hz,
-                         home_ned=sc.initial_pos_ned)
+                         home_ned=sc.initial_pos_ned, esc=vehicle.esc_sample,
+                         esc_streams=args.esc_streams)
     from .pilot import PilotSchedule
     loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,
                    lockstep_timeout_s=args.lockstep_timeout, spin_s=args.lockstep_spin_s,
@@ -239,8 +244,20 @@ def cmd_run(args) -> int:
           f"(speed {stats.speed:.2f} sim s/wall s, {stats.exchanges} lockstep exchanges)")
     if args.lockstep:
         print(f"sitl-plant: lockstep waits: {loop.spin.summary()}", flush=True)
+    print(f"sitl-plant: ground: {ground_summary(vehicle.ground_events)}")
     print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
     return 0
+
+
+def ground_summary(events) -> str:
+    """The plant's end report on ground contact: touchdowns, hard landings, a tip-over."""
+    if not events:
+        return "no touchdown"
+    n = {k: sum(1 for e in events if e[1] == k) for k in ("touchdown", "hard landing", "tip-over")}
+    worst = max(events, key=lambda e: e[2])
+    text = (f"{n['touchdown'] + n['hard landing']} touchdowns, {n['hard landing']} hard landings, "
+            f"fastest {worst[2]:.2f} m/s at {worst[0]:.2f} s")
+    return text + (", TIPPED OVER" if n["tip-over"] else "")
 
 
 def main(argv=None) -> int:

@@ -64,6 +64,13 @@ def euler_from_quat(w: float, x: float, y: float, z: float) -> tuple:
     return roll, pitch, yaw
 
 
+def rotation_matrix(qw: float, qx: float, qy: float, qz: float) -> tuple:
+    """Body -> world rotation R of a unit quaternion, row-major 9-tuple (derivative inlines it)."""
+    return (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+            2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx),
+            2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+
+
 @dataclass(frozen=True)
 class VehicleState:
     """Snapshot of the true state (SI, NED/FRD)."""
@@ -163,6 +170,7 @@ class QuadrotorModel:
         self.damping_ratio = float(damping_ratio)
         self.loe_alpha = [1.0, 1.0, 1.0, 1.0]     # Eq. 14 per motor (faults.py keeps them in sync)
         self.loe_offset_n = [0.0, 0.0, 0.0, 0.0]
+        self.drag_scale = None    # per-motor rotor drag factor (propeller fault), None = all 1
         self.last_specific_force = (0.0, 0.0, -self.g)
         self.set_liquid(liquid_kg)
 
@@ -237,6 +245,9 @@ class QuadrotorModel:
         if self.torque_limited:     # shaft torque J_m omega' + C_m omega^2 in [-Q_brake, Q_max]
             jm, cm, qm, qb = self.j_m, self.c_m, self.q_max, -self.q_brake
             d1, d2, d3, d4 = cm * w1 * w1, cm * w2 * w2, cm * w3 * w3, cm * w4 * w4
+            ds = self.drag_scale
+            if ds is not None:     # propeller fault: a broken rotor drags less (faults.py)
+                d1, d2, d3, d4 = d1 * ds[0], d2 * ds[1], d3 * ds[2], d4 * ds[3]
             tz = d1 + d2 - d3 - d4                                        # Eq. 1 u4
             s1, s2, s3, s4 = jm * dw1 + d1, jm * dw2 + d2, jm * dw3 + d3, jm * dw4 + d4
             if not (qb <= s1 <= qm and qb <= s2 <= qm and qb <= s3 <= qm and qb <= s4 <= qm):
@@ -246,7 +257,11 @@ class QuadrotorModel:
                 dw3 = ((qm if s3 > qm else (qb if s3 < qb else s3)) - d3) * ij
                 dw4 = ((qm if s4 > qm else (qb if s4 < qb else s4)) - d4) * ij
         else:
-            tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)       # Eq. 1 u4
+            ds = self.drag_scale
+            if ds is None:
+                tz = self.c_m * (w1 * w1 + w2 * w2 - w3 * w3 - w4 * w4)   # Eq. 1 u4
+            else:                  # propeller fault: a broken rotor drags less (faults.py)
+                tz = self.c_m * (ds[0] * w1 * w1 + ds[1] * w2 * w2 - ds[2] * w3 * w3 - ds[3] * w4 * w4)
         if not (0.0 < w1 < wmax and 0.0 < w2 < wmax and 0.0 < w3 < wmax and 0.0 < w4 < wmax):
             dw1, dw2, dw3, dw4 = (_clip_rate(w1, dw1, wmax), _clip_rate(w2, dw2, wmax),
                                   _clip_rate(w3, dw3, wmax), _clip_rate(w4, dw4, wmax))

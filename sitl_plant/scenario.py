@@ -42,7 +42,21 @@ DEFAULTS = {
     },
     "faults": [],
     "pilot": [],                                # the RC pilot's arm / mode switches (sitl_plant/pilot.py)
-    "sensors": {"seed": 0, "noise": {}, "bias": {}},    # ideal sensors unless the scenario says
+    # no noise or bias unless the scenario says; the IMU and attitude estimate as PX4 hands
+    # them to a controller (sensors.py, estimator.py; model: ideal = the true state, no lag)
+    "sensors": {
+        "seed": 0, "noise": {}, "bias": {},
+        "model": "estimator",
+        "imu": {
+            "delay_s": 0.004,            # IMU sample to estimate (decided: PX4 IMU_INTEG_RATE 200 Hz window + driver FIFO)
+            "gyro_range_deg_s": 2000.0,  # +-2000 deg/s (PX4's IMU drivers' gyro range)
+            "accel_range_g": 16.0,       # +-16 g (PX4's IMU drivers' accel range)
+            "gyro_cutoff_hz": 40.0,      # PX4 IMU_GYRO_CUTOFF default
+            "accel_cutoff_hz": 30.0,     # PX4 IMU_ACCEL_CUTOFF default
+        },
+        "attitude_time_constant_s": 0.5,  # pull of the aided reference on the gyro-integrated attitude (decided)
+        "esc": {"rpm": 20.0, "voltage_v": 0.05, "current_a": 0.2},   # ESC telemetry noise sigmas (decided)
+    },
     "autopilot": {},      # autopilot parameter overrides (autopilot/params.py), under --autopilot-params
     "wind": {                                   # calm unless the scenario says (sitl_plant/wind.py)
         "mean_ned_m_s": [0.0, 0.0, 0.0],        # steady wind, m/s NED (the air mass velocity)
@@ -51,7 +65,18 @@ DEFAULTS = {
         "seed": 0,
     },
     "airframe": {},                             # overrides of airframe.yaml keys (validated there)
+    "plant_model": "full",                      # full: every physical term; paper: PAPER_PLANT below
 }
+
+# `plant_model: paper`: the paper's plant as printed (Hua et al., CMES 2024, Eqs. 1-3, Table 1) and
+# the <= 1.13 mixer, i.e. every term beyond the paper switched off (docs/plant.md "The paper's
+# model"). The scenario's own airframe:/sensors:/autopilot: entries still win over these.
+PAPER_PLANT = {
+    "airframe": {"motor_model": "first_order", "aerodynamics": False, "ground_contact": "rigid"},
+    "sensors": {"model": "ideal"},
+    "autopilot": {"SYS_CTRL_ALLOC": 0},
+}
+PLANT_MODELS = ("full", "paper")
 
 
 @dataclass(frozen=True)
@@ -80,6 +105,7 @@ class Scenario:
     autopilot: Mapping = field(default_factory=dict)   # validated PX4 parameter overrides, name -> value
     wind: WindConfig | None = None              # None: calm (scenario_from_mapping always sets it)
     airframe: dict = field(default_factory=dict)   # airframe.yaml keys this scenario overrides
+    plant_model: str = "full"                   # PLANT_MODELS: "paper" applied PAPER_PLANT
 
     def airframe_model(self, path=None) -> Airframe:
         """airframe.yaml (or ``path``) with this scenario's ``airframe:`` overrides applied."""
@@ -104,8 +130,18 @@ def _merge(defaults: Mapping, data: Mapping, path: str) -> dict:
     return out
 
 
+def _with_preset(data: Mapping) -> dict:
+    """data with PAPER_PLANT under its own airframe/sensors/autopilot entries when it asks for it."""
+    data = dict(require_mapping(data, ""))
+    if as_str(data.get("plant_model", DEFAULTS["plant_model"]), "plant_model", PLANT_MODELS) == "paper":
+        for section, preset in PAPER_PLANT.items():
+            own = data.get(section)
+            data[section] = {**preset, **require_mapping(own if own is not None else {}, section)}
+    return data
+
+
 def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
-    d = _merge(DEFAULTS, data if data is not None else {}, "")
+    d = _merge(DEFAULTS, _with_preset(data if data is not None else {}), "")
     name = as_str(d["name"], "name")
     desc = as_str(d["description"], "description")
     duration = as_number(d["duration_s"], "duration_s", 0.0, 1e6, lo_open=True)
@@ -134,8 +170,10 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
         liquid_kg=as_number(pay["liquid_kg"], "payload.liquid_kg", 0.0, 1000.0),
         spray_rate_kg_s=as_number(pay["spray_rate_kg_s"], "payload.spray_rate_kg_s", 0.0, 100.0),
         spray_start_s=as_number(pay["spray_start_s"], "payload.spray_start_s", 0.0),
-        tank=t, faults=faults, sensors=sensor_config_from_mapping(d["sensors"], "sensors"),
-        source=source, pilot=parse_pilot(d["pilot"]), autopilot=autopilot, wind=wind, airframe=overrides)
+        tank=t, faults=faults,
+        sensors=sensor_config_from_mapping(d["sensors"], "sensors", DEFAULTS["sensors"]),
+        source=source, pilot=parse_pilot(d["pilot"]), autopilot=autopilot, wind=wind, airframe=overrides,
+        plant_model=d["plant_model"])
 
 
 def default_scenario() -> Scenario:
@@ -199,5 +237,5 @@ def with_sensor_noise(sc: Scenario, noise: Mapping[str, float]) -> Scenario:
     its own for the channels given; its biases and seed are kept. ConfigError names a bad one."""
     s = sc.sensors
     merged = {**dict(s.noise), **dict(noise)}
-    return replace(sc, sensors=sensor_config_from_mapping(
-        {"noise": merged, "bias": dict(s.bias), "seed": s.seed}, "--sensor-noise"))
+    checked = sensor_config_from_mapping({"noise": merged}, "--sensor-noise")
+    return replace(sc, sensors=replace(s, noise=checked.noise))
