@@ -36,7 +36,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from companion.evaluation import flight_metrics
+from companion.analysis import flight_metrics
 from companion.flightlog import FlightLogWriter, open_log
 from companion.flightlog.reader import scan_log
 

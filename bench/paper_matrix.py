@@ -18,7 +18,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
-from companion.evaluation import flight_metrics, results_table
+from companion.analysis import flight_metrics, results_table
 
 
 def fly(scenario: str, controller: str, log_dir: Path, rate_hz: float | None,

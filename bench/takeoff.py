@@ -3,7 +3,7 @@ commanded on the ground, over start offsets, attitude-sensor biases and payloads
 
 Each case is one `companion sitl` flight (plant and companion as separate processes, lockstep
 1 kHz) of the paper mission, cut after --duration vehicle seconds, read back from its MCAP log
-(companion/evaluation/takeoff.py); tilts are true tilts (the scenario's sensor bias taken out of
+(companion/analysis/takeoff.py); tilts are true tilts (the scenario's sensor bias taken out of
 the logged attitude). "nominal" is the same payload started on the first waypoint's
 ground point with ideal sensors; "dt_nominal" is the lift-off delay against it.
 
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import yaml
 
-from companion.evaluation.takeoff import takeoff_metrics
+from companion.analysis.takeoff import takeoff_metrics
 from companion.flightlog import open_log
 
 OFFSETS_M = ((0.0, 0.0), (0.05, 0.0), (0.3, -0.2), (1.0, 0.0), (0.0, 1.0))

@@ -13,7 +13,7 @@ import sys
 import tempfile
 
 from companion.config import load_config
-from companion.evaluation import results_table
+from companion.analysis import results_table
 from companion.flight import fly_sitl
 
 

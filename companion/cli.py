@@ -319,12 +319,12 @@ def cmd_service(args) -> int:
 
 
 def cmd_review(args) -> int:
-    from companion.evaluation import review
+    from companion.analysis import review
     from companion.flightlog import FlightLogError
     try:
         print(review(args.log))
         if args.out:
-            from companion.evaluation.review_plots import review_plots
+            from companion.analysis.review_plots import review_plots
             for path in review_plots(args.log, args.out):
                 print(f"plot: {path}")
     except FlightLogError as exc:

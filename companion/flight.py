@@ -39,7 +39,7 @@ class FlightResult:
     """How one flight really ended."""
     exit_code: int
     end_reason: str                      # "mission complete", "link lost", "not connected", ...
-    metrics: dict = dataclasses.field(default_factory=dict)   # companion.evaluation.flight_metrics
+    metrics: dict = dataclasses.field(default_factory=dict)   # companion.analysis.flight_metrics
     log_path: Path | None = None
     steps: int = 0
     vehicle_s: float = 0.0               # vehicle time streamed, s
@@ -343,8 +343,8 @@ class Flight:
                 print("plant output (last lines):\n  " + "\n  ".join(tail), file=self.err)
 
     def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
-        from companion.evaluation import flight_metrics, results_table
-        from companion.evaluation.metrics import NORMAL_ENDS
+        from companion.analysis import flight_metrics, results_table
+        from companion.flightlog.events import NORMAL_ENDS
         try:
             metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
             self.status.clear()

@@ -19,7 +19,7 @@ import time
 
 from companion.link import LinkError
 from companion.vehicle_state import PX4_MAIN_OFFBOARD, StateSample, mode_name
-from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS, PILOT_END
+from companion.flightlog.events import END_EVENT_PREFIX, NORMAL_ENDS, PILOT_END
 from companion.mav import mavlink
 from companion.control.ground import LIFTOFF_CONFIRM_S
 

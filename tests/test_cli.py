@@ -257,8 +257,8 @@ def test_review_errors_are_usage(tmp_path):
 
 
 def test_review_prints_the_review_and_its_plots(monkeypatch):
-    import companion.evaluation as evaluation
-    import companion.evaluation.review_plots as plots
+    import companion.analysis as evaluation
+    import companion.analysis.review_plots as plots
     monkeypatch.setattr(evaluation, "review", lambda p: f"REVIEW {p}")
     monkeypatch.setattr(plots, "review_plots", lambda p, out: [f"{out}/a.png", f"{out}/b.png"])
     assert run(["review", "x.mcap"]) == (0, "REVIEW x.mcap\n", "")

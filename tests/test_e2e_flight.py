@@ -16,7 +16,7 @@ import yaml
 from mcap.reader import make_reader
 
 from companion.control.model_file import load_model
-from companion.evaluation import flight_metrics
+from companion.analysis import flight_metrics
 from companion.flightlog import open_log
 
 RATE_HZ = 250

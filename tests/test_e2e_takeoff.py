@@ -16,7 +16,7 @@ import sys
 import pytest
 import yaml
 
-from companion.evaluation.takeoff import takeoff_metrics
+from companion.analysis.takeoff import takeoff_metrics
 from companion.flightlog import open_log
 
 RATE_HZ = 250

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.evaluation import flight_metrics
-from companion.evaluation.metrics import (
+from companion.analysis import flight_metrics
+from companion.analysis.metrics import (
     max_abs,
     nearest_indices,
     percentile,

@@ -1,7 +1,7 @@
 """results_table and review() text output."""
 import math
 
-from companion.evaluation import flight_metrics, results_table, review
+from companion.analysis import flight_metrics, results_table, review
 from companion.flightlog import FlightLogWriter, open_log, run_metadata
 
 
@@ -85,7 +85,7 @@ def test_review_of_a_crashed_log_says_incomplete(tmp_path):
 
 
 def test_a_cut_short_flight_says_why_in_the_table_never_yes():
-    from companion.evaluation import results_table
+    from companion.analysis import results_table
     row = {"scenario": "s", "controller": "c", "in_control": False,
            "failed": ["flight cut short: link lost"], "max_tilt_deg": 0.0}
     assert results_table([row]).splitlines()[-1].endswith("NO (link lost)")

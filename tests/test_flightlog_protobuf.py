@@ -9,7 +9,7 @@ import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, unknown_fields
 from mcap.reader import make_reader
 
-from companion.evaluation import flight_metrics, review
+from companion.analysis import flight_metrics, review
 from companion.flightlog import FlightLogWriter, open_log, run_metadata
 
 FIXTURE = Path(__file__).parent / "data" / "flightlog_json_v1.mcap"   # the JSON writer's output

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 from companion.config import load_config
 import companion.loop as loop_module
-from companion.evaluation.metrics import PILOT_END
+from companion.flightlog.events import PILOT_END
 from companion.link import LinkError
 from companion.loop import OffboardSequencer, PilotSequencer
 

@@ -3,7 +3,7 @@ truncated one, and one from a 'real' flight without the SITL-only channels."""
 import math
 
 from companion.cli import main
-from companion.evaluation.review_plots import flight_events, review_plots
+from companion.analysis.review_plots import flight_events, review_plots
 from companion.flightlog import FlightLogWriter, open_log, run_metadata
 
 PNGS = ("attitude.png", "observer.png", "commands.png")

@@ -1,5 +1,2 @@
-"""Log evaluation: flight metrics, the results table and the text review of one log."""
-from .metrics import flight_metrics
-from .review import results_table, review
-
-__all__ = ["flight_metrics", "results_table", "review"]
+"""Seeded campaigns: plan, fly (companion.flight), aggregate the records into the results table
+and figures, the fault envelope (`companion evaluate`). Reading one log is companion.analysis."""

@@ -5,7 +5,7 @@
 
 Each flight is `companion.flight.fly_sitl` (its own plant process on a free port, lockstep) in a
 worker: a process of a local pool (concurrent.futures, spawn) or a Ray task. The worker reads
-the log back (companion.evaluation.metrics.scan_flight, with a downsampled trace for the figures)
+the log back (companion.analysis.metrics.scan_flight, with a downsampled trace for the figures)
 and returns a record; the driver writes it to OUT/flights/<hash>.json. The hash covers everything
 that decides the flight: the companion config (less `log` and `evaluate`, and less `network` for
 adrc and px4), the scenario (and the bytes of a scenario file), the seed, the plant options and
@@ -31,7 +31,7 @@ import traceback
 from pathlib import Path
 
 NO_NETWORK = ("adrc", "px4")           # controllers that fly without the network
-METRICS_VERSION = 2     # bump when companion.evaluation.metrics changes: records are re-read from their logs
+METRICS_VERSION = 2     # bump when companion.analysis.metrics changes: records are re-read from their logs
 RECORD_VERSION = 1       # bump when a record's contents change meaning: old records are reflown
 
 
@@ -134,7 +134,7 @@ def _clean(m: dict) -> dict:
 
 def evaluate_log(log_path, trace_hz: float) -> tuple:
     """(metrics without the trace, trace) of one flight log, JSON-ready."""
-    from companion.evaluation.metrics import scan_flight
+    from companion.analysis.metrics import scan_flight
     m = scan_flight(log_path, trace_hz=trace_hz)[0]
     trace = m.pop("trace", None)
     return _clean(m), trace

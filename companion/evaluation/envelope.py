@@ -6,7 +6,7 @@ controller; for each the largest fault it survives, beside what the plant's feas
 The cases are scenario YAML files written into the campaign directory (the plant's own format,
 docs/plant.md); feasibility is read from `sitl-plant params --scenario FILE` run as a separate
 program (the companion never imports the plant). Survived = the flight stayed in control
-(companion.evaluation.metrics); "largest fault survived" is the smallest alpha such that this and
+(companion.analysis.metrics); "largest fault survived" is the smallest alpha such that this and
 every larger alpha of the sweep stayed in control.
 """
 from __future__ import annotations

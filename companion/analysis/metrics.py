@@ -35,6 +35,7 @@ import re
 
 import numpy as np
 
+from companion.flightlog.events import END_EVENT_PREFIX, NORMAL_ENDS
 from companion.flightlog.schemas import LOG_LEVELS
 
 # Verdict thresholds and phase names (the mission's phases: companion/control/mission.py).
@@ -49,11 +50,6 @@ IGNORED_PHASES = ("idle", "done")  # idle: the pre-arm setpoint stream on the gr
 FAULT_WORDS = ("fault", "failsafe", "failure")
 _FAULT_RE = re.compile(r"\b(?:%s)s?\b" % "|".join(FAULT_WORDS), re.IGNORECASE)
 FAULT_MIN_LEVEL = LOG_LEVELS["WARNING"]
-# The companion logs why a flight ended as an event "flight end: REASON" (companion/loop.py);
-# only these reasons are a flight flown to its end.
-END_EVENT_PREFIX = "flight end: "
-PILOT_END = "disarmed after the pilot's flight"   # flight.autonomous off: how a pilot's flight ends
-NORMAL_ENDS = ("mission complete", "duration reached", PILOT_END)
 CUT_SHORT = "flight cut short: "     # the failed entry of a cut-short flight: CUT_SHORT + reason
 FAULT_WINDOW_S = 10.0                # angle errors after each fault, s
 FAULT_MERGE_S = 0.5                  # fault events closer than this are one fault (motors 2 and 3)
