@@ -126,7 +126,7 @@ def pacer_floor(rate_hz: float = 1000.0, seconds: float = 10.0, spin_s: float | 
     and the deadlines it missed (spin_s: companion/default.yaml's loop.spin_s unless given)."""
     from companion.loop import MonotonicPacer
     if spin_s is None:
-        spin_s = parse_config({}, {}).get("loop.spin_s")
+        spin_s = parse_config({}, {}).loop.spin_s
     pacer = MonotonicPacer(rate_hz, spin_s)
     n = int(seconds * rate_hz)
     woke = []

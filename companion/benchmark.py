@@ -16,7 +16,10 @@ headroom = period / p99 loop step: how many times the slow steps (1 in 100) fit 
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
+import os
 import platform
 import socket
 import statistics
@@ -25,6 +28,15 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+from companion.config import load_config
+from companion.control import (AttitudeSetpoint, AxisState3, Mission, PositionController,
+                               make_attitude_controller)
+from companion.control.output import euler_to_quat
+from companion.flightlog import FlightLogWriter, log_path, run_metadata
+from companion.link import CompanionLink
+from companion.loop import FlightLoop, MonotonicPacer
+from companion.mav import mavlink
 
 MIN_HEADROOM = 2.0          # `companion fly` warns below this
 _WARMUP_STEPS = 50          # first steps (imports, caches, the writer starting) not counted
@@ -84,7 +96,6 @@ class BenchResult:
 
 
 def machine_summary() -> str:
-    import os
     return (f"python {platform.python_version()}, {platform.system()} {platform.machine()}, "
             f"{os.cpu_count()} CPUs")
 
@@ -97,10 +108,8 @@ def _hover_state(k: int):
 
 def control_step_times(cfg, steps: int) -> list[float]:
     """Wall seconds of each configured controller step (none for px4: the autopilot flies it)."""
-    from companion.config import build_control_params
-    from companion.control import AttitudeSetpoint, AxisState3, make_attitude_controller
-    rate = float(cfg.get("loop.rate_hz"))
-    ctl = make_attitude_controller(cfg.controller, build_control_params(cfg), 1.0 / rate)
+    rate = cfg.loop.rate_hz
+    ctl = make_attitude_controller(cfg.controller, cfg.control, 1.0 / rate)
     if ctl is None:
         return []
     sp, dt, clock = AttitudeSetpoint(0.01, -0.01, 0.2), 1.0 / rate, time.perf_counter_ns
@@ -118,7 +127,6 @@ class LoopbackAutopilot:
     swallows what the companion sends back. Plain MAVLink 2 over UDP on 127.0.0.1."""
 
     def __init__(self):
-        from companion.mav import mavlink
         self.mavlink = mavlink
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
@@ -143,10 +151,9 @@ class LoopbackAutopilot:
         self._send(m.MAVLink_extended_sys_state_message(0, m.MAV_LANDED_STATE_IN_AIR))
 
     def send_tick(self, k: int, t_ms: int) -> None:
-        from companion.link import quat_from_euler
         m = self.mavlink
         roll, pitch, yaw, p, q, r = _hover_state(k)
-        qw, qx, qy, qz = quat_from_euler(roll, pitch, yaw)
+        qw, qx, qy, qz = euler_to_quat(roll, pitch, yaw)
         self._send(m.MAVLink_attitude_quaternion_message(t_ms, qw, qx, qy, qz, p, q, r, [0.0] * 4))
         self._send(m.MAVLink_local_position_ned_message(t_ms, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0))
         self._send(m.MAVLink_actuator_output_status_message(t_ms * 1000, 4, [0.6] * 4 + [0.0] * 28))
@@ -168,19 +175,13 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = Tru
     """Wall seconds from a tick's first datagram to the end of its FlightLoop.step (see module doc).
     log=False flies without a flight log, paced=False runs the ticks back to back (both for
     bench/bench_loop.py's CPU accounting; the on-board figure is logged and paced)."""
-    from companion.config import build_control_params
-    from companion.control import PositionController, make_attitude_controller
-    from companion.flightlog import FlightLogWriter, log_path, run_metadata
-    from companion.link import CompanionLink
-    from companion.loop import FlightLoop, MonotonicPacer
-    from companion.flight import make_mission
-    rate = float(cfg.get("loop.rate_hz"))
-    params = build_control_params(cfg)
+    rate = cfg.loop.rate_hz
+    params = cfg.control
     ap = LoopbackAutopilot()
-    link = CompanionLink(f"udpout:127.0.0.1:{ap.port}", cfg.get("link.system_id"),
-                         cfg.get("link.component_id"), cfg.get("link.target_system"),
-                         cfg.get("link.target_component"), heartbeat_hz=1.0,
-                         input_limits=cfg.get("link.input_limits"))
+    c = cfg.link
+    link = CompanionLink(f"udpout:127.0.0.1:{ap.port}", c.system_id, c.component_id, c.target_system,
+                         c.target_component, heartbeat_hz=1.0,
+                         input_limits=dataclasses.asdict(c.input_limits))
     tmp = tempfile.TemporaryDirectory(prefix="companion-bench-") if log_dir is None else None
     writer = None
     out: list[float] = []
@@ -202,12 +203,13 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = Tru
         if log:
             writer = FlightLogWriter(log_path(d, "bench", cfg.controller),
                                      run_metadata("bench", cfg.controller, cfg.to_yaml()),
-                                     flush_interval_s=cfg.get("log.flush_interval_s"))
+                                     flush_interval_s=cfg.log.flush_interval_s)
         loop = FlightLoop(link, make_attitude_controller(cfg.controller, params, 1.0 / rate),
-                          PositionController(params), make_mission(cfg, params), writer, cfg,
+                          PositionController(params),
+                          Mission.named(cfg.flight.mission, params, cfg.flight.hover_step), writer, cfg,
                           vehicle=params.vehicle)
         loop.start_mission()
-        pacer = MonotonicPacer(rate, cfg.get("loop.spin_s"))
+        pacer = MonotonicPacer(rate, cfg.loop.spin_s)
         dt_ms = 1000.0 / rate
         seq, clock = 0, time.perf_counter_ns
         for k in range(steps + _WARMUP_STEPS):
@@ -236,7 +238,7 @@ def loop_step_times(cfg, steps: int, log_dir: str | None = None, log: bool = Tru
 
 def run_bench(cfg, loop_s: float = 3.0, control_steps: int = 20000) -> BenchResult:
     """Both figures for the configured controller and rate; the loop step runs for loop_s wall s."""
-    rate = float(cfg.get("loop.rate_hz"))
+    rate = cfg.loop.rate_hz
     control = StepTimes.of(control_step_times(cfg, control_steps))
     loop = StepTimes.of(loop_step_times(cfg, max(100, int(loop_s * rate))))
     return BenchResult(cfg.controller, rate, control, loop, machine_summary())
@@ -254,11 +256,9 @@ def headroom_warning(cfg, loop_s: float) -> str:
 
 
 def write_json(result: BenchResult, path) -> None:
-    import json
     Path(path).write_text(json.dumps(result.to_dict(), indent=2) + "\n", encoding="utf-8")
 
 
 if __name__ == "__main__":  # pragma: no cover
-    from companion.config import load_config
     print(run_bench(load_config(None)).report())
     sys.exit(0)

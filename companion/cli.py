@@ -301,7 +301,7 @@ def cmd_service(args) -> int:
         parse_connection(args.connect)            # LinkError: one line, exit 2, nothing written
     if args.config:                               # ConfigError: the service would not start
         cfg = load_config(args.config, {"link.connection": args.connect} if args.connect else {})
-        if cfg.get("flight.autonomous") == "always":  # each restart would fly the mission again
+        if cfg.flight.autonomous == "always":  # each restart would fly the mission again
             raise UsageError(f"{args.config}: flight.autonomous is 'always': a service restarted "
                              f"after every flight would take off again on its own; the service "
                              f"needs 'sitl' or 'never' (the pilot arms and selects OFFBOARD)")
@@ -396,10 +396,10 @@ def cmd_evaluate(args) -> int:
     cfg = load_config(config_file, overrides)            # validates everything before flying
     scenarios = [str(Path(s).resolve()) if Path(s).suffix in (".yaml", ".yml") else s
                  for s in args.scenarios] if args.scenarios else None
-    out = Path(args.out or cfg.get("evaluate.out_dir"))
+    out = Path(args.out or cfg.evaluate.out_dir)
     summary = evaluate(cfg, out, config_file=config_file, overrides=overrides, scenarios=scenarios,
                        controllers=args.controllers, seeds=args.seeds,
-                       workers=args.workers or cfg.get("evaluate.workers") or None,
+                       workers=args.workers or cfg.evaluate.workers or None,
                        ray_address=args.ray, envelope=args.envelope,
                        progress=not args.no_progress,
                        command=shlex.join(["companion"] + args.argv))

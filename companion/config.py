@@ -15,6 +15,9 @@ from __future__ import annotations
 import copy
 import math
 import re
+import dataclasses
+import functools
+import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -22,6 +25,9 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
+from companion import settings as S
+from companion.control import params as P
+from companion.control.excitation import ExcitationParams, excitation_from_config
 from companion.link import LinkError, parse_connection
 from companion.signing import SigningKeyError, parse_key
 
@@ -292,11 +298,34 @@ def _apply_rules(data: Mapping) -> None:
 # ----------------------------------------------------------------------------- the config object
 @dataclass(frozen=True)
 class CompanionConfig:
-    """Validated configuration: `data` is the merged nested dict, `source` the user file or None."""
+    """Validated configuration: `data` is the merged nested dict, `source` the user file or None.
+    Each section is also built ONCE into its typed, frozen dataclass (companion/settings.py for the
+    shell's sections, companion/control/params.py for the core's): the shells read those."""
     data: dict
     source: str | None = None
     user_text: str = ""
     overrides: dict = field(default_factory=dict)
+    link: S.LinkSettings = field(init=False, repr=False, compare=False)
+    loop: S.LoopSettings = field(init=False, repr=False, compare=False)
+    output: S.OutputSettings = field(init=False, repr=False, compare=False)
+    flight: S.FlightSettings = field(init=False, repr=False, compare=False)
+    log: S.LogSettings = field(init=False, repr=False, compare=False)
+    health: S.HealthSettings = field(init=False, repr=False, compare=False)
+    evaluate: S.EvaluateSettings = field(init=False, repr=False, compare=False)
+    control: P.ControlParams = field(init=False, repr=False, compare=False)
+    excitation: ExcitationParams = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        d, typed = self.data, {}
+        for name, cls in SHELL_SECTIONS.items():
+            typed[name] = build_settings(cls, d[name], name)
+        typed["control"] = _build_control_params(d)    # the core's own range checks, as ConfigError
+        try:
+            typed["excitation"] = excitation_from_config(d["excitation"])
+        except ValueError as exc:
+            raise _as_config_error(exc, "excitation") from None
+        for name, value in typed.items():
+            object.__setattr__(self, name, value)      # frozen: set once, here
 
     def get(self, dotted: str):
         """A value by dotted key, e.g. cfg.get('loop.rate_hz')."""
@@ -404,15 +433,8 @@ def parse_config(user: Mapping | None, overrides: Mapping[str, Any] | None = Non
                                          f"(PX4 <= 1.13) or rates output, or controller px4 for "
                                          f"the autopilot's loop")
     _apply_rules(data)
-    cfg = CompanionConfig(data=data, source=source, user_text=user_text,
-                          overrides=dict(overrides or {}))
-    build_control_params(cfg)  # the core's own range checks, as ConfigError
-    from companion.control.excitation import excitation_from_config
-    try:
-        excitation_from_config(data["excitation"])
-    except ValueError as exc:
-        raise _as_config_error(exc, "excitation") from None
-    return cfg
+    return CompanionConfig(data=data, source=source, user_text=user_text,
+                           overrides=dict(overrides or {}))      # builds the typed sections
 
 
 def load_config(path: str | Path | None = None,
@@ -452,20 +474,44 @@ def _tuplify(v):
     return v
 
 
-def build_control_params(cfg: CompanionConfig):
-    """C's ControlParams (companion/control/params.py) from the core sections of `cfg`."""
-    from companion.control import params as P
+def _make(cls, section: Mapping, key: str, what: str = "the control core's parameters"):
+    kwargs = {k: (_tuplify(v) if not isinstance(v, Mapping) else v) for k, v in section.items()}
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        raise _as_config_error(exc, key) from None
+    except TypeError as exc:  # a key default.yaml has that the dataclass does not (or vice versa)
+        raise ConfigError(key, f"does not match {what}: {exc}") from None
 
-    d = cfg.data
 
-    def make(cls, section: Mapping, key: str):
-        kwargs = {k: (_tuplify(v) if not isinstance(v, Mapping) else v) for k, v in section.items()}
-        try:
-            return cls(**kwargs)
-        except ValueError as exc:
-            raise _as_config_error(exc, key) from None
-        except TypeError as exc:  # a key default.yaml has that the dataclass does not (or vice versa)
-            raise ConfigError(key, f"does not match the control core's parameters: {exc}") from None
+# the shell's sections and their typed settings (companion/settings.py)
+SHELL_SECTIONS = {"link": S.LinkSettings, "loop": S.LoopSettings, "output": S.OutputSettings,
+                  "flight": S.FlightSettings, "log": S.LogSettings, "health": S.HealthSettings,
+                  "evaluate": S.EvaluateSettings}
+
+
+@functools.cache
+def _field_types(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
+def build_settings(cls, section: Mapping, key: str):
+    """The frozen dataclass `cls` from a validated config section: a field typed as a dataclass
+    is built from its sub-mapping (recursively), lists become tuples."""
+    hints = _field_types(cls)
+    sub = {k: build_settings(hints[k], v, f"{key}.{k}")
+           for k, v in section.items() if isinstance(v, Mapping) and dataclasses.is_dataclass(hints.get(k))}
+    return _make(cls, {**section, **sub}, key, f"the shell's settings ({cls.__name__})")
+
+
+def build_control_params(cfg: CompanionConfig) -> P.ControlParams:
+    """C's ControlParams (companion/control/params.py) of `cfg`: built once, at load."""
+    return cfg.control
+
+
+def _build_control_params(d: Mapping) -> P.ControlParams:
+    """C's ControlParams from the core sections of the validated tree `d`."""
+    make = _make
 
     att = d["attitude"]
     attitude = make(P.AttitudeParams, {

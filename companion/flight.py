@@ -18,9 +18,27 @@ import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
+
+import yaml
+
+from companion.analysis import flight_metrics, results_table
+from companion.benchmark import headroom_warning
+from companion.control import Mission, PositionController, make_attitude_controller
+from companion.control.attitude import AXES
+from companion.control.model_file import ModelFileError, model_bytes, resolve_model_file
+from companion.flightlog import FlightLogError, FlightLogWriter, log_path, run_metadata
+from companion.flightlog.events import NORMAL_ENDS
+from companion.link import CompanionLink, ConnectionSpec, LinkError, request_state_streams
+from companion.loop import (FlightLoop, LockstepPacer, MonotonicPacer, OffboardSequencer,
+                            PilotSequencer, RealtimeSampler)
+from companion.mav import mavlink
+from companion.service.rotation import RotationPolicy, rotate_logs
+from companion.service.supervisor import ServiceSupervisor
+from companion.signing import KIND_TEXT
 
 EXIT_OK, EXIT_FLIGHT_FAILED, EXIT_BAD_INPUT, EXIT_FAILSAFE = 0, 1, 2, 3
 # the autopilot's HEARTBEAT carries its mode: when the pilot switches, we must see it within a
@@ -81,30 +99,19 @@ def network_status(cfg) -> str:
     name = cfg.controller
     if name in ("adrc", "px4"):
         return f"no network ({name})"
-    from companion.control.model_file import resolve_model_file
-    n = cfg.data["network"]
+    n = cfg.control.network
     kind = "classical RBFNN" if name == "nneso-adrc" else "fractional-gradient RBFNN"
-    mf = resolve_model_file(n["model_file"], name, cfg.output_mode)
-    if mf and n["model_file"] == "default":
+    mf = resolve_model_file(n.model_file, name, cfg.output_mode)
+    if mf and n.model_file == "default":
         start = f"{kind} loaded from the shipped trained model companion/models/{Path(mf).name}"
     elif mf:
         start = f"{kind} loaded from model file {mf}"
-    elif n["model_file"] == "default":
+    elif n.model_file == "default":
         start = (f"{kind} untrained (default centres, zero weights): the shipped models are "
                  f"trained on torque, not on the rates mode's body-rate input")
     else:
         start = f"{kind} untrained (default centres, zero weights)"
-    return start + (", online-adapted" if n["online"] else ", not adapted (fixed)")
-
-
-def make_mission(cfg, params):
-    from companion.control import Mission
-    if cfg.get("flight.mission") == "hover-step":
-        h = cfg.get("flight.hover_step")
-        return Mission.hover_step(altitude_m=h["altitude_m"], step_ned=tuple(h["step_ned"]),
-                                  hold_s=h["hold_s"], speed_mps=h["speed_mps"],
-                                  yaw_rad=params.mission.yaw_rad)
-    return Mission(params)
+    return start + (", online-adapted" if n.online else ", not adapted (fixed)")
 
 
 # ----------------------------------------------------------------------------- one flight
@@ -115,8 +122,6 @@ class Flight:
                  plant_log: Path | None = None, connect_timeout_s: float | None = None,
                  log_file: Path | None = None, verbose: bool = False, out=None, err=None,
                  status_factory=None, autonomous: bool = True, journal: bool = False):
-        from companion.config import build_control_params
-        from companion.control import PositionController, make_attitude_controller
         self.cfg, self.scenario, self.link = cfg, scenario, link
         self.journal = journal             # health reports on stderr too (the service's journal)
         self.autonomous = autonomous       # False: the pilot arms and selects OFFBOARD (hand-over)
@@ -125,25 +130,24 @@ class Flight:
         self.status_factory = status_factory or _NoStatus     # e.g. StatusLine: live progress
         self.plant, self.plant_log = plant, plant_log
         self.log_file, self.verbose = log_file, verbose
-        self.connect_timeout_s = connect_timeout_s or cfg.get("link.connect_timeout_s")
-        self.params = build_control_params(cfg)
-        rate = cfg.get("loop.rate_hz")
+        self.connect_timeout_s = connect_timeout_s or cfg.link.connect_timeout_s
+        self.params = cfg.control
+        rate = cfg.loop.rate_hz
         try:
             self.controller = make_attitude_controller(cfg.controller, self.params, period_s=1.0 / rate,
                                                        rate_loop=cfg.rate_loop)
         except (ValueError, OSError) as exc:
             raise FlightSetupError(f"controller {cfg.controller}: {exc}") from None
         self.position = PositionController(self.params)
-        self.mission = make_mission(cfg, self.params)
+        self.mission = Mission.named(cfg.flight.mission, self.params, cfg.flight.hover_step)
         self.plant_died = False
 
     def _open_writer(self):
-        from companion.flightlog import FlightLogWriter, log_path, run_metadata
         cfg = self.cfg
-        path = self.log_file or log_path(cfg.get("log.dir"), self.scenario, cfg.controller)
+        path = self.log_file or log_path(cfg.log.dir, self.scenario, cfg.controller)
         extra = {"network": network_status(cfg), "output_mode": cfg.output_mode,
-                 "loop_mode": cfg.get("loop.mode"), "loop_rate_hz": cfg.get("loop.rate_hz"),
-                 "mission": cfg.get("flight.mission"), "connection": self.link.spec.pymavlink_device(),
+                 "loop_mode": cfg.loop.mode, "loop_rate_hz": cfg.loop.rate_hz,
+                 "mission": cfg.flight.mission, "connection": self.link.spec.pymavlink_device(),
                  "config_source": cfg.source or "defaults",
                  "mission_duration_s": f"{self.mission.duration_s:.3f}",
                  "signing": "on" if self.link.signing is not None else "off",
@@ -151,15 +155,14 @@ class Flight:
         if self.plant is not None:
             extra["plant_command"] = " ".join(self.plant.args)
         attachments = {"config.yaml": cfg.to_yaml().encode()}
-        from companion.control.model_file import resolve_model_file
-        mf = resolve_model_file(cfg.data["network"]["model_file"], cfg.controller, cfg.output_mode)
+        mf = resolve_model_file(cfg.control.network.model_file, cfg.controller, cfg.output_mode)
         if mf:
             try:
                 attachments[Path(mf).name] = Path(mf).read_bytes()
             except OSError:
                 pass
         return FlightLogWriter(path, run_metadata(self.scenario, cfg.controller, cfg.to_yaml(), extra),
-                               attachments, flush_interval_s=cfg.get("log.flush_interval_s"),
+                               attachments, flush_interval_s=cfg.log.flush_interval_s,
                                on_error=self._log_stopped)
 
     def _log_stopped(self, text: str) -> None:
@@ -182,11 +185,9 @@ class Flight:
                               f"within {self.connect_timeout_s} s")
 
     def _request_streams(self) -> None:
-        from companion.link import request_state_streams
-        from companion.mav import mavlink
-        cfg = self.cfg
-        rate = cfg.get("link.stream_rate_hz") or cfg.get("loop.rate_hz")
-        to, n = cfg.get("link.command_timeout_s"), cfg.get("link.command_retries")
+        link_cfg = self.cfg.link
+        rate = link_cfg.stream_rate_hz or self.cfg.loop.rate_hz
+        to, n = link_cfg.command_timeout_s, link_cfg.command_retries
         refused = []
         if not self.autonomous:     # the pilot's mode switches must be seen within a few ticks
             r = self.link.set_message_interval(mavlink.MAVLINK_MSG_ID_HEARTBEAT, PILOT_HEARTBEAT_HZ, to, n)
@@ -204,11 +205,39 @@ class Flight:
         return self.result
 
     def _fly(self) -> int:
-        from companion.flightlog import FlightLogError
-        from companion.link import LinkError
-        from companion.loop import (FlightLoop, LockstepPacer, MonotonicPacer, OffboardSequencer,
-                                    PilotSequencer, RealtimeSampler)
         cfg = self.cfg
+        if not self._connected():
+            return EXIT_FLIGHT_FAILED
+        try:
+            writer = self._open_writer()   # before arming: no log, no flight
+        except FlightLogError as exc:
+            print(f"companion: {exc}; nothing was flown", file=self.err)
+            self.result.end_reason = "no flight log"
+            return EXIT_FLIGHT_FAILED
+        loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
+                          vehicle=self.params.vehicle, autonomous=self.autonomous)
+        seq = (OffboardSequencer if self.autonomous else PilotSequencer)(self.link, loop, cfg)
+        writer.event(0.0, "INFO", f"companion start: controller {cfg.controller}, output "
+                                  f"{cfg.output_mode}, {cfg.loop.mode} {cfg.loop.rate_hz} Hz, "
+                                  f"{network_status(cfg)}")
+        wall, interrupted = self._run(loop, seq, writer)
+        self.status.show("flight over; evaluating the flight log...")
+        loop.record_end()            # "flight end: REASON" in the log (companion review tells it)
+        self._attach_adapted_network(writer, loop)
+        self._stop_plant()
+        self._attach_plant_output(writer)
+        try:
+            writer.close()
+        except FlightLogError as exc:          # already reported when it happened; the flight went on
+            print(f"companion: flight log incomplete: {exc}", file=self.err)
+        r = self.result
+        r.log_path, r.wall_s, r.steps, r.vehicle_s = writer.path, wall, loop.steps, loop.streamed_s
+        r.end_reason = loop.end_reason or "stopped"
+        r.takeover = loop.takeover or ""
+        return self._report(loop, seq, writer.path, wall, interrupted)
+
+    def _connected(self) -> bool:
+        """Wait for the autopilot and ask for the state streams; False (said why) if it is not there."""
         try:
             self._connect()
             self._request_streams()
@@ -220,28 +249,22 @@ class Flight:
                 print(f"companion: {exc}", file=self.err)
                 self._show_plant_log()
             self.result.end_reason = "not connected"
-            return EXIT_FLIGHT_FAILED
-        try:
-            writer = self._open_writer()   # before arming: no log, no flight
-        except FlightLogError as exc:
-            print(f"companion: {exc}; nothing was flown", file=self.err)
-            self.result.end_reason = "no flight log"
-            return EXIT_FLIGHT_FAILED
-        loop = FlightLoop(self.link, self.controller, self.position, self.mission, writer, cfg,
-                          vehicle=self.params.vehicle, autonomous=self.autonomous)
-        if cfg.get("loop.mode") == "lockstep":
-            pacer = LockstepPacer(self.link, cfg.get("link.sample_timeout_s"),
-                                  cfg.get("loop.lockstep_spin_s"))
-        else:
-            pacer = RealtimeSampler(self.link, MonotonicPacer(cfg.get("loop.rate_hz"),
-                                                              cfg.get("loop.spin_s")))
-        seq = (OffboardSequencer if self.autonomous else PilotSequencer)(self.link, loop, cfg)
+            return False
+        return True
+
+    def _pacer(self):
+        """Lockstep: one step per state sample; realtime: the monotonic clock at loop.rate_hz."""
+        cfg = self.cfg
+        if cfg.loop.mode == "lockstep":
+            return LockstepPacer(self.link, cfg.link.sample_timeout_s, cfg.loop.lockstep_spin_s)
+        return RealtimeSampler(self.link, MonotonicPacer(cfg.loop.rate_hz, cfg.loop.spin_s))
+
+    def _run(self, loop, seq, writer) -> tuple:
+        """Fly the loop with its supervisor, plant watchdog and status line until it stops:
+        (wall s from the start of the loop, interrupted by the user)."""
+        cfg, pacer = self.cfg, self._pacer()
         watchdog = threading.Thread(target=self._watch_plant, args=(loop,), daemon=True)
-        writer.event(0.0, "INFO", f"companion start: controller {cfg.controller}, output "
-                                  f"{cfg.output_mode}, {cfg.get('loop.mode')} {cfg.get('loop.rate_hz')} Hz, "
-                                  f"{network_status(cfg)}")
-        from companion.service.supervisor import ServiceSupervisor
-        supervisor = ServiceSupervisor(self.link, cfg, writer, journal=self.err if self.journal else None)
+        supervisor = ServiceSupervisor(self.link, cfg.health, writer, journal=self.err if self.journal else None)
         loop.on_tick = supervisor.tick      # systemd watchdog + health, once per loop iteration
         supervisor.start(f"{cfg.controller}, {cfg.output_mode}")
         supervisor.ready()
@@ -268,28 +291,13 @@ class Flight:
         wall = time.monotonic() - wall0
         supervisor.stopping(loop.end_reason or "stopped", loop)
         status.stop()
-        status.show("flight over; evaluating the flight log...")
-        loop.record_end()            # "flight end: REASON" in the log (companion review tells it)
-        self._attach_adapted_network(writer, loop)
-        self._stop_plant()
-        self._attach_plant_output(writer)
-        try:
-            writer.close()
-        except FlightLogError as exc:          # already reported when it happened; the flight went on
-            print(f"companion: flight log incomplete: {exc}", file=self.err)
-        r = self.result
-        r.log_path, r.wall_s, r.steps, r.vehicle_s = writer.path, wall, loop.steps, loop.streamed_s
-        r.end_reason = loop.end_reason or "stopped"
-        r.takeover = loop.takeover or ""
-        return self._report(loop, seq, writer.path, wall, interrupted)
+        return wall, interrupted
 
     def _attach_adapted_network(self, writer, loop) -> None:
         """Store the networks as online adaptation left them (model-file format) in the log, so
         a flight's learning can seed the next one (`network.model_file`) or offline training."""
-        from companion.control.attitude import AXES
-        from companion.control.model_file import ModelFileError, model_bytes
         ctl = self.controller
-        if ctl is None or not self.cfg.get("network.online"):
+        if ctl is None or not self.cfg.control.network.online:
             return
         nets = {name: ax.network for name, ax in zip(AXES, ctl.axes) if ax.network is not None}
         if not nets:
@@ -343,8 +351,6 @@ class Flight:
                 print("plant output (last lines):\n  " + "\n  ".join(tail), file=self.err)
 
     def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
-        from companion.analysis import flight_metrics, results_table
-        from companion.flightlog.events import NORMAL_ENDS
         try:
             metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
             self.status.clear()
@@ -387,7 +393,7 @@ class Flight:
             print(f"companion: flight aborted: {seq.error}", file=self.err)
         elif loop.end_reason == "link lost":
             print(f"companion: link lost: nothing from the autopilot for "
-                  f"{self.cfg.get('link.link_loss_s')} s; flight stopped (the autopilot's "
+                  f"{self.cfg.link.link_loss_s} s; flight stopped (the autopilot's "
                   f"offboard-loss failsafe has the vehicle)", file=self.err)
         elif loop.takeover:
             print(f"companion: {loop.takeover}; the autopilot flew the rest", file=self.err)
@@ -399,7 +405,6 @@ def _signing_summary(link) -> str:
     """'; signed, rejected: N unsigned, N badly signed, N replayed' for the link: line ('' unsigned)."""
     if link.signing is None:
         return ""
-    from companion.signing import KIND_TEXT
     r = link.signing.rejected
     return "; signed, rejected: " + ", ".join(f"{r[k]} {KIND_TEXT[k]}" for k in KIND_TEXT)
 
@@ -419,11 +424,10 @@ def stop_plant(plant) -> None:
 
 def make_link(cfg, connection):
     """The CompanionLink the config describes (ids, heartbeat, signing key, inbound limits)."""
-    from companion.link import CompanionLink
-    return CompanionLink(connection, cfg.get("link.system_id"), cfg.get("link.component_id"),
-                         cfg.get("link.target_system"), cfg.get("link.target_component"),
-                         cfg.get("link.heartbeat_hz"), signing_key=cfg.signing_key(),
-                         input_limits=cfg.get("link.input_limits"))
+    c = cfg.link
+    return CompanionLink(connection, c.system_id, c.component_id, c.target_system, c.target_component,
+                         c.heartbeat_hz, signing_key=cfg.signing_key(),
+                         input_limits=dataclasses.asdict(c.input_limits))
 
 
 def scenario_label(scenario: str) -> str:
@@ -433,7 +437,6 @@ def scenario_label(scenario: str) -> str:
     p = Path(scenario)
     if p.suffix.lower() not in (".yaml", ".yml") or not p.is_file():
         return scenario
-    import yaml
     try:
         name = (yaml.safe_load(p.read_text(encoding="utf-8")) or {}).get("name")
     except (OSError, ValueError, AttributeError, yaml.YAMLError):
@@ -444,7 +447,6 @@ def scenario_label(scenario: str) -> str:
 def check_log_dir(log_dir) -> Path:
     """Create the log directory and prove a file can be written there, before anything flies:
     FlightSetupError (one line) if not."""
-    import tempfile
     d = Path(log_dir)
     try:
         d.mkdir(parents=True, exist_ok=True)
@@ -462,45 +464,27 @@ def fly_sitl(cfg, scenario: str = "scenario3", *, plant_timeout_s: float = 30.0,
     """Start the SITL plant as a separate process (lockstep, a free UDP port on 127.0.0.1, the
     config's rate and signing key), fly the mission against it, stop it. `plant_args`: extra
     `sitl-plant run` options. cfg must be in lockstep mode."""
-    from companion.flightlog import log_path
-    from companion.link import ConnectionSpec
     err_stream = err if err is not None else sys.stderr
-    check_log_dir(cfg.get("log.dir"))                # before the plant starts, long before arming
+    check_log_dir(cfg.log.dir)                       # before the plant starts, long before arming
     key = cfg.signing_key()
     # bind first on a free port (port 0: the OS picks), then tell the plant where to send
     link = make_link(cfg, ConnectionSpec("udpin", host="127.0.0.1", port=0))
     port = link.conn.port.getsockname()[1]
     link.spec = ConnectionSpec("udpin", host="127.0.0.1", port=port)
-    rate = cfg.get("loop.rate_hz")
+    rate = cfg.loop.rate_hz
     rate_arg = str(int(rate)) if float(rate).is_integer() else str(rate)
     # --parent-pid: the plant stops when we are gone, even after a SIGKILL that runs no cleanup
     cmd = [sys.executable, "-m", "sitl_plant", "run", "--scenario", scenario, "--lockstep",
            "--rate-hz", rate_arg, "--connect", f"udpout:127.0.0.1:{port}",
-           "--parent-pid", str(os.getpid()), "--lockstep-spin-s", f"{cfg.get('loop.lockstep_spin_s'):g}",
+           "--parent-pid", str(os.getpid()), "--lockstep-spin-s", f"{cfg.loop.lockstep_spin_s:g}",
            ] + (["--verbose"] if verbose else []) + list(plant_args)
     label = scenario_label(scenario)
-    log_dir = Path(cfg.get("log.dir"))
+    log_dir = Path(cfg.log.dir)
     log_file = log_path(log_dir, label, cfg.controller)
     # the plant's output sits beside its flight log while it runs; it ends up inside the log
     plant_log = log_file.with_suffix(".plant.txt")
     plant_out = open(plant_log, "w+b")
-    key_fds = ()
-    if key is not None:
-        # the key goes to the plant through an inherited pipe it reads as @/dev/fd/N: never on a
-        # command line (ps), in the environment (/proc/PID/environ, inherited further) or on disk
-        # (nothing left behind if we are killed). 64 hex digits fit the pipe buffer at once.
-        r_fd, w_fd = os.pipe()
-        os.write(w_fd, key.hex().encode("ascii"))
-        os.close(w_fd)
-        key_fds = (r_fd,)
-        cmd += ["--signing-key", f"@/dev/fd/{r_fd}"]
-    # own session: a terminal's Ctrl-C reaches only the companion, which lands and then stops the plant
-    try:
-        plant = subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT,
-                                 stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=key_fds)
-    finally:
-        for fd in key_fds:
-            os.close(fd)
+    plant = _start_plant(cmd, key, plant_out)
     result = FlightResult(EXIT_FLIGHT_FAILED, "not flown")
     try:
         link.start()
@@ -527,20 +511,41 @@ def fly_sitl(cfg, scenario: str = "scenario3", *, plant_timeout_s: float = 30.0,
     return result
 
 
+def _start_plant(cmd: list, key: bytes | None, plant_out) -> subprocess.Popen:
+    """The plant process, its output to `plant_out`, in its own session: a terminal's Ctrl-C
+    reaches only the companion, which lands and then stops the plant. The signing key goes to
+    the plant through an inherited pipe it reads as @/dev/fd/N: never on a command line (ps), in
+    the environment (/proc/PID/environ, inherited further) or on disk (nothing left behind if we
+    are killed). 64 hex digits fit the pipe buffer at once."""
+    key_fds = ()
+    if key is not None:
+        r_fd, w_fd = os.pipe()
+        os.write(w_fd, key.hex().encode("ascii"))
+        os.close(w_fd)
+        key_fds = (r_fd,)
+        cmd = cmd + ["--signing-key", f"@/dev/fd/{r_fd}"]
+    try:
+        return subprocess.Popen(cmd, stdout=plant_out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True, pass_fds=key_fds)
+    finally:
+        for fd in key_fds:
+            os.close(fd)
+
+
 def fly_connected(cfg, scenario: str = "external", *, out=None, err=None, status_factory=None,
                   journal: bool = False, rotate_logs: bool = False) -> FlightResult:
     """Fly against an autopilot on the config's `link.connection` (a real PX4 or a plant started
     elsewhere): realtime or lockstep as the config says. journal: health reports on `err` too
     (the service's journal); rotate_logs: apply log.rotation before and after the flight."""
-    check_log_dir(cfg.get("log.dir"))                # before connecting, long before arming
+    check_log_dir(cfg.log.dir)                       # before connecting, long before arming
     err_stream = err if err is not None else sys.stderr
     if rotate_logs:
         _rotate_logs(cfg, err_stream)                # the last flight's logs may have filled it
-    link = make_link(cfg, cfg.get("link.connection"))
+    link = make_link(cfg, cfg.link.connection)
     try:
         link.start()
-        check_s = cfg.get("loop.headroom_check_s")
-        if check_s > 0 and cfg.get("loop.mode") == "realtime":
+        check_s = cfg.loop.headroom_check_s
+        if check_s > 0 and cfg.loop.mode == "realtime":
             _warn_headroom(cfg, check_s, err_stream)
         return Flight(cfg, scenario, link, out=out, err=err, status_factory=status_factory,
                       autonomous=cfg.autonomous(sitl=False), journal=journal).fly()
@@ -554,7 +559,6 @@ def _warn_headroom(cfg, seconds: float, err=None) -> None:
     """Time this machine's loop step now, for `seconds`, at the configured rate and controller
     (companion/benchmark.py); one warning line when the headroom is under 2x. Measured at start,
     not stored: the figure depends on the config, the software and what else runs right now."""
-    from companion.benchmark import headroom_warning
     try:
         text = headroom_warning(cfg, seconds)
     except Exception as exc:   # advisory only: say why, fly anyway (Flight reports a bad controller)
@@ -565,7 +569,6 @@ def _warn_headroom(cfg, seconds: float, err=None) -> None:
 
 def _rotate_logs(cfg, err) -> None:
     """Flight-log rotation by size, age and free disk (config log.rotation); says what it deleted."""
-    from companion.service.rotation import RotationPolicy, rotate_logs
-    res = rotate_logs(cfg.get("log.dir"), RotationPolicy.from_config(cfg.get("log.rotation")))
+    res = rotate_logs(cfg.log.dir, RotationPolicy.from_config(cfg.log.rotation))
     if res.deleted or res.errors:
         print(f"companion: {res.summary()}", file=err)

@@ -2,6 +2,7 @@
 import os
 
 from companion.service.rotation import LogFile, RotationPolicy, plan_rotation, rotate_logs
+from companion.settings import RotationSettings
 
 DAY = 86400.0
 MB = 1_000_000
@@ -75,6 +76,6 @@ def test_rotate_logs_on_a_directory(tmp_path):
 
 
 def test_policy_from_config_units():
-    p = RotationPolicy.from_config({"max_total_mb": 8000.0, "max_age_days": 180.0, "min_free_mb": 1000.0,
-                                    "keep_newest": 3})
+    p = RotationPolicy.from_config(RotationSettings(max_total_mb=8000.0, max_age_days=180.0,
+                                                    min_free_mb=1000.0, keep_newest=3))
     assert p == RotationPolicy(8000 * MB, 180 * DAY, 3, 1000 * MB)

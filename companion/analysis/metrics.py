@@ -35,7 +35,9 @@ import re
 
 import numpy as np
 
+from companion.flightlog import FlightLogError
 from companion.flightlog.events import END_EVENT_PREFIX, NORMAL_ENDS
+from companion.flightlog.reader import scan_log
 from companion.flightlog.schemas import LOG_LEVELS
 
 # Verdict thresholds and phase names (the mission's phases: companion/control/mission.py).
@@ -147,7 +149,6 @@ def _field(msg: dict, keys: tuple, where):
         elif v is None:
             return None
         else:
-            from companion.flightlog import FlightLogError
             topic, t, path = where
             raise FlightLogError(f"{path}: {topic} message at t={t:.3f} s has no field "
                                  f"{'.'.join(keys)!r}")
@@ -471,7 +472,6 @@ def scan_flight(path, trace_hz: float | None = None) -> tuple:
     """One streaming pass over a log file: (metrics dict, LogInfo, events [(t, dict)]). With
     trace_hz, the metrics also hold ``trace``: the paired state and setpoint (angles and errors
     deg, positions NED m) at most trace_hz samples a second, for figures (TRACE_CHANNELS)."""
-    from companion.flightlog.reader import scan_log
     acc = _FlightMetrics(path)
     if trace_hz:
         acc.trace = {k: [] for k in TRACE_CHANNELS}

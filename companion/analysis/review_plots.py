@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import is_fault_event, wrap_angle
+from companion.flightlog import FlightLogError, open_log
+
+from .metrics import is_fault_event, nearest_indices, wrap_angle
 
 AXES = ("roll", "pitch", "yaw")
 _R2D = 180.0 / math.pi
@@ -35,7 +37,6 @@ def _plt():
 
 def _arrays(log, topic, fields):
     """log.arrays, or None when the topic has no messages or lacks a field."""
-    from companion.flightlog import FlightLogError
     if topic not in log.topics() or not log.count(topic):
         return None
     try:
@@ -89,7 +90,6 @@ def _missing(ax, what):
 
 def review_plots(path, out_dir) -> list[Path]:
     """Write the three PNGs for the log at path into out_dir; returns their paths."""
-    from companion.flightlog import open_log
     log = open_log(path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -113,7 +113,6 @@ def review_plots(path, out_dir) -> list[Path]:
         if sp is not None:
             top.plot(sp["t"], sp[f"{a}_d"] * _R2D, lw=0.8, ls="--", label=f"{a} setpoint")
         if st is not None and sp is not None and len(st["t"]):
-            from .metrics import nearest_indices
             j = nearest_indices(st["t"], sp["t"])
             bot.plot(sp["t"], wrap_angle(sp[f"{a}_d"] - st[f"euler.{a}"][j]) * _R2D, lw=0.8, color="C3")
         else:

@@ -27,9 +27,10 @@ from .backstepping import check_eq60_gains, eq60_law, sound_law
 from .eso import DiscreteEso, RateEso
 from .frbfnn import RbfNetwork, default_centres
 from .ladrc import bandwidth_tuning, ladrc_law
-from .rate_loop_model import RateLoopEso, RateLoopRateEso
+from .model_file import load_model, resolve_model_file
 from .output import TorqueOutput
 from .params import ControlParams, NetworkParams
+from .rate_loop_model import RateLoopEso, RateLoopRateEso
 
 AXES = ("roll", "pitch", "yaw")
 CONTROLLERS = ("adrc", "nneso-adrc", "frbfnn-adrc", "px4")
@@ -278,7 +279,6 @@ def make_attitude_controller(name: str, cfg: ControlParams, period_s: float = 0.
     if use_net and n.fusion == "off":
         raise ValueError(f"controller {name!r} needs network.fusion 'residual' or 'blend', got 'off'")
     model = None
-    from .model_file import load_model, resolve_model_file
     model_path = resolve_model_file(n.model_file, name, "torque" if rate_loop is None else "rates")
     if use_net and model_path and rate_loop is not None:
         raise ValueError("network.model_file holds a network trained on torque (its u input is "

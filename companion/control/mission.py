@@ -83,6 +83,17 @@ class Mission:
         return cls(MissionParams(waypoints_ned=(a, b), takeoff_speed_mps=speed_mps, cruise_speed_mps=speed_mps,
                                  land_speed_mps=speed_mps, hold_s=hold_s, yaw_rad=yaw_rad))
 
+    @classmethod
+    def named(cls, name: str, params, hover_step=None) -> "Mission":
+        """The mission config `flight.mission` names: "paper" flies params.mission (design notes
+        §8), "hover-step" the short test flight `hover_step` describes (altitude_m, step_ned,
+        hold_s, speed_mps: companion/settings.py HoverStepSettings), yawed as params.mission."""
+        if name == "hover-step":
+            h = hover_step
+            return cls.hover_step(altitude_m=h.altitude_m, step_ned=tuple(h.step_ned), hold_s=h.hold_s,
+                                  speed_mps=h.speed_mps, yaw_rad=params.mission.yaw_rad)
+        return cls(params)
+
     def reference(self, t: float) -> Reference:
         """Reference at mission time t (s, 0 = start of take-off)."""
         if t < 0.0:

@@ -30,6 +30,11 @@ import time
 import traceback
 from pathlib import Path
 
+from companion.analysis.metrics import scan_flight
+from companion.config import load_config
+from companion.control.model_file import resolve_model_file
+from companion.flight import fly_sitl
+
 NO_NETWORK = ("adrc", "px4")           # controllers that fly without the network
 METRICS_VERSION = 2     # bump when companion.analysis.metrics changes: records are re-read from their logs
 RECORD_VERSION = 1       # bump when a record's contents change meaning: old records are reflown
@@ -49,7 +54,6 @@ class FlightSpec:
     case: tuple = ()                 # envelope: (motors, alpha, payload_kg)
 
     def config(self, log_dir=None):
-        from companion.config import load_config
         ov = dict(self.overrides)
         ov.update({"controller.name": self.controller, "loop.mode": "lockstep",
                    # flights share the cores (two at a time on two): blocking waits and the reader
@@ -76,8 +80,7 @@ def flight_hash(spec: FlightSpec) -> str:
     data = {k: v for k, v in cfg.data.items() if k not in ("log", "evaluate")}
     # how lockstep waits (spin or block) changes the speed of a flight, never its numbers
     data["loop"] = {k: v for k, v in data["loop"].items() if k != "lockstep_spin_s"}
-    from companion.control.model_file import resolve_model_file
-    model = resolve_model_file(cfg.get("network.model_file"), spec.controller, cfg.output_mode)   # 'default': the shipped file
+    model = resolve_model_file(cfg.control.network.model_file, spec.controller, cfg.output_mode)   # 'default': the shipped file
     if spec.controller in NO_NETWORK:      # their flights do not depend on the network settings
         data.pop("network", None)
         model = None
@@ -92,24 +95,24 @@ def flight_hash(spec: FlightSpec) -> str:
 
 def plant_args_for(cfg, seed: int) -> tuple:
     """The `sitl-plant run` options a seed sets: sensor noise and the start spread."""
-    ev = cfg.get("evaluate")
-    noise = ",".join(f"{k}={v:g}" for k, v in ev["sensor_noise"].items())
+    ev = cfg.evaluate
+    noise = ",".join(f"{k}={v:g}" for k, v in dataclasses.asdict(ev.sensor_noise).items())
     return ("--seed", str(seed), "--sensor-noise", noise,
-            "--start-spread-m", f"{ev['start_spread_m']:g}",
-            "--start-spread-yaw-deg", f"{ev['start_spread_yaw_deg']:g}")
+            "--start-spread-m", f"{ev.start_spread_m:g}",
+            "--start-spread-yaw-deg", f"{ev.start_spread_yaw_deg:g}")
 
 
 def campaign_plan(cfg, *, config_file=None, overrides=None, scenarios=None, controllers=None,
                   seeds=None) -> list:
     """FlightSpecs for scenarios x controllers x seeds 0..N-1 (config `evaluate` by default)."""
-    ev = cfg.get("evaluate")
+    ev = cfg.evaluate
     ov = tuple(sorted((overrides or {}).items()))
     out = []
-    for sc in scenarios or ev["scenarios"]:
-        for ctl in controllers or ev["controllers"]:
-            for seed in range(seeds or ev["seeds"]):
+    for sc in scenarios or ev.scenarios:
+        for ctl in controllers or ev.controllers:
+            for seed in range(seeds or ev.seeds):
                 out.append(FlightSpec(sc, ctl, seed, ov, config_file, plant_args_for(cfg, seed),
-                                      ev["trace_hz"]))
+                                      ev.trace_hz))
     return out
 
 
@@ -134,7 +137,6 @@ def _clean(m: dict) -> dict:
 
 def evaluate_log(log_path, trace_hz: float) -> tuple:
     """(metrics without the trace, trace) of one flight log, JSON-ready."""
-    from companion.analysis.metrics import scan_flight
     m = scan_flight(log_path, trace_hz=trace_hz)[0]
     trace = m.pop("trace", None)
     return _clean(m), trace
@@ -154,7 +156,6 @@ def fly_flight(job: dict) -> dict:
     try:
         log = job.get("log")
         if log is None:
-            from companion.flight import fly_sitl
             cfg = spec.config(log_dir=job["log_dir"])
             res = fly_sitl(cfg, spec.scenario, plant_args=list(spec.plant_args), out=out, err=err)
             rec.update(exit_code=res.exit_code, end_reason=res.end_reason, steps=res.steps,

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from .campaign import FlightSpec
+from .campaign import FlightSpec, plant_args_for
 
 ENVELOPE_DURATION_S = 30.0      # scenario length (longer than the hover-step mission)
 
@@ -64,19 +64,18 @@ def write_case(dir_: Path, motors: tuple, alpha: float, payload_kg: float, fault
 
 def envelope_plan(cfg, out_dir, *, config_file=None, overrides=None, controllers=None) -> list:
     """FlightSpecs of the sweep (seed 0, hover-step mission unless overridden)."""
-    from .campaign import plant_args_for
-    ev = cfg.get("evaluate")
-    env = ev["envelope"]
+    ev = cfg.evaluate
+    env = ev.envelope
     ov = {"flight.mission": "hover-step", **(overrides or {})}
     ov = tuple(sorted(ov.items()))
     specs = []
-    for motors in (parse_motor_set(s) for s in env["motor_sets"]):
-        for kg in env["payloads_kg"]:
-            for a in alphas(env["alpha_step"]):
-                path = write_case(Path(out_dir) / "scenarios", motors, a, kg, env["fault_t_s"])
-                for ctl in controllers or ev["controllers"]:
+    for motors in (parse_motor_set(s) for s in env.motor_sets):
+        for kg in env.payloads_kg:
+            for a in alphas(env.alpha_step):
+                path = write_case(Path(out_dir) / "scenarios", motors, a, kg, env.fault_t_s)
+                for ctl in controllers or ev.controllers:
                     specs.append(FlightSpec(str(path.resolve()), ctl, 0, ov, config_file,
-                                            plant_args_for(cfg, 0), ev["trace_hz"],
+                                            plant_args_for(cfg, 0), ev.trace_hz,
                                             group="envelope", case=(",".join(map(str, motors)), a, kg)))
     return specs
 

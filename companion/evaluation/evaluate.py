@@ -14,6 +14,8 @@ import json
 from pathlib import Path
 
 from .campaign import campaign_plan, run_campaign
+from .envelope import envelope_markdown, envelope_plan, envelope_rows, feasibility
+from .figures import campaign_figures
 from .results import aggregate, failures_text, markdown_table, per_flight
 
 
@@ -31,7 +33,6 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if envelope:
-        from .envelope import envelope_plan
         plan = envelope_plan(cfg, out_dir, config_file=config_file, overrides=overrides,
                              controllers=controllers)
     else:
@@ -47,7 +48,6 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
             f"{len(res.failures)} could not be flown; {res.wall_s:.0f} s wall")
     fails = failures_text(recs)
     if envelope:
-        from .envelope import envelope_markdown, envelope_rows, feasibility
         feas = {}
         for s in plan:
             if s.case not in feas:
@@ -63,7 +63,6 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
             "flights": per_flight(recs)}, indent=1, default=str))
         files += [md, js]
     else:
-        from .figures import campaign_figures
         rows = aggregate(recs)
         table = markdown_table(rows)
         md = out_dir / "results.md"

@@ -19,6 +19,10 @@ from pathlib import Path
 
 import yaml
 
+from companion.config import load_config, parse_config
+from companion.control import Mission
+from companion.flight import EXIT_FLIGHT_FAILED, FlightResult, fly_sitl
+
 from .plan import COLLECT_MISSION, COLLECT_RATE_HZ, FlightSpec, collection_plan
 
 MANIFEST = "manifest.json"
@@ -29,7 +33,6 @@ _KEEP_METRICS = ("in_control", "duration_s", "rms_roll_err_deg", "rms_pitch_err_
 
 
 def _collect_config(base_cfg, spec: FlightSpec, log_dir: Path, rate_hz: float, controller: str):
-    from companion.config import parse_config
     user = yaml.safe_load(base_cfg.user_text) if base_cfg.user_text else {}
     over = dict(base_cfg.overrides)
     over.update({"loop.mode": "lockstep", "loop.rate_hz": rate_hz, "controller.name": controller,
@@ -44,9 +47,7 @@ def _collect_config(base_cfg, spec: FlightSpec, log_dir: Path, rate_hz: float, c
 def path_window(cfg) -> tuple:
     """Mission times (s) a planned fault may fall in: the path phase, 2 s after its start to
     5 s before the landing (the whole path phase if that is shorter than 7 s)."""
-    from companion.config import build_control_params
-    from companion.control import Mission
-    ph = Mission(build_control_params(cfg)).phase_times()
+    ph = Mission(cfg.control).phase_times()
     lo, hi = ph["path"] + 2.0, ph["land"] - 5.0
     return (lo, hi) if hi > lo else (ph["path"], ph["land"])     # a short mission: all its path
 
@@ -56,8 +57,6 @@ def collect(out_dir, seed: int = 1, base_cfg=None, rate_hz: float = COLLECT_RATE
             err=None) -> dict:
     """Fly the set into out_dir; returns the manifest (also written as out_dir/manifest.json).
     limit: fly only the first N flights of the plan (a quick look, tests)."""
-    from companion.config import load_config
-    from companion.flight import EXIT_FLIGHT_FAILED, FlightResult, fly_sitl
     err = err if err is not None else sys.stderr
     base_cfg = base_cfg or load_config(None)
     out = Path(out_dir)
@@ -66,9 +65,7 @@ def collect(out_dir, seed: int = 1, base_cfg=None, rate_hz: float = COLLECT_RATE
     probe = _collect_config(base_cfg, FlightSpec("probe", "normal", 0.0), log_dir, rate_hz, controller)
     window = path_window(probe)
     specs = collection_plan(seed, window)[:limit]
-    from companion.config import build_control_params
-    from companion.control import Mission
-    mission_s = Mission(build_control_params(probe)).duration_s
+    mission_s = Mission(probe.control).duration_s
     manifest = {"format_version": MANIFEST_VERSION, "set": "default", "seed": seed,
                 "rate_hz": rate_hz, "controller": controller, "mission": dict(COLLECT_MISSION),
                 "fault_window_s": list(window), "mission_duration_s": round(mission_s, 3),

@@ -40,6 +40,7 @@ from mcap.records import (
     Schema,
 )
 
+from .protobuf_dict import message_class, to_dict_function
 from .schemas import LEGACY_JSON_TOPICS, TICK_STREAMS, TICK_TOPIC, TOPIC_SCHEMAS
 from .writer import FlightLogError
 
@@ -430,7 +431,6 @@ def make_decoder(path, topic: str, message_encoding: str, schema, only=None):
     ``only``: decode just these top-level fields (a protobuf message)."""
     if message_encoding == "json":
         return lambda t_ns, data: decode_message(path, topic, t_ns, data)
-    from .protobuf_dict import message_class, to_dict_function
     try:
         cls = message_class(schema.name, schema.data)
     except Exception as e:

@@ -28,10 +28,10 @@ class RotationPolicy:
     min_free_bytes: int = 0          # delete oldest flights while the disk has less free than this
 
     @classmethod
-    def from_config(cls, rot: dict) -> "RotationPolicy":
-        """From the `log.rotation` config section (MB, days)."""
-        return cls(max_total_bytes=int(rot["max_total_mb"] * 1e6), max_age_s=rot["max_age_days"] * 86400.0,
-                   keep_newest=int(rot["keep_newest"]), min_free_bytes=int(rot["min_free_mb"] * 1e6))
+    def from_config(cls, rot) -> "RotationPolicy":
+        """From the `log.rotation` config section (RotationSettings: MB, days)."""
+        return cls(max_total_bytes=int(rot.max_total_mb * 1e6), max_age_s=rot.max_age_days * 86400.0,
+                   keep_newest=int(rot.keep_newest), min_free_bytes=int(rot.min_free_mb * 1e6))
 
 
 @dataclass(frozen=True)

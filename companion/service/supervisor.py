@@ -11,19 +11,20 @@ import os
 import time
 
 from companion.control.attitude import AXES
-from companion.health import HealthInputs, HealthMonitor
+from companion.health import PREFIX, SEV_INFO, STATUSTEXT_MAX, HealthInputs, HealthMonitor, HealthReport
 from companion.service.notify import SystemdNotifier, WatchdogFeeder
+from companion.settings import HealthSettings
 
 _SEVERITY_LEVEL = {0: "FATAL", 1: "FATAL", 2: "FATAL", 3: "ERROR", 4: "WARNING", 5: "INFO", 6: "INFO",
                    7: "DEBUG"}
 
 
 class ServiceSupervisor:
-    def __init__(self, link, cfg, writer=None, journal=None, notifier=None, clock=time.monotonic,
-                 env=None):
-        h = cfg.get("health")
-        self.monitor = HealthMonitor(h["deadline_miss_fraction"], h["window_s"], h["clear_s"])
-        self.period_s = float(h["period_s"])
+    def __init__(self, link, health: HealthSettings, writer=None, journal=None, notifier=None,
+                 clock=time.monotonic, env=None):
+        """health: the config's `health` section (CompanionConfig.health)."""
+        self.monitor = HealthMonitor(health.deadline_miss_fraction, health.window_s, health.clear_s)
+        self.period_s = health.period_s
         self.link, self.writer, self.journal = link, writer, journal
         self.notifier = notifier if notifier is not None else SystemdNotifier(env)
         self.feeder = WatchdogFeeder(self.notifier)
@@ -45,7 +46,6 @@ class ServiceSupervisor:
     def stopping(self, reason: str, loop=None) -> None:
         """The loop has ended: a last report, STOPPING=1 (the watchdog stops; TimeoutStopSec
         covers evaluating and closing the log)."""
-        from companion.health import SEV_INFO, HealthReport, PREFIX, STATUSTEXT_MAX
         self._emit([HealthReport(SEV_INFO, (PREFIX + "flight over: " + reason)[:STATUSTEXT_MAX])], loop)
         self.notifier.stopping(f"flight over: {reason}")
 

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.flightlog import FlightLogError
+
 AXES = ("roll", "pitch", "yaw")
 INPUT_SETS = ("project", "paper")
 SETTLE_S = 0.1                         # filter settling dropped at a run's start, s
@@ -78,7 +80,6 @@ def log_samples(log, name: str = "", motor_model=None) -> LogSamples:
     /control/axes when the log carries it; otherwise it is rebuilt as the loop rebuilds it:
     `motor_model` (control/applied_torque.MotorOutputModel) on the step's motor outputs, and the
     step before's saturated command u_sat where those are missing or not throttles."""
-    from companion.flightlog import FlightLogError
     name = name or str(log.path)
     st = log.arrays("/vehicle/state", _STATE_FIELDS)
     with_u_obs = _has_field(log, "/control/axes", "roll", "u_obs")

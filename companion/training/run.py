@@ -21,7 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+from companion.control.applied_torque import MotorOutputModel
+from companion.control.frbfnn import RbfNetwork, default_centres
+from companion.control.model_file import SHIPPED_MODELS, save_model
+from companion.experiment.collect import manifest_logs
+from companion.flightlog import FlightLogError, open_log
+
 from .dataset import INPUT_SETS, DatasetError, build_dataset, log_samples
+from .report import write_report
 from .split import TEST_PER_GROUP, TRAIN_PER_GROUP, split_by_segment
 from .train import NetworkBank, activations, frbfnn_rule, rbfnn_rule, segment_order
 
@@ -39,7 +46,6 @@ class TrainingInputError(ValueError):
 def find_logs(paths) -> list[Path]:
     """Log files from LOG arguments: .mcap files, directories (their *.mcap, sorted), or a
     collect manifest.json (the logs it lists)."""
-    from companion.experiment.collect import manifest_logs
     out = []
     for p in map(Path, paths):
         if p.is_dir():
@@ -60,26 +66,25 @@ def find_logs(paths) -> list[Path]:
 
 def rules(cfg_network, sweep=SWEEP_STEPS):
     steps = sorted(set(sweep) | {PAPER_STEP})
-    q, nu = cfg_network["q"], cfg_network["nu"]
+    q, nu = cfg_network.q, cfg_network.nu
     return [frbfnn_rule(h, q, nu) for h in steps] + [rbfnn_rule(h) for h in steps]
 
 
 def train_input_set(ds, cfg, epochs: int, seed: int, sweep=SWEEP_STEPS, progress=True, err=None):
     """Train every rule on one Dataset; returns (result dict, bank, phi, split masks)."""
-    from companion.control.frbfnn import default_centres
     from tqdm import tqdm
-    n = cfg.section("network")
+    n = cfg.control.network
     d = ds.X.shape[2]
-    centres = np.array(default_centres(n["neurons"], d))
-    phi = activations(ds.X, centres, ds.input_scale, n["width"], n["kernel"], n["kappa"])
+    centres = np.array(default_centres(n.neurons, d))
+    phi = activations(ds.X, centres, ds.input_scale, n.width, n.kernel, n.kappa)
     train, test, seg = split_by_segment(ds.t, ds.run, SEGMENT_S, seed)
     rs = rules(n, sweep)
-    bank = NetworkBank(rs, 3, n["neurons"], n["negative_weights"], n["weight_floor"])
+    bank = NetworkBank(rs, 3, n.neurons, n.negative_weights, n.weight_floor)
     ptr, ytr, pte, yte = phi[train], ds.y[train], phi[test], ds.y[test]
     seg_tr = seg[train]
     rng = np.random.default_rng(seed)
     curves = {"train": [bank.mse(ptr, ytr)], "test": [bank.mse(pte, yte)]}   # epoch 0: untrained
-    i_f, i_r = rs.index(frbfnn_rule(PAPER_STEP, n["q"], n["nu"])), rs.index(rbfnn_rule(PAPER_STEP))
+    i_f, i_r = rs.index(frbfnn_rule(PAPER_STEP, n.q, n.nu)), rs.index(rbfnn_rule(PAPER_STEP))
     bar = tqdm(range(epochs), desc=f"train {ds.input_set}", unit="epoch", file=err or sys.stderr,
                disable=not progress)
     for _ in bar:
@@ -122,17 +127,11 @@ def _finite_or_none(x):
 def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool = False,
                   sweep=SWEEP_STEPS, progress=True, err=None) -> str:
     """Everything `companion train` does; returns the summary text it prints."""
-    from companion.config import build_control_params
-    from companion.control.applied_torque import MotorOutputModel
-    from companion.control.frbfnn import RbfNetwork, default_centres
-    from companion.control.model_file import SHIPPED_MODELS, save_model
-    from companion.flightlog import FlightLogError, open_log
-    from .report import write_report
     epochs = epochs or DEFAULT_EPOCHS
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    params = build_control_params(cfg)
-    v, n = params.vehicle, cfg.section("network")
+    params = cfg.control
+    v, n = params.vehicle, params.network
     motor_model = MotorOutputModel(v.mixer, v.thrust_max_n / 4.0)
     logs = find_logs(paths)
     samples, skipped = [], []
@@ -147,9 +146,9 @@ def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool
     results, lines = {}, []
     for input_set in INPUT_SETS:
         try:
-            residual = input_set == "project" and n["fusion"] == "residual"     # dataset.py: target
-            ds = build_dataset(samples, input_set, g0, n["deriv_cutoff_hz"], residual,
-                               n["input_scale"], v.torque_max_nm)
+            residual = input_set == "project" and n.fusion == "residual"     # dataset.py: target
+            ds = build_dataset(samples, input_set, g0, n.deriv_cutoff_hz, residual,
+                               n.input_scale, v.torque_max_nm)
         except DatasetError as exc:
             if input_set == "project":
                 raise TrainingInputError(str(exc)) from None
@@ -162,14 +161,14 @@ def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool
            "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "logs": [s.name for s in samples],
            "skipped_logs": skipped, "split": f"{TRAIN_PER_GROUP}:{TEST_PER_GROUP} by {SEGMENT_S:g} s segment, "
                                              f"seed {seed}",
-           "neurons": n["neurons"], "width": n["width"], "kernel": n["kernel"],
-           "negative_weights": n["negative_weights"], "weight_floor": n["weight_floor"],
+           "neurons": n.neurons, "width": n.width, "kernel": n.kernel,
+           "negative_weights": n.negative_weights, "weight_floor": n.weight_floor,
            "input_sets": {k: r[0] for k, r in results.items()}}
     figures = write_report(out, doc, {k: r for k, r in results.items()})
     (out / "training.json").write_text(json.dumps(doc, indent=1, allow_nan=False))
     # model files: project input set, each kind at its best step
     res, bank, _, (train, test, _), ds = results["project"]
-    centres = default_centres(n["neurons"], 4)
+    centres = default_centres(n.neurons, 4)
     written = []
     for kind in KINDS:
         name = res["best"][kind]
@@ -178,9 +177,9 @@ def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool
             continue
         i = [r.name for r in bank.rules].index(name)
         r = bank.rules[i]
-        nets = {ax: RbfNetwork(centres, ds.input_scale[a].tolist(), n["width"], kernel=n["kernel"],
-                               kappa=n["kappa"], weights=bank.W[i, a].tolist(), bias=float(bank.b[i, a]),
-                               **r.as_update(n["negative_weights"], n["weight_floor"]))
+        nets = {ax: RbfNetwork(centres, ds.input_scale[a].tolist(), n.width, kernel=n.kernel,
+                               kappa=n.kappa, weights=bank.W[i, a].tolist(), bias=float(bank.b[i, a]),
+                               **r.as_update(n.negative_weights, n.weight_floor))
                 for a, ax in enumerate(("roll", "pitch", "yaw"))}
         var = res["variants"][name]
         prov = {"source_logs": doc["logs"], "dates": [doc["date"]], "sample_count": int(len(ds)),
@@ -188,7 +187,7 @@ def train_command(paths, out_dir, cfg, epochs=None, seed: int = 0, install: bool
                 "command": doc["command"], "split": doc["split"],
                 "samples": res["samples"], "segments": res["segments"], "epochs": epochs,
                 "input_set": "project", "target": ds.target,
-                "settings": {"neurons": n["neurons"], "width": n["width"], **r.as_update(n["negative_weights"], n["weight_floor"])},
+                "settings": {"neurons": n.neurons, "width": n.width, **r.as_update(n.negative_weights, n.weight_floor)},
                 "mse": {"train": var["train_mse"][-1], "test": var["test_mse"][-1],
                         "axes": ["roll", "pitch", "yaw"]}}
         path = out / f"{kind}.json"
