@@ -350,7 +350,7 @@ class CompanionConfig:
 
     def signing_key(self) -> bytes | None:
         """link.signing_key resolved to its 32 bytes (reads @FILE), or None: signing off."""
-        text = self.data["link"]["signing_key"]
+        text = self.link.signing_key
         if text is None:
             return None
         try:
@@ -364,18 +364,18 @@ class CompanionConfig:
 
     @property
     def output_mode(self) -> str:
-        return self.data["output"]["mode"]
+        return self.output.mode
 
     @property
     def rate_loop(self):
         """(tau_s, rate_max_rad_s) per-axis triples in rates mode, else None (make_attitude_controller)."""
-        o = self.data["output"]
-        return (tuple(o["rate_loop_tau_s"]), tuple(o["rate_max_rad_s"])) if o["mode"] == "rates" else None
+        o = self.output
+        return (o.rate_loop_tau_s, o.rate_max_rad_s) if o.mode == "rates" else None
 
     def autonomous(self, sitl: bool) -> bool:
         """Does the companion arm and select OFFBOARD itself? (flight.autonomous; sitl: under
         `companion sitl`). If not, the pilot does, and the companion hands over (loop.PilotWatch)."""
-        a = self.data["flight"]["autonomous"]
+        a = self.flight.autonomous
         return a == "always" or (a == "sitl" and sitl)
 
 

@@ -419,26 +419,32 @@ def test_a_yaml_error_without_a_position_names_the_file(tmp_path):
     assert e.value.where is None and e.value.key == "" and "\n" not in str(e.value)
 
 
+def _drift_error(monkeypatch, section: str) -> ConfigError:
+    """The ConfigError of loading {} when default.yaml's `section` has a key no dataclass has."""
+    import companion.config as config
+    real = config.defaults
+
+    def drifted():
+        d = real()
+        node = d
+        for part in section.split("."):
+            node = node[part]
+        node["not_in_the_dataclass"] = 1.0
+        return d
+    monkeypatch.setattr(config, "defaults", drifted)
+    with pytest.raises(ConfigError) as e:
+        parse_config({})
+    monkeypatch.setattr(config, "defaults", real)
+    return e.value
+
+
 def test_a_control_core_that_does_not_match_default_yaml_is_named_by_section(monkeypatch):
     # default.yaml and the core's dataclasses drifting apart (a key one has and the other not)
     # is named by the section, not reported as a TypeError
-    import companion.config as config
-    real = config.defaults
-    for section, key in (("attitude.ladrc", "attitude.ladrc"), ("attitude.backstepping", "attitude.backstepping"),
-                         ("vehicle.mixer", "vehicle.mixer"), ("vehicle", "vehicle"), ("attitude", "attitude"),
-                         ("network", "network"), ("position", "position"), ("mission", "mission")):
-        def drifted(section=section):
-            d = real()
-            node = d
-            for part in section.split("."):
-                node = node[part]
-            node["not_in_the_core"] = 1.0
-            return d
-        monkeypatch.setattr(config, "defaults", drifted)
-        with pytest.raises(ConfigError) as e:
-            parse_config({})
-        assert e.value.key == key and "does not match the control core's parameters" in e.value.problem
-    monkeypatch.setattr(config, "defaults", real)
+    for section in ("attitude.ladrc", "attitude.backstepping", "vehicle.mixer", "vehicle", "attitude",
+                    "network", "position", "mission"):
+        e = _drift_error(monkeypatch, section)
+        assert e.key == section and "does not match the control core's parameters" in e.problem
     assert parse_config({}).controller == "frbfnn-adrc"
 
 
@@ -463,3 +469,35 @@ def test_a_default_of_a_type_the_checker_does_not_know_is_named(monkeypatch):
     with pytest.raises(ConfigError) as e:
         parse_config({"log": {"since": "2025-01-01"}})
     assert (e.value.key, e.value.problem) == ("log.since", "unsupported default type date")
+
+
+def _tuples(v):
+    if isinstance(v, dict):
+        return {k: _tuples(x) for k, x in v.items()}
+    return tuple(_tuples(x) for x in v) if isinstance(v, list) else v
+
+
+def test_every_shell_section_is_built_once_into_its_typed_settings():
+    # the typed sections hold exactly the merged tree's values (lists as tuples), user values included
+    import dataclasses
+
+    from companion import settings
+    from companion.config import CORE_SECTIONS, SHELL_SECTIONS
+    c = parse_config({"loop": {"rate_hz": 500}, "link": {"input_limits": {"max_rate_rad_s": 20}},
+                      "evaluate": {"envelope": {"motor_sets": ["4"]}}})
+    for name in SHELL_SECTIONS:
+        assert dataclasses.asdict(getattr(c, name)) == _tuples(c.data[name]), name
+    assert c.loop.rate_hz == 500.0 and isinstance(c.loop.rate_hz, float)
+    assert isinstance(c.link.input_limits, settings.InputLimits) and c.link.input_limits.max_rate_rad_s == 20.0
+    assert c.evaluate.envelope.motor_sets == ("4",) and c.flight.hover_step.step_ned == (1.0, 0.0, 0.0)
+    assert c.control == build_control_params(c) and c.control.network.model_file == "default"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.loop.rate_hz = 1.0
+    assert set(SHELL_SECTIONS) | {"controller", "excitation", *CORE_SECTIONS} == set(defaults())
+
+
+def test_a_shell_section_that_does_not_match_default_yaml_is_named(monkeypatch):
+    for section in ("link", "link.input_limits", "flight.hover_step", "log.rotation", "health",
+                    "evaluate.sensor_noise", "evaluate.envelope"):
+        e = _drift_error(monkeypatch, section)
+        assert e.key == section and "does not match the shell's settings" in e.problem

@@ -1,4 +1,4 @@
-"""`companion review LOG --out DIR` plots (evaluation/review_plots.py): a complete log, a
+"""`companion review LOG --out DIR` plots (analysis/review_plots.py): a complete log, a
 truncated one, and one from a 'real' flight without the SITL-only channels."""
 import math
 
