@@ -17,7 +17,7 @@ import threading
 import time
 
 from companion.config import build_control_params, build_loop_params
-from companion.evaluation.metrics import END_EVENT_PREFIX, NORMAL_ENDS
+from companion.flightlog.events import END_EVENT_PREFIX, NORMAL_ENDS
 from companion.flight_tick import EndReason, FlightTick, Land, MissionDone
 from companion.offboard_sequence import Log
 from companion.vehicle_state import StateSample

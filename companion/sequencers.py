@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 
 from companion.config import build_loop_params
-from companion.evaluation.metrics import PILOT_END
+from companion.flightlog.events import PILOT_END
 from companion.link import LinkError
 from companion.offboard_sequence import (Log, OffboardSequence, Send, StartMission, Stop,
                                          lockstep_wall_cap, realtime_wall_cap)

@@ -31,7 +31,7 @@ V_SLIP_M_S = 0.05          # friction is viscous below this slip speed (regulari
 class GroundContact:
     def __init__(self, airframe):
         af = airframe
-        a, h, l = af.landing_gear_half_track_m, af.landing_gear_height_m, af.moment_arm_m
+        a, h = af.landing_gear_half_track_m, af.landing_gear_height_m
         self.legs = ((a, a, h), (-a, -a, h), (a, -a, h), (-a, a, h))
         self.hubs = tuple(af.motor_position_frd(i) for i in range(1, 5))
         self.points = self.legs + self.hubs

@@ -10,7 +10,7 @@ from conftest import FakeTime
 
 from companion.config import load_config
 import companion.sequencers as sequencers_module
-from companion.evaluation.metrics import PILOT_END
+from companion.flightlog.events import PILOT_END
 from companion.link import LinkError
 from companion.sequencers import OffboardSequencer, PilotSequencer
 

@@ -1,9 +1,9 @@
-"""`companion review LOG --out DIR` plots (evaluation/review_plots.py): a complete log, a
+"""`companion review LOG --out DIR` plots (analysis/review_plots.py): a complete log, a
 truncated one, and one from a 'real' flight without the SITL-only channels."""
 import math
 
 from companion.cli import main
-from companion.evaluation.review_plots import flight_events, review_plots
+from companion.analysis.review_plots import flight_events, review_plots
 from companion.flightlog import FlightLogWriter, open_log, run_metadata
 
 PNGS = ("attitude.png", "observer.png", "commands.png")

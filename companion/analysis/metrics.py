@@ -35,6 +35,9 @@ import re
 
 import numpy as np
 
+from companion.flightlog import FlightLogError
+from companion.flightlog.events import END_EVENT_PREFIX, NORMAL_ENDS
+from companion.flightlog.reader import scan_log
 from companion.flightlog.schemas import LOG_LEVELS
 
 # Verdict thresholds and phase names (the mission's phases: companion/control/mission.py).
@@ -49,11 +52,6 @@ IGNORED_PHASES = ("idle", "done")  # idle: the pre-arm setpoint stream on the gr
 FAULT_WORDS = ("fault", "failsafe", "failure")
 _FAULT_RE = re.compile(r"\b(?:%s)s?\b" % "|".join(FAULT_WORDS), re.IGNORECASE)
 FAULT_MIN_LEVEL = LOG_LEVELS["WARNING"]
-# The companion logs why a flight ended as an event "flight end: REASON" (companion/loop.py);
-# only these reasons are a flight flown to its end.
-END_EVENT_PREFIX = "flight end: "
-PILOT_END = "disarmed after the pilot's flight"   # flight.autonomous off: how a pilot's flight ends
-NORMAL_ENDS = ("mission complete", "duration reached", PILOT_END)
 CUT_SHORT = "flight cut short: "     # the failed entry of a cut-short flight: CUT_SHORT + reason
 FAULT_WINDOW_S = 10.0                # angle errors after each fault, s
 FAULT_MERGE_S = 0.5                  # fault events closer than this are one fault (motors 2 and 3)
@@ -151,7 +149,6 @@ def _field(msg: dict, keys: tuple, where):
         elif v is None:
             return None
         else:
-            from companion.flightlog import FlightLogError
             topic, t, path = where
             raise FlightLogError(f"{path}: {topic} message at t={t:.3f} s has no field "
                                  f"{'.'.join(keys)!r}")
@@ -475,7 +472,6 @@ def scan_flight(path, trace_hz: float | None = None) -> tuple:
     """One streaming pass over a log file: (metrics dict, LogInfo, events [(t, dict)]). With
     trace_hz, the metrics also hold ``trace``: the paired state and setpoint (angles and errors
     deg, positions NED m) at most trace_hz samples a second, for figures (TRACE_CHANNELS)."""
-    from companion.flightlog.reader import scan_log
     acc = _FlightMetrics(path)
     if trace_hz:
         acc.trace = {k: [] for k in TRACE_CHANNELS}
