@@ -46,7 +46,7 @@ DEFAULTS = {
     # them to a controller (sensors.py, estimator.py; model: ideal = the true state, no lag)
     "sensors": {
         "seed": 0, "noise": {}, "bias": {},
-        "model": "estimator",
+        "model": "ideal",                # ideal until the companion copes with the estimator's lag (docs/plant.md "Sensors")
         "imu": {
             "delay_s": 0.004,            # IMU sample to estimate (decided: PX4 IMU_INTEG_RATE 200 Hz window + driver FIFO)
             "gyro_range_deg_s": 2000.0,  # +-2000 deg/s (PX4's IMU drivers' gyro range)

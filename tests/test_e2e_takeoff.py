@@ -80,6 +80,7 @@ def test_the_log_says_where_the_mission_started_and_when_it_lifted_off(takeoffs)
     lift = [t for t in texts if t.startswith("lift-off at mission time")]
     assert len(lift) == 1, texts
     # the kinematic tests (5 cm or 0.2 m/s, held LIFTOFF_CONFIRM_S) declare it at most the
-    # confirmation time after the true 5 cm mark (ideal sensors here), plus a tick
+    # confirmation time after the true 5 cm mark (ideal sensors here), plus a tick (4 ms at 250 Hz)
+    # and the event's rounding to 2 decimals (5 ms)
     from companion.control.ground import LIFTOFF_CONFIRM_S
-    assert float(lift[0].split()[4]) <= m["liftoff_s"] + LIFTOFF_CONFIRM_S + 0.005
+    assert float(lift[0].split()[4]) <= m["liftoff_s"] + LIFTOFF_CONFIRM_S + 0.004 + 0.005

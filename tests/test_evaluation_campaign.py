@@ -125,21 +125,28 @@ def test_envelope_survived_to_is_the_last_alpha_of_an_unbroken_run_from_one():
             r("nneso-adrc", 1.0, False), r("nneso-adrc", 0.75, True), r("nneso-adrc", 0.5, True),
             r("nneso-adrc", 0.25, True)]
     feas = {("1", 1.0, 8.0): {"balanced_margin_n": 139.0, "rp_only_margin_n": None},
-            ("1", 0.75, 8.0): {"balanced_margin_n": 18.0, "rp_only_margin_n": 80.0},
+            ("1", 0.75, 8.0): {"balanced_margin_n": 18.0, "rp_only_margin_n": 80.0,
+                               "allocation_margin_n": 18.0, "mixer_margin_n": -1.0},
             ("1", 0.5, 8.0): {"balanced_margin_n": -101.0, "rp_only_margin_n": 19.0},
             ("1", 0.25, 8.0): {"balanced_margin_n": -221.0, "rp_only_margin_n": -41.0}}
     (row,) = env.envelope_rows(recs, feas)
     # adrc survives 1 and 0.75, fails 0.5: 0.75 (0.25 surviving after a failure does not count)
     assert row["survived_to"] == {"adrc": 0.75, "px4": 1.0, "nneso-adrc": None}
     assert row["feasible_balanced_to"] == 0.75 and row["feasible_rp_only_to"] == 0.5
+    # the output stage's bounds; a case without them (1.0 here) falls back on the balanced margin
+    assert row["feasible_allocation_to"] == 0.75 and row["feasible_mixer_to"] == 1.0
     md = env.envelope_markdown([row])
-    assert "| 1 | 8 | 0.75 | 1.00 | none | 0.75 | 0.50 |" in md
+    assert "| 1 | 8 | 0.75 | 1.00 | none | 0.75 | 0.50 | 0.75 | 1.00 |" in md
+    assert md.splitlines()[0].endswith("| feasible to α (PX4 ≥ 1.14 allocation) | feasible to α (≤ 1.13 mixer) |")
 
 
 def test_envelope_case_file_and_feasibility_from_the_plants_report(tmp_path):
     p = env.write_case(tmp_path, (1,), 0.5, 8.0, 6.0)
     f = env.feasibility(p)
     # docs/plant.md: 8 kg, motor 1 at alpha 0.5 -> balanced 240 N vs 341.04 N; rp-only +18.96 N
-    assert f == {"balanced_margin_n": pytest.approx(-101.04), "rp_only_margin_n": pytest.approx(18.96)}
+    # and the output stage: PX4's allocation keeps yaw (240 N, as balanced), the old mixer sheds it,
+    # F(1 + 3 alpha) = 300 N: -41.04 N (docs/plant.md "Feasibility")
+    assert f == {"balanced_margin_n": pytest.approx(-101.04), "rp_only_margin_n": pytest.approx(18.96),
+                 "allocation_margin_n": pytest.approx(-101.04), "mixer_margin_n": pytest.approx(-41.04)}
     healthy = env.feasibility(env.write_case(tmp_path, (2, 3), 1.0, 0.0, 6.0))
     assert healthy["balanced_margin_n"] > 0 and healthy["rp_only_margin_n"] is None

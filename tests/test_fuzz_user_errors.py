@@ -272,12 +272,12 @@ def check_user_error(code, err: str, prefix: str, verbose: bool = False) -> None
 @given(companion_argv())
 def test_companion_cli_bad_input_is_one_line(argv):
     import companion.cli as cli
-    import companion.link as link
+    import companion.flight as flight
     cwd = os.getcwd()
     os.chdir(TMP)                      # nothing a fuzzed argv creates lands in the work tree
     try:
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(link, "CompanionLink", _stop)
+            mp.setattr(flight, "CompanionLink", _stop)     # where a flight opens its link
             code, err = run_main(cli.main, argv)
     finally:
         os.chdir(cwd)

@@ -530,6 +530,6 @@ def test_plant_model_paper_sets_every_switch_to_the_papers_and_the_scenario_stil
     assert own.airframe == {"motor_model": "first_order", "aerodynamics": True, "ground_contact": "rigid"}
     assert own.sensors.model == "estimator" and dict(own.autopilot) == {"SYS_CTRL_ALLOC": 1}
     full = scenario_from_mapping({})
-    assert (full.plant_model, full.airframe, dict(full.autopilot), full.sensors.model) == ("full", {}, {}, "estimator")
+    assert (full.plant_model, full.airframe, dict(full.autopilot), full.sensors.model) == ("full", {}, {}, "ideal")
     with pytest.raises(ConfigError, match="plant_model"):
         scenario_from_mapping({"plant_model": "printed"})

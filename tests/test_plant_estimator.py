@@ -79,7 +79,7 @@ def test_gyro_low_pass_step_response_and_accel_range():
 def test_sensors_estimator_model_and_ideal_model():
     st = VehicleState(0.0, (0.0, 0.0, -5.0), (0.0, 0.0, 0.0), quat_from_euler(0.1, 0.0, 0.0),
                       (50.0, 0.0, 0.0), (0.0,) * 4, (0.0,) * 4, (0.0, 0.0, -9.8))
-    est = Sensors(sensor_config_from_mapping({}, "sensors", DEFAULTS["sensors"]))
+    est = Sensors(sensor_config_from_mapping({"model": "estimator"}, "sensors", DEFAULTS["sensors"]))
     ideal = Sensors(sensor_config_from_mapping({"model": "ideal"}, "sensors", DEFAULTS["sensors"]))
     assert est.config.model == "estimator" and est.config.imu.gyro_range_deg_s == 2000.0
     assert est.measure(st).rates_frd[0] == pytest.approx(G2000)      # clipped

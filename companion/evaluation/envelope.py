@@ -82,12 +82,21 @@ def envelope_plan(cfg, out_dir, *, config_file=None, overrides=None, controllers
 
 _BALANCED = re.compile(r"balanced max collective\s+([\d.]+) N vs weight\s+([\d.]+) N: margin\s+([+-][\d.]+) N")
 _RP_ONLY = re.compile(r"roll/pitch-balanced only:\s+([\d.]+) N \(margin\s+([+-][\d.]+) N\)")
+_STAGE = re.compile(r"output stage bound .*?allocation\s+([\d.]+) N \(margin\s+([+-][\d.]+) N\),"
+                    r"\s*<= 1\.13 mixer\s+([\d.]+) N \(margin\s+([+-][\d.]+) N\)")
+# the plant's limits per case: (record key, row key, table column)
+FEASIBILITY = (("balanced_margin_n", "feasible_balanced_to", "feasible to α (all axes balanced)"),
+               ("rp_only_margin_n", "feasible_rp_only_to", "feasible to α (yaw let go)"),
+               ("allocation_margin_n", "feasible_allocation_to", "feasible to α (PX4 ≥ 1.14 allocation)"),
+               ("mixer_margin_n", "feasible_mixer_to", "feasible to α (≤ 1.13 mixer)"))
 
 
 def feasibility(scenario_file) -> dict:
     """From `sitl-plant params --scenario FILE`, the last fault phase: the balanced collective
-    margin (N; < 0: no controller can hold hover with yaw held) and the roll/pitch-balanced margin
-    (N, yaw let go; None when the report has no such line, i.e. the motors are equal)."""
+    margin (N; < 0: no controller can hold hover with yaw held), the roll/pitch-balanced margin
+    (N, yaw let go; None when the report has no such line, i.e. the motors are equal) and the
+    margins the autopilot's output stage leaves with the yaw demand at its limit (N, PX4 >= 1.14
+    allocation and <= 1.13 mixer; None without that line)."""
     cmd = [sys.executable, "-m", "sitl_plant", "params", "--scenario", str(scenario_file)]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
@@ -95,8 +104,11 @@ def feasibility(scenario_file) -> dict:
     last = r.stdout.split(" phase ")[-1]
     b = _BALANCED.search(last)
     rp = _RP_ONLY.search(last)
+    st = _STAGE.search(last)
     return {"balanced_margin_n": float(b.group(3)) if b else None,
-            "rp_only_margin_n": float(rp.group(2)) if rp else None}
+            "rp_only_margin_n": float(rp.group(2)) if rp else None,
+            "allocation_margin_n": float(st.group(2)) if st else None,
+            "mixer_margin_n": float(st.group(4)) if st else None}
 
 
 def envelope_rows(records: list, feas: dict) -> list:
@@ -127,14 +139,13 @@ def envelope_rows(records: list, feas: dict) -> list:
                     break
                 best = a
             row["survived_to"][c] = best
-        for key, name in (("balanced_margin_n", "feasible_balanced_to"),
-                          ("rp_only_margin_n", "feasible_rp_only_to")):
+        for key, name, _ in FEASIBILITY:
             best = None
             for a in al:
                 f = feas.get((motors, a, kg), {})
                 m = f.get(key)
-                if m is None and key == "rp_only_margin_n":
-                    m = f.get("balanced_margin_n")     # equal motors: the same limit
+                if m is None and key != "balanced_margin_n":
+                    m = f.get("balanced_margin_n")     # equal motors (or an older report): the same limit
                 if m is None or m < 0:
                     break
                 best = a
@@ -152,13 +163,13 @@ def envelope_markdown(rows: list) -> str:
             if c not in controllers:
                 controllers.append(c)
     head = (["loe on motors", "liquid kg"] + [f"{c}: survives to α" for c in controllers]
-            + ["feasible to α (all axes balanced)", "feasible to α (yaw let go)"])
+            + [column for _, _, column in FEASIBILITY])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
     def a(v):
         return "none" if v is None else f"{v:.2f}"
     for r in rows:
         cells = [r["motors"], f"{r['payload_kg']:g}"] + [a(r["survived_to"].get(c)) for c in controllers]
-        cells += [a(r["feasible_balanced_to"]), a(r["feasible_rp_only_to"])]
+        cells += [a(r.get(name)) for _, name, _ in FEASIBILITY]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
