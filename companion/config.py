@@ -559,17 +559,15 @@ class LoopParams:
 
 
 def build_loop_params(cfg: CompanionConfig) -> LoopParams:
-    """LoopParams from the validated `cfg` (the keys are checked at load: RULES and default.yaml)."""
-    d = cfg.data
-    link, loop, flight = d["link"], d["loop"], d["flight"]
-    excitation = excitation_from_config(d["excitation"])      # checked at load (parse_config)
-    tick = TickParams(rate_hz=float(loop["rate_hz"]), max_sample_age_s=float(link["max_sample_age_s"]),
-                      duration_s=float(flight["duration_s"]), output_mode=d["output"]["mode"],
-                      observer_input=d["attitude"]["observer_input"], excitation=excitation)
+    """LoopParams from the typed sections `cfg` built once at load (no second read of the tree)."""
+    link, loop, flight = cfg.link, cfg.loop, cfg.flight
+    tick = TickParams(rate_hz=float(loop.rate_hz), max_sample_age_s=float(link.max_sample_age_s),
+                      duration_s=float(flight.duration_s), output_mode=cfg.output.mode,
+                      observer_input=cfg.control.attitude.observer_input, excitation=cfg.excitation)
     return LoopParams(
-        tick=tick, lockstep=loop["mode"] == "lockstep",
-        deadline_fraction=float(loop["deadline_fraction"]),
-        sample_timeout_s=float(link["sample_timeout_s"]), link_loss_s=float(link["link_loss_s"]),
-        offboard_prestream_s=float(link["offboard_prestream_s"]),
-        command_timeout_s=float(link["command_timeout_s"]), command_retries=int(link["command_retries"]),
-        disarm_timeout_s=float(flight["disarm_timeout_s"]))
+        tick=tick, lockstep=loop.mode == "lockstep",
+        deadline_fraction=float(loop.deadline_fraction),
+        sample_timeout_s=float(link.sample_timeout_s), link_loss_s=float(link.link_loss_s),
+        offboard_prestream_s=float(link.offboard_prestream_s),
+        command_timeout_s=float(link.command_timeout_s), command_retries=int(link.command_retries),
+        disarm_timeout_s=float(flight.disarm_timeout_s))
