@@ -204,9 +204,13 @@ def sample_time_step(t_ms: int, last_ms: int | None, candidate_ms: int | None, m
     """Is sample time t_ms (ms) the next of a stream whose last accepted time is last_ms?
     -> "next" (0 < step <= max_jump_ms, or the first sample), "moved" (a time base announced
     by the candidate_ms refused just before and confirmed by this one: an autopilot reboot, or a
-    genuine gap longer than the bound), "refused" (backwards, repeated or a jump)."""
+    genuine gap longer than the bound), "repeat" (the last time again: a lockstep plant repeats
+    its first sample until its partner answers; nothing new, so no sample), "refused" (backwards
+    or a jump)."""
     if last_ms is None or 0 < t_ms - last_ms <= max_jump_ms:
         return "next"
+    if t_ms == last_ms:
+        return "repeat"
     if candidate_ms is not None and 0 < t_ms - candidate_ms <= max_jump_ms:
         return "moved"
     return "refused"
@@ -233,6 +237,7 @@ class StateDecoder:
         self.rejected = dict.fromkeys(REJECT_KINDS, 0)
         self.events: deque[LinkEvent] = deque()
         self.seq = 0                   # of the last sample closed
+        self.repeats = 0               # sample messages that repeated the last sample's time
         self.t_s = 0.0                 # vehicle time of the last sample closed (s)
         self.pos, self.vel, self.pos_t_s = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), -1.0
         self.tick_quat = None          # (t_ms, quaternion) of the last ATTITUDE_QUATERNION when ATTITUDE closes
@@ -294,6 +299,9 @@ class StateDecoder:
         check; the latest position, motors and status go with it."""
         last = self.att_t_ms
         step = sample_time_step(t_ms, last, self.att_candidate_ms, self.limits.max_jump_ms)
+        if step == "repeat":
+            self.repeats += 1
+            return None
         if step == "refused":
             self.att_candidate_ms = t_ms
             return self.reject(Rejected("attitude_time", f"time_boot_ms {t_ms} after {last}"))

@@ -121,6 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: off until a client sets their interval)")
     r.add_argument("--lockstep-timeout", type=_positive, default=2.0,
                    help="wall s without a setpoint before lockstep free-runs (default 2)")
+    r.add_argument("--lockstep-start-timeout", type=_positive, default=30.0, metavar="S",
+                   help="lockstep: wall s to wait at the first tick for the partner's first "
+                        "setpoint (repeating that tick's streams every second) before free-running "
+                        "(default 30)")
     r.add_argument("--lockstep-spin-s", type=_spin_s, default=DEFAULT_SPIN_S, metavar="S",
                    help="lockstep: busy-poll for the setpoint at most S wall s before blocking "
                         "(adaptive; stops while spins rarely pay off); 0 = always block "
@@ -217,6 +221,7 @@ def cmd_run(args) -> int:
     from .pilot import PilotSchedule
     loop = SimLoop(vehicle, fc, ep, rate_hz=args.rate_hz, lockstep=args.lockstep,
                    lockstep_timeout_s=args.lockstep_timeout, spin_s=args.lockstep_spin_s,
+                   start_timeout_s=args.lockstep_start_timeout,
                    pilot=PilotSchedule(sc.pilot) if sc.pilot else None)
     signal.signal(signal.SIGINT, loop.request_stop)
     signal.signal(signal.SIGTERM, loop.request_stop)

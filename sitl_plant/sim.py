@@ -7,6 +7,10 @@ Lockstep waits busy-poll the non-blocking link for an adaptive budget of at most
 (mavwire.spin_wait.SpinBudget; 0 = never), then block in select() (never in a blocking recv_match),
 keep handling commands while waiting, and after lockstep_timeout_s wall seconds
 without an answer reports it (STATUSTEXT) and runs free at real-time pace until setpoints return.
+Simulated time does not start before the partner does: until its first setpoint the plant waits at
+the first tick for up to start_timeout_s wall seconds (a companion that loads slowly on a busy
+machine then flies the very same flight), sending that tick's streams again every
+START_REPEAT_S wall seconds so that a partner started after the plant still gets its first sample.
 Lockstep waits only at ticks that closed a sample: with ATTITUDE at 250 Hz and rate_hz 1000 the
 physics makes 4 steps per exchange (set ATTITUDE's interval to the tick for a 1:1 lockstep).
 With ATTITUDE switched off, ATTITUDE_QUATERNION closes samples (the companion's choice: one
@@ -25,6 +29,7 @@ from .autopilot.endpoint import MavlinkEndpoint
 from .autopilot.flight_controller import SEV_CRITICAL, SEV_INFO, SEV_WARNING, FlightController
 
 MAX_REALTIME_LAG_S = 0.5   # realtime pacing: if this far behind the wall clock, stop trying to catch up
+START_REPEAT_S = 1.0       # lockstep before the first setpoint: the first tick's streams again this often (wall s)
 
 
 @dataclass
@@ -43,13 +48,14 @@ class RunStats:
 class SimLoop:
     def __init__(self, vehicle, fc: FlightController, endpoint: MavlinkEndpoint, rate_hz: float = 1000.0,
                  lockstep: bool = True, lockstep_timeout_s: float = 2.0, clock=time.monotonic,
-                 pilot=None, spin_s: float = 0.0):
+                 pilot=None, spin_s: float = 0.0, start_timeout_s: float = 30.0):
         self.vehicle, self.fc, self.ep = vehicle, fc, endpoint
         self.pilot = pilot                      # PilotSchedule (sitl_plant/pilot.py) or None
         self.rate_hz = float(rate_hz)
         self.dt = 1.0 / self.rate_hz
         self.lockstep = lockstep
         self.lockstep_timeout_s = float(lockstep_timeout_s)
+        self.start_timeout_s = float(start_timeout_s)   # the wait for the partner's first setpoint
         self.clock = clock
         self.stop_requested = False
         self.free_running = not lockstep
@@ -105,11 +111,15 @@ class SimLoop:
 
     def _wait_for_setpoint(self, t: float) -> bool:
         """Lockstep: poll for the spin budget, then block (handling all traffic either way) until a
-        setpoint stamped >= t ms. False on timeout."""
+        setpoint stamped >= t ms. False on timeout: lockstep_timeout_s, or start_timeout_s before
+        the partner's first setpoint (then the tick's streams go out again every START_REPEAT_S)."""
         ep = self.ep
         t_ms = int(round(t * 1000.0))
         clock, spin = self.clock, self.spin
         start = clock()
+        first = ep.counters["setpoints_received"] == 0
+        timeout_s = self.start_timeout_s if first else self.lockstep_timeout_s
+        next_repeat = start + START_REPEAT_S
         spin_end = start + spin.begin(start)
         spun_ok = True
         while not self.stop_requested:
@@ -121,10 +131,13 @@ class SimLoop:
                 ep.poll(t)
                 continue
             spun_ok = False
-            left = self.lockstep_timeout_s - (now - start)
+            left = timeout_s - (now - start)
             if left <= 0.0:
                 spin.end(now, False)
                 return False
+            if first and now >= next_repeat:   # no partner yet: the first sample again
+                ep.repeat_tick()
+                next_repeat = now + START_REPEAT_S
             self._wait_io(min(left, 0.05))
             ep.poll(t)
         return True
@@ -155,12 +168,14 @@ class SimLoop:
             if not self.free_running and ep.closing_stream() is not None:
                 if closed:
                     stats.exchanges += 1
+                    waited_s = (self.start_timeout_s if ep.counters["setpoints_received"] == 0
+                                else self.lockstep_timeout_s)
                     if not self._wait_for_setpoint(t):
                         self.free_running = True
                         ep.counters["lockstep_timeouts"] += 1
                         resume_mark = ep.counters["setpoints_received"]
                         pace_wall0, pace_t0 = self.clock(), t
-                        ep.statustext(SEV_WARNING, f"lockstep: no setpoint {self.lockstep_timeout_s:g} s, free-running")
+                        ep.statustext(SEV_WARNING, f"lockstep: no setpoint {waited_s:g} s, free-running")
             else:
                 # real-time pacing (realtime mode, lockstep that lost its partner, or no sample stream)
                 while not self.stop_requested:

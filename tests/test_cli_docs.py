@@ -151,11 +151,11 @@ def test_a_scenario_file_names_the_log_after_its_own_name(tmp_path):
 @pytest.mark.parametrize("clock", ["--realtime", "--lockstep"])
 def test_plant_runs_until_sigterm_past_the_scenario_duration(tmp_path, clock):
     """Both clocks run until stopped by default; the scenario's duration_s is no run limit.
-    (Lockstep with no companion free-runs at real-time pace after --lockstep-timeout.)"""
+    (Lockstep with no companion free-runs at real-time pace after --lockstep-start-timeout.)"""
     sc = tmp_path / "short.yaml"
     sc.write_text("name: short\nduration_s: 0.05\n")
     plant = subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", str(sc), clock,
-                              "--lockstep-timeout", "0.1", "--connect", f"udpout:127.0.0.1:{free_port()}"],
+                              "--lockstep-timeout", "0.1", "--lockstep-start-timeout", "0.1", "--connect", f"udpout:127.0.0.1:{free_port()}"],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         first = plant.stdout.readline()
@@ -187,7 +187,7 @@ def test_realtime_plant_runs_until_stopped(tmp_path):
         plant.terminate()
         plant.wait(10)
     lock = subprocess.run([sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover",
-                           "--lockstep", "--duration", "0.01", "--connect",
+                           "--lockstep", "--duration", "0.01", "--lockstep-start-timeout", "0.1", "--connect",
                            f"udpout:127.0.0.1:{port}"], capture_output=True, text=True, timeout=30)
     assert "for 0.01 simulated s" in lock.stdout, lock.stdout + lock.stderr
 

@@ -226,7 +226,7 @@ def test_statustext_is_cut_at_nul_and_50_characters_and_cleaned_of_control_chara
 
 @pytest.mark.parametrize("t, last, cand, step", [
     (5, None, None, "next"), (1001, 1000, None, "next"), (1500, 1000, None, "next"),
-    (1501, 1000, None, "refused"), (1000, 1000, None, "refused"), (999, 1000, None, "refused"),
+    (1501, 1000, None, "refused"), (1000, 1000, None, "repeat"), (1000, 1000, 1000, "repeat"), (999, 1000, None, "refused"),
     (150, 1000, 100, "moved"), (600, 1000, 100, "moved"), (601, 1000, 100, "refused"),
     (101, 1000, 100, "moved"), (100, 1000, 100, "refused"), (99, 1000, 100, "refused"),
 ])
@@ -303,13 +303,24 @@ def test_handler_errors_are_counted_and_the_first_three_and_every_thousandth_sai
     assert {e.level for e in d.events} == {"ERROR"}
 
 
-def test_sample_times_backwards_repeated_or_jumping_are_refused_until_a_new_base_is_confirmed():
+def test_a_repeated_sample_time_is_no_new_sample_and_no_refusal():
+    """A lockstep plant repeats its first sample until its partner answers (sitl_plant/sim.py):
+    the same time again carries nothing new."""
+    d = StateDecoder(LIM)
+    assert d.on_attitude(att(60_000), 0).seq == 1
+    assert d.on_attitude(att(60_000, 0.3), 0) is None
+    assert (d.seq, d.repeats, d.att_candidate_ms, d.rejected["attitude_time"]) == (1, 1, None, 0)
+    assert not d.events
+    assert d.on_attitude(att(60_001), 0).seq == 2
+
+
+def test_sample_times_backwards_or_jumping_are_refused_until_a_new_base_is_confirmed():
     d = StateDecoder(LIM)
     d.on_attitude(att(60_000), 0)
-    assert d.on_attitude(att(60_000), 0) is False
-    assert d.att_candidate_ms == 60_000
+    assert d.on_attitude(att(59_999), 0) is False
+    assert d.att_candidate_ms == 59_999
     assert d.on_attitude(att(100), 0) is False
-    assert list(d.events)[-1].text == ("link: rejected attitude time: time_boot_ms 60000 after 60000 "
+    assert list(d.events)[-1].text == ("link: rejected attitude time: time_boot_ms 59999 after 60000 "
                                        "(further ones counted only)")
     s = d.on_attitude(att(600), 5)                                            # confirms 100
     assert s.t_ms == 600 and s.seq == 2 and d.rejected["attitude_time"] == 2

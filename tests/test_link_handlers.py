@@ -241,10 +241,10 @@ def test_the_time_jump_bound_is_max_time_jump_s(pair):
     _close(link, ap, 1000)
     _close(link, ap, 1500)                       # 500 ms = max_time_jump_s: accepted
     assert _refused(link, ap, 2001, kind="attitude_time")      # 501 ms: refused once
-    assert _refused(link, ap, 1500, kind="attitude_time")      # repeated stamp
     assert _refused(link, ap, 1499, kind="attitude_time")      # backwards
+    ap.send(ap.mav.attitude_encode(1500, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))   # repeated: no sample
     s = _close(link, ap, 1501)
-    assert s.t_ms == 1501 and link.rejected["attitude_time"] == 3
+    assert s.t_ms == 1501 and s.seq == 3 and link.rejected["attitude_time"] == 2
 
 
 def test_a_new_time_base_is_taken_when_the_next_sample_confirms_it(pair):

@@ -217,9 +217,11 @@ def wired(monkeypatch):
             self.counters = {"rx": 3, "bad": 1}
 
     class Loop:
-        def __init__(self, vehicle, fc, ep, rate_hz, lockstep, lockstep_timeout_s, spin_s, pilot):
+        def __init__(self, vehicle, fc, ep, rate_hz, lockstep, lockstep_timeout_s, spin_s, pilot,
+                     start_timeout_s):
             rec.calls["loop"] = dict(rate_hz=rate_hz, lockstep=lockstep,
-                                     lockstep_timeout_s=lockstep_timeout_s, spin_s=spin_s, pilot=pilot)
+                                     lockstep_timeout_s=lockstep_timeout_s, spin_s=spin_s, pilot=pilot,
+                                     start_timeout_s=start_timeout_s)
             self.spin = SimpleNamespace(summary=lambda: "SPIN")
 
         def request_stop(self, *a):
@@ -244,7 +246,7 @@ def wired(monkeypatch):
 
 def test_run_wires_the_parsed_options_and_prints_how_it_ended(wired):
     code, out, err = run(["run", "--rate-hz", "250", "--duration", "2", "--lockstep-timeout", "0.5",
-                          "--lockstep-spin-s", "0.002"])
+                          "--lockstep-spin-s", "0.002", "--lockstep-start-timeout", "7"])
     assert code == 0 and err == ""
     assert wired.calls["open_link"] == ("udpout:127.0.0.1:14540", None)
     assert wired.calls["endpoint"]["tick_s"] == 1.0 / 250.0
@@ -252,7 +254,7 @@ def test_run_wires_the_parsed_options_and_prints_how_it_ended(wired):
     assert wired.calls["endpoint"]["esc_streams"] is False and callable(wired.calls["endpoint"]["esc"])
     loop = wired.calls["loop"]
     assert (loop["rate_hz"], loop["lockstep"], loop["lockstep_timeout_s"], loop["pilot"]) == (250.0, True, 0.5, None)
-    assert loop["spin_s"] == 0.002
+    assert (loop["spin_s"], loop["start_timeout_s"]) == (0.002, 7.0)
     assert wired.calls["run"] == 2.0
     assert set(wired.handlers) == {signal.SIGINT, signal.SIGTERM}
     assert wired.conn.closed

@@ -111,6 +111,7 @@ class MavlinkEndpoint:
                 self.intervals[i] = None
         self.next_due = {k: 0.0 for k in self.intervals}
         self.latest_setpoint_ms = -1              # newest stamp of a valid setpoint (lockstep)
+        self._last_tick_ids = []                  # what the last emit() sent (repeat_tick)
         self.t = 0.0
         self.landed = True
         self.meas = None
@@ -377,16 +378,27 @@ class MavlinkEndpoint:
         closer = self.closing_stream()
         closed = False
         next_due = self.next_due
+        sent = self._last_tick_ids = []
         for msg_id, interval in self.intervals.items():
             if interval is None or next_due[msg_id] > t + eps:
                 continue
             self._send(msg_id, t)
+            sent.append(msg_id)
             nd = next_due[msg_id] + interval
             next_due[msg_id] = nd if nd > t + eps else t + interval
             if msg_id == closer:
                 closed = True
         self.batch.flush()     # the whole tick in one datagram, its closing message last
         return closed
+
+    def repeat_tick(self) -> None:
+        """Send the streams of the last emit() again, freshly packed (new sequence numbers and,
+        signed, new signing timestamps) with the same vehicle time: the lockstep plant's first
+        sample, repeated until a partner answers (sitl_plant/sim.py). The companion ignores a
+        sample whose time it already has."""
+        for msg_id in self._last_tick_ids:
+            self._send(msg_id, self.t)
+        self.batch.flush()
 
     def _send(self, msg_id: int, t: float) -> None:
         mav, fc, m = self.mav, self.fc, self.meas
