@@ -165,7 +165,12 @@ class CompanionLink:
 
     @system_status.setter
     def system_status(self, status: int) -> None:
+        """A change is announced at once with an extra HEARTBEAT (when heartbeats are on), so a
+        listener sees every state, however short, and not up to a period later."""
+        changed = status != self._heartbeat.system_status
         self._heartbeat.system_status = status
+        if changed and self._heartbeat.period_s > 0 and self._threads:   # started, not closed
+            self._heartbeat.send()
 
     @property
     def heartbeat_period_s(self) -> float:

@@ -929,3 +929,23 @@ def test_a_ground_stations_denied_arm_is_not_ours_and_our_own_ack_still_is(pair)
     ap.send(ap.mav.command_ack_encode(400, mavlink.MAV_RESULT_ACCEPTED, 0, 0, 1, 191))
     assert pending.event.wait(2.0) and pending.result == mavlink.MAV_RESULT_ACCEPTED
     assert link.rejected_summary() == "1 ack not ours"
+
+
+def test_a_new_system_status_is_announced_at_once_not_a_period_later():
+    """A MAV_STATE change goes out in an extra HEARTBEAT when it is set: with a 1000 s period the
+    thread's own heartbeat (sent at start) says BOOT, the next one says STANDBY at once; setting
+    the same state again sends nothing more."""
+    port = free_port()
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", heartbeat_hz=0.001, input_limits=LIMITS).start()
+    ap = FakeAutopilot(port)
+    try:
+        ap.heartbeat()
+        assert link.wait_heartbeat(2.0)          # the link now knows where the autopilot is
+        link.system_status = mavlink.MAV_STATE_STANDBY
+        assert ap.receive("HEARTBEAT", timeout=2.0).system_status == mavlink.MAV_STATE_STANDBY
+        link.system_status = mavlink.MAV_STATE_STANDBY
+        with pytest.raises(AssertionError, match="no HEARTBEAT"):
+            ap.receive("HEARTBEAT", timeout=0.3)
+    finally:
+        link.close()
+        ap.close()
