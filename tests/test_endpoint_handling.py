@@ -198,6 +198,26 @@ def test_a_late_tick_does_not_burst_and_keeps_the_period_from_then(lk):
     assert lk.ep.next_due[32] == pytest.approx(1.3)
 
 
+def test_repeat_tick_sends_the_last_ticks_streams_again_with_its_time_less_those_switched_off():
+    """The lockstep plant's first sample, repeated until a partner answers (sitl_plant/sim.py)."""
+    k = Link()
+    try:
+        k.ep.emit(0.0, MEAS, True)
+        first = k.recv_all(0.1)
+        k.ep.intervals[105] = None                              # HIGHRES_IMU off since
+        k.ep.repeat_tick()
+        again = k.recv_all(0.1)
+        names = [m.get_type() for m in first]
+        assert "HIGHRES_IMU" in names and names[-1] == "ATTITUDE"
+        assert [m.get_type() for m in again] == [n for n in names if n != "HIGHRES_IMU"]
+        assert of(again, "ATTITUDE")[0].time_boot_ms == 0
+        assert of(again, "ATTITUDE")[0].roll == pytest.approx(MEAS.roll)
+        assert [m.get_seq() for m in again][0] == (first[-1].get_seq() + 1) % 256   # packed afresh
+    finally:
+        k.gcs.close()
+        k.ep.conn.close()
+
+
 def test_the_autopilots_queued_messages_go_out_with_the_tick(lk):
     lk.fc.events.extend([(2, "first"), (6, "second " + "x" * 60)])
     _, msgs = emit(lk, 0.5)

@@ -395,9 +395,10 @@ class MavlinkEndpoint:
         """Send the streams of the last emit() again, freshly packed (new sequence numbers and,
         signed, new signing timestamps) with the same vehicle time: the lockstep plant's first
         sample, repeated until a partner answers (sitl_plant/sim.py). The companion ignores a
-        sample whose time it already has."""
+        sample whose time it already has. A stream switched off since is not repeated."""
         for msg_id in self._last_tick_ids:
-            self._send(msg_id, self.t)
+            if self.intervals[msg_id] is not None:
+                self._send(msg_id, self.t)
         self.batch.flush()
 
     def _send(self, msg_id: int, t: float) -> None:
