@@ -89,7 +89,7 @@ def test_sample_time_backwards_or_jumping_is_refused_unless_confirmed(pair):
         ap.send(ap.mav.attitude_encode(t_bad, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         time.sleep(0.05)
     assert link.wait_sample(seq, 0.05) is None
-    assert link.rejected["attitude_time"] == before + 3
+    assert link.rejected["attitude_time"] == before + 2   # a repeat is no sample, and no refusal
     _good_attitude(ap, link, t + 4)                       # the stream goes on from t
     # a new time base (an autopilot reboot) is taken once a second sample confirms it
     ap.send(ap.mav.attitude_encode(100, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
