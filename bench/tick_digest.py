@@ -17,7 +17,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from test_e2e_tick_digest import PINNED, fly  # noqa: E402
+from test_e2e_tick_digest import CHECK_EVERY, PINNED, fly  # noqa: E402
+
+from companion.flightlog.digest import tick_checkpoints  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -31,9 +33,17 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         with ThreadPoolExecutor(max_workers=a.jobs) as pool:
             results = list(pool.map(lambda i: fly(flights[i], Path(tmp) / f"f{i}", repin=True), range(len(flights))))
-    for flight, (p, n, digest) in zip(flights, results):
+            checks = [[c for _, c in tick_checkpoints(log, CHECK_EVERY)] if log is not None else []
+                      for _, _, _, log in results]
+    print("PINNED = {")
+    for flight, (p, n, digest, _) in zip(flights, results):
         status = "" if p.returncode == 0 else f"  # exit {p.returncode}: {p.stderr.strip().splitlines()[-1:]}"
         print(f"    {flight!r}: ({n}, {digest!r}),{status}")
+    print("}")
+    print("CHECKPOINTS = {")
+    for flight, c in zip(flights, checks):
+        print(f"    {flight!r}: {tuple(c)!r},")
+    print("}")
     return 0
 
 

@@ -105,7 +105,7 @@ def test_a_partner_answering_after_the_lockstep_timeout_still_starts_the_flight_
 
 def test_once_the_partner_has_answered_a_missing_setpoint_free_runs_after_the_lockstep_timeout():
     # the partner answers the first tick at once, then goes silent
-    loop, ep, stats = fly(lambda wall, t: 0 if wall > 0.05 else -1)
+    loop, ep, _ = fly(lambda wall, t: 0 if wall > 0.05 else -1)
     assert ep.counters["lockstep_timeouts"] == 1
     assert ep.texts == ["lockstep: no setpoint 0.5 s, free-running"]
     assert ep.repeats == []                      # nothing repeated once the partner is known
