@@ -31,6 +31,8 @@ import sys
 import threading
 from pathlib import Path
 
+from mavwire.pipe_guard import guard_console
+
 # the wiring of one flight is the library module companion.flight; this is its command line
 from companion.flight import EXIT_BAD_INPUT, EXIT_FLIGHT_FAILED, EXIT_OK, FlightSetupError
 
@@ -414,6 +416,8 @@ def _sigterm_as_interrupt(signum, frame):
 def main(argv=None) -> int:
     from companion.config import ConfigError
     from companion.link import LinkError
+    if argv is None:             # a process of its own: a closed console pipe drops output, not the flight
+        guard_console()
     args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if threading.current_thread() is threading.main_thread():

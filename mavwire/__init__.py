@@ -6,7 +6,9 @@
   timestamp on the wall clock);
 - `mavwire.datagram`: the per-tick stream decoded and encoded without pymavlink's generic
   per-message path (byte for byte what pymavlink packs and parses);
-- `mavwire.spin_wait`: how long a lockstep wait busy-polls before it blocks.
+- `mavwire.spin_wait`: how long a lockstep wait busy-polls before it blocks;
+- `mavwire.pipe_guard`: a console whose reader went away (`| head`) drops output, never the
+  program (or the flight).
 
 It imports no pymavlink module itself, so it can never load a dialect before a program has forced
 MAVLink 2 (companion/mav.py, sitl_plant/autopilot/mav.py): it works on the pymavlink MAVLink

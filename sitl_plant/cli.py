@@ -17,6 +17,8 @@ import math
 import signal
 import sys
 
+from mavwire.pipe_guard import guard_console
+
 from .autopilot import mav  # noqa: F401  (first: forces MAVLink 2 before pymavlink loads)
 
 EXIT_USAGE = 2
@@ -266,6 +268,8 @@ def ground_summary(events) -> str:
 
 
 def main(argv=None) -> int:
+    if argv is None:             # a process of its own: a closed console pipe drops output, not the plant
+        guard_console()
     parser = build_parser()
     args = parser.parse_args(argv)   # argparse exits with code 2 on bad arguments
     if args.command == "params":
