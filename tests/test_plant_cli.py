@@ -19,6 +19,7 @@ from cli_table import run_main
 import sitl_plant.autopilot.endpoint as endpoint_mod
 import sitl_plant.cli as cli
 import sitl_plant.sim as sim_mod
+from sitl_plant.autopilot import mav
 
 KEY_HEX = "00112233445566778899aabbccddeeff" * 2
 
@@ -327,6 +328,21 @@ def test_run_a_bad_connection_is_one_line_naming_it(monkeypatch):
     code, out, err = run(["run", "--connect", "bogus:1"])
     assert (code, out) == (2, "")
     assert err == "sitl-plant: error: --connect 'bogus:1': unknown scheme\n"
+
+
+@pytest.mark.parametrize("text", ["bogus://x", "udpin:127.0.0.1", "udpout:127.0.0.1:port", "udpin::14540",
+                                  "udpin:127.0.0.1:70000", "", "tcp:"])
+def test_run_a_malformed_connection_string_names_the_forms_expected(text):
+    code, out, err = run(["run", "--connect", text])
+    assert (code, out) == (2, "")
+    assert err == (f"sitl-plant: error: --connect {text!r}: expected one of udpin:HOST:PORT, "
+                   f"udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or /dev/DEVICE[,BAUD]\n")
+
+
+@pytest.mark.parametrize("text", ["udpin:0.0.0.0:14540", "udpout:127.0.0.1:14540", "tcp:localhost:5760",
+                                  "tcpin:0.0.0.0:5760", "udp:127.0.0.1:14550", "/dev/ttyUSB0,57600"])
+def test_the_connection_forms_expected_pass_the_check(text):
+    mav.check_connection(text)
 
 
 def test_parent_watch_stops_once_the_parent_is_gone(monkeypatch, capsys):

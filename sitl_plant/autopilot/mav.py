@@ -46,12 +46,30 @@ def parse_serial(connect: str):
     return device, int(baud)
 
 
+NETWORK_SCHEMES = ("udpin", "udpout", "udp", "tcp", "tcpin")
+CONNECTION_FORMS = ("udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or "
+                    "/dev/DEVICE[,BAUD]")
+
+
+def check_connection(connect: str) -> None:
+    """ValueError (naming the forms expected) unless `connect` is SCHEME:HOST:PORT with a known
+    network scheme and a port 0..65535, or a serial device (parse_serial)."""
+    if parse_serial(connect) is not None:
+        return
+    scheme, _, rest = connect.strip().partition(":")
+    host, _, port = rest.rpartition(":")
+    if scheme in NETWORK_SCHEMES and host and port.isdigit() and int(port) <= 65535:
+        return
+    raise ValueError(f"expected one of {CONNECTION_FORMS}")
+
+
 def open_link(connect: str = DEFAULT_CONNECT, source_system: int = PLANT_SYSTEM_ID,
               source_component: int = PLANT_COMPONENT_ID, signing_key: bytes | None = None):
     """Open any pymavlink connection string, or a serial device (parse_serial), as a
     MAVLink-2-only link (non-blocking where possible).
     With `signing_key` (32 bytes) the link signs what it sends and rejects unsigned, badly signed
     and replayed input: ``conn.signing_guard`` (signing.SigningGuard), else None."""
+    check_connection(connect)
     serial = parse_serial(connect)
     if serial is not None:   # directly: mavlink_connection() takes a path with ':' for UDP
         conn = mavutil.mavserial(serial[0], baud=serial[1], source_system=source_system,
