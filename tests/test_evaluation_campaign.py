@@ -150,3 +150,19 @@ def test_envelope_case_file_and_feasibility_from_the_plants_report(tmp_path):
                  "allocation_margin_n": pytest.approx(-101.04), "mixer_margin_n": pytest.approx(-41.04)}
     healthy = env.feasibility(env.write_case(tmp_path, (2, 3), 1.0, 0.0, 6.0))
     assert healthy["balanced_margin_n"] > 0 and healthy["rp_only_margin_n"] is None
+
+
+def test_a_scenario_the_plant_refuses_stops_the_campaign_before_anything_flies(tmp_path):
+    """A typo (`--scenarios scenaro3`) used to fly, and fail, every flight of the campaign."""
+    from cli_table import run_main
+
+    from companion.cli import main
+    out = tmp_path / "ev"
+    code, stdout, err = run_main(main, ["evaluate", "--scenarios", "scenario3", "scenaro3",
+                                        "--controllers", "adrc", "--seeds", "1", "--out", str(out)])
+    assert code == 2 and stdout == ""
+    assert err.startswith("companion: error: scenario 'scenaro3': sitl-plant: error: scenaro3: no "
+                          "such scenario file (shipped: "), err
+    assert err.rstrip().endswith("; nothing was flown") and len(err.strip().splitlines()) == 1
+    assert not list(out.glob("flights/*"))
+    assert env.scenario_problem("scenario3") is None

@@ -91,16 +91,31 @@ FEASIBILITY = (("balanced_margin_n", "feasible_balanced_to", "feasible to α (al
                ("mixer_margin_n", "feasible_mixer_to", "feasible to α (≤ 1.13 mixer)"))
 
 
+def _plant_params(scenario) -> subprocess.CompletedProcess:
+    """`sitl-plant params --scenario SCENARIO`: the plant program reads its own scenario."""
+    cmd = [sys.executable, "-m", "sitl_plant", "params", "--scenario", str(scenario)]
+    return subprocess.run(cmd, capture_output=True, text=True, check=False)
+
+
+def _last_line(r: subprocess.CompletedProcess) -> str:
+    return ((r.stderr or r.stdout).strip().splitlines() or ["params failed"])[-1]
+
+
+def scenario_problem(scenario) -> str | None:
+    """Why the plant refuses `scenario` (a shipped name or a YAML file): its one line, or None."""
+    r = _plant_params(scenario)
+    return None if r.returncode == 0 else _last_line(r)
+
+
 def feasibility(scenario_file) -> dict:
     """From `sitl-plant params --scenario FILE`, the last fault phase: the balanced collective
     margin (N; < 0: no controller can hold hover with yaw held), the roll/pitch-balanced margin
     (N, yaw let go; None when the report has no such line, i.e. the motors are equal) and the
     margins the autopilot's output stage leaves with the yaw demand at its limit (N, PX4 >= 1.14
     allocation and <= 1.13 mixer; None without that line)."""
-    cmd = [sys.executable, "-m", "sitl_plant", "params", "--scenario", str(scenario_file)]
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    r = _plant_params(scenario_file)
     if r.returncode != 0:
-        return {"error": (r.stderr or r.stdout).strip().splitlines()[-1:] or ["params failed"]}
+        return {"error": [_last_line(r)]}
     last = r.stdout.split(" phase ")[-1]
     b = _BALANCED.search(last)
     rp = _RP_ONLY.search(last)

@@ -14,7 +14,9 @@ import json
 from pathlib import Path
 
 from .campaign import campaign_plan, run_campaign
-from .envelope import envelope_markdown, envelope_plan, envelope_rows, feasibility
+from companion.flight import FlightSetupError
+
+from .envelope import envelope_markdown, envelope_plan, envelope_rows, feasibility, scenario_problem
 from .figures import campaign_figures
 from .results import aggregate, failures_text, markdown_table, per_flight
 
@@ -25,6 +27,15 @@ class EvaluateSummary:
     records: list
     failures: int
     files: list
+
+
+def check_scenarios(scenarios) -> None:
+    """Every scenario of a campaign read by the plant before anything flies: FlightSetupError with
+    the plant's own line for the first it refuses (a typo used to fly, and fail, every flight)."""
+    for name in dict.fromkeys(scenarios):
+        problem = scenario_problem(name)
+        if problem is not None:
+            raise FlightSetupError(f"scenario {name!r}: {problem}; nothing was flown")
 
 
 def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, controllers=None,
@@ -38,6 +49,7 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
     else:
         plan = campaign_plan(cfg, config_file=config_file, overrides=overrides,
                              scenarios=scenarios, controllers=controllers, seeds=seeds)
+        check_scenarios(s.scenario for s in plan)
     res = run_campaign(plan, out_dir, workers=workers, ray_address=ray_address,
                        progress=progress, stream=stream)
     recs = res.records
