@@ -272,6 +272,9 @@ class Flight:
         interrupted = False
         status = self.status = self.status_factory(loop)
         seq.start()
+        if not self.autonomous:            # said once on the terminal, not only in the log's events
+            print("companion: waiting for the pilot to arm and select OFFBOARD (flight.autonomous off; "
+                  "--autonomous always flies without the pilot)", file=self.err, flush=True)
         watchdog.start()
         status.start()
         try:

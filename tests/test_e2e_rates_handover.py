@@ -37,8 +37,8 @@ def _scenario(tmp_path, **body):
     return str(p)
 
 
-def _fly(cfg, scenario):
-    out, err = io.StringIO(), io.StringIO()
+def _fly(cfg, scenario, err=None):
+    out, err = io.StringIO(), err if err is not None else io.StringIO()
     r = fly_sitl(cfg, scenario, out=out, err=err)
     assert r.exit_code == EXIT_OK, out.getvalue() + err.getvalue()
     return r, open_log(r.log_path)
@@ -80,8 +80,10 @@ def test_handover_with_the_pilot_is_bumpless_and_yields_at_once(tmp_path, output
                           {"t": 13.0, "mode": "AUTO.LAND"}])
     cfg = _cfg(tmp_path, **{"output.mode": output, "controller.name": "adrc",
                             "flight.autonomous": "never"})
-    r, log = _fly(cfg, sc)
+    err = io.StringIO()
+    r, log = _fly(cfg, sc, err)
     assert r.end_reason == "disarmed after the pilot's flight"
+    assert err.getvalue().count("companion: waiting for the pilot to arm and select OFFBOARD") == 1
     assert log.metadata["run"]["autonomous"] == "no (the pilot arms and selects OFFBOARD)"
     ev = [(t, m["message"]) for t, m in log.messages("/events")]
     # the companion never asked for a mode or for arming: the pilot did everything
