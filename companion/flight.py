@@ -48,6 +48,9 @@ ADAPTED_NETWORK_ATTACHMENT = "network_adapted.json"   # model file of the networ
 PLANT_OUTPUT_ATTACHMENT = "plant_output.txt"           # companion sitl: the plant's stdout/stderr
 
 
+LOCKSTEP_LOG_WAIT_S = 2.0   # lockstep, full log ring: wait this long for the writer before dropping a tick
+
+
 class FlightSetupError(Exception):
     """Bad input found before anything flies (controller, log directory...): one line, exit 2."""
 
@@ -163,7 +166,9 @@ class Flight:
                 pass
         return FlightLogWriter(path, run_metadata(self.scenario, cfg.controller, cfg.to_yaml(), extra),
                                attachments, flush_interval_s=cfg.log.flush_interval_s,
-                               on_error=self._log_stopped)
+                               on_error=self._log_stopped,
+                               # lockstep: the plant waits for us, so the loop waits for the log
+                               full_wait_s=LOCKSTEP_LOG_WAIT_S if cfg.loop.mode == "lockstep" else 0.0)
 
     def _log_stopped(self, text: str) -> None:
         """The writer thread cannot write any more (disk full...): say so once; flying goes on."""
@@ -230,6 +235,9 @@ class Flight:
             writer.close()
         except FlightLogError as exc:          # already reported when it happened; the flight went on
             print(f"companion: flight log incomplete: {exc}", file=self.err)
+        if writer.dropped:                     # never silent (the log's events say when)
+            print(f"companion: warning: the flight log dropped {writer.dropped} ticks: its ring was "
+                  f"full (the disk or the writer process fell behind)", file=self.err)
         r = self.result
         r.log_path, r.wall_s, r.steps, r.vehicle_s = writer.path, wall, loop.steps, loop.streamed_s
         r.end_reason = loop.end_reason or "stopped"

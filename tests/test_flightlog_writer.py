@@ -184,6 +184,19 @@ def test_full_queue_drops_newest_ticks_counts_and_keeps_events(tmp_path):
     assert drops and sum(int(t.split("dropped ")[1].split()[0]) for t in drops) == w.dropped
 
 
+def test_with_full_wait_a_full_ring_waits_for_the_writer_and_drops_nothing(tmp_path):
+    """Lockstep (companion/flight.py): the loop waits for room instead of dropping a tick."""
+    p = tmp_path / "f.mcap"
+    w = FlightLogWriter(p, {}, queue_size=1, full_wait_s=5.0)
+    n = 3000
+    for i in range(n):
+        w.timing(i * 1e-3, 1e-3, 1e-4, 0)
+    w.close()
+    assert w.dropped == 0 and w.full_waits > 0          # a one-slot ring is full at almost every tick
+    t = open_log(p).arrays("/timing", [])["t"]
+    assert len(t) == n and (t[1:] > t[:-1]).all()
+
+
 def test_close_is_idempotent_and_context_manager(tmp_path):
     p = tmp_path / "f.mcap"
     with FlightLogWriter(p, {}) as w:

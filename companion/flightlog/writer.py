@@ -6,7 +6,8 @@ The logging calls copy their numbers into a slot of a shared-memory ring (``ring
 and becomes ONE ``/tick`` message (``frbfnn.Tick``, protobuf). A separate process, forked at
 construction (``writer_process.py``), encodes, compresses and writes the MCAP file, so the
 writer's work never holds the control process's GIL. Events go over a pipe and are never
-dropped; a full ring (disk stall) drops the newest ticks, counts them, and the log says so.
+dropped; a full ring (disk stall) drops the newest ticks, counts them, and the log says so
+(``full_wait_s`` > 0, as in lockstep: the caller first waits that long for room).
 
 Crash safety: the writer process closes the current MCAP chunk and flushes the file at least
 every ``flush_interval_s`` wall seconds. If the control process dies, the writer process sees its
@@ -161,7 +162,7 @@ class FlightLogWriter:
                  flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
                  queue_size: int = DEFAULT_QUEUE_SIZE, source_name: str = "companion",
                  on_error=None, fileobj=None, display_rate_hz: float = DISPLAY_RATE_HZ,
-                 compression: str = "small"):
+                 compression: str = "small", full_wait_s: float = 0.0):
         if not flush_interval_s > 0:
             raise ValueError(f"flush_interval_s must be > 0, got {flush_interval_s!r}")
         if queue_size < 1:
@@ -188,6 +189,10 @@ class FlightLogWriter:
             raise FlightLogError(f"{self.path}: cannot write flight log: {e}") from e
 
         self.dropped = 0           # ticks dropped because the ring was full
+        # a full ring: wait up to this long for the writer process before dropping (lockstep: time
+        # is virtual and the plant waits for us, so nothing need be lost); 0: drop at once (realtime)
+        self.full_wait_s = float(full_wait_s)
+        self.full_waits = 0        # ticks that waited for room
         self.messages_written = 0  # MCAP messages (known after close())
         self.encode_errors = 0     # calls whose values could not be logged (bad input)
         self.error: BaseException | None = None  # why logging stopped, if it did
@@ -242,13 +247,26 @@ class FlightLogWriter:
         self._t = float(t)
         self._open = True
         self._present = 0
-        if self._w - _U64.unpack_from(self._buf, 8)[0] >= self._n:
+        if self._w - _U64.unpack_from(self._buf, 8)[0] >= self._n and not self._room():
             self.dropped += 1
             _U64.pack_into(self._buf, 16, self.dropped)
             self._off = self._scratch
         else:
             self._off = _r.slot_offset(self._w, self._n)
         return self._off
+
+    def _room(self) -> bool:
+        """The ring is full: wait (full_wait_s at most, while logging works) for the writer
+        process to take a slot. True if it did."""
+        if self.full_wait_s <= 0.0 or self.failed:
+            return False
+        self.full_waits += 1
+        end = time.monotonic() + self.full_wait_s
+        while time.monotonic() < end and not self.failed:
+            time.sleep(0.0005)
+            if self._w - _U64.unpack_from(self._buf, 8)[0] < self._n:
+                return True
+        return False
 
     def _seal(self) -> None:
         self._open = False
