@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--autonomous", choices=AUTONOMY,
                         help="who arms and selects OFFBOARD: always (the companion), sitl (the "
                              "companion only under `sitl`; default), never (the pilot on the RC)")
-        sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+        sp.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate, Hz (default: the config's loop.rate_hz, 1000; in SITL 1000/N for a whole N)")
         sp.add_argument("--model-file", metavar="FILE|default|none",
                         help="network start for nneso-adrc/frbfnn-adrc: default = the shipped "
                              "trained model (the default), none = untrained, or a model file")
@@ -127,7 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--verbose", action="store_true", help="full details of errors")
 
     s = sub.add_parser("sitl", help="start the SITL plant as a separate process and fly a mission")
-    s.add_argument("--scenario", default="scenario3", help="plant scenario (default scenario3)")
+    s.add_argument("--scenario", default="scenario3",
+                   help="a sitl-plant scenario: a shipped name (hover, scenario1, scenario2, scenario3, "
+                        "...: `sitl-plant run --help` lists them) or a YAML file (default scenario3)")
     s.add_argument("--plant-timeout", type=_positive_float, default=30.0, metavar="S",
                    help="wall seconds to wait for the plant's first heartbeat")
     s.add_argument("--signing", action="store_true",
@@ -147,7 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="time this machine's control and loop step against the loop period")
     b.add_argument("--controller", choices=CONTROLLERS, help="attitude controller (default: config)")
-    b.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+    b.add_argument("--rate-hz", type=_positive_float, metavar="R",
+                   help="control loop rate, Hz (default: the config's loop.rate_hz, 1000)")
     b.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")
     b.add_argument("--seconds", type=_positive_float, default=3.0, metavar="S",
                    help="wall seconds of loop steps at the rate (default 3)")
@@ -163,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--duration", type=_non_negative_float, metavar="S",
                     help="land after S vehicle seconds of mission (0: the whole mission)")
     ev.add_argument("--mission", choices=MISSIONS, help="paper or hover-step (envelope: hover-step)")
-    ev.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate")
+    ev.add_argument("--rate-hz", type=_positive_float, metavar="R", help="control loop rate, Hz (default: the config's loop.rate_hz, 1000; in SITL 1000/N for a whole N)")
     ev.add_argument("--model-file", metavar="FILE|default|none",
                     help="network model file for nneso-adrc/frbfnn-adrc; default = the shipped trained model, none = untrained")
     ev.add_argument("--config", metavar="FILE", help="YAML overlaid on the defaults")

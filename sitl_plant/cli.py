@@ -20,6 +20,7 @@ import sys
 from mavwire.pipe_guard import guard_console
 
 from .autopilot import mav  # noqa: F401  (first: forces MAVLink 2 before pymavlink loads)
+from .scenario import scenario_names
 
 EXIT_USAGE = 2
 # --lockstep-spin-s: the longest busy-poll of a lockstep wait (the companion's loop.lockstep_spin_s)
@@ -98,7 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sitl-plant", description="PX4-compatible SITL quadrotor plant")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run the plant and its MAVLink endpoint")
-    r.add_argument("--scenario", default="hover", help="scenario name or YAML path (default hover)")
+    r.add_argument("--scenario", default="hover",
+                   help=f"a shipped scenario ({', '.join(scenario_names())}) or a YAML file (default hover)")
     clock = r.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
                        help="wait for the companion's setpoint at every state sample (default)")

@@ -22,9 +22,9 @@ COMPUTER_METRICS = {"compute_median_ms", "compute_p99_ms", "period_median_ms", "
 
 
 def _evaluate(out):
-    # hover x adrc x seeds 0, 1, and a scenario file that does not exist (cannot be flown)
+    # hover x adrc x seeds 0, 1
     return subprocess.run([sys.executable, "-m", "companion", "evaluate", "--scenarios", "hover",
-                           str(out / BAD), "--controllers", "adrc", "--seeds", "2", *FLIGHT,
+                           "--controllers", "adrc", "--seeds", "2", *FLIGHT,
                            "--out", str(out), "--no-progress"], capture_output=True, text=True,
                           timeout=300)
 
@@ -37,8 +37,8 @@ def local_campaign(tmp_path_factory):
 
 def test_local_pool_flies_both_seeds_and_writes_table_json_and_figures(local_campaign):
     out, p = local_campaign
-    assert p.returncode == 1, p.stdout + p.stderr         # one flight could not be flown
-    assert "4 flights: 4 flown now, 0 from earlier runs, 2 could not be flown" in p.stdout
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "2 flights: 2 flown now, 0 from earlier runs, 0 could not be flown" in p.stdout
     assert p.stderr.count("hover adrc seed ") == 2 and "in control" in p.stderr
     records = [json.loads(f.read_text()) for f in sorted((out / "flights").glob("*.json"))]
     records = [r for r in records if r["scenario"] == "hover"]
@@ -67,15 +67,17 @@ def test_local_pool_flies_both_seeds_and_writes_table_json_and_figures(local_cam
         assert (out / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_a_flight_that_cannot_be_flown_is_reported_and_the_campaign_goes_on(local_campaign):
-    out, p = local_campaign
-    assert "Traceback" not in p.stderr and "Traceback" not in p.stdout
-    assert p.stdout.count(f"{BAD} adrc seed ") == 2 and "not flown" in p.stdout
-    assert p.stderr.count(f"{BAD} adrc seed ") == 2 and "FAILED" in p.stderr
-    res = json.loads((out / "results.json").read_text())
-    assert [r["scenario"] for r in res["rows"]] == ["hover"]              # not in the table
-    failed = [f for f in res["flights"] if f["error"]]
-    assert len(failed) == 2 and all(f["scenario"].endswith(BAD) for f in failed)
+def test_a_flight_that_cannot_be_flown_is_reported_and_the_campaign_goes_on(tmp_path, capsys):
+    # the CLI refuses a scenario the plant refuses before anything flies (test_evaluation_campaign);
+    # the campaign runner itself, handed one, reports its flights and goes on
+    cfg = load_config(None, OVERRIDES)
+    plan = campaign_plan(cfg, overrides=OVERRIDES, scenarios=[str(tmp_path / BAD), "hover"],
+                         controllers=["adrc"], seeds=1)
+    res = run_campaign(plan, tmp_path, progress=False)
+    assert res.flown == 2 and len(res.failures) == 1
+    bad, good = res.records
+    assert bad["scenario"].endswith(BAD) and bad["error"] and "Traceback" not in bad["error"]
+    assert good["error"] is None and good["in_control"]
 
 
 def test_rerun_flies_nothing_and_a_log_without_record_is_read_not_reflown(local_campaign):
@@ -85,10 +87,10 @@ def test_rerun_flies_nothing_and_a_log_without_record_is_read_not_reflown(local_
     lost = json.loads(rec_files[0].read_text())
     rec_files[0].unlink()                 # killed after the flight, before its record was written
     p = _evaluate(out)
-    # the flights that could not be flown are tried again; the others are not flown again
-    assert ("4 flights: 2 flown now, 1 read from a log left without a record or with older metrics, "
+    # nothing is flown again
+    assert ("2 flights: 0 flown now, 1 read from a log left without a record or with older metrics, "
             "1 from earlier runs, "
-            "2 could not be flown") in p.stdout, p.stdout + p.stderr
+            "0 could not be flown") in p.stdout, p.stdout + p.stderr
     again = json.loads(rec_files[0].read_text())
     assert again["log_path"] == lost["log_path"]          # the same log: read back, not flown
     assert "exit_code" not in again and again["metrics"] == lost["metrics"]

@@ -37,7 +37,7 @@ def test_aggregate_groups_by_scenario_and_controller_and_leaves_out_unflown_flig
     assert a["metrics"]["max_tilt_deg"] == {"mean": None, "std": None, "n": 0}
     assert rows[1]["in_control"] == 0 and rows[1]["flights"] == 1      # lost control still counts
     md = markdown_table(rows)
-    assert "| s1 | adrc | 2/2 | 2.000 ± 1.414 |" in md and "| s1 | px4 | 0/1 | 10.000 ± 0.000 |" in md
+    assert "| s1 | adrc | 2/2 | 2.000 ± 1.414 |" in md and "| s1 | px4 | 0/1 | 10.000 |" in md  # one flight: no "± 0"
     assert " – " in md                       # a metric no flight has
     json.dumps(rows)                         # JSON-ready
 

@@ -67,6 +67,8 @@ def aggregate(records: list, group: str = "campaign") -> list:
 def _cell(stat: dict, fmt: str) -> str:
     if stat["mean"] is None:
         return "–"
+    if stat.get("n", 2) < 2:       # one seed: no spread to show (not "± 0.000")
+        return fmt.format(stat["mean"])
     return f"{fmt.format(stat['mean'])} ± {fmt.format(stat['std'])}"
 
 
