@@ -396,6 +396,10 @@ def cmd_evaluate(args) -> int:
         import importlib.util
         if importlib.util.find_spec("ray") is None:
             raise UsageError("--ray needs Ray: pip install -e '.[cluster]'")
+        from companion.evaluation.campaign import ray_unreachable
+        problem = ray_unreachable(args.ray)
+        if problem:
+            raise UsageError(problem)
     config_file = str(Path(args.config).resolve()) if args.config else None
     from companion.config import load_config
     cfg = load_config(config_file, overrides)            # validates everything before flying

@@ -166,3 +166,24 @@ def test_a_scenario_the_plant_refuses_stops_the_campaign_before_anything_flies(t
     assert err.rstrip().endswith("; nothing was flown") and len(err.strip().splitlines()) == 1
     assert not list(out.glob("flights/*"))
     assert env.scenario_problem("scenario3") is None
+
+
+def test_a_ray_address_with_nothing_listening_is_refused_at_once_naming_the_fix():
+    """`--ray 127.0.0.1:6379` with no cluster used to hang in ray.init for minutes."""
+    import socket
+
+    from companion.evaluation.campaign import ray_unreachable
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    assert ray_unreachable(f"127.0.0.1:{port}") == (
+        f"no Ray cluster at 127.0.0.1:{port} (Connection refused): start one with `ray start --head` "
+        f"or use --ray local")                                  # bound, not listening
+    s.listen()
+    try:
+        assert ray_unreachable(f"127.0.0.1:{port}") is None     # something answers
+        assert ray_unreachable(f"ray://127.0.0.1:{port}") is None
+    finally:
+        s.close()
+    assert ray_unreachable("local") is None and ray_unreachable("auto") is None
+    assert ray_unreachable("nohost") == "--ray 'nohost': expected HOST:PORT, ray://HOST:PORT, local or auto"

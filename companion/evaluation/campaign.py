@@ -25,6 +25,7 @@ import io
 import json
 import math
 import os
+import socket
 import sys
 import time
 import traceback
@@ -315,6 +316,23 @@ def _run_local(jobs: list, workers: int, finished) -> None:
         except KeyboardInterrupt:
             pool.shutdown(wait=False, cancel_futures=True)
             raise
+
+
+def ray_unreachable(address: str, timeout_s: float = 3.0) -> str | None:
+    """Why a Ray cluster at HOST:PORT (or ray://HOST:PORT) cannot be there: nothing accepts a TCP
+    connection on it within timeout_s (ray.init would retry for minutes). None if something
+    answers, or for "local" / "auto" (Ray decides those)."""
+    if address in ("local", "auto"):
+        return None
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return f"--ray {address!r}: expected HOST:PORT, ray://HOST:PORT, local or auto"
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        return (f"no Ray cluster at {address} ({exc.strerror or exc}): start one with "
+                f"`ray start --head` or use --ray local")
+    return None
 
 
 def _run_ray(jobs: list, address: str, finished) -> None:
