@@ -7,7 +7,9 @@ overlays the user's YAML and dotted-key overrides (from the CLI), and validates:
 - ranges and choices of the shell's own sections (link, loop, output, controller, flight, log, health)
   by the RULES table below;
 - the control core's sections (vehicle, attitude, network, position, mission) by building
-  C's dataclasses (companion/control/params.py), whose own checks name the key.
+  C's dataclasses (companion/control/params.py), whose own checks name the key;
+- then physical plausibility (mass, thrust-to-weight, inertia, gains, speeds, timings) by the
+  BOUNDS table of companion/config_bounds.py.
 Every problem is a ConfigError "key.path: problem".
 """
 from __future__ import annotations
@@ -27,6 +29,7 @@ import yaml
 
 from companion import settings as S
 from companion.control import params as P
+from companion.config_bounds import out_of_bounds
 from companion.control.excitation import ExcitationParams, excitation_from_config
 from companion.flight_tick import TickParams
 from companion.link_connection import LinkError, parse_connection
@@ -327,6 +330,9 @@ class CompanionConfig:
             raise _as_config_error(exc, "excitation") from None
         for name, value in typed.items():
             object.__setattr__(self, name, value)      # frozen: set once, here
+        bad = out_of_bounds(self.get)                  # plausibility, after types and signs
+        if bad is not None:
+            raise ConfigError(*bad)
 
     def get(self, dotted: str):
         """A value by dotted key, e.g. cfg.get('loop.rate_hz')."""

@@ -60,8 +60,10 @@ def test_dotted_overrides_win_over_the_file(tmp_path):
     assert cfg.get("loop.rate_hz") == 500.0 and cfg.get("log.dir") == "elsewhere"
 
 
-@pytest.mark.parametrize("rate", [1000, 500, 1000 / 3, 333.33, 250, 200, 125, 100, 50, 1])
+@pytest.mark.parametrize("rate", [1000, 500, 1000 / 3, 333.33, 250, 200, 125, 100])
 def test_loop_rates_with_a_whole_ms_period_are_accepted(rate):
+    # (50 and 1 Hz are whole-ms periods too, but too slow for the default observer:
+    # tests/test_config_bounds.py)
     assert parse_config({"loop": {"rate_hz": rate}}).get("loop.rate_hz") == rate
 
 
@@ -159,9 +161,10 @@ def test_random_leaf_values_load_or_fail_naming_that_key(path, value):
         cfg = parse_config(user)
     except ConfigError as exc:
         # the error names the mutated key (or an element of it), or a key of the same section
-        # it is checked against (e.g. thrust_min_n < thrust_max_n)
+        # it is checked against (e.g. thrust_min_n < thrust_max_n), or a key whose plausibility
+        # bound reads it and says so (flight.hover_step.speed_mps: at most position.vel_max_z_mps)
         assert exc.key.startswith(path) or exc.key.split(".")[0] == path.split(".")[0] \
-            or exc.key == "output.mode", (exc.key, path)
+            or exc.key == "output.mode" or path in exc.problem, (exc.key, path)
         return
     got = cfg.get(path)
     if isinstance(got, float):
@@ -200,7 +203,9 @@ def refused(overrides, user=None):
 
 
 RULE_EDGES = [
-    # key, accepted values, refused value, problem
+    # key, accepted values, refused value, problem (values the plausibility bounds refuse,
+    # tests/test_config_bounds.py, are not among the accepted ones: loop.rate_hz 1,
+    # link.max_sample_age_s and flight.hover_step.altitude_m 1e-9)
     ("link.system_id", (1, 255), 0, "must be in [1, 255], got 0"),
     ("link.system_id", (), 256, "must be in [1, 255], got 256"),
     ("link.component_id", (1, 255), 0, "must be in [1, 255], got 0"),
@@ -214,7 +219,7 @@ RULE_EDGES = [
     ("link.connect_timeout_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
     ("link.sample_timeout_s", (1e-9,), -1.0, "must be > 0, got -1.0"),
     ("link.link_loss_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
-    ("link.max_sample_age_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("link.max_sample_age_s", (0.002,), 0.0, "must be > 0, got 0.0"),
     ("link.input_limits.max_angle_rad", (3.14159266, 10.0), 3.14159265, "must be in [3.14159266, 10.0], got 3.14159265"),
     ("link.input_limits.max_angle_rad", (), 10.01, "must be in [3.14159266, 10.0], got 10.01"),
     ("link.input_limits.max_rate_rad_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
@@ -223,7 +228,7 @@ RULE_EDGES = [
     ("link.input_limits.max_time_jump_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
     ("link.offboard_prestream_s", (0.0,), -0.1, "must be >= 0, got -0.1"),
     ("link.stream_rate_hz", (0.0,), -1.0, "must be >= 0, got -1.0"),
-    ("loop.rate_hz", (1.0, 1000.0), 0.5, "must be in [1, 1000] Hz, got 0.5"),
+    ("loop.rate_hz", (100.0, 1000.0), 0.5, "must be in [1, 1000] Hz, got 0.5"),
     ("loop.rate_hz", (), 1001.0, "must be in [1, 1000] Hz, got 1001.0"),
     ("loop.rate_hz", (), 400.0, "must be 1000/N Hz for a whole N (samples are stamped in whole ms); 400 Hz is a "
                                 "2.5 ms period: use 500 or 333.333 Hz"),
@@ -238,7 +243,7 @@ RULE_EDGES = [
     ("flight.mission", ("hover-step", "paper"), "square", "must be one of paper, hover-step, got 'square'"),
     ("flight.duration_s", (0.0,), -1.0, "must be >= 0, got -1.0"),
     ("flight.disarm_timeout_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
-    ("flight.hover_step.altitude_m", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("flight.hover_step.altitude_m", (0.5,), 0.0, "must be > 0, got 0.0"),
     ("flight.hover_step.hold_s", (0.0,), -1.0, "must be >= 0, got -1.0"),
     ("flight.hover_step.speed_mps", (1e-9,), 0.0, "must be > 0, got 0.0"),
     ("log.dir", ("x",), "  ", "must not be empty"),
