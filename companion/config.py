@@ -82,6 +82,22 @@ def yaml_location(text: str, key_path: str) -> tuple | None:
     return (mark.line + 1, mark.column + 1) if mark is not None else None
 
 
+# ----------------------------------------------------------------------------- YAML
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that also reads a float without a dot, `1e12`, `5E-3`, as a number, as YAML 1.2
+    does (PyYAML's YAML 1.1 resolver takes it for a string: `mass_kg: 1e12` was "must be a number")."""
+
+
+_Yaml12Loader.add_implicit_resolver("tag:yaml.org,2002:float",
+                                    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+                                    list("-+0123456789"))
+
+
+def parse_yaml(text: str):
+    """YAML text as Python data (safe: plain types only); raises yaml.YAMLError."""
+    return yaml.load(text, Loader=_Yaml12Loader)
+
+
 # ----------------------------------------------------------------------------- defaults
 def default_text() -> str:
     """The shipped default.yaml, verbatim."""
@@ -90,7 +106,7 @@ def default_text() -> str:
 
 def defaults() -> dict:
     """default.yaml parsed (a fresh copy each call)."""
-    return yaml.safe_load(default_text())
+    return parse_yaml(default_text())
 
 
 # ----------------------------------------------------------------------------- structure/type checks
@@ -456,7 +472,7 @@ def load_config(path: str | Path | None = None,
         except OSError as exc:
             raise ConfigError("", f"cannot read config file {p}: {exc.strerror or exc}") from None
         try:
-            user = yaml.safe_load(text)
+            user = parse_yaml(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             err = ConfigError("", f"{p} is not valid YAML: {str(exc).splitlines()[0]}")

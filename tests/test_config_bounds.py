@@ -204,3 +204,12 @@ def test_any_value_of_a_bounded_key_is_accepted_inside_or_refused_naming_it(key,
         return
     assert out_of_bounds(cfg.get) is None   # accepted: inside every bound, this one too
     assert [b.key for b in BOUNDS if b.key == key and b.problem(cfg.get)] == []
+
+
+def test_a_float_without_a_dot_is_a_number_as_in_yaml_1_2(tmp_path):
+    from companion.config import load_config, parse_yaml
+    assert parse_yaml("a: 1e12\nb: -2E+2\nc: 5e-3\nd: '1e3'\ne: 12\nf: 1e\n") == {
+        "a": 1e12, "b": -200.0, "c": 0.005, "d": "1e3", "e": 12, "f": "1e"}
+    f = tmp_path / "c.yaml"
+    f.write_text("vehicle:\n  mass_kg: 3e1\n")          # 30 kg, not the string '3e1'
+    assert load_config(f).get("vehicle.mass_kg") == 30.0

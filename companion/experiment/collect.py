@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from companion.config import load_config, parse_config
+from companion.config import load_config, parse_config, parse_yaml
 from companion.control import Mission
 from companion.flight import EXIT_FLIGHT_FAILED, FlightResult, fly_sitl
 
@@ -33,7 +33,7 @@ _KEEP_METRICS = ("in_control", "duration_s", "rms_roll_err_deg", "rms_pitch_err_
 
 
 def _collect_config(base_cfg, spec: FlightSpec, log_dir: Path, rate_hz: float, controller: str):
-    user = yaml.safe_load(base_cfg.user_text) if base_cfg.user_text else {}
+    user = parse_yaml(base_cfg.user_text) if base_cfg.user_text else {}
     over = dict(base_cfg.overrides)
     over.update({"loop.mode": "lockstep", "loop.rate_hz": rate_hz, "controller.name": controller,
                  "log.dir": str(log_dir), "flight.mission": "paper", "flight.duration_s": 0.0})
