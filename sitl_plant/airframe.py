@@ -13,7 +13,8 @@ from typing import Any, Mapping
 import yaml
 
 from .config_errors import (ConfigError, as_bool, as_number, as_str, as_vector, check_keys,
-                            require_mapping)
+                            load_yaml, require_mapping)
+from .plausibility import check_airframe
 
 DEFAULT_AIRFRAME_PATH = Path(__file__).with_name("airframe.yaml")
 
@@ -207,10 +208,11 @@ def airframe_from_mapping(data: Any, path: str = "airframe") -> Airframe:
 
 
 def load_airframe(path: str | Path | None = None, overrides: Mapping | None = None) -> Airframe:
-    """Load airframe.yaml (or ``path``); ``overrides`` replaces individual keys (validated too)."""
+    """Load airframe.yaml (or ``path``); ``overrides`` replaces individual keys (validated too, and
+    the result checked for plausibility: plausibility.check_airframe)."""
     p = Path(path) if path is not None else DEFAULT_AIRFRAME_PATH
     try:
-        data = yaml.safe_load(p.read_text())
+        data = load_yaml(p.read_text())
     except yaml.YAMLError as e:
         raise ConfigError(str(p), f"not valid YAML: {e}") from None
     data = dict(require_mapping(data, str(p)))
@@ -219,7 +221,9 @@ def load_airframe(path: str | Path | None = None, overrides: Mapping | None = No
             if k not in data:
                 raise ConfigError(f"airframe.{k}", "unknown key")
         data.update(overrides)
-    return airframe_from_mapping(data)
+    af = airframe_from_mapping(data)
+    check_airframe(af)                  # plausibility (plausibility.py): a real multirotor's ranges
+    return af
 
 
 def with_changes(af: Airframe, **changes) -> Airframe:

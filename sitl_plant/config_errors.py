@@ -5,6 +5,7 @@ Shared by the plant's config loaders (airframe, scenarios, sensors). A message a
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Iterable, Mapping
 
@@ -140,3 +141,38 @@ def located(path, text: str, exc: "ConfigError") -> "ConfigError":
     if loc is not None:
         exc.where = f"{path}:{loc[0]}:{loc[1]}"
     return exc
+
+
+def within(path: str, value: float, lo: float, hi: float, unit: str, why: str,
+           derived: tuple | None = None, open_lo: bool = False, open_hi: bool = False) -> None:
+    """Plausibility: raise ConfigError(path, "must be in [lo, hi] unit (why), got value") when the
+    value, or the quantity `derived` = (label, number) computed from it, is outside [lo, hi]
+    (open ends on request). `why` says where the range comes from."""
+    x = value if derived is None else derived[1]
+    if (lo < x if open_lo else lo <= x) and (x < hi if open_hi else x <= hi):
+        return
+    u = f" {unit}" if unit else ""
+    rng = f"{'(' if open_lo else '['}{lo:.4g}, {hi:.4g}{')' if open_hi else ']'}"
+    what = "" if derived is None else f"{derived[0]} = {x:.4g}{u} "
+    raise ConfigError(path, f"{what}must be in {rng}{u} ({why}), got {value:.6g}")
+
+
+@functools.cache
+def _yaml12_loader():
+    """yaml.SafeLoader that also resolves a float without a dot (yaml imported lazily, as above)."""
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+                                 list("-+0123456789"))
+    return Loader
+
+
+def load_yaml(text: str):
+    """YAML text as plain Python data (safe loader) that also reads a float without a dot, `1e12`,
+    as a number, as YAML 1.2 does (PyYAML's 1.1 resolver makes it the string '1e12')."""
+    import yaml
+    return yaml.load(text, Loader=_yaml12_loader())

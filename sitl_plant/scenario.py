@@ -17,9 +17,10 @@ import yaml
 from .airframe import Airframe, load_airframe
 from .autopilot.params import params_from_mapping
 from .config_errors import (ConfigError, located, yaml_error_location, as_int, as_number, as_str, as_vector,
-                            check_keys, join, require_mapping)
+                            check_keys, join, load_yaml, require_mapping)
 from .faults import FaultEvent, parse_schedule
 from .pilot import parse_pilot
+from .plausibility import check_liquid
 from .sensors import SensorConfig, sensor_config_from_mapping
 from .wind import WindConfig
 
@@ -163,7 +164,8 @@ def scenario_from_mapping(data: Any, source: str = "") -> Scenario:
                       as_number(w["turbulence_height_m"], "wind.turbulence_height_m", 0.0, 300.0),
                       as_int(w["seed"], "wind.seed", 0))
     overrides = dict(require_mapping(d["airframe"] if d["airframe"] is not None else {}, "airframe"))
-    load_airframe(overrides=overrides)      # validated now: a bad key fails at load, named airframe.<key>
+    af = load_airframe(overrides=overrides)      # validated now: a bad key fails at load, named airframe.<key>
+    check_liquid(af, as_number(pay["liquid_kg"], "payload.liquid_kg", 0.0, 1000.0))   # a load it can lift
     return Scenario(
         name=name, description=desc, duration_s=duration, initial_pos_ned=pos,
         initial_yaw_deg=yaw,
@@ -196,7 +198,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                           f"no such scenario file (shipped: {', '.join(scenario_names())})")
     text = p.read_text()
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as e:
         err = ConfigError(str(p), f"not valid YAML: {str(e).splitlines()[0]}")
         loc = yaml_error_location(e)

@@ -123,7 +123,8 @@ valid_scenario = st.fixed_dictionaries({
     "initial": st.fixed_dictionaries({"pos_ned": st.tuples(num(-1e6, 1e6), num(-1e6, 1e6), num(-1e6, 0.0)).map(list),
                                       "yaw_deg": num(-360.0, 360.0)}),
     "payload": st.fixed_dictionaries({
-        "liquid_kg": num(0.0, 1000.0), "spray_rate_kg_s": num(0.0, 100.0), "spray_start_s": num(0.0, 1e6),
+        "liquid_kg": num(0.0, 22.0),   # what airframe.yaml lifts: 4*120/9.8 - 26.8 = 22.18 kg
+        "spray_rate_kg_s": num(0.0, 100.0), "spray_start_s": num(0.0, 1e6),
         "tank": st.fixed_dictionaries({"lx_m": num(0.01, 5.0), "ly_m": num(0.01, 5.0),
                                        "offset_frd_m": st.lists(num(-2.0, 2.0), min_size=3, max_size=3),
                                        "damping_ratio": num(1e-3, 1.0)})}),
@@ -133,7 +134,7 @@ valid_scenario = st.fixed_dictionaries({
 BAD = {
     ("duration_s",): [0.0, -1.0, 1e6 + 1, math.nan, math.inf],
     ("initial", "yaw_deg"): [360.5, -360.5, math.nan, -math.inf],
-    ("payload", "liquid_kg"): [-1e-9, 1000.5, math.nan, math.inf, 1e308],
+    ("payload", "liquid_kg"): [-1e-9, 22.2, 1000.5, math.nan, math.inf, 1e308],
     ("payload", "spray_rate_kg_s"): [-0.1, 100.5, math.nan],
     ("payload", "spray_start_s"): [-0.1, math.nan, -math.inf],
     ("payload", "tank", "lx_m"): [0.0, 5.5, math.nan],
@@ -327,8 +328,11 @@ SC_EDGES = [
      "payload.tank.offset_frd_m[2]", "2.1 out of range: must be <= 2.0"),
     ({"payload": {"tank": {"damping_ratio": 1.0}}}, {"payload": {"tank": {"damping_ratio": 0.0}}},
      "payload.tank.damping_ratio", "0.0 out of range: must be > 0.0"),
-    ({"payload": {"liquid_kg": 1000}}, {"payload": {"liquid_kg": 1001}}, "payload.liquid_kg",
+    ({"payload": {"liquid_kg": 22.0}}, {"payload": {"liquid_kg": 1001}}, "payload.liquid_kg",
      "1001.0 out of range: must be <= 1000.0"),
+    ({"payload": {"liquid_kg": 22.17}}, {"payload": {"liquid_kg": 22.2}}, "payload.liquid_kg",   # 4*120/9.8 - 26.8
+     "must be in [0, 22.18) kg (below what the rotors lift: 4 airframe.max_thrust_n/airframe.gravity_m_s2 - "
+     "airframe.mass_kg), got 22.2"),
     ({"payload": {"liquid_kg": 0}}, {"payload": {"liquid_kg": -1}}, "payload.liquid_kg",
      "-1.0 out of range: must be >= 0.0"),
     ({"payload": {"spray_rate_kg_s": 100}}, {"payload": {"spray_rate_kg_s": 101}}, "payload.spray_rate_kg_s",

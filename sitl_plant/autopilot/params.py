@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from ..config_errors import ConfigError, as_number, check_keys, require_mapping, yaml_error_location
+from ..config_errors import ConfigError, as_number, check_keys, load_yaml, require_mapping, yaml_error_location
 from .attitude_control import AttitudeGains
 
 
@@ -114,7 +114,7 @@ def load_autopilot_params(path: str | Path | None, base: Any = None) -> Autopilo
     p = Path(path)
     try:
         text = p.read_text()
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except OSError as e:
         raise ConfigError(str(p), f"cannot read: {e.strerror or e}") from None
     except UnicodeDecodeError as e:
