@@ -104,7 +104,8 @@ _VEL_XY = "at most position.vel_max_xy_mps: a faster reference than the position
 BOUNDS: tuple = (
     # ---- the airframe (vehicle:)
     Bound("vehicle.mass_kg", 0.02, 1000.0, "kg", "a 27 g Crazyflie 2.1 to a 600 kg passenger multirotor"),
-    Bound("vehicle.gravity_mps2", 9.7, 9.9, "m/s^2", "Earth's surface: 9.78 at the equator, 9.83 at the poles"),
+    Bound("vehicle.gravity_mps2", 9.7, 10.0, "m/s^2",
+          "Earth's surface, 9.78 at the equator to 9.83 at the poles, or the round 10"),
     Bound("vehicle.mixer.arm_m", 0.02, 3.5, "m",
           "l = d/sqrt(2) for a motor-to-centre distance d of 0.03 m (Crazyflie) to 5 m"),
     Bound("vehicle.mixer.yaw_moment_per_thrust_m", 0.001, 0.5, "m",

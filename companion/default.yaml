@@ -14,7 +14,7 @@ link:
   connect_timeout_s: 10.0             # wait this long for the autopilot's first HEARTBEAT / sample
   sample_timeout_s: 0.5               # no state sample for this long (wall s) -> "link stalled" event
   link_loss_s: 3.0                    # nothing from the autopilot for this long (wall s) -> link lost: stop the flight
-  max_sample_age_s: 0.1               # newest state sample older than this (wall s), or a gap this long between samples
+  max_sample_age_s: 0.1               # newest state sample older than this (wall s), or a gap this long between samples; range 2/rate_hz..1
                                       # (vehicle s): hold level at the thrust estimate; re-initialise the observers on resume
   input_limits:                       # inbound fields beyond these are refused and counted (docs/companion.md "Inbound validation")
     max_angle_rad: 3.1416             # |roll|, |pitch|, |yaw| (just above pi: the autopilot's yaw is in [-pi, pi])
@@ -52,22 +52,24 @@ flight:
                                       # the pilot under `companion fly`) | never (the pilot, on the RC; docs/companion.md "Hand-over")
   disarm_timeout_s: 10.0              # after the mission, wait this long (vehicle s) for the autopilot's "landed"
   hover_step:                         # the short test mission (companion/control/mission.py Mission.hover_step)
-    altitude_m: 2.0                   # take-off height above home
+    altitude_m: 2.0                   # take-off height above home; range 0.5..120
     step_ned: [1.0, 0.0, 0.0]         # position step flown after the first hover, m
     hold_s: 3.0                       # hover after take-off and after the step
-    speed_mps: 1.0                    # peak speed of each segment
+    speed_mps: 1.0                    # peak speed of each segment; range (0, min(position.vel_max_xy_mps, vel_max_z_mps)]
 
 # ---- control core (companion/control/params.py: one YAML section per dataclass, same key names)
 vehicle:                              # the airframe as the companion knows it (docs/architecture.md, Table 1)
-  mass_kg: 26.8                       # airframe + empty tank (Table 1)
+  mass_kg: 26.8                       # airframe + empty tank (Table 1); range 0.02..1000
   payload_kg: 0.0                     # expected payload at take-off; the thrust integrator absorbs the rest
-  gravity_mps2: 9.8                   # Table 1
-  inertia_kgm2: [2.280, 2.280, 3.857] # Jxx, Jyy, Jzz (Table 1); g0 = 1/J per axis
-  torque_max_nm: [125.6, 125.6, 4.0]  # normalised 1.0 of roll, pitch (2*l*F_max) and yaw (k_y) torque
-  thrust_max_n: 480.0                 # normalised thrust 1.0 (4 x 120 N)
+  gravity_mps2: 9.8                   # Table 1; range 9.7..10
+  inertia_kgm2: [2.280, 2.280, 3.857] # Jxx, Jyy, Jzz (Table 1); g0 = 1/J per axis; range sqrt(J/mass_kg) 0.1 d..d + l (d = sqrt(2) l),
+                                      # J_i <= J_j + J_k
+  torque_max_nm: [125.6, 125.6, 4.0]  # normalised 1.0 of roll, pitch (2*l*F_max) and yaw (k_y) torque; range roll, pitch
+                                      # 0.5..2 x l thrust_max_n/2, yaw (0, k thrust_max_n/2]
+  thrust_max_n: 480.0                 # normalised thrust 1.0 (4 x 120 N); range thrust-to-weight 1.25..10 (PX4 MPC_THR_HOVER 0.8..0.1)
   mixer:                              # the autopilot's quad-X mixer, to rebuild the applied torque from its motor outputs
-    arm_m: 0.523259                   # l = d/sqrt(2), d = 0.74 m (Table 1): roll/pitch arm of each motor
-    yaw_moment_per_thrust_m: 0.044967 # k = C_m/c_T = 4.162e-5/9.2557e-4 (Table 1; c_T = K/(C_R+w_b)^2)
+    arm_m: 0.523259                   # l = d/sqrt(2), d = 0.74 m (Table 1): roll/pitch arm of each motor; range 0.02..3.5
+    yaw_moment_per_thrust_m: 0.044967 # k = C_m/c_T = 4.162e-5/9.2557e-4 (Table 1; c_T = K/(C_R+w_b)^2); range 0.001..0.5
     idle_speed_fraction: 0.190907     # w_b/(C_R+w_b) = 68.74/360.07 (Table 1): thrust F_max((1-r)s + r)^2 at throttle s
     output_range: [0.0, 1.0]          # ACTUATOR_OUTPUT_STATUS at throttle 0 and 1 ([1000, 2000] for PWM outputs)
 
@@ -75,11 +77,13 @@ attitude:
   law: ladrc                          # ladrc (Eq. 30) | backstepping (Eq. 60 as written) | backstepping-sound
   observer_input: motors              # motors: the torque the mixer applied, from ACTUATOR_OUTPUT_STATUS | command: the box-saturated command
   ladrc:
-    settle_time_s: [0.5, 0.5, 2.0]    # T_settle per axis (roll, pitch, yaw); s_CL = -6/T_settle (Eq. 26-27)
-    k_eso: 5.0                        # s_ESO = k_eso * s_CL (paper: 3..10)
+    settle_time_s: [0.5, 0.5, 2.0]    # T_settle per axis (roll, pitch, yaw); s_CL = -6/T_settle (Eq. 26-27); range 0.05..20,
+                                      # and k_eso*6/T_settle <= 2 pi loop.rate_hz/10
+    k_eso: 5.0                        # s_ESO = k_eso * s_CL (paper: 3..10); range 1..20
     observer: rate                    # rate (gyro-aided, the default: docs/decisions.md) | angle (the paper: the ESO measures the angle only)
   backstepping:
-    k1: [8.0, 8.0, 3.0]               # Eq. 60 gains; stable iff k1*k2 > k3 - 1 and k3 < 2*k1*k2 (docs/control.md)
+    k1: [8.0, 8.0, 3.0]               # Eq. 60 gains; stable iff k1*k2 > k3 - 1 and k3 < 2*k1*k2 (docs/control.md); k1, k2 range
+                                      # (0, 2 pi loop.rate_hz/10]
     k2: [8.0, 8.0, 3.0]
     k3: [1.0, 1.0, 1.0]               # unused by backstepping-sound
 
@@ -99,29 +103,31 @@ network:                              # RBF network in the observer (Eqs. 31-42,
   fusion: residual                    # residual (f = z3 + gamma) | blend | off
   blend_lambda: 0.5                   # blend: f = lambda z3 + (1-lambda) gamma
   online: true                        # adapt every control step
-  deriv_cutoff_hz: 20.0               # low-pass of the rate derivative that builds the target f
+  deriv_cutoff_hz: 20.0               # low-pass of the rate derivative that builds the target f; range (0, loop.rate_hz/2)
   gamma_limit: 20.0                   # |gamma| bound, rad/s^2
   model_file: default                 # default: the shipped trained model of the controller's rule (companion/models/; rates mode: untrained) | null: untrained | a model JSON
   weight_limit: 1000.0                # |weight| or |bias| past this, or a non-finite output: that axis flies on the plain observer (event)
 
-position:                             # NED position P -> velocity PI -> thrust vector (per (horizontal, vertical))
-  kp_pos: [1.0, 1.0]                  # 1/s
-  kp_vel: [2.0, 3.0]                  # 1/s
-  ki_vel: [0.4, 1.0]                  # 1/s^2
-  vel_max_xy_mps: 2.0
-  vel_max_z_mps: 1.0
-  accel_max_xy_mps2: 4.0
-  integ_max_xy_mps2: 2.0
-  integ_max_z_mps2: 4.0               # absorbs the liquid mass / drain
-  tilt_max_rad: 0.436                 # 25 deg
-  thrust_min_n: 20.0
-  thrust_max_n: 460.0
+position:                             # NED position P -> velocity PI -> thrust vector (per (horizontal, vertical)); ranges: PX4's
+                                      # (mc_pos_control/*_params.c, docs/configuration.md)
+  kp_pos: [1.0, 1.0]                  # 1/s; range 0.1..2, 0.1..1.5 (MPC_XY_P, MPC_Z_P)
+  kp_vel: [2.0, 3.0]                  # 1/s; range 1.2..5, 2..15 (MPC_XY_VEL_P_ACC, MPC_Z_VEL_P_ACC)
+  ki_vel: [0.4, 1.0]                  # 1/s^2; range 0..60, 0.2..3 (MPC_XY_VEL_I_ACC, MPC_Z_VEL_I_ACC)
+  vel_max_xy_mps: 2.0                 # range 0.1..20 (MPC_XY_VEL_MAX)
+  vel_max_z_mps: 1.0                  # range 0.5..4 (MPC_Z_VEL_MAX_DN)
+  accel_max_xy_mps2: 4.0              # range 2..15 (MPC_ACC_HOR)
+  integ_max_xy_mps2: 2.0              # range (0, vehicle.gravity_mps2]
+  integ_max_z_mps2: 4.0               # absorbs the liquid mass / drain; range (0, vehicle.gravity_mps2]
+  tilt_max_rad: 0.436                 # 25 deg; range 0.349..1.553 (MPC_TILTMAX_AIR 20..89 deg)
+  thrust_min_n: 20.0                  # range (0, hover thrust (mass_kg + payload_kg) gravity_mps2)
+  thrust_max_n: 460.0                 # range (hover thrust, vehicle.thrust_max_n]
 
 mission:                              # paper path (design notes §8): take off to waypoints[0], fly, land
   waypoints_ned: [[0.0, 0.0, -2.0], [4.0, 0.0, -2.0], [4.0, 4.0, -2.0], [0.0, 4.0, -2.0], [0.0, 0.0, -2.0]]
   takeoff_speed_mps: 0.4              # with these speeds/holds the flight lasts 91.9 s; the faults at
-  cruise_speed_mps: 0.5               # 35 s and 60 s fall mid-leg (docs/control.md "Mission")
-  land_speed_mps: 0.5
+  cruise_speed_mps: 0.5               # 35 s and 60 s fall mid-leg (docs/control.md "Mission"); speeds: range
+                                      # (0, position.vel_max_z_mps] up and down, (0, position.vel_max_xy_mps] across
+  land_speed_mps: 0.5                 # range (0, position.vel_max_z_mps]
   hold_s: 3.0
   yaw_rad: 0.0
 

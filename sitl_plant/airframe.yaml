@@ -1,16 +1,19 @@
 # Airframe of the crop-spraying quadrotor (paper Table 1). The ONE place for airframe defaults.
 # SI units. Derived numbers (c_T, k, l, omega_max, F_max) are computed in airframe.py, not typed here.
-mass_kg: 26.8            # m: airframe + empty tank, kg (Table 1)
-gravity_m_s2: 9.8        # g: gravity, m/s^2 (Table 1)
-inertia_kg_m2: [2.280, 2.280, 3.857]   # J = diag(Jxx, Jyy, Jzz), kg m^2, about the airframe CG, FRD (Table 1)
-arm_length_m: 0.74       # d: motor to centre (1/2 wheelbase), m (Table 1); roll/pitch arm l = d/sqrt(2) (X frame)
+mass_kg: 26.8            # m: airframe + empty tank, kg (Table 1); range 0.02..1000
+gravity_m_s2: 9.8        # g: gravity, m/s^2 (Table 1); range 9.7..10
+inertia_kg_m2: [2.280, 2.280, 3.857]   # J = diag(Jxx, Jyy, Jzz), kg m^2, about the airframe CG, FRD (Table 1); range
+                                        # sqrt(J/m) 0.1 d..d + R, J_i <= J_j + J_k
+arm_length_m: 0.74       # d: motor to centre (1/2 wheelbase), m (Table 1); roll/pitch arm l = d/sqrt(2) (X frame); range 0.03..5
 drag_torque_coeff: 4.162e-5   # C_m: rotor drag torque per omega^2, N m/(rad/s)^2 (Table 1)
-motor_gain_rad_s: 291.33      # C_R: throttle -> steady speed slope, omega_ss = C_R*sigma + omega_b, rad/s (Table 1)
+motor_gain_rad_s: 291.33      # C_R: throttle -> steady speed slope, omega_ss = C_R*sigma + omega_b, rad/s (Table 1); range tip
+                              # speed (C_R + omega_b) R <= Mach 0.9
 motor_idle_rad_s: 68.74       # omega_b (C_b): steady speed at sigma = 0 when armed, rad/s (Table 1)
-motor_time_constant_s: 0.02   # T_m: first-order motor lag, s (Table 1)
+motor_time_constant_s: 0.02   # T_m: first-order motor lag, s (Table 1); range 0.002..1, >= max_step_s/2.785 (RK4)
 rotor_inertia_kg_m2: 0.0212   # J_m = J_RP: rotor + propeller inertia about its axis, kg m^2 (Table 1), Eq. 2
 yaw_torque_limit_nm: 4.0      # k_y: read as the autopilot's yaw torque limit, N m (Table 1; decided: see docs/plant.md)
-max_thrust_n: 120.0           # K: ONE motor's thrust at full throttle, N (Table 1; decided: gives c_T = K/(C_R+omega_b)^2)
+max_thrust_n: 120.0           # K: ONE motor's thrust at full throttle, N (Table 1; decided: gives c_T = K/(C_R+omega_b)^2);
+                              # range thrust-to-weight 4K/(m g) 1.25..10 (PX4 MPC_THR_HOVER 0.8..0.1)
 rotor_reaction_torque: true  # decided: body feels -J_m dOmega_g/dt about z when the rotors spin up/down (h = J_m Omega_g e_z);
                               # false = Eq. 2 as printed (rotor inertia only in the gyroscopic terms). See docs/decisions.md
 max_step_s: 0.001             # RK4 substep limit, s (decided: design notes §2, 1 kHz or faster)
@@ -26,7 +29,7 @@ motor_brake_torque_nm: 10.8   # Q_brake: peak braking shaft torque of an active-
                               # 0 = an ESC that only coasts down)
 # ---- aerodynamics (docs/plant.md "Aerodynamics": sources of the constants) ----
 aerodynamics: true            # decided: rotor H-force/induced drag, body drag, rotor yaw damping on; false = the paper
-rotor_radius_m: 0.381         # R: propeller radius, m (decided: 30 in props, the largest that clear their neighbours
+rotor_radius_m: 0.381         # R: propeller radius, m, range 0.01..d/sqrt(2) (decided: 30 in props, the largest that clear their neighbours
                               # 1.047 m apart; gives a static C_T = 0.089)
 rotor_h_force_ratio: 1.21     # kappa: rotor H-force + induced drag / thrust per advance ratio mu = V/(omega R); the
                               # in-plane force per rotor is -c_H omega v_perp, c_H = kappa c_T / R (PX4 Gazebo iris)

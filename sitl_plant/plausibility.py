@@ -6,7 +6,7 @@ whose inertia no rigid body has, rotors that overlap or whose tips pass Mach 0.9
 the RK4 step cannot integrate, a liquid load the rotors cannot lift. load_airframe applies them
 to every airframe the plant flies (airframe.yaml with a scenario's `airframe:` overrides);
 airframe_from_mapping alone, for hand-written test bodies, checks types and signs only.
-Each check is one line; docs/plant.md "Plausibility bounds" is the same table.
+Each check is one line; docs/configuration.md "The plant" is the same table.
 """
 from __future__ import annotations
 

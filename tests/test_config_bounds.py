@@ -61,7 +61,7 @@ def row(key, unit):
 # key, unit (tells two rows of one key apart), values inside, values outside (all at the defaults)
 EDGES = [
     ("vehicle.mass_kg", "kg", (0.02, 26.8, 1000.0), (0.019, 1001.0, 1e12)),
-    ("vehicle.gravity_mps2", "m/s^2", (9.7, 9.8, 9.9), (9.69, 9.91, 1.62)),
+    ("vehicle.gravity_mps2", "m/s^2", (9.7, 9.8, 10.0), (9.69, 10.01, 1.62)),
     ("vehicle.mixer.arm_m", "m", (0.02, 3.5), (0.0199, 3.51)),
     ("vehicle.mixer.yaw_moment_per_thrust_m", "m", (0.001, 0.5), (0.00099, 0.51)),
     ("vehicle.thrust_max_n", "", (328.31, 480.0, 2626.39), (328.29, 2626.41, 1e12)),   # 1.25, 10 x 262.64
