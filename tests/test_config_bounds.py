@@ -213,3 +213,11 @@ def test_a_float_without_a_dot_is_a_number_as_in_yaml_1_2(tmp_path):
     f = tmp_path / "c.yaml"
     f.write_text("vehicle:\n  mass_kg: 3e1\n")          # 30 kg, not the string '3e1'
     assert load_config(f).get("vehicle.mass_kg") == 30.0
+
+
+def test_every_bounded_key_is_in_the_configuration_doc():
+    from pathlib import Path
+    doc = (Path(__file__).parent.parent / "docs" / "configuration.md").read_text(encoding="utf-8")
+    missing = {base_key(b.key) for b in BOUNDS
+               if base_key(b.key) not in doc and base_key(b.key).rsplit(".", 1)[-1] not in doc}
+    assert missing == set()
