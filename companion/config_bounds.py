@@ -140,6 +140,8 @@ BOUNDS: tuple = (
         why="2 pi loop.rate_hz/10: a gain (a pole, 1/s) at most a tenth of the sample rate")),
     Bound("network.deriv_cutoff_hz", 0.0, lambda g: 0.5 * g("loop.rate_hz"), "Hz", open_lo=True, open_hi=True,
           why="below the Nyquist frequency loop.rate_hz/2"),
+    *_each("output.rate_max_rad_s", 3, lo=0.0, hi=math.radians(1800.0), unit="rad/s", open_lo=True,
+           why="PX4 MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX <= 1800 deg/s (mc_att_control_params.c)"),
     # ---- the position loop (position:), PX4's own ranges (mc_pos_control/*_params.c)
     Bound("position.kp_pos[0]", 0.1, 2.0, "1/s", "PX4 MPC_XY_P <= 2; 0 would not hold the position"),
     Bound("position.kp_pos[1]", 0.1, 1.5, "1/s", "PX4 MPC_Z_P 0.1..1.5"),

@@ -40,7 +40,8 @@ output:
   mode: torque                        # torque: SET_ACTUATOR_CONTROL_TARGET (PX4 <= 1.13) | rates: our law commands body rates, SET_ATTITUDE_TARGET
                                       # (PX4 >= 1.14, ArduPilot) | attitude: SET_ATTITUDE_TARGET q (the autopilot's own attitude loop; controller px4)
   rate_loop_tau_s: [0.077, 0.077, 0.43] # rates mode: the autopilot's rate loop as a first-order lag per axis, s (bench/identify_rate_loop.py)
-  rate_max_rad_s: [1.5, 1.5, 0.8]     # rates mode: |commanded body rate| limit per axis; keep <= the autopilot's MC_*RATE_MAX
+  rate_max_rad_s: [1.5, 1.5, 0.8]     # rates mode: |commanded body rate| limit per axis; keep <= the autopilot's MC_*RATE_MAX (range (0, 31.4]:
+                                      # PX4's MC_*RATE_MAX <= 1800 deg/s)
 
 controller:
   name: frbfnn-adrc                   # frbfnn-adrc | adrc | nneso-adrc | px4 (px4 implies output.mode attitude)

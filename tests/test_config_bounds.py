@@ -82,6 +82,9 @@ EDGES = [
     ("attitude.ladrc.settle_time_s[2]", "s", (0.05, 20.0), (0.049, 20.1)),
     ("attitude.ladrc.k_eso", "", (1.0, 5.0, 20.0), (0.99, 20.1)),
     ("network.deriv_cutoff_hz", "Hz", (20.0, 499.9), (500.0, 1000.0)),
+    ("output.rate_max_rad_s[0]", "rad/s", (1.5, 31.41), (31.42, 1e12)),      # 1800 deg/s = 31.416 rad/s
+    ("output.rate_max_rad_s[1]", "rad/s", (31.41,), (31.42,)),
+    ("output.rate_max_rad_s[2]", "rad/s", (0.8, 31.41), (31.42,)),
     ("position.kp_pos[0]", "1/s", (0.1, 1.0, 2.0), (0.0, 0.09, 2.01)),
     ("position.kp_pos[1]", "1/s", (0.1, 1.5), (0.0, 1.51)),
     ("position.kp_vel[0]", "1/s", (1.2, 5.0), (0.0, 1.19, 5.01)),
