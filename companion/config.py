@@ -7,7 +7,9 @@ overlays the user's YAML and dotted-key overrides (from the CLI), and validates:
 - ranges and choices of the shell's own sections (link, loop, output, controller, flight, log, health)
   by the RULES table below;
 - the control core's sections (vehicle, attitude, network, position, mission) by building
-  C's dataclasses (companion/control/params.py), whose own checks name the key.
+  C's dataclasses (companion/control/params.py), whose own checks name the key;
+- then physical plausibility (mass, thrust-to-weight, inertia, gains, speeds, timings) by the
+  BOUNDS table of companion/config_bounds.py.
 Every problem is a ConfigError "key.path: problem".
 """
 from __future__ import annotations
@@ -27,6 +29,7 @@ import yaml
 
 from companion import settings as S
 from companion.control import params as P
+from companion.config_bounds import out_of_bounds
 from companion.control.excitation import ExcitationParams, excitation_from_config
 from companion.flight_tick import TickParams
 from companion.link_connection import LinkError, parse_connection
@@ -79,6 +82,22 @@ def yaml_location(text: str, key_path: str) -> tuple | None:
     return (mark.line + 1, mark.column + 1) if mark is not None else None
 
 
+# ----------------------------------------------------------------------------- YAML
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that also reads a float without a dot, `1e12`, `5E-3`, as a number, as YAML 1.2
+    does (PyYAML's YAML 1.1 resolver takes it for a string: `mass_kg: 1e12` was "must be a number")."""
+
+
+_Yaml12Loader.add_implicit_resolver("tag:yaml.org,2002:float",
+                                    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+                                    list("-+0123456789"))
+
+
+def parse_yaml(text: str):
+    """YAML text as Python data (safe: plain types only); raises yaml.YAMLError."""
+    return yaml.load(text, Loader=_Yaml12Loader)
+
+
 # ----------------------------------------------------------------------------- defaults
 def default_text() -> str:
     """The shipped default.yaml, verbatim."""
@@ -87,7 +106,7 @@ def default_text() -> str:
 
 def defaults() -> dict:
     """default.yaml parsed (a fresh copy each call)."""
-    return yaml.safe_load(default_text())
+    return parse_yaml(default_text())
 
 
 # ----------------------------------------------------------------------------- structure/type checks
@@ -327,6 +346,9 @@ class CompanionConfig:
             raise _as_config_error(exc, "excitation") from None
         for name, value in typed.items():
             object.__setattr__(self, name, value)      # frozen: set once, here
+        bad = out_of_bounds(self.get)                  # plausibility, after types and signs
+        if bad is not None:
+            raise ConfigError(*bad)
 
     def get(self, dotted: str):
         """A value by dotted key, e.g. cfg.get('loop.rate_hz')."""
@@ -450,7 +472,7 @@ def load_config(path: str | Path | None = None,
         except OSError as exc:
             raise ConfigError("", f"cannot read config file {p}: {exc.strerror or exc}") from None
         try:
-            user = yaml.safe_load(text)
+            user = parse_yaml(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             err = ConfigError("", f"{p} is not valid YAML: {str(exc).splitlines()[0]}")
