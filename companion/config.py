@@ -37,6 +37,7 @@ LOOP_MODES = ("lockstep", "realtime")
 OUTPUT_MODES = ("torque", "attitude", "rates")
 AUTONOMY = ("always", "sitl", "never")
 MISSIONS = ("paper", "hover-step")
+ON_START_IN_AIR = ("land", "hold")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
 SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
 # string settings whose default is a string but that also take null (network.model_file: null
@@ -255,6 +256,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "flight.autonomous": _one_of(AUTONOMY),
     "flight.duration_s": _ge0,
     "flight.disarm_timeout_s": _gt0,
+    "flight.on_start_in_air": _one_of(ON_START_IN_AIR),
     "flight.hover_step.altitude_m": _gt0,
     "flight.hover_step.hold_s": _ge0,
     "flight.hover_step.speed_mps": _gt0,

@@ -51,6 +51,8 @@ flight:
   autonomous: sitl                    # who arms and selects OFFBOARD: always (the companion) | sitl (the companion under `companion sitl`,
                                       # the pilot under `companion fly`) | never (the pilot, on the RC; docs/companion.md "Hand-over")
   disarm_timeout_s: 10.0              # after the mission, wait this long (vehicle s) for the autopilot's "landed"
+  on_start_in_air: land               # started with the vehicle airborne (a restart in flight): no take-off; from the
+                                      # measured state, land (descend to touchdown) | hold (hold the point until stopped)
   hover_step:                         # the short test mission (companion/control/mission.py Mission.hover_step)
     altitude_m: 2.0                   # take-off height above home
     step_ned: [1.0, 0.0, 0.0]         # position step flown after the first hover, m

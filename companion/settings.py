@@ -77,6 +77,7 @@ class FlightSettings:
     duration_s: float           # vehicle s; 0 = when the mission is done
     autonomous: str             # always | sitl | never
     disarm_timeout_s: float     # vehicle s
+    on_start_in_air: str        # land | hold: what a companion started over an airborne vehicle does
     hover_step: HoverStepSettings
 
 

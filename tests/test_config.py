@@ -238,6 +238,7 @@ RULE_EDGES = [
     ("flight.mission", ("hover-step", "paper"), "square", "must be one of paper, hover-step, got 'square'"),
     ("flight.duration_s", (0.0,), -1.0, "must be >= 0, got -1.0"),
     ("flight.disarm_timeout_s", (1e-9,), 0.0, "must be > 0, got 0.0"),
+    ("flight.on_start_in_air", ("land", "hold"), "takeoff", "must be one of land, hold, got 'takeoff'"),
     ("flight.hover_step.altitude_m", (1e-9,), 0.0, "must be > 0, got 0.0"),
     ("flight.hover_step.hold_s", (0.0,), -1.0, "must be >= 0, got -1.0"),
     ("flight.hover_step.speed_mps", (1e-9,), 0.0, "must be > 0, got 0.0"),
