@@ -10,10 +10,15 @@ while no sample comes (vehicle time stands still: a dead link) they also end aft
 alone; in realtime vehicle time ~ wall time and the sequence behaves as one on the wall clock.
 
     stream >= prestream_s of setpoints -> DO_SET_MODE OFFBOARD (resent while rejected, retry_wait_s
-    apart) -> arm -> start the mission -> mission done -> "landed" (disarm_timeout_s) -> disarm ->
-    stop "mission complete" (or "mission done, not landed", force-disarmed)
-    abort (Ctrl-C, duration reached): AUTO.LAND -> touchdown (land_timeout_s) -> disarm -> stop
+    apart) -> arm -> start the mission -> mission done -> down -> disarm -> stop "mission complete"
+    abort (Ctrl-C, duration reached): AUTO.LAND -> down -> disarm -> stop
     the autopilot took over (failsafe): no mode or arming command; stop once it has disarmed
+
+"down" (the step's `landed`) is the loop's touchdown decision (companion/control/touchdown.py:
+the land detector and the companion's own ground contact agree). The sequence disarms only
+then, and never with the forced disarm (21196): a vehicle that is not down after
+disarm_timeout_s / land_timeout_s is said to be (ERROR) and waited for, still descending; an
+autopilot that lands and disarms it by itself (COM_DISARM_LAND) ends the wait.
 
 Each command is resent (confirmation + 1) after ack_timeout_s without an ACK, `retries` times.
 """
@@ -118,6 +123,7 @@ class OffboardSequence:
         self._wait_s = 0.0
         self._offboard_tries = 0
         self._abort_said = False
+        self._late_said = False           # the ERROR of a wait for touchdown past its time is said
         self._takeover = ""
         self._t = None                    # last vehicle time seen
         self._wall = None                 # wall clock at the last step
@@ -243,14 +249,26 @@ class OffboardSequence:
             if mission_done:
                 self.state = "wait_landed"
                 self._start_wait(self.disarm_timeout_s)
-                return self._wait_landed(landed)
+                return self._wait_landed(armed, landed)
             return _NOTHING
         if st == "wait_landed":
-            return self._wait_landed(landed)
+            return self._wait_landed(armed, landed)
         if st == "landing":
-            if landed or self._waited_out():
-                return self._disarm(not landed, "interrupted")
-            return _NOTHING
+            return self._await_down(armed, landed, "interrupted",
+                                    f"AUTO.LAND: not down {self.land_timeout_s:g} s after the request")
+        return _NOTHING
+
+    def _await_down(self, armed, landed, reason: str, late: str):
+        """Disarm once down; the autopilot's own disarm ends the flight too. Past the wait, say so
+        once (ERROR) and go on waiting: a disarm in the air drops the vehicle."""
+        if landed:
+            return self._disarm(reason)
+        if not armed:
+            self.armed = False
+            return [Log("INFO", "the autopilot landed and disarmed")] + self._finish(reason)
+        if not self._late_said and self._waited_out():
+            self._late_said = True
+            return [Log("ERROR", f"{late}: no disarm in the air; waiting for touchdown")]
         return _NOTHING
 
     # ------------------------------------------------------------------ take-off
@@ -282,15 +300,11 @@ class OffboardSequence:
         return [Log("INFO", "arm accepted; mission starts"), StartMission()]
 
     # ------------------------------------------------------------------ landing
-    def _wait_landed(self, landed):
-        if landed:
-            return self._disarm(False, "mission complete")
-        if self._waited_out():
-            return ([Log("ERROR", "mission done but the autopilot does not report landed; disarming")]
-                    + self._disarm(True, "mission done, not landed"))
-        return _NOTHING
+    def _wait_landed(self, armed, landed):
+        return self._await_down(armed, landed, "mission complete",
+                                f"mission done but not down after {self.disarm_timeout_s:g} s")
 
-    def _disarm(self, force: bool, then_reason: str):
+    def _disarm(self, then_reason: str):
         self.state = "disarming"
 
         def done(cmd, result):
@@ -302,7 +316,7 @@ class OffboardSequence:
             else:
                 out = [Log("ERROR", f"disarm refused (result {result})")]
             return out + self._finish(then_reason)
-        return self._send(arm_command(False, force), done)
+        return self._send(arm_command(False), done)
 
     def _land(self, armed, landed):
         """Abort (Ctrl-C, duration reached): the autopilot's AUTO.LAND lands; disarm on touchdown.
@@ -310,7 +324,7 @@ class OffboardSequence:
         if not armed and not self.armed:
             return self._finish("interrupted")
         if landed:
-            return self._disarm(False, "interrupted")
+            return self._disarm("interrupted")
         self.state = "land_request"
 
         def on_land(cmd, result):
@@ -320,6 +334,7 @@ class OffboardSequence:
                                       f"the autopilot's offboard-loss failsafe lands")]
                         + self._finish("interrupted"))
             self.state = "landing"
+            self._late_said = False
             self._start_wait(self.land_timeout_s)
             return [Log("WARNING", "interrupted: AUTO.LAND accepted, waiting for touchdown")]
         return self._send(land_command(), on_land)
@@ -339,7 +354,7 @@ class OffboardSequence:
         if self._waited_out():
             if landed:
                 return out + [Log("WARNING", "landed after the failsafe but still armed: disarming")] + \
-                    self._disarm(False, self._takeover)
+                    self._disarm(self._takeover)
             return out + [Log("ERROR", f"the autopilot's failsafe did not land and disarm in "
                                        f"{self.takeover_timeout_s:g} s")] + self._finish(self._takeover)
         return out or _NOTHING

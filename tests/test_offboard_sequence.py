@@ -192,22 +192,37 @@ def test_arm_refused_fails_the_flight():
     assert not d.seq.armed
 
 
-def test_mission_done_but_never_landed_force_disarms_after_disarm_timeout_s():
+def run_for(d, seconds):
+    """Step `seconds` of vehicle time; every action, in order."""
+    out = []
+    for _ in range(int(round(seconds / DT))):
+        out += d.step()
+    return out
+
+
+def test_mission_done_but_never_down_is_said_once_and_never_disarms_in_the_air():
     d = Driver()
     take_off(d)
     d.landed = False
     d.mission_done = True
-    t_done = None
-    while True:
-        out = d.step()
-        t_done = t_done or d.t
-        if sends(out):
-            break
-    assert d.t - t_done == pytest.approx(10.0, abs=DT)
-    assert texts(out) == ["mission done but the autopilot does not report landed; disarming"]
-    assert sends(out) == [arm_command(False, force=True)] and sends(out)[0].params == (0.0, 21196.0)
-    out = d.step(ack=ACCEPTED)
-    assert out[-1] == Stop("mission done, not landed")
+    out = run_for(d, 10.0 + 2 * DT)                  # past disarm_timeout_s (10 s)
+    assert logs(out) == [("ERROR", "mission done but not down after 10 s: no disarm in the air; "
+                                   "waiting for touchdown")]
+    out = run_for(d, 100.0)                          # still descending: nothing sent, ever
+    assert out == [] and d.seq.state == "wait_landed" and not d.seq.done
+    d.landed = True                                  # down: the ordinary disarm, not forced
+    assert d.step() == [arm_command(False)] and arm_command(False).params == (0.0, 0.0)
+    assert d.step(ack=ACCEPTED) == [Log("INFO", "disarmed"), Stop("mission complete")]
+
+
+def test_mission_done_and_the_autopilot_disarms_by_itself_ends_the_flight_without_a_command():
+    d = Driver()
+    take_off(d)
+    d.landed, d.mission_done = False, True
+    d.step()
+    d.armed = False                                  # COM_DISARM_LAND: the autopilot disarmed it
+    assert d.step() == [Log("INFO", "the autopilot landed and disarmed"), Stop("mission complete")]
+    assert not d.seq.armed
 
 
 def test_abort_in_the_air_lands_with_auto_land_then_disarms_on_touchdown():
@@ -360,14 +375,13 @@ def test_each_outcome_is_logged_at_its_level():
     assert logs(d.step(ack=ACCEPTED)) == [("INFO", "arm accepted; mission starts")]
     assert d.seq.state == "mission" and not d.seq.done
 
-    d = Driver()                                     # mission over, never landed
+    d = Driver()                                     # mission over and down, disarm refused
     take_off(d)
-    d.landed, d.mission_done = False, True
-    out = d.until(lambda a: isinstance(a, Send))
-    assert logs(out) == [("ERROR", "mission done but the autopilot does not report landed; disarming")]
-    assert d.seq.state == "disarming"
+    d.mission_done = True
+    out = d.step()
+    assert sends(out) == [arm_command(False)] and d.seq.state == "disarming"
     out = d.step(ack=DENIED)
-    assert logs(out) == [("ERROR", "disarm refused (result 2)")] and out[-1] == Stop("mission done, not landed")
+    assert logs(out) == [("ERROR", "disarm refused (result 2)")] and out[-1] == Stop("mission complete")
     assert d.seq.armed and d.seq.done and d.seq.state == "done"
 
     d = Driver()                                     # abort, AUTO.LAND refused
@@ -498,16 +512,20 @@ def test_mission_done_while_landed_disarms_that_very_tick():
     assert d.step() == [arm_command(False)] and d.seq.state == "disarming"
 
 
-def test_auto_land_without_touchdown_force_disarms_after_the_default_60_s():
+def test_auto_land_not_down_after_the_default_60_s_says_so_and_keeps_waiting_without_a_disarm():
     d = Driver()
     take_off(d)
     d.landed, d.abort = False, True
     assert d.step() == [land_command()]
     d.step(ack=ACCEPTED)
     t_accepted = d.t
-    out = d.until(lambda a: isinstance(a, Send))
+    out = d.until(lambda a: isinstance(a, Log))
     assert d.t - t_accepted == pytest.approx(60.0, abs=DT)      # land_timeout_s default
-    assert out == [arm_command(False, force=True)]
+    assert out == [Log("ERROR", "AUTO.LAND: not down 60 s after the request: no disarm in the air; "
+                                "waiting for touchdown")]
+    assert run_for(d, 200.0) == [] and not d.seq.done           # a 51 m descent takes longer
+    d.landed = True
+    assert d.step() == [arm_command(False)]
     assert d.step(ack=ACCEPTED) == [Log("INFO", "disarmed"), Stop("interrupted")]
 
 
