@@ -565,7 +565,8 @@ def build_loop_params(cfg: CompanionConfig) -> LoopParams:
     link, loop, flight = cfg.link, cfg.loop, cfg.flight
     tick = TickParams(rate_hz=float(loop.rate_hz), max_sample_age_s=float(link.max_sample_age_s),
                       duration_s=float(flight.duration_s), output_mode=cfg.output.mode,
-                      observer_input=cfg.control.attitude.observer_input, excitation=cfg.excitation)
+                      observer_input=cfg.control.attitude.observer_input, excitation=cfg.excitation,
+                      on_start_in_air=flight.on_start_in_air)
     return LoopParams(
         tick=tick, lockstep=loop.mode == "lockstep",
         deadline_fraction=float(loop.deadline_fraction),

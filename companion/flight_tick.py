@@ -8,7 +8,14 @@ SITL and on the aircraft. It owns what one tick decides:
   observers and networks from the measured state instead of integrating over it;
 - mission start (`start_mission()`, asked by the offboard sequence once armed in OFFBOARD): the
   mission is flown from where the vehicle stands (control/mission.py), the ground contact starts
-  there (control/ground.py);
+  there (control/ground.py); a vehicle already airborne (the land detector says in the air, or
+  it was armed before us without a land detector: a restart in flight) gets no take-off: the laws
+  start from the measured state (control/handover.py) and flight.on_start_in_air holds that
+  point or lands;
+- touchdown (control/touchdown.py), decided every tick: zero thrust only once down. The
+  mission's end above the ground, or the in-air start's landing, continues as a descent at a
+  safe speed until touchdown is detected; before the mission an airborne vehicle is streamed
+  setpoints that track it (its attitude and measured thrust), never the idle zero thrust;
 - the watch on the autopilot: leaving OFFBOARD on its own during the mission is a take-over
   (failsafe), after which the tick sends neutral setpoints and never asks for control back;
   with flight.autonomous off, the pilot's switch to OFFBOARD engages (control/handover.py) and
@@ -33,6 +40,7 @@ from companion.control.applied_torque import MotorOutputModel, is_fresh
 from companion.control.excitation import ExcitationParams, excitation_rad
 from companion.control.ground import LIFTOFF_CONFIRM_S
 from companion.control.handover import HoldHere, vertical_integrator_for
+from companion.control.touchdown import Descent, Touchdown, contact_thrust_cap, ground_contact
 from companion.offboard_sequence import Log
 from companion.setpoint import Setpoint
 from companion.vehicle_state import PX4_MAIN_OFFBOARD, StateSample, mode_name
@@ -53,6 +61,7 @@ class TickParams:
     output_mode: str               # output.mode: torque | rates | attitude
     observer_input: str            # attitude.observer_input: motors | command
     excitation: ExcitationParams   # excitation: (kind none: nothing added)
+    on_start_in_air: str = "land"  # flight.on_start_in_air: land | hold, for a vehicle airborne at the start
 
 
 @dataclass(frozen=True)
@@ -123,6 +132,16 @@ class FlightTick:
         self.observe_motors = params.observer_input == "motors" and self.output_mode != "rates"
         self.observer_input_counts = {"motors": 0, "command": 0}
         self.ground = GroundContact()
+        self.on_start_in_air = params.on_start_in_air
+        self.thrust_min_n = float(position.p.thrust_min_n)
+        self.touchdown = Touchdown(self.mass_kg * self.gravity, self.thrust_min_n)
+        self.ground_down_m = None      # NED z of the ground the mission started on (None: unknown)
+        self.started_in_air = False    # the mission began with the vehicle airborne
+        self._descent = None           # Descent: the landing continues until touchdown
+        self._touched = False          # touchdown detected in the landing: zero thrust from now
+        self._contact_t = None         # vehicle time the landing's ground contact began, s
+        self._contact_thrust_n = 0.0   # thrust at that moment, N
+        self._armed_first = None       # armed at the first sample: armed before us
         self.t0 = None                 # vehicle time the mission (engagement) started, s
         self.first_t = None            # vehicle time of the first step, s
         self.last_t = None
@@ -138,6 +157,11 @@ class FlightTick:
         self._duration_reached = False
         self._events = []
 
+    @property
+    def down(self) -> bool:
+        """The vehicle is down (control/touchdown.py): the only state that allows a disarm."""
+        return self.touchdown.down
+
     def start_mission(self) -> None:
         """Armed in OFFBOARD: the mission clock starts at the next sample."""
         self._start = True
@@ -151,6 +175,8 @@ class FlightTick:
         dt, resume = self._period(t)
         if self.first_t is None:
             self.first_t = t
+            self._armed_first = s.armed
+        self._update_touchdown(s, t)
         if not self.autonomous:
             self._pilot_watch(s, t, stopping)
         if self._start and self.t0 is None:
@@ -158,7 +184,12 @@ class FlightTick:
         if self.t0 is not None and not self.takeover and self.autonomous:
             self._watch_mode(s, aborting)
         if self.t0 is None:
-            law = self._pilot(s) if not self.autonomous else self._idle(s)
+            if not self.autonomous:
+                law = self._pilot(s)
+            elif s.armed and not self.touchdown.down:   # airborne before our mission: never thrust 0
+                law = self._pilot(s, "idle")
+            else:
+                law = self._idle(s)
         else:
             law = self._fly(s, t, dt, resume)
             self._check(s, t, stopping)
@@ -205,13 +236,48 @@ class FlightTick:
         self.position.reset()
         if self.controller is not None:
             self.controller.reset()
-        self.mission = self.mission.from_home(s.pos_ned)
         self.ground = GroundContact(s.pos_ned[2], liftoff_confirm_s=LIFTOFF_CONFIRM_S)
-        if s.landed_flag is False:       # started in the air: nothing to hold (the land detector
-            self.ground.on_ground = False   # decides only here; later it clears on thrust alone)
         x, y, z = s.pos_ned
+        # the land detector decides only here; later it clears on thrust alone (control/ground.py)
+        if s.landed_flag is False or (s.landed_flag is None and self._armed_first):
+            self._start_in_air(s)
+            return
+        self.ground_down_m = s.pos_ned[2]
+        self.mission = self.mission.from_home(s.pos_ned)
         self._log("INFO", f"mission starts from ({x:.2f}, {y:.2f}, {z:.2f}) m NED; "
                           f"mission time {self.mission.duration_s:.1f} s")
+
+    def _start_in_air(self, s: StateSample) -> None:
+        """Airborne at the mission start (a companion restarted in flight): no take-off, no home at
+        this height; from the measured state, hold here or descend until touchdown."""
+        self.started_in_air = True
+        self.ground_down_m = None
+        land = self.on_start_in_air == "land"
+        self.mission = HoldHere(s.pos_ned, s.euler[2])
+        if land:
+            self._descent = Descent(s.pos_ned, s.euler[2])
+        thrust_n, tau = self._measured_outputs(s)
+        self._from_measured_state(s, thrust_n, tau, self._descent.speed_mps if land else 0.0)
+        x, y, z = s.pos_ned
+        what = (f"landing: descending at {self._descent.speed_mps:g} m/s until touchdown" if land
+                else "holding this point until stopped")
+        self._log("WARNING", f"started with the vehicle in the air at ({x:.2f}, {y:.2f}, {z:.2f}) m NED "
+                             f"(thrust {thrust_n:.0f} N): no take-off; in control from the measured state, "
+                             f"{what} (flight.on_start_in_air: {self.on_start_in_air})")
+
+    def _from_measured_state(self, s: StateSample, thrust_n: float, tau, vel_sp_down_mps: float) -> None:
+        """In the air, the laws take over bumplessly (control/handover.py): the vertical integrator
+        gives the measured thrust at the velocity setpoint vel_sp_down_mps (m/s), torque-mode
+        observers start at the disturbance the applied torque was holding (f = -g0 u_applied)."""
+        self.ground.on_ground = False
+        p = self.position.p
+        self.position.iz = vertical_integrator_for(
+            thrust_n, math.cos(s.euler[0]) * math.cos(s.euler[1]), s.vel_ned[2] - vel_sp_down_mps,
+            self.mass_kg, self.gravity, p.kp_vel[1], p.integ_max_z_mps2)
+        if self.controller is not None and self.output_mode == "torque":
+            for ax, u in zip(self.controller.axes, tau):
+                ax.z3_start = -ax.g0 * u
+                ax.u_applied = u
 
     def _watch_mode(self, s: StateSample, aborting: bool) -> None:
         """The autopilot leaving OFFBOARD on its own during the mission (offboard-loss failsafe,
@@ -236,26 +302,34 @@ class FlightTick:
         """Pre-flight stream: level at the vehicle's yaw, zero thrust, nothing integrates."""
         return s.pos_ned, _ZERO3, "idle", AttitudeSetpoint(0.0, 0.0, s.euler[2]), 0.0, _ZERO3, None
 
-    def _pilot(self, s: StateSample) -> tuple:
-        """The pilot flies: setpoints that track what the vehicle does (its attitude, the measured
-        thrust; the applied torque, or in rates output the measured body rates)."""
+    def _pilot(self, s: StateSample, phase: str = "pilot") -> tuple:
+        """The pilot (or, before our mission, the autopilot) flies: setpoints that track what the
+        vehicle does (its attitude, the measured thrust; the applied torque, or in rates output
+        the measured body rates)."""
         thrust_n, tau = self._measured_outputs(s)
         command = s.rates_frd if self.output_mode == "rates" else tau
-        return s.pos_ned, _ZERO3, "pilot", AttitudeSetpoint(*s.euler), thrust_n, command, None
+        return s.pos_ned, _ZERO3, phase, AttitudeSetpoint(*s.euler), thrust_n, command, None
 
     def _fly(self, s: StateSample, t: float, dt: float, resume: bool) -> tuple:
         tm = t - self.t0
         if self.takeover:     # the autopilot flies (failsafe): no mission, neutral setpoints
             return (s.pos_ned, _ZERO3, "autopilot", AttitudeSetpoint(0.0, 0.0, s.euler[2]),
                     self.last_thrust_n, _ZERO3, None)
-        ref = self.mission.reference(tm)
+        ref = self._descent.reference(s.pos_ned) if self._descent else self.mission.reference(tm)
+        if ref[3] == "done" or self._descent is not None:
+            if self._touched or self.touchdown.down:   # down: zero thrust and, after it, the disarm
+                self._touched = True
+                if not self.mission_done:
+                    self.mission_done = True
+                    self._events.append(MissionDone(True))
+                    self._log("INFO", f"mission complete at mission time {tm:.2f} s")
+                return ref[0], _ZERO3, "done", AttitudeSetpoint(0.0, 0.0, ref[2]), 0.0, _ZERO3, None
+            if self._descent is None:   # the mission ended, the vehicle is not down: land on
+                self._descent = Descent(ref[0], ref[2])
+                self._log("INFO", f"mission's end at mission time {tm:.2f} s, not down: descending at "
+                                  f"{self._descent.speed_mps:g} m/s until touchdown")
+                ref = self._descent.reference(s.pos_ned)
         phase = ref[3]
-        if phase == "done":
-            if not self.mission_done:
-                self.mission_done = True
-                self._events.append(MissionDone(True))
-                self._log("INFO", f"mission complete at mission time {tm:.2f} s")
-            return ref[0], ref[1], phase, AttitudeSetpoint(0.0, 0.0, ref[2]), 0.0, _ZERO3, None
         g = self.ground
         was_on_ground = g.on_ground
         on_ground = g.update(s.landed_flag, s.pos_ned[2], s.vel_ned[2], t)
@@ -263,6 +337,8 @@ class FlightTick:
             self._log("INFO", f"lift-off at mission time {tm:.2f} s")
         roll, pitch, yaw = s.euler
         att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt, on_ground)
+        if self._descent is not None:
+            thrust_n = self._contact_ramp(s, t, thrust_n)
         if self.excitation is not None and phase == "path":   # data collection: doublets, chirps
             ex = excitation_rad(tm, self.excitation)
             att_sp = AttitudeSetpoint(att_sp[0] + ex[0], att_sp[1] + ex[1], att_sp[2] + ex[2])
@@ -279,6 +355,28 @@ class FlightTick:
                                    f"estimate: {why}")
         self.last_thrust_n = thrust_n
         return ref[0], ref[1], phase, att_sp, thrust_n, command, diag
+
+    def _height_m(self, s: StateSample):
+        """Height above the ground the mission started on (m), None where that is unknown."""
+        return None if self.ground_down_m is None else self.ground_down_m - s.pos_ned[2]
+
+    def _update_touchdown(self, s: StateSample, t: float) -> None:
+        """Down or not this tick (control/touchdown.py), on the measured collective thrust (the
+        motor outputs; our last command where they are stale)."""
+        f = self.outputs.thrusts(s.motors) if is_fresh(s.motors_t_s, s.t_s, self.nominal_dt) else None
+        thrust_n = self.last_thrust_n if f is None else f[0] + f[1] + f[2] + f[3]
+        self.touchdown.update(t, s.landed_flag, self._height_m(s), s.vel_ned[2], thrust_n)
+
+    def _contact_ramp(self, s: StateSample, t: float, thrust_n: float) -> float:
+        """The landing in ground contact: the thrust ramps down (never below thrust_min) while the
+        contact holds, so that the ground takes the weight and touchdown can be told."""
+        if not ground_contact(s.landed_flag, self._height_m(s), s.vel_ned[2]):
+            self._contact_t = None
+            return thrust_n
+        if self._contact_t is None:
+            self._contact_t, self._contact_thrust_n = t, thrust_n
+        cap = contact_thrust_cap(self._contact_thrust_n, t - self._contact_t)
+        return max(min(thrust_n, cap), self.thrust_min_n)
 
     def _check(self, s: StateSample, t: float, stopping: bool) -> None:
         """Lost control (tilt) and the flight's duration, on mission time."""
@@ -342,21 +440,16 @@ class FlightTick:
         self.position.reset()
         on_ground = s.landed_flag is not False and s.landed
         self.ground = GroundContact(s.pos_ned[2], liftoff_confirm_s=LIFTOFF_CONFIRM_S)
-        if on_ground:
-            self.mission = self.plan.from_home(s.pos_ned)
-        else:
-            self.ground.on_ground = False
-            self.mission = HoldHere(s.pos_ned, s.euler[2])
-            p = self.position.p
-            self.position.iz = vertical_integrator_for(
-                thrust_n, math.cos(s.euler[0]) * math.cos(s.euler[1]), s.vel_ned[2], self.mass_kg,
-                self.gravity, p.kp_vel[1], p.integ_max_z_mps2)
+        self._descent, self._touched = None, False
         if self.controller is not None:
             self.controller.reset()
-            if self.output_mode == "torque" and not on_ground:
-                for ax, u in zip(self.controller.axes, tau):   # steady: f = -g0 u_applied
-                    ax.z3_start = -ax.g0 * u
-                    ax.u_applied = u
+        if on_ground:
+            self.ground_down_m = s.pos_ned[2]
+            self.mission = self.plan.from_home(s.pos_ned)
+        else:
+            self.ground_down_m = None
+            self.mission = HoldHere(s.pos_ned, s.euler[2])
+            self._from_measured_state(s, thrust_n, tau, 0.0)
         x, y, z = s.pos_ned
         self._log("INFO", f"pilot switched to OFFBOARD: companion in control from the measured "
                           f"state at ({x:.2f}, {y:.2f}, {z:.2f}) m NED, thrust {thrust_n:.0f} N, "

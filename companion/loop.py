@@ -160,6 +160,7 @@ class FlightLoop:
     _last_t = _from_tick("last_t", "vehicle time of the last step, s (None before the first)")
     phase = _from_tick("phase", "mission phase of the last step (the CLI's status line)")
     takeover = _from_tick("takeover", "why the autopilot took control from us ('' if it did not)")
+    down = _from_tick("down", "the vehicle is down: land detector and own ground contact agree")
     lost_control = _from_tick("lost_control", "tilt went beyond LOST_CONTROL_TILT_RAD in flight")
     observer_input_counts = _from_tick("observer_input_counts", "steps fed the motors' or our own torque")
 

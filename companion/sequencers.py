@@ -30,8 +30,9 @@ class OffboardSequencer:
     not depend on how fast either process runs.
 
     stream >= prestream_s of setpoints -> DO_SET_MODE OFFBOARD (retried while rejected) -> arm ->
-    loop.start_mission() -> the mission's end -> "landed" -> disarm -> loop.stop(). On
-    loop.abort() (Ctrl-C, duration reached) AUTO.LAND and disarm on touchdown; after the
+    loop.start_mission() -> the mission's end -> down -> disarm -> loop.stop(). On
+    loop.abort() (Ctrl-C, duration reached) AUTO.LAND and disarm once down; "down" is the loop's
+    touchdown decision (companion/control/touchdown.py), never the land detector alone; after the
     autopilot's failsafe take-over no command at all. A failure is logged and stops the flight
     (`error` says why).
     """
@@ -68,7 +69,7 @@ class OffboardSequencer:
         last = loop.last_sample
         actions = self.core.step(
             s.t_s if s is not None else None, time.monotonic(), loop.streamed_s,
-            bool(last is not None and last.armed), bool(last is not None and last.landed),
+            bool(last is not None and last.armed), bool(last is not None and loop.down),
             loop.mission_done.is_set(), loop.takeover, loop.abort_requested.is_set(), ack)
         if actions:
             self._apply(actions)

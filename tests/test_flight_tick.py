@@ -190,6 +190,7 @@ def test_started_in_the_air_there_is_no_ground_to_hold():
 
 def test_a_flying_step_sends_the_thrust_and_logs_the_setpoint_it_flies():
     rig = started()
+    rig.step(sample(0, 1000))                      # the mission starts on the ground
     for k in range(1, 40):
         rig.step(air(k, 1000 + 4 * k))
     r = rig.records[-1]
@@ -241,8 +242,12 @@ def test_lift_off_and_mission_end_are_said_at_their_vehicle_time():
     assert lifts[0][2] == f"lift-off at mission time {lifts[0][0] - 1.0:.2f} s"
     end_ms = 1000 + int(rig.tick.mission.duration_s * 1000) + 8
     assert not rig.tick.mission_done and rig.actions() == []
-    rig.step(sample(k, end_ms, pos=(0.0, 0.0, z)))
-    rig.step(sample(k + 1, end_ms + 4, pos=(0.0, 0.0, z)))
+    for i, t_ms in enumerate(range(end_ms - 200, end_ms, 4)):   # back on the ground, motors idle
+        rig.step(sample(k + i, t_ms))
+    assert not rig.tick.touchdown.down and rig.actions() == []  # down for 0.196 s: not yet
+    k += 50
+    rig.step(sample(k, end_ms))                                 # 0.2 s: down, and the mission is over
+    rig.step(sample(k + 1, end_ms + 4))
     assert rig.logs("mission complete") == [(end_ms / 1000, "INFO",
                                              f"mission complete at mission time {end_ms / 1000 - 1.0:.2f} s")]
     assert rig.actions() == [(end_ms / 1000, MissionDone(True))] and rig.tick.mission_done
@@ -271,12 +276,13 @@ def test_lift_off_is_the_height_test_held_for_the_confirm_time():
 
 
 def test_excitation_is_added_to_the_setpoint_in_the_path_phase_only():
-    # started 2 m up, the hover-step mission has no climb: path from 3.0 to 7.875 s mission time
+    # started on a ground 2 m up, the hover-step mission has no climb: path from 3.0 to 7.875 s
+    # mission time; then it ends 2 m up in the air: a descent
     ex = {"excitation.kind": "doublet", "excitation.amplitude_rad": [0.1, 0.05, 0.02], "excitation.start_s": 3.0,
           "excitation.period_s": 3.0, "excitation.pulse_s": 0.4}
     plain, excited = started(), started(**ex)
     for k in range(1, 2200):                                   # 8.8 s at 250 Hz
-        s = air(k, 4 * k)
+        s = air(k, 4 * k) if k > 1 else sample(k, 4 * k, pos=(0.0, 0.0, -2.0))
         plain.step(s)
         excited.step(s)
     seen, phases = set(), set()
@@ -292,7 +298,7 @@ def test_excitation_is_added_to_the_setpoint_in_the_path_phase_only():
                 want[i] = amp if 0.0 <= u < 0.4 else -amp if 0.4 <= u < 0.8 else 0.0
             seen.add(tuple(x != 0.0 for x in want))
         assert d == pytest.approx(tuple(want), abs=1e-12), (a.t_s, a.phase)
-    assert phases == {"takeoff", "path", "done"}                # no excitation outside the path
+    assert phases == {"takeoff", "path", "land"}                # no excitation outside the path
     assert {(True, False, False), (False, True, False), (False, False, True)} <= seen
 
 
@@ -398,8 +404,8 @@ def test_the_duration_is_not_reached_while_stopping_after_a_take_over_or_without
     rig.step(air(2, 1600, main_mode=3))       # taken over in this very step
     assert [e for _, e in rig.actions()] == [EndReason("failsafe: autopilot switched to POSCTL")]
     rig = started()                           # duration_s 0: the mission's end decides
-    rig.step(air(1, 1000))
-    rig.step(air(2, 500_000))
+    rig.step(sample(1, 1000))
+    rig.step(sample(2, 500_000))
     assert [e for _, e in rig.actions()] == [MissionDone(True)]
 
 

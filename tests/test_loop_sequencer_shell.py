@@ -49,6 +49,10 @@ class RecordingLoop:
         self.events, self.stops, self.starts = [], [], 0
         self.sequencer = None
 
+    @property
+    def down(self):              # the loop's touchdown decision: here the sample's landed flag
+        return self.last_sample is not None and self.last_sample.landed
+
     def _event(self, t, level, text):
         self.events.append((t, level, text))
 

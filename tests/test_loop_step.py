@@ -83,7 +83,7 @@ def test_a_flying_step_logs_the_axes_the_command_and_the_setpoint_it_flies():
     lp.start_mission()
     for k in range(1, 40):
         lp.step(air(k, 1000 + 4 * k))
-    assert lp.active and lp.t0 == 1.004 and lp.phase == "takeoff"
+    assert lp.active and lp.t0 == 1.004 and lp.phase == "land"     # airborne at the start: it lands
     t, sr, sp_, sy, thrust_n, ref_pos, ref_vel, phase = w.of("setpoint")[-1]
     ct, torque, c_thrust_n, normalized, mode = w.of("command")[-1]
     assert t == ct == 1.156 and thrust_n == c_thrust_n and 100.0 < thrust_n < THRUST_MAX_N and mode == "torque"
@@ -346,7 +346,7 @@ def test_run_holds_stale_state_says_stalled_once_and_resumed_and_keeps_the_pacer
     # three holds of one episode: level, no torque, the thrust estimate; then the step at 1.008
     assert lp.link.sent[2:5] == [Setpoint("torque", 1004, ZERO3, thrust)] * 3
     assert lp.link.sent[5].t_ms == 1008 and lp.holds == 1 and not lp.holding
-    ev = [e for e in w.events() if not e[2].startswith("mission starts")]
+    ev = [e for e in w.events() if not e[2].startswith("started with the vehicle in the air")]
     assert ev == [
         (1.004, "WARNING", f"state stale (0.25 s without a sample): holding level at thrust "
                            f"{thrust * THRUST_MAX_N:.0f} N"),

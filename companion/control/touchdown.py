@@ -75,7 +75,7 @@ class Touchdown:
             return False
         if self._since_s is None:
             self._since_s = t_s
-        self.down = t_s - self._since_s >= self.confirm_s
+        self.down = t_s - self._since_s >= self.confirm_s - 1e-9   # ms stamps in float seconds
         return self.down
 
 
