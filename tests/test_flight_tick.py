@@ -650,3 +650,112 @@ def test_the_normalised_thrust_is_clamped_to_zero_and_one(thrust_n, norm):
     rig.tick.last_thrust_n = thrust_n
     assert rig.tick.hold_setpoint(sample(1, 1000)).thrust == norm
     assert rig.tick.setpoint(1000, (0.0, 0.0, 0.0), thrust_n, ZERO3).thrust == norm
+
+
+# ----------------------------------------------------------------- airborne: never thrust 0 in the air
+HALF_THRUST_N = 4 * motor_thrust_n(0.5)        # 170.2 N from four motors at 0.5
+MOTORS_HALF = (0.5,) * 4
+
+
+def test_an_airborne_start_lands_from_the_measured_thrust_without_a_take_off():
+    rig = started()
+    out = rig.step(air(1, 3000, pos=(1.0, 2.0, -5.6), euler=(0.0, 0.0, 0.3), motors=MOTORS_HALF))
+    t = rig.tick
+    assert t.started_in_air and t.ground_down_m is None and t.ground.on_ground is False
+    assert rig.logs() == [(3.0, "WARNING", "started with the vehicle in the air at (1.00, 2.00, -5.60) m NED "
+                                           "(thrust 170 N): no take-off; in control from the measured state, "
+                                           "landing: descending at 0.4 m/s until touchdown "
+                                           "(flight.on_start_in_air: land)")]
+    r = out.record
+    assert r.phase == "land" and r.ref_pos_ned == (1.0, 2.0, -5.6) and r.ref_vel_ned == (0.0, 0.0, 0.4)
+    # bumpless: iz = g - kp_vel_z (0.4 - vz) - T/m = 9.8 - 1.2 - 170.2/26.8, so the first thrust
+    # is T; after it the step integrated ki_vel_z 0.4 m/s 4 ms = 0.0016 m/s^2
+    assert t.position.iz == pytest.approx(9.8 - 1.2 - HALF_THRUST_N / 26.8 + 0.0016)
+    assert r.thrust_n == pytest.approx(HALF_THRUST_N)
+    for k in range(2, 500):       # 2 s: no phase of a mission, never zero thrust
+        r = rig.step(air(k, 3000 + 4 * k, pos=(1.0, 2.0, -5.6 + 0.0016 * k), vel=(0.0, 0.0, 0.4),
+                         motors=MOTORS_HALF)).record
+        assert r.phase == "land" and r.setpoint.thrust > 0.0 and r.ref_vel_ned == (0.0, 0.0, 0.4)
+    assert not t.mission_done and rig.actions() == []
+
+
+def test_an_airborne_start_with_hold_holds_the_point_for_ever():
+    rig = started(**{"flight.on_start_in_air": "hold"})
+    out = rig.step(air(1, 3000, pos=(1.0, 2.0, -5.6), motors=MOTORS_HALF))
+    assert rig.logs()[0][2].endswith("holding this point until stopped (flight.on_start_in_air: hold)")
+    r = out.record
+    assert r.phase == "hold" and r.ref_pos_ned == (1.0, 2.0, -5.6) and r.ref_vel_ned == ZERO3
+    assert rig.tick.position.iz == pytest.approx(9.8 - HALF_THRUST_N / 26.8)   # setpoint 0: no kp term
+    assert r.thrust_n == pytest.approx(HALF_THRUST_N)
+    r = rig.step(air(2, 1_000_000, pos=(1.0, 2.0, -5.6), motors=MOTORS_HALF)).record
+    assert r.phase == "hold" and r.setpoint.thrust > 0.0 and not rig.tick.mission_done
+
+
+def test_armed_before_us_without_a_land_detector_is_taken_as_airborne():
+    rig = Rig()
+    rig.step(sample(1, 1000, armed=True, landed_state=0, pos=(0.0, 0.0, -3.0), motors=MOTORS_HALF))
+    rig.tick.start_mission()
+    assert rig.step(sample(2, 1004, armed=True, landed_state=0, pos=(0.0, 0.0, -3.0),
+                           motors=MOTORS_HALF)).record.phase == "land"
+    assert rig.tick.started_in_air
+    rig = Rig()                   # disarmed at first, armed by us: an ordinary take-off
+    rig.step(sample(1, 1000, landed_state=0))
+    rig.tick.start_mission()
+    assert rig.step(sample(2, 1004, armed=True, landed_state=0)).record.phase == "takeoff"
+
+
+def test_before_the_mission_an_airborne_vehicle_is_streamed_its_own_thrust_not_zero():
+    rig = Rig()
+    r = rig.step(air(1, 1000, euler=(0.05, -0.02, 0.3), motors=MOTORS_HALF)).record
+    assert r.phase == "idle" and r.thrust_n == pytest.approx(HALF_THRUST_N)
+    assert r.setpoint.thrust == pytest.approx(HALF_THRUST_N / THRUST_MAX_N)
+    assert tuple(r.attitude_sp) == (0.05, -0.02, 0.3)
+    r = Rig().step(sample(1, 1000, motors=MOTORS_HALF)).record      # disarmed on the ground: idle zero
+    assert r.phase == "idle" and r.setpoint.thrust == 0.0
+
+
+def _mission_end_ms(rig):
+    return 1000 + int(rig.tick.mission.duration_s * 1000) + 4
+
+
+def test_a_mission_ending_in_the_air_descends_on_until_touchdown_then_sends_zero_thrust():
+    rig = started()
+    rig.step(sample(1, 1000))                                  # starts on the ground at z = 0
+    end_ms = _mission_end_ms(rig)
+    k, t_ms, z = 2, end_ms, -1.5                               # the end: still 1.5 m up
+    out = rig.step(air(k, t_ms, pos=(1.0, 0.0, z), motors=MOTORS_HALF))
+    assert out.record.phase == "land" and out.record.ref_vel_ned == (0.0, 0.0, 0.4)
+    assert rig.logs("not down") == [(t_ms / 1000, "INFO", f"mission's end at mission time "
+                                    f"{t_ms / 1000 - 1.0:.2f} s, not down: descending at 0.4 m/s until touchdown")]
+    while z < 0.0:                                             # descending, in the air: thrust kept
+        k, t_ms, z = k + 1, t_ms + 4, z + 0.0016
+        r = rig.step(air(k, t_ms, pos=(1.0, 0.0, min(z, 0.0)), vel=(0.0, 0.0, 0.4), motors=MOTORS_HALF)).record
+        assert r.phase == "land" and r.thrust_n >= 20.0 and r.setpoint.thrust > 0.0
+    # on its legs, still, the land detector agrees: the thrust ramps down from its value at contact
+    r0 = rig.step(sample(k + 1, t_ms + 4, pos=(1.0, 0.0, 0.0), armed=True, main_mode=6,
+                         motors=MOTORS_HALF)).record
+    contact_n = r0.thrust_n
+    for i in range(2, 126):                                    # 0.496 s into the contact
+        r = rig.step(sample(k + i, t_ms + 4 * i, pos=(1.0, 0.0, 0.0), armed=True, main_mode=6,
+                            motors=MOTORS_HALF)).record
+        assert r.phase == "land" and 20.0 <= r.thrust_n <= contact_n
+    assert r.thrust_n == pytest.approx(contact_n * (1.0 - 0.496))  # linear to 0 in RAMP_S = 1 s
+    assert not rig.tick.down                                   # the motors still give 170 N
+    k, t_ms = k + 126, t_ms + 4 * 126
+    for i in range(50):                                        # the motors follow: 17.5 N, 0.2 s
+        r = rig.step(sample(k + i, t_ms + 4 * i, pos=(1.0, 0.0, 0.0), armed=True, main_mode=6)).record
+        assert r.phase == "land" and r.thrust_n >= 20.0
+    r = rig.step(sample(k + 50, t_ms + 200, pos=(1.0, 0.0, 0.0), armed=True, main_mode=6)).record
+    assert rig.tick.down and r.phase == "done" and r.thrust_n == 0.0 and r.setpoint.thrust == 0.0
+    assert [e for _, e in rig.actions()] == [MissionDone(True)]
+
+
+def test_a_bounce_in_the_contact_gives_the_position_loop_its_thrust_back():
+    rig = started()
+    rig.step(sample(1, 1000))
+    t_ms = _mission_end_ms(rig)
+    for i in range(100):                                       # 0.4 s on the legs, thrust high
+        r = rig.step(sample(2 + i, t_ms + 4 * i, armed=True, main_mode=6, motors=MOTORS_HALF)).record
+    capped = r.thrust_n
+    r = rig.step(air(200, t_ms + 400, pos=(1.0, 0.0, -0.05), vel=(0.0, 0.0, -0.3), motors=MOTORS_HALF)).record
+    assert r.phase == "land" and r.thrust_n > capped           # no contact: the loop's own thrust
