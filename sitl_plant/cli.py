@@ -250,6 +250,7 @@ def cmd_run(args) -> int:
     if args.lockstep:
         print(f"sitl-plant: lockstep waits: {loop.spin.summary()}", flush=True)
     print(f"sitl-plant: ground: {ground_summary(vehicle.ground_events)}")
+    print(f"sitl-plant: airborne: {loop.airborne.summary()}")
     print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
     return 0
 

@@ -45,6 +45,35 @@ class RunStats:
         return self.sim_s / self.wall_s if self.wall_s > 0 else 0.0
 
 
+@dataclass
+class AirborneRecord:
+    """The plant's own record of what must never happen in the air, kept per tick from the truth
+    (the vehicle's ground contact, height -z above the ground plane z = 0) and the autopilot's
+    output: the highest height at which the vehicle was disarmed while not on the ground, and the
+    ticks on which it was armed in the air with zero collective thrust commanded (by a setpoint
+    or by the autopilot itself)."""
+    highest_disarm_m: float | None = None   # None: never disarmed off the ground
+    zero_thrust_ticks: int = 0
+    was_armed: bool = False
+
+    def update(self, armed: bool, landed: bool, thrust: float, height_m) -> None:
+        """One tick: armed after the autopilot's step, landed before it, the commanded collective
+        thrust (0..1) and height_m() (m, called only when needed)."""
+        if not landed:
+            if self.was_armed and not armed:
+                h = height_m()
+                if self.highest_disarm_m is None or h > self.highest_disarm_m:
+                    self.highest_disarm_m = h
+            elif armed and thrust <= 0.0:
+                self.zero_thrust_ticks += 1
+        self.was_armed = armed
+
+    def summary(self) -> str:
+        d = self.highest_disarm_m
+        return (f"highest disarm off the ground {'none' if d is None else f'{d:.2f} m'}, "
+                f"{self.zero_thrust_ticks} ticks armed in the air at zero thrust")
+
+
 class SimLoop:
     def __init__(self, vehicle, fc: FlightController, endpoint: MavlinkEndpoint, rate_hz: float = 1000.0,
                  lockstep: bool = True, lockstep_timeout_s: float = 2.0, clock=time.monotonic,
@@ -60,6 +89,7 @@ class SimLoop:
         self.stop_requested = False
         self.free_running = not lockstep
         self.stats = RunStats()
+        self.airborne = AirborneRecord()
         self.spin = SpinBudget(spin_s)          # lockstep: busy-poll this long before select()
         self._fd = getattr(endpoint.conn, "fd", None)
         self._faults_seen = len(vehicle.faults.history)
@@ -188,6 +218,7 @@ class SimLoop:
                     ep.poll(t)
             throttle = fc.step(t, dt, meas.quat, meas.rates_frd, meas.pos_ned, meas.vel_ned, landed,
                                v.total_mass)
+            self.airborne.update(fc.armed, landed, fc.out_controls[3], lambda: -v.state.pos_ned[2])
             v.set_armed(fc.armed)
             v.set_throttle(throttle)
             v.advance(dt)

@@ -19,6 +19,7 @@ from cli_table import run_main
 import sitl_plant.autopilot.endpoint as endpoint_mod
 import sitl_plant.cli as cli
 import sitl_plant.sim as sim_mod
+from sitl_plant.sim import AirborneRecord
 
 KEY_HEX = "00112233445566778899aabbccddeeff" * 2
 
@@ -223,6 +224,7 @@ def wired(monkeypatch):
                                      lockstep_timeout_s=lockstep_timeout_s, spin_s=spin_s, pilot=pilot,
                                      start_timeout_s=start_timeout_s)
             self.spin = SimpleNamespace(summary=lambda: "SPIN")
+            self.airborne = AirborneRecord()
 
         def request_stop(self, *a):
             rec.calls["stopped"] = True
@@ -263,6 +265,7 @@ def test_run_wires_the_parsed_options_and_prints_how_it_ended(wired):
         "sitl-plant: simulated 1.500 s in 0.500 s wall (speed 3.00 sim s/wall s, 7 lockstep exchanges)",
         "sitl-plant: lockstep waits: SPIN",
         "sitl-plant: ground: no touchdown",
+        "sitl-plant: airborne: highest disarm off the ground none, 0 ticks armed in the air at zero thrust",
         "sitl-plant: counters rx=3 bad=1"]
 
 

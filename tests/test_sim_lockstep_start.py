@@ -77,7 +77,7 @@ class Vehicle:
 def fly(answer, ticks=3, lockstep_timeout_s=0.5, start_timeout_s=5.0):
     clock = Clock()
     ep = Endpoint(clock, answer)
-    fc = SimpleNamespace(step=lambda *a: None, armed=False)
+    fc = SimpleNamespace(step=lambda *a: None, armed=False, out_controls=(0.0, 0.0, 0.0, 0.0))
     loop = SimLoop(Vehicle(), fc, ep, rate_hz=1000.0, lockstep=True, clock=clock,
                    lockstep_timeout_s=lockstep_timeout_s, start_timeout_s=start_timeout_s)
     stats = loop.run(duration_s=ticks / 1000.0)
