@@ -11,43 +11,13 @@ import re
 import subprocess
 import sys
 import time
-from pathlib import Path
+
+from netutil import Relay, free_port, stop_process
 
 from companion.flightlog import open_log
-from netutil import free_port, stop_process
 
-RELAY = str(Path(__file__).with_name("mav_relay.py"))
 MAV_LANDED_STATE_ON_GROUND = 1
 AUTO, LAND = 4, 6
-
-
-class Relay:
-    def __init__(self, listen_port, companion_port):
-        self.p = subprocess.Popen([sys.executable, RELAY, str(listen_port), str(companion_port)],
-                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-        assert json.loads(self.p.stdout.readline())["ready"]
-
-    def cmd(self, c):
-        self.p.stdin.write(c + "\n")
-        self.p.stdin.flush()
-        return json.loads(self.p.stdout.readline())
-
-    def wait_for(self, cond, timeout_s, what):
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            st = self.cmd("status")
-            if cond(st):
-                return st
-            time.sleep(0.05)
-        raise AssertionError(f"{what} not seen within {timeout_s} s: {st}")
-
-    def close(self):
-        if self.p.poll() is None:
-            try:
-                self.cmd("quit")
-            except (OSError, ValueError):
-                pass
-        stop_process(self.p)
 
 
 def _start(tmp_path):
