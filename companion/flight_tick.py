@@ -207,8 +207,9 @@ class FlightTick:
         return Setpoint("attitude", t_ms, euler_to_quat(att_sp[0], att_sp[1], att_sp[2]), thrust)
 
     def hold_setpoint(self, s: StateSample) -> Setpoint:
-        """Stale state: level at the last sample's yaw, zero torque, the current thrust estimate."""
-        thrust = _thrust_norm(self.last_thrust_n, self.thrust_max_n)
+        """Stale state: level at the last sample's yaw, zero torque, the current thrust estimate
+        (zero once down at the mission's end: a hold must not lift a landed vehicle)."""
+        thrust = 0.0 if self._touched else _thrust_norm(self.last_thrust_n, self.thrust_max_n)
         if self.output_mode == "torque":
             return Setpoint("torque", s.t_ms, _ZERO3, thrust)
         return Setpoint("attitude", s.t_ms, euler_to_quat(0.0, 0.0, s.euler[2]), thrust)

@@ -759,3 +759,15 @@ def test_a_bounce_in_the_contact_gives_the_position_loop_its_thrust_back():
     capped = r.thrust_n
     r = rig.step(air(200, t_ms + 400, pos=(1.0, 0.0, -0.05), vel=(0.0, 0.0, -0.3), motors=MOTORS_HALF)).record
     assert r.phase == "land" and r.thrust_n > capped           # no contact: the loop's own thrust
+
+
+def test_a_hold_after_touchdown_sends_zero_thrust_not_the_last_flying_thrust():
+    rig = started()
+    rig.step(sample(1, 1000))
+    t_ms = _mission_end_ms(rig)
+    rig.step(air(2, t_ms - 4, pos=(1.0, 0.0, -0.5), motors=MOTORS_HALF))     # flying: thrust kept
+    assert rig.tick.hold_setpoint(rig.records[-1].sample).thrust > 0.0
+    for i in range(60):                                        # on the ground, idle motors: down
+        rig.step(sample(3 + i, t_ms + 4 * i, armed=True, main_mode=6))
+    assert rig.records[-1].phase == "done" and rig.tick.last_thrust_n > 20.0
+    assert rig.tick.hold_setpoint(rig.records[-1].sample).thrust == 0.0
