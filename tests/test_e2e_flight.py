@@ -4,7 +4,6 @@ real MAVLink 2 over UDP on 127.0.0.1, a ~15 s hover-and-step flight per controll
 The loop runs at 250 Hz here to keep the file short on 2 cores (1 kHz works too; bench/bench_loop.py
 --sitl measures it). Nothing is faked: both programs are real processes on real sockets.
 """
-import math
 import re
 import subprocess
 import sys
@@ -145,7 +144,8 @@ def test_log_reads_with_the_mcap_library_directly(flights):
         for _, channel, message in reader.iter_messages(topics=["/tick"]):
             assert last is None or message.log_time >= last
             last = message.log_time
-        assert last is not None and math.isclose(last / 1e9, 15.4, abs_tol=1.5)
+        # the 15.4 s mission, then the descent on to a detected touchdown (1.5 s measured)
+        assert last is not None and 15.4 <= last / 1e9 <= 15.4 + 3.0
 
 
 def test_bad_scenario_exits_2_with_the_plants_message(tmp_path):
