@@ -40,7 +40,7 @@ from companion.control.applied_torque import MotorOutputModel, is_fresh
 from companion.control.excitation import ExcitationParams, excitation_rad
 from companion.control.ground import LIFTOFF_CONFIRM_S
 from companion.control.handover import HoldHere, vertical_integrator_for
-from companion.control.touchdown import Descent, Touchdown, contact_thrust_cap, ground_contact
+from companion.control.touchdown import ContactRamp, Descent, Touchdown
 from companion.offboard_sequence import Log
 from companion.setpoint import Setpoint
 from companion.vehicle_state import PX4_MAIN_OFFBOARD, StateSample, mode_name
@@ -139,8 +139,7 @@ class FlightTick:
         self.started_in_air = False    # the mission began with the vehicle airborne
         self._descent = None           # Descent: the landing continues until touchdown
         self._touched = False          # touchdown detected in the landing: zero thrust from now
-        self._contact_t = None         # vehicle time the landing's ground contact began, s
-        self._contact_thrust_n = 0.0   # thrust at that moment, N
+        self._ramp = ContactRamp(self.thrust_min_n)   # the landing's thrust in ground contact
         self._armed_first = None       # armed at the first sample: armed before us
         self.t0 = None                 # vehicle time the mission (engagement) started, s
         self.first_t = None            # vehicle time of the first step, s
@@ -338,8 +337,8 @@ class FlightTick:
             self._log("INFO", f"lift-off at mission time {tm:.2f} s")
         roll, pitch, yaw = s.euler
         att_sp, thrust_n = self.position.step(s.pos_ned, s.vel_ned, yaw, ref, dt, on_ground)
-        if self._descent is not None:
-            thrust_n = self._contact_ramp(s, t, thrust_n)
+        if self._descent is not None:   # in ground contact the thrust ramps down
+            thrust_n = self._ramp.update(t, s.landed_flag, self._height_m(s), s.vel_ned[2], thrust_n)
         if self.excitation is not None and phase == "path":   # data collection: doublets, chirps
             ex = excitation_rad(tm, self.excitation)
             att_sp = AttitudeSetpoint(att_sp[0] + ex[0], att_sp[1] + ex[1], att_sp[2] + ex[2])
@@ -367,17 +366,6 @@ class FlightTick:
         f = self.outputs.thrusts(s.motors) if is_fresh(s.motors_t_s, s.t_s, self.nominal_dt) else None
         thrust_n = self.last_thrust_n if f is None else f[0] + f[1] + f[2] + f[3]
         self.touchdown.update(t, s.landed_flag, self._height_m(s), s.vel_ned[2], thrust_n)
-
-    def _contact_ramp(self, s: StateSample, t: float, thrust_n: float) -> float:
-        """The landing in ground contact: the thrust ramps down (never below thrust_min) while the
-        contact holds, so that the ground takes the weight and touchdown can be told."""
-        if not ground_contact(s.landed_flag, self._height_m(s), s.vel_ned[2]):
-            self._contact_t = None
-            return thrust_n
-        if self._contact_t is None:
-            self._contact_t, self._contact_thrust_n = t, thrust_n
-        cap = contact_thrust_cap(self._contact_thrust_n, t - self._contact_t)
-        return max(min(thrust_n, cap), self.thrust_min_n)
 
     def _check(self, s: StateSample, t: float, stopping: bool) -> None:
         """Lost control (tilt) and the flight's duration, on mission time."""
@@ -442,6 +430,7 @@ class FlightTick:
         on_ground = s.landed_flag is not False and s.landed
         self.ground = GroundContact(s.pos_ned[2], liftoff_confirm_s=LIFTOFF_CONFIRM_S)
         self._descent, self._touched = None, False
+        self._ramp = ContactRamp(self.thrust_min_n)
         if self.controller is not None:
             self.controller.reset()
         if on_ground:

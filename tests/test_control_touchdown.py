@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.control.touchdown import (CONFIRM_S, DESCENT_MPS, NEAR_GROUND_M, RAMP_S, STILL_MPS,
-                                         Descent, Touchdown, contact_thrust_cap, ground_contact,
-                                         low_thrust_n)
+from companion.control.touchdown import (CONFIRM_S, CONTACT_CONFIRM_S, DESCENT_MPS, NEAR_GROUND_M,
+                                         RAMP_S, STILL_MPS, ContactRamp, Descent, Touchdown,
+                                         contact_thrust_cap, ground_contact, low_thrust_n)
 
 HOVER_N, THRUST_MIN_N = 26.8 * 9.8, 20.0
 LOW_N = 92.792
@@ -84,3 +84,33 @@ def test_the_descent_holds_the_point_and_sinks_at_its_speed_from_where_the_vehic
     # below the stored start height it goes on just the same: no height ends it
     assert d.reference((1.5, -2.0, 0.7)).vel_ned == (0.0, 0.0, 0.4)
     assert Descent((0.0, 0.0), 0.0, speed_mps=0.25).reference((0.0, 0.0, -1.0)).vel_ned[2] == 0.25
+
+
+def test_the_ramp_starts_at_the_land_detectors_contact_and_never_goes_below_thrust_min():
+    r = ContactRamp(THRUST_MIN_N)
+    assert r.update(5.0, False, 0.5, 0.4, 250.0) == 250.0        # descending in the air: the loop's
+    assert r.update(5.004, True, 0.0, 0.0, 250.0) == 250.0       # contact: from 250 N at 5.004 s
+    assert r.update(5.254, True, 0.0, 0.0, 260.0) == pytest.approx(187.5)   # 0.25 s: 75 %
+    assert r.update(5.304, True, 0.0, 0.0, 150.0) == 150.0       # the loop's own is lower: kept
+    assert r.update(5.954, True, 0.0, 0.0, 250.0) == 20.0        # 0.95 s: 12.5 N, thrust_min 20 N
+    assert r.update(6.5, True, 0.0, 0.0, 250.0) == 20.0
+
+
+def test_without_the_land_detector_a_stop_held_half_a_second_starts_the_ramp():
+    # PX4 says ON_GROUND only after low thrust: a stopped descent must start the ramp itself
+    assert CONTACT_CONFIRM_S == 0.5
+    r = ContactRamp(THRUST_MIN_N)
+    assert r.update(1.0, False, 0.0, 0.1, 250.0) == 250.0        # stopped since 1.0 s, IN_AIR
+    assert r.update(1.496, False, 0.0, 0.0, 250.0) == 250.0      # 0.496 s: not yet
+    assert r.update(1.5, False, 0.0, 0.0, 250.0) == 250.0        # 0.5 s: contact, cap from 250 N
+    assert r.update(1.75, False, 0.0, 0.0, 250.0) == pytest.approx(187.5)
+    assert r.update(1.754, False, 0.0, 0.3, 250.0) == 250.0      # moving again: thrust back
+    assert r.update(1.758, False, 0.0, 0.0, 250.0) == 250.0      # and the stop counts anew
+    assert r.update(2.254, True, 0.0, 0.0, 240.0) == 240.0       # ON_GROUND: contact at once
+    assert r.update(2.754, True, 0.0, 0.0, 240.0) == pytest.approx(120.0)
+
+
+def test_a_stop_above_the_known_ground_is_no_contact():
+    r = ContactRamp(THRUST_MIN_N)
+    for k in range(300):                                         # hovering 1 m above the start
+        assert r.update(k * 0.004, True, 1.0, 0.0, 250.0) == 250.0

@@ -14,9 +14,13 @@ Thrust is what tells a vehicle resting on its legs from one hovering just above 
 the ground carries the weight only when the rotors do not.
 
 A landing gets there by `Descent` (a continued descent at DESCENT_MPS from wherever the vehicle
-is, not to a stored height) and, once in ground contact, `contact_thrust_cap` (the thrust ramped
-down over RAMP_S while the contact holds; a contact that breaks gives the position loop its
-thrust back at once), as PX4 lowers thrust at ground contact before it declares landed.
+is, not to a stored height) and, once in ground contact, `ContactRamp` (the thrust ramped down
+over RAMP_S while the contact holds; a contact that breaks gives the position loop its thrust
+back at once), as PX4 lowers thrust at ground contact before it declares landed. The ramp cannot
+wait for the land detector: PX4's says ON_GROUND only after low thrust (its ground-contact and
+maybe-landed stages need it), which in OFFBOARD is ours to give. So a descent that has stopped
+(|vz| <= STILL_MPS near the known ground) for CONTACT_CONFIRM_S starts it too; a descent started
+from a hover passes 0.25 m/s in 0.33 s (velocity loop gain 3 1/s toward 0.4 m/s).
 """
 from __future__ import annotations
 
@@ -28,6 +32,7 @@ LOW_THRUST_FRACTION = 0.3   # PX4 LNDMC_LOW_T_THR: share of (hover - min) above 
 CONFIRM_S = 0.2             # down sustained this long (vehicle s)
 DESCENT_MPS = 0.4           # the continued descent's speed, m/s
 RAMP_S = 1.0                # in ground contact, thrust ramps from its value at contact to 0 in this time, s
+CONTACT_CONFIRM_S = 0.5     # a stopped descent is ground contact after this long, without the land detector (s)
 
 
 def ground_contact(landed_flag, height_m, vel_down_mps: float) -> bool:
@@ -50,6 +55,34 @@ def contact_thrust_cap(thrust_at_contact_n: float, contact_s: float) -> float:
     to 0 over RAMP_S."""
     left = 1.0 - contact_s / RAMP_S
     return thrust_at_contact_n * (left if left > 0.0 else 0.0)
+
+
+class ContactRamp:
+    """The landing's thrust in ground contact: the position loop's thrust, capped by
+    contact_thrust_cap from the moment of contact, never below thrust_min_n. Contact: the
+    kinematic ground contact, and either the land detector's ON_GROUND or CONTACT_CONFIRM_S of it."""
+
+    __slots__ = ("thrust_min_n", "confirm_s", "_still_t", "_contact_t", "_contact_thrust_n")
+
+    def __init__(self, thrust_min_n: float, confirm_s: float = CONTACT_CONFIRM_S):
+        self.thrust_min_n = float(thrust_min_n)
+        self.confirm_s = confirm_s
+        self._still_t = self._contact_t = None      # vehicle times the stop and the contact began
+        self._contact_thrust_n = 0.0
+
+    def update(self, t_s: float, landed_flag, height_m, vel_down_mps: float, thrust_n: float) -> float:
+        """One landing tick -> the thrust to command (N)."""
+        if not ground_contact(None, height_m, vel_down_mps):
+            self._still_t = self._contact_t = None
+            return thrust_n
+        if self._still_t is None:
+            self._still_t = t_s
+        if self._contact_t is None:
+            if landed_flag is not True and t_s - self._still_t < self.confirm_s - 1e-9:
+                return thrust_n
+            self._contact_t, self._contact_thrust_n = t_s, thrust_n
+        cap = contact_thrust_cap(self._contact_thrust_n, t_s - self._contact_t)
+        return max(min(thrust_n, cap), self.thrust_min_n)
 
 
 class Touchdown:
