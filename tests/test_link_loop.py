@@ -101,6 +101,7 @@ def _fly_to(loop, n, t_ms0=1000, period_ms=4, **kw):
 def test_stale_state_holds_level_at_the_thrust_estimate_then_resumes_from_the_measured_state():
     loop, writer = make_loop("frbfnn-adrc")
     loop.start_mission()
+    loop.step(sample(0, 996))                                 # the mission starts on the ground
     _fly_to(loop, 200, euler=(0.05, 0.0, 0.0))
     thrust_n = loop.tick.last_thrust_n
     assert thrust_n > 100.0                                   # it carries the vehicle
