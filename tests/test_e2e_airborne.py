@@ -42,10 +42,10 @@ def _companion(tmp_path, config, port, log_dir):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _plant(port):
+def _plant(port, extra=()):
     return subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover", "--lockstep",
                              "--rate-hz", "250", "--lockstep-timeout", "0.2",
-                             "--connect", f"udpout:127.0.0.1:{port}"],
+                             "--connect", f"udpout:127.0.0.1:{port}", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -71,12 +71,12 @@ def _events(out):
     return [m["message"] for _, m in open_log(path).messages("/events")]
 
 
-def _fly_up(tmp_path, altitude_m):
+def _fly_up(tmp_path, altitude_m, plant_args=()):
     """Plant, relay and a companion flying the hover-step mission with a long first hover."""
     relay_port, comp_port = free_port(), free_port()
     relay = Relay(relay_port, comp_port)
     config = _config(tmp_path, altitude_m=altitude_m, hold_s=60.0, speed_mps=1.5)
-    plant = _plant(relay_port)
+    plant = _plant(relay_port, plant_args)
     comp = _companion(tmp_path, config, comp_port, tmp_path / "first")
     return relay, plant, comp, config, comp_port
 
@@ -87,7 +87,12 @@ def _above(altitude_m):
 
 
 def test_a_companion_restarted_in_the_air_lands_the_vehicle_instead_of_dropping_it(tmp_path):
-    relay, plant, first, config, comp_port = _fly_up(tmp_path, 5.0)
+    # between the two companions the plant free-runs and its offboard-loss failsafe descends; at
+    # MPC_LAND_SPEED 0.3 m/s (PX4's default 0.7) it is still well up when a second companion,
+    # slow to start on a loaded machine, takes over
+    slow = tmp_path / "autopilot.yaml"
+    slow.write_text("MPC_LAND_SPEED: 0.3\n")
+    relay, plant, first, config, comp_port = _fly_up(tmp_path, 5.0, ("--autopilot-params", str(slow)))
     second = None
     try:
         st = relay.wait_for(_above(4.8), 120, "hovering 5 m up in OFFBOARD")
