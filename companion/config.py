@@ -40,6 +40,7 @@ LOOP_MODES = ("lockstep", "realtime")
 OUTPUT_MODES = ("torque", "attitude", "rates")
 AUTONOMY = ("always", "sitl", "never")
 MISSIONS = ("paper", "hover-step")
+ON_START_IN_AIR = ("land", "hold")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
 SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
 # string settings whose default is a string but that also take null (network.model_file: null
@@ -274,6 +275,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "flight.autonomous": _one_of(AUTONOMY),
     "flight.duration_s": _ge0,
     "flight.disarm_timeout_s": _gt0,
+    "flight.on_start_in_air": _one_of(ON_START_IN_AIR),
     "flight.hover_step.altitude_m": _gt0,
     "flight.hover_step.hold_s": _ge0,
     "flight.hover_step.speed_mps": _gt0,
@@ -585,7 +587,8 @@ def build_loop_params(cfg: CompanionConfig) -> LoopParams:
     link, loop, flight = cfg.link, cfg.loop, cfg.flight
     tick = TickParams(rate_hz=float(loop.rate_hz), max_sample_age_s=float(link.max_sample_age_s),
                       duration_s=float(flight.duration_s), output_mode=cfg.output.mode,
-                      observer_input=cfg.control.attitude.observer_input, excitation=cfg.excitation)
+                      observer_input=cfg.control.attitude.observer_input, excitation=cfg.excitation,
+                      on_start_in_air=flight.on_start_in_air)
     return LoopParams(
         tick=tick, lockstep=loop.mode == "lockstep",
         deadline_fraction=float(loop.deadline_fraction),
