@@ -187,7 +187,8 @@ class SimLoop:
                     self._wait_io(lag)
                     ep.poll(t)
             throttle = fc.step(t, dt, meas.quat, meas.rates_frd, meas.pos_ned, meas.vel_ned, landed,
-                               v.total_mass)
+                               v.total_mass, accel_frd=meas.accel_frd,
+                               dist_bottom_m=v.height_above_ground_m if fc.params.SIM_RNG_EN else None)
             v.set_armed(fc.armed)
             v.set_throttle(throttle)
             v.advance(dt)

@@ -208,6 +208,16 @@ class Vehicle:
         return self._on_ground
 
     @property
+    def height_above_ground_m(self) -> float:
+        """Vertical distance from the feet of a level vehicle to the ground, >= 0 (m): what a
+        downward distance sensor, tilt-corrected as PX4's dist_bottom is, reads (0 standing)."""
+        pz = self._x[PZ]
+        if self.contact is None:
+            return max(0.0, -pz)
+        c = self.contact
+        return max(0.0, c.ground_z - self.airframe.landing_gear_height_m - pz)
+
+    @property
     def liquid_mass(self) -> float:
         """Liquid aboard (kg), as used by the physics."""
         return self.model.liquid_kg

@@ -56,8 +56,13 @@ def out_of_range(name):
     return st.sampled_from(bad + ([lo + 0.5] if name in INTEGER_PARAMS else []))
 
 
+def _land_alts_ordered(d) -> bool:
+    """MPC_LAND_ALT2 below MPC_LAND_ALT1 (defaults 5 m, 10 m): a relation checked at load."""
+    return d.get("MPC_LAND_ALT2", 5.0) < d.get("MPC_LAND_ALT1", 10.0)
+
+
 valid_mappings = st.lists(st.sampled_from(PARAM_NAMES), unique=True, max_size=len(PARAM_NAMES)).flatmap(
-    lambda names: st.fixed_dictionaries({n: in_range(n) for n in names}))
+    lambda names: st.fixed_dictionaries({n: in_range(n) for n in names})).filter(_land_alts_ordered)
 
 
 @HYP
@@ -95,9 +100,13 @@ def test_an_unknown_key_is_a_config_error_naming_it(d, key):
 # literal ranges (PX4's parameter reference, rates in deg/s) and defaults can.
 LITERAL = [
     ("COM_OF_LOSS_T", 0.1, 60.0, 1.0), ("COM_DISARM_LAND", 0.0, 60.0, 2.0), ("MPC_LAND_SPEED", 0.1, 5.0, 0.7),
+    ("MPC_Z_VEL_MAX_DN", 0.5, 4.0, 1.5), ("MPC_LAND_ALT1", 0.0, 122.0, 10.0), ("MPC_LAND_ALT2", 0.0, 122.0, 5.0),
+    ("MPC_LAND_ALT3", 0.0, 122.0, 1.0), ("MPC_LAND_CRWL", 0.1, 5.0, 0.3),
     ("MPC_TILTMAX_AIR", 1.0, 60.0, 20.0), ("SYS_CTRL_ALLOC", 0, 1, 1), ("CA_METHOD", 0, 2, 2), ("MC_AIRMODE", 0, 2, 0),
     ("CA_FAILURE_MODE", 0, 1, 0), ("FD_ACT_EN", 0, 1, 1), ("FD_ACT_MOT_THR", 0.0, 1.0, 0.2),
     ("FD_ACT_MOT_C2T", 0.0, 50.0, 2.0), ("FD_ACT_MOT_TOUT", 10, 10000, 100), ("SIM_TORQUE_NORM", 0, 1, 0),
+    ("SIM_RNG_EN", 0, 1, 1), ("HTE_HT_NOISE", 0.0001, 1.0, 0.0036), ("HTE_ACC_GATE", 1.0, 10.0, 3.0),
+    ("HTE_HT_ERR_INIT", 0.0, 1.0, 0.1), ("HTE_VZ_THR", 1.0, 10.0, 2.0),
     ("MC_ROLL_P", 0.0, 20.0, 4.5), ("MC_PITCH_P", 0.0, 20.0, 4.5),
     ("MC_YAW_P", 0.0, 20.0, 1.5), ("MC_YAW_WEIGHT", 0.0, 1.0, 0.4), ("MC_ROLLRATE_P", 0.0, 10.0, 0.25),
     ("MC_ROLLRATE_I", 0.0, 10.0, 0.25), ("MC_ROLLRATE_D", 0.0, 1.0, 0.004), ("MC_PITCHRATE_P", 0.0, 10.0, 0.25),
@@ -117,8 +126,13 @@ def test_param_table_order_and_defaults_by_hand():
 
 @pytest.mark.parametrize("name, lo, hi, _default", LITERAL)
 def test_each_range_end_is_accepted_and_one_step_past_it_refused(name, lo, hi, _default):
+    # the land altitudes' partner moved out of the way of the ALT2 < ALT1 relation
+    partner = {"MPC_LAND_ALT1": {"MPC_LAND_ALT2": 0.0}, "MPC_LAND_ALT2": {"MPC_LAND_ALT1": 122.0}}
     for v in (lo, hi):
-        assert dict(params_from_mapping({name: v}).param_table())[name] == pytest.approx(v, rel=1e-12)
+        if (name, v) in (("MPC_LAND_ALT1", 0.0), ("MPC_LAND_ALT2", 122.0)):
+            continue                  # no partner value leaves room: the relation refuses them
+        d = {**partner.get(name, {}), name: v}
+        assert dict(params_from_mapping(d).param_table())[name] == pytest.approx(v, rel=1e-12)
     for v, word in ((lo - 1e-6 * max(1.0, abs(lo)), ">="), (hi + 1e-6 * hi, "<=")):
         with pytest.raises(ConfigError) as e:
             params_from_mapping({name: v})
@@ -210,3 +224,11 @@ def test_a_scenario_autopilot_section_is_validated_and_the_file_wins_over_it(tmp
     with pytest.raises(ConfigError) as e:
         scenario_from_mapping({"autopilot": [1]})
     assert e.value.key == "autopilot"
+
+
+@pytest.mark.parametrize("alt1, alt2", [(5.0, 5.0), (4.0, 5.0), (2.0, 0.0 + 3.0)])
+def test_land_alt1_not_above_alt2_is_a_config_error_naming_alt1(alt1, alt2):
+    with pytest.raises(ConfigError) as e:
+        params_from_mapping({"MPC_LAND_ALT1": alt1, "MPC_LAND_ALT2": alt2})
+    assert e.value.key == "autopilot.MPC_LAND_ALT1"
+    assert params_from_mapping({"MPC_LAND_ALT1": alt2 + 0.1, "MPC_LAND_ALT2": alt2}).MPC_LAND_ALT1 == alt2 + 0.1

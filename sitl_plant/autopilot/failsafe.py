@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+from .land_speed import land_speed
+from .params import AutopilotParams
 from .position_control import VerticalSpeedController
 from .quaternion import from_euler, to_euler
 
@@ -40,21 +42,27 @@ class OffboardSignal:
 
 
 class LevelDescent:
-    """Failsafe / AUTO.LAND: roll = pitch = 0, yaw held, vertical speed loop at descent_speed_m_s."""
+    """Failsafe / AUTO.LAND: roll = pitch = 0, yaw held, vertical speed loop at the land speed of
+    land_speed.py (PX4's MPC_LAND_* profile) for the height above the ground."""
 
-    def __init__(self, descent_speed_m_s: float = 0.7, vz: VerticalSpeedController | None = None):
-        self.descent_speed_m_s = float(descent_speed_m_s)
+    def __init__(self, params=None, vz: VerticalSpeedController | None = None):
+        self.params = params if params is not None else AutopilotParams()
         self.vz = vz or VerticalSpeedController()
         self.yaw_hold = None
+        self.last_speed_m_s = None      # the descent speed setpoint of the last step
 
     def reset(self, yaw: float) -> None:
         self.yaw_hold = yaw
         self.vz.reset()
 
-    def step(self, q, vel_ned, hover_thrust: float, dt: float):
-        """-> (q_sp, thrust 0..1): level attitude at the held yaw, thrust for descent at v_land."""
+    def step(self, q, vel_ned, hover_thrust: float, dt: float, z_ned: float = 0.0,
+             home_z_ned: float | None = None, dist_bottom_m: float | None = None):
+        """-> (q_sp, thrust 0..1): level attitude at the held yaw, thrust for the land speed at this
+        height (z_ned, home_z_ned NED m; dist_bottom_m the distance sensor's, None without one)."""
         roll, pitch, yaw = to_euler(q)
         if self.yaw_hold is None:
             self.yaw_hold = yaw
-        thrust = self.vz.step(self.descent_speed_m_s, vel_ned[2], hover_thrust, roll, pitch, dt)
+        v = land_speed(self.params, z_ned, home_z_ned, dist_bottom_m)
+        self.last_speed_m_s = v
+        thrust = self.vz.step(v, vel_ned[2], hover_thrust, roll, pitch, dt)
         return from_euler(0.0, 0.0, self.yaw_hold), thrust

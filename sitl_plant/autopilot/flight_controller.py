@@ -16,6 +16,7 @@ from .attitude_control import AttitudeController
 from .allocation import RotorAllocation
 from .failsafe import LevelDescent, OffboardSignal
 from .failure_detector import MotorFailureDetector
+from .hover_thrust import HoverThrustEstimator
 from .mixer import QuadXMixer
 from .params import AutopilotParams
 from .position_control import PositionHold
@@ -23,6 +24,7 @@ from .quaternion import from_euler, to_euler
 from .setpoints import ActuatorSetpoint, AttitudeSetpoint
 
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6   # MAV_SEVERITY
+HTE_PERIOD_S = 0.01     # hover-thrust fusion period: EKF2's vehicle_local_position rate, ~100 Hz
 
 
 class FlightController:
@@ -40,7 +42,11 @@ class FlightController:
         self.sm = modes.ModeStateMachine()
         self.signal = OffboardSignal(self.params.COM_OF_LOSS_T)
         self.att = AttitudeController(self.params.gains)
-        self.descent = LevelDescent(self.params.MPC_LAND_SPEED)
+        self.descent = LevelDescent(self.params)
+        self.hte = HoverThrustEstimator(0.5, p.HTE_HT_NOISE, p.HTE_ACC_GATE, p.HTE_HT_ERR_INIT, p.HTE_VZ_THR)
+        self._hte_armed = False         # the estimate restarts from the nominal at each arming
+        self._hte_dt = 0.0              # time since the last fusion, s
+        self.home_z_ned = None          # PX4's home: the position at arming (commander), NED m
         self.hold = PositionHold(tilt_max_rad=math.radians(self.params.MPC_TILTMAX_AIR))
         self.g = float(airframe.gravity_m_s2)
         self.f_max = float(airframe.max_thrust_n)
@@ -86,6 +92,7 @@ class FlightController:
             self.att.reset()
             self._enter_behaviour()
             self._landed_since = None
+            self.home_z_ned = self._pos[2]
         return res, text
 
     def prearm_ok(self, landed: bool) -> bool:
@@ -113,9 +120,11 @@ class FlightController:
 
     # ---- the control step -------------------------------------------------------------------
     def step(self, t: float, dt: float, q, rates, pos_ned, vel_ned, landed: bool, total_mass_kg: float,
-             esc_reports=None):
+             esc_reports=None, accel_frd=None, dist_bottom_m=None):
         """One control tick -> 4 throttles sigma in [0, 1]. esc_reports: per motor (time s, current A)
-        or None (no ESC telemetry: the failure detector sees nothing)."""
+        or None (no ESC telemetry: the failure detector sees nothing). accel_frd: the IMU's specific
+        force (m/s^2, body FRD) for the hover-thrust estimator, None: the nominal hover thrust.
+        dist_bottom_m: the distance sensor's height above the ground (m), None without one."""
         self._t, self._q, self._pos = t, q, pos_ned
         self.step_landed = landed
         sm = self.sm
@@ -138,11 +147,12 @@ class FlightController:
                 sm.disarm()
                 self.events.append((SEV_CRITICAL if was_failsafe else SEV_INFO, "Landing detected, disarmed"))
         if not sm.armed:
+            self._hte_armed = False
             self.out_q_sp, self.out_rate_sp = None, (0.0, 0.0, 0.0)
             self.out_controls = (0.0, 0.0, 0.0, 0.0)
             self.out_throttle = [0.0, 0.0, 0.0, 0.0]
             return self.out_throttle
-        ht = self.hover_thrust(total_mass_kg)
+        ht = self._hover_thrust_estimate(dt, q, vel_ned, landed, total_mass_kg, accel_frd)
         behaviour = sm.mode.behaviour()
         if behaviour == "offboard" and self.last_offboard_kind == "actuator" and self.sp_actuator is not None:
             sp = self.sp_actuator
@@ -162,7 +172,8 @@ class FlightController:
                     self.out_q_sp = None
             else:
                 if behaviour == "land" or behaviour == "offboard":   # offboard with no setpoint yet: descend
-                    q_sp, thrust = self.descent.step(q, vel_ned, ht, dt)
+                    q_sp, thrust = self.descent.step(q, vel_ned, ht, dt, pos_ned[2], self.home_z_ned,
+                                                     dist_bottom_m)
                 elif behaviour == "loiter":
                     q_sp, thrust = self.hold.step(q, pos_ned, vel_ned, ht, dt)
                 else:   # "level": no RC, so hold level at the held yaw and hover thrust
@@ -175,6 +186,24 @@ class FlightController:
             self._check_motor_failures(t, esc_reports)
         self.out_throttle = self.mixer.mix(roll, pitch, yaw, thrust)
         return self.out_throttle
+
+    def _hover_thrust_estimate(self, dt, q, vel_ned, landed, total_mass_kg, accel_frd) -> float:
+        """MulticopterHoverThrustEstimator: from the nominal m g / (4 F_max) at arming, fused in the
+        air with the vertical acceleration and last tick's vertical thrust (hover_thrust.py)."""
+        if not self._hte_armed:
+            self.hte.reset(self.hover_thrust(total_mass_kg))
+            self._hte_armed = True
+        if accel_frd is None:
+            return self.hover_thrust(total_mass_kg)
+        self._hte_dt += dt
+        if not landed and self._hte_dt >= HTE_PERIOD_S - 1e-9:
+            w, x, y, z = q
+            r20, r21, r22 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+            acc_up = -(r20 * accel_frd[0] + r21 * accel_frd[1] + r22 * accel_frd[2]) - self.g
+            self.hte.update(self._hte_dt, acc_up, self.out_controls[3] * r22, vel_ned[2])
+        if landed or self._hte_dt >= HTE_PERIOD_S - 1e-9:
+            self._hte_dt = 0.0
+        return self.hte.hover_thrust
 
     def _check_motor_failures(self, t: float, esc_reports) -> None:
         """FailureDetector::updateMotorStatus on last tick's motor commands, then

@@ -20,7 +20,14 @@ from .attitude_control import AttitudeGains
 class AutopilotParams:
     COM_OF_LOSS_T: float = 1.0       # offboard loss timeout, s
     COM_DISARM_LAND: float = 2.0     # auto-disarm this long after landing, s
-    MPC_LAND_SPEED: float = 0.7      # failsafe / AUTO.LAND descent speed, m/s
+    MPC_LAND_SPEED: float = 0.7      # failsafe / AUTO.LAND descent speed below MPC_LAND_ALT2, m/s
+    # AUTO.LAND speed profile (land_speed.py; mc_pos_control multicopter_takeoff_land_params.c and
+    # multicopter_position_control_limits_params.c, PX4's stock values)
+    MPC_Z_VEL_MAX_DN: float = 1.5    # descent speed at and above MPC_LAND_ALT1, m/s
+    MPC_LAND_ALT1: float = 10.0      # above the ground: slowing from MPC_Z_VEL_MAX_DN starts, m
+    MPC_LAND_ALT2: float = 5.0       # at and below: MPC_LAND_SPEED, m
+    MPC_LAND_ALT3: float = 1.0       # at and below, with a distance sensor: MPC_LAND_CRWL, m
+    MPC_LAND_CRWL: float = 0.3       # crawl speed, m/s
     MPC_TILTMAX_AIR: float = 20.0    # loiter tilt limit, deg
     # output stage (docs/plant.md "Control allocation"); PX4 names and defaults
     SYS_CTRL_ALLOC: int = 1          # 1: PX4 >= 1.14 control allocation; 0: the <= 1.13 mixer (QuadXMixer)
@@ -32,6 +39,13 @@ class AutopilotParams:
     FD_ACT_MOT_C2T: float = 2.0      # undercurrent: current below this * command, A
     FD_ACT_MOT_TOUT: float = 100.0   # for longer than this, ms
     SIM_TORQUE_NORM: int = 0         # not PX4: wire torque units, 0 docs/architecture.md's, 1 PX4's own
+    SIM_RNG_EN: int = 1              # not PX4: 1 the vehicle carries a downward distance sensor (a crop
+                                     # sprayer's radar altimeter): valid dist_bottom, so AUTO.LAND crawls
+    # hover-thrust estimator (hover_thrust.py; hover_thrust_estimator_params.c, PX4's stock values)
+    HTE_HT_NOISE: float = 0.0036     # process noise, normalised thrust/s
+    HTE_ACC_GATE: float = 3.0        # innovation gate, SD
+    HTE_HT_ERR_INIT: float = 0.1     # 1-sigma initial uncertainty, normalised thrust
+    HTE_VZ_THR: float = 2.0          # measurement noise grows above this vertical speed, m/s
     gains: AttitudeGains = field(default_factory=AttitudeGains)
 
     def param_table(self) -> list[tuple[str, float]]:
@@ -44,6 +58,11 @@ _SPEC = {
     "COM_OF_LOSS_T": ("COM_OF_LOSS_T", None, (0.1, 60.0), 1.0),
     "COM_DISARM_LAND": ("COM_DISARM_LAND", None, (0.0, 60.0), 1.0),
     "MPC_LAND_SPEED": ("MPC_LAND_SPEED", None, (0.1, 5.0), 1.0),
+    "MPC_Z_VEL_MAX_DN": ("MPC_Z_VEL_MAX_DN", None, (0.5, 4.0), 1.0),
+    "MPC_LAND_ALT1": ("MPC_LAND_ALT1", None, (0.0, 122.0), 1.0),
+    "MPC_LAND_ALT2": ("MPC_LAND_ALT2", None, (0.0, 122.0), 1.0),
+    "MPC_LAND_ALT3": ("MPC_LAND_ALT3", None, (0.0, 122.0), 1.0),
+    "MPC_LAND_CRWL": ("MPC_LAND_CRWL", None, (0.1, 5.0), 1.0),
     "MPC_TILTMAX_AIR": ("MPC_TILTMAX_AIR", None, (1.0, 60.0), 1.0),
     "SYS_CTRL_ALLOC": ("SYS_CTRL_ALLOC", None, (0, 1), 1.0),
     "CA_METHOD": ("CA_METHOD", None, (0, 2), 1.0),
@@ -54,6 +73,11 @@ _SPEC = {
     "FD_ACT_MOT_C2T": ("FD_ACT_MOT_C2T", None, (0.0, 50.0), 1.0),
     "FD_ACT_MOT_TOUT": ("FD_ACT_MOT_TOUT", None, (10, 10000), 1.0),
     "SIM_TORQUE_NORM": ("SIM_TORQUE_NORM", None, (0, 1), 1.0),
+    "SIM_RNG_EN": ("SIM_RNG_EN", None, (0, 1), 1.0),
+    "HTE_HT_NOISE": ("HTE_HT_NOISE", None, (0.0001, 1.0), 1.0),
+    "HTE_ACC_GATE": ("HTE_ACC_GATE", None, (1.0, 10.0), 1.0),
+    "HTE_HT_ERR_INIT": ("HTE_HT_ERR_INIT", None, (0.0, 1.0), 1.0),
+    "HTE_VZ_THR": ("HTE_VZ_THR", None, (1.0, 10.0), 1.0),
     "MC_ROLL_P": ("att_p", 0, (0.0, 20.0), 1.0),
     "MC_PITCH_P": ("att_p", 1, (0.0, 20.0), 1.0),
     "MC_YAW_P": ("att_p", 2, (0.0, 20.0), 1.0),
@@ -72,7 +96,7 @@ _SPEC = {
 }
 PARAM_NAMES = tuple(_SPEC)
 INTEGER_PARAMS = frozenset(("SYS_CTRL_ALLOC", "CA_METHOD", "MC_AIRMODE", "CA_FAILURE_MODE", "FD_ACT_EN",
-                            "FD_ACT_MOT_TOUT", "SIM_TORQUE_NORM"))   # INT32 in PX4: whole numbers only
+                            "FD_ACT_MOT_TOUT", "SIM_TORQUE_NORM", "SIM_RNG_EN"))   # INT32 in PX4: whole numbers only
 
 
 def _get(p: AutopilotParams, name: str) -> float:
@@ -102,7 +126,11 @@ def params_from_mapping(data: Any, path: str = "autopilot") -> AutopilotParams:
             cur = list(gains.get(attr, getattr(AttitudeGains(), attr)))
             cur[axis] = v
             gains[attr] = tuple(cur)
-    return replace(AutopilotParams(), gains=replace(AttitudeGains(), **gains), **top)
+    out = replace(AutopilotParams(), gains=replace(AttitudeGains(), **gains), **top)
+    if not out.MPC_LAND_ALT2 < out.MPC_LAND_ALT1:     # PX4: "Value needs to be higher than MPC_LAND_ALT2"
+        raise ConfigError(f"{path}.MPC_LAND_ALT1", f"must be above MPC_LAND_ALT2 ({out.MPC_LAND_ALT2:g} m), "
+                                                   f"got {out.MPC_LAND_ALT1:g} m")
+    return out
 
 
 def load_autopilot_params(path: str | Path | None, base: Any = None) -> AutopilotParams:

@@ -16,7 +16,9 @@ G = 9.80665
 
 
 class VerticalSpeedController:
-    def __init__(self, k_v: float = 3.0, k_i: float = 1.0, int_lim_m_s2: float = 3.0,
+    """k_v, k_i: PX4's stock MPC_Z_VEL_P_ACC 4 and MPC_Z_VEL_I_ACC 2 (mc_pos_control_params.c)."""
+
+    def __init__(self, k_v: float = 4.0, k_i: float = 2.0, int_lim_m_s2: float = 3.0,
                  thrust_min: float = 0.05, thrust_max: float = 0.95):
         self.k_v, self.k_i, self.int_lim = k_v, k_i, int_lim_m_s2
         self.thrust_min, self.thrust_max = thrust_min, thrust_max
