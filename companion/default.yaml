@@ -121,9 +121,12 @@ mission:                              # paper path (design notes §8): take off 
   waypoints_ned: [[0.0, 0.0, -2.0], [4.0, 0.0, -2.0], [4.0, 4.0, -2.0], [0.0, 4.0, -2.0], [0.0, 0.0, -2.0]]
   takeoff_speed_mps: 0.4              # with these speeds/holds the flight lasts 91.9 s; the faults at
   cruise_speed_mps: 0.5               # 35 s and 60 s fall mid-leg (docs/control.md "Mission")
-  land_speed_mps: 0.5
+  land_speed_mps: 0.5                 # peak descent speed down to the crawl height
   hold_s: 3.0
   yaw_rad: 0.0
+  land_crawl_speed_mps: 0.3           # below land_crawl_height_m, to touchdown (PX4's MPC_LAND_CRWL); (0, min(land_speed_mps, 0.5)]
+  land_crawl_height_m: 1.0            # above home (PX4's MPC_LAND_ALT3); > 0
+  land_below_home_m: 0.5              # the crawl continues this far below home (a ground lower than home); > 0
 
 excitation:                           # data collection (companion collect): attitude signal added to the setpoint in the path phase
   kind: none                          # none | doublet | chirp (companion/control/excitation.py)

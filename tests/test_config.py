@@ -501,3 +501,16 @@ def test_a_shell_section_that_does_not_match_default_yaml_is_named(monkeypatch):
                     "evaluate.sensor_noise", "evaluate.envelope"):
         e = _drift_error(monkeypatch, section)
         assert e.key == section and "does not match the shell's settings" in e.problem
+
+
+def test_the_landing_profile_keys_are_checked_naming_the_key():
+    assert refused({"mission.land_crawl_speed_mps": 0.0})[0] == "mission.land_crawl_speed_mps"
+    key, problem = refused({"mission.land_crawl_speed_mps": 0.6, "mission.land_speed_mps": 0.5})
+    assert key == "mission.land_crawl_speed_mps" and "<= land_speed_mps" in problem
+    key, problem = refused({"mission.land_crawl_speed_mps": 0.6, "mission.land_speed_mps": 1.0})
+    assert key == "mission.land_crawl_speed_mps" and "<= 0.5" in problem
+    assert refused({"mission.land_crawl_height_m": -1.0})[0] == "mission.land_crawl_height_m"
+    assert refused({"mission.land_below_home_m": math.nan})[0] == "mission.land_below_home_m"
+    p = build_control_params(parse_config({}, {"mission.land_crawl_speed_mps": 0.2}))
+    assert (p.mission.land_crawl_speed_mps, p.mission.land_crawl_height_m, p.mission.land_below_home_m) == (
+        0.2, 1.0, 0.5)

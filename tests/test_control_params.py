@@ -33,7 +33,8 @@ def example_params(**network_overrides) -> ControlParams:
                                 thrust_max_n=480.0),
         mission=MissionParams(waypoints_ned=((0, 0, -2), (4, 0, -2), (4, 4, -2), (0, 4, -2), (0, 0, -2)),
                               takeoff_speed_mps=0.4, cruise_speed_mps=0.5, land_speed_mps=0.5, hold_s=3.0,
-                              yaw_rad=0.0),
+                              yaw_rad=0.0, land_crawl_speed_mps=0.3, land_crawl_height_m=1.0,
+                              land_below_home_m=0.5),
     )
 
 

@@ -222,6 +222,7 @@ class _FlightMetrics:
         self.roll, self.pitch, self.pos, = _Stat(), _Stat(), _Stat()
         self.tilt = _Stat()
         self.failed_pos = self.failed_tilt = None
+        self.failed_pos_t = None        # when the position error first reached MAX_POS_ERROR_M, s
         self.prev_state = None          # (t, roll, pitch, x, y, z) of the latest state sample
         self.pending = []               # setpoints newer than the latest state: wait for the next
         self.td_best = None             # (vz, t) of the touchdown candidate
@@ -340,6 +341,7 @@ class _FlightMetrics:
                 self.ground_t = t
         if (self.failed_pos is None and phase in POS_CHECK_PHASES and math.isfinite(e)
                 and e >= MAX_POS_ERROR_M):
+            self.failed_pos_t = t
             self.failed_pos = (f"position error {e:.2f} m >= {MAX_POS_ERROR_M:g} m at "
                                f"t={t:.2f} s ({phase})")
 
@@ -405,12 +407,15 @@ class _FlightMetrics:
         m["cut_short"] = end is not None and end not in NORMAL_ENDS
         if m["cut_short"]:
             failed.append(CUT_SHORT + end)
-        if self.failed_pos:
-            failed.append(self.failed_pos)
         # the companion's own hand-over to AUTO.LAND (duration reached, Ctrl-C) keeps logging the
-        # mission phase it interrupted: a touchdown after it is that landing, not a loss
+        # mission phase it interrupted: a touchdown after it is that landing, not a loss, and the
+        # autopilot's landing is not the mission's path (it lands where it is)
         abort_t = min((t for t, e in self.events if isinstance(e, dict)
                        and _ABORT_LANDING_RE.search(str(e.get("message", "")))), default=math.inf)
+        if self.failed_pos and self.failed_pos_t >= abort_t:
+            self.failed_pos = None
+        if self.failed_pos:
+            failed.append(self.failed_pos)
         if self.ground_t is not None and self.ground_t < abort_t:
             self.failed_ground = f"ground contact before landing at t={self.ground_t:.2f} s (path)"
             failed.append(self.failed_ground)

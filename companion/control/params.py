@@ -233,6 +233,9 @@ class MissionParams:
     land_speed_mps: float               # peak vertical speed of the landing segment
     hold_s: float                       # hover time at each waypoint
     yaw_rad: float                      # yaw held throughout
+    land_crawl_speed_mps: float         # the landing's speed below land_crawl_height_m (<= land_speed_mps)
+    land_crawl_height_m: float          # height above home where the crawl starts
+    land_below_home_m: float            # the crawl goes on this far below home (ground lower than home)
 
     def __post_init__(self):
         wps = self.waypoints_ned
@@ -251,6 +254,15 @@ class MissionParams:
         if self.hold_s < 0:
             raise _bad("mission.hold_s", f"must be >= 0, got {self.hold_s!r}")
         _finite("mission.yaw_rad", self.yaw_rad)
+        _positive("mission.land_crawl_speed_mps", self.land_crawl_speed_mps)
+        if self.land_crawl_speed_mps > self.land_speed_mps:
+            raise _bad("mission.land_crawl_speed_mps", f"must be <= land_speed_mps ({self.land_speed_mps!r}), "
+                                                       f"got {self.land_crawl_speed_mps!r}")
+        if self.land_crawl_speed_mps > 0.5:
+            raise _bad("mission.land_crawl_speed_mps", f"must be <= 0.5 (the touchdown speed), "
+                                                       f"got {self.land_crawl_speed_mps!r}")
+        _positive("mission.land_crawl_height_m", self.land_crawl_height_m)
+        _positive("mission.land_below_home_m", self.land_below_home_m)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 from .campaign import campaign_plan, run_campaign
 from .envelope import envelope_markdown, envelope_plan, envelope_rows, feasibility
 from .figures import campaign_figures
-from .results import aggregate, failures_text, markdown_table, per_flight
+from .results import aggregate, failures_text, markdown_table, max_touchdown_text, per_flight
 
 
 @dataclasses.dataclass
@@ -46,6 +46,9 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
             if res.read_back else "")
     head = (f"{len(plan)} flights: {res.flown} flown now, {back}{res.resumed} from earlier runs, "
             f"{len(res.failures)} could not be flown; {res.wall_s:.0f} s wall")
+    td = max_touchdown_text(recs)
+    if td:
+        head += f"\n{td}"
     fails = failures_text(recs)
     if envelope:
         feas = {}

@@ -20,6 +20,7 @@ COLUMNS = (
     ("pos_rms_err_m", "pos RMS m", "{:.3f}"),
     ("max_pos_err_m", "pos max m", "{:.3f}"),
     ("max_tilt_deg", "max tilt °", "{:.1f}"),
+    ("touchdown_speed_mps", "touchdown m/s", "{:.2f}"),
     ("control_effort", "effort (diff. throttle RMS)", "{:.4f}"),
     ("saturated_s", "saturated s", "{:.2f}"),
     ("stale_holds", "stale-state holds", "{:.0f}"),
@@ -79,6 +80,26 @@ def markdown_table(rows: list, columns=COLUMNS) -> str:
         cells += [_cell(r["metrics"][k], fmt) for k, _, fmt in columns]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def max_touchdown(records: list):
+    """(largest touchdown speed m/s, its record) over the flights flown, or (None, None)."""
+    best = (None, None)
+    for r in records:
+        v = r.get("metrics", {}).get("touchdown_speed_mps") if not r.get("error") else None
+        if v is not None and math.isfinite(float(v)) and (best[0] is None or v > best[0]):
+            best = (float(v), r)
+    return best
+
+
+def max_touchdown_text(records: list) -> str:
+    """'max touchdown over N flights: V m/s (scenario controller seed S)', '' if none flown."""
+    v, r = max_touchdown(records)
+    if v is None:
+        return ""
+    n = sum(1 for x in records if not x.get("error"))
+    return (f"max touchdown over {n} flights: {v:.2f} m/s ({r['scenario']} {r['controller']} "
+            f"seed {r['seed']})")
 
 
 def failures_text(records: list) -> str:

@@ -14,7 +14,7 @@ import math
 
 from .land_speed import land_speed
 from .params import AutopilotParams
-from .position_control import VerticalSpeedController
+from .position_control import PositionHold, VerticalSpeedController
 from .quaternion import from_euler, to_euler
 
 
@@ -42,27 +42,37 @@ class OffboardSignal:
 
 
 class LevelDescent:
-    """Failsafe / AUTO.LAND: roll = pitch = 0, yaw held, vertical speed loop at the land speed of
-    land_speed.py (PX4's MPC_LAND_* profile) for the height above the ground."""
+    """Failsafe / AUTO.LAND: the vertical speed loop at the land speed of land_speed.py (PX4's
+    MPC_LAND_* profile) for the height above the ground; yaw held; the horizontal position where
+    the landing began held (PositionHold, as FlightTaskAuto's land position), or with no position
+    (step's pos_ned None) roll = pitch = 0."""
 
     def __init__(self, params=None, vz: VerticalSpeedController | None = None):
         self.params = params if params is not None else AutopilotParams()
         self.vz = vz or VerticalSpeedController()
+        self.hold = PositionHold(tilt_max_rad=math.radians(self.params.MPC_TILTMAX_AIR))
+        self.hold.vz = self.vz
         self.yaw_hold = None
         self.last_speed_m_s = None      # the descent speed setpoint of the last step
 
-    def reset(self, yaw: float) -> None:
+    def reset(self, yaw: float, pos_ned=None) -> None:
         self.yaw_hold = yaw
         self.vz.reset()
+        self.hold.target = None if pos_ned is None else (pos_ned[0], pos_ned[1], pos_ned[2], yaw)
 
-    def step(self, q, vel_ned, hover_thrust: float, dt: float, z_ned: float = 0.0,
+    def step(self, q, vel_ned, hover_thrust: float, dt: float, pos_ned=None,
              home_z_ned: float | None = None, dist_bottom_m: float | None = None):
-        """-> (q_sp, thrust 0..1): level attitude at the held yaw, thrust for the land speed at this
-        height (z_ned, home_z_ned NED m; dist_bottom_m the distance sensor's, None without one)."""
+        """-> (q_sp, thrust 0..1) for the land speed at this height (pos_ned, home_z_ned NED m;
+        dist_bottom_m the distance sensor's, None without one)."""
         roll, pitch, yaw = to_euler(q)
         if self.yaw_hold is None:
             self.yaw_hold = yaw
-        v = land_speed(self.params, z_ned, home_z_ned, dist_bottom_m)
+        z = 0.0 if pos_ned is None else pos_ned[2]
+        v = land_speed(self.params, z, home_z_ned, dist_bottom_m)
         self.last_speed_m_s = v
+        if pos_ned is not None:
+            if self.hold.target is None:
+                self.hold.target = (pos_ned[0], pos_ned[1], pos_ned[2], self.yaw_hold)
+            return self.hold.step(q, pos_ned, vel_ned, hover_thrust, dt, vz_sp=v)
         thrust = self.vz.step(v, vel_ned[2], hover_thrust, roll, pitch, dt)
         return from_euler(0.0, 0.0, self.yaw_hold), thrust

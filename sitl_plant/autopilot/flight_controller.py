@@ -136,7 +136,7 @@ class FlightController:
                 sm.airborne_since_arming = True
             if (sm.mode.behaviour() == "offboard" and not sm.failsafe and self.signal.lost(t)):
                 sm.enter_failsafe()
-                self.descent.reset(to_euler(q)[2])
+                self.descent.reset(to_euler(q)[2], pos_ned)
                 self.att.reset()
                 self.events.append((SEV_CRITICAL, "Failsafe: offboard signal lost, descending to land"))
             landed_for = 0.0 if self._landed_since is None else t - self._landed_since
@@ -172,7 +172,7 @@ class FlightController:
                     self.out_q_sp = None
             else:
                 if behaviour == "land" or behaviour == "offboard":   # offboard with no setpoint yet: descend
-                    q_sp, thrust = self.descent.step(q, vel_ned, ht, dt, pos_ned[2], self.home_z_ned,
+                    q_sp, thrust = self.descent.step(q, vel_ned, ht, dt, pos_ned, self.home_z_ned,
                                                      dist_bottom_m)
                 elif behaviour == "loiter":
                     q_sp, thrust = self.hold.step(q, pos_ned, vel_ned, ht, dt)
@@ -230,5 +230,5 @@ class FlightController:
 
     def _enter_behaviour(self) -> None:
         yaw = to_euler(self._q)[2]
-        self.descent.reset(yaw)
+        self.descent.reset(yaw, self._pos)
         self.hold.reset(self._pos, yaw)

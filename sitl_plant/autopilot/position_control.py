@@ -50,14 +50,16 @@ class PositionHold:
         self.target = (pos_ned[0], pos_ned[1], pos_ned[2], yaw)
         self.vz.reset()
 
-    def step(self, q, pos_ned, vel_ned, hover_thrust: float, dt: float):
+    def step(self, q, pos_ned, vel_ned, hover_thrust: float, dt: float, vz_sp: float | None = None):
+        """vz_sp: a vertical speed setpoint (m/s, down) instead of holding the height (AUTO.LAND:
+        FlightTaskAuto's land keeps the xy position and sets only the vertical speed)."""
         roll, pitch, yaw = to_euler(q)
         if self.target is None:
             self.reset(pos_ned, yaw)
         tn, te, td, tyaw = self.target
         vn = _lim(self.k_p * (tn - pos_ned[0]), self.v_max_xy)
         ve = _lim(self.k_p * (te - pos_ned[1]), self.v_max_xy)
-        vd = _lim(self.k_p * (td - pos_ned[2]), self.v_max_z)
+        vd = _lim(self.k_p * (td - pos_ned[2]), self.v_max_z) if vz_sp is None else vz_sp
         an, ae = self.k_v * (vn - vel_ned[0]), self.k_v * (ve - vel_ned[1])
         c, s = math.cos(yaw), math.sin(yaw)
         a_fwd, a_right = c * an + s * ae, -s * an + c * ae
