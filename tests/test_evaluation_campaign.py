@@ -7,7 +7,7 @@ import pytest
 from companion.config import load_config
 from companion.evaluation import envelope as env
 from companion.evaluation.campaign import FlightSpec, campaign_plan, flight_hash, plant_args_for
-from companion.evaluation.results import aggregate, markdown_table, mean_std
+from companion.evaluation.results import aggregate, markdown_table, max_touchdown, max_touchdown_text, mean_std
 
 
 def _rec(scenario, controller, seed, error=None, in_control=True, **metrics):
@@ -40,6 +40,19 @@ def test_aggregate_groups_by_scenario_and_controller_and_leaves_out_unflown_flig
     assert "| s1 | adrc | 2/2 | 2.000 ± 1.414 |" in md and "| s1 | px4 | 0/1 | 10.000 ± 0.000 |" in md
     assert " – " in md                       # a metric no flight has
     json.dumps(rows)                         # JSON-ready
+
+
+def test_touchdown_column_and_the_max_over_the_flights():
+    recs = [_rec("s1", "adrc", 0, touchdown_speed_mps=0.31), _rec("s1", "adrc", 1, touchdown_speed_mps=0.45),
+            _rec("s2", "px4", 0, touchdown_speed_mps=0.28),
+            _rec("s2", "px4", 1, error="not flown: not connected", touchdown_speed_mps=9.0)]
+    md = markdown_table(aggregate(recs))
+    assert "touchdown m/s" in md.splitlines()[0]
+    assert "| 0.38 ± 0.10 |" in md                       # mean 0.38, std 0.0990 over seeds 0 and 1
+    v, r = max_touchdown(recs)
+    assert v == 0.45 and r["seed"] == 1                  # the unflown record's 9.0 does not count
+    assert max_touchdown_text(recs) == "max touchdown over 3 flights: 0.45 m/s (s1 adrc seed 1)"
+    assert max_touchdown([]) == (None, None) and max_touchdown_text([]) == ""
 
 
 def test_flight_hash_is_stable_and_changes_with_what_decides_the_flight(tmp_path):

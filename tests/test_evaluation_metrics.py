@@ -348,3 +348,17 @@ def test_touchdown_after_the_companions_own_landing_hand_over_is_not_a_loss(tmp_
     late = [(0.65, "INFO", "flight duration 0.65 s reached: landing")]   # after the contact
     m = flight_metrics(make_log(tmp_path / "b.mcap", samples, late))
     assert m["loss_of_control"] == ["ground contact before landing"]
+
+
+def test_position_error_after_the_hand_over_to_auto_land_is_not_a_loss(tmp_path):
+    """AUTO.LAND lands where it is while the companion still logs the path it interrupted."""
+    samples = [dict(t=i * 0.1, roll=0.0, pitch=0.0, sp_roll=0.0, sp_pitch=0.0, phase="path",
+                    pos=(3.5 if i >= 6 else 0.0, 0.0, -2.0), pos_d=(0.0, 0.0, -2.0))
+               for i in range(10)]
+    m = flight_metrics(make_log(tmp_path / "a.mcap", samples,
+                                [(0.5, "INFO", "flight duration 0.5 s reached: landing")]))
+    assert m["in_control"] and m["loss_of_control"] == []
+    m = flight_metrics(make_log(tmp_path / "b.mcap", samples,
+                                [(0.65, "INFO", "flight duration 0.65 s reached: landing")]))
+    assert m["loss_of_control"] == ["position error"]
+    assert m["failed"] == ["position error 3.50 m >= 3 m at t=0.60 s (path)"]
