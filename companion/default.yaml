@@ -119,7 +119,7 @@ position:                             # NED position P -> velocity PI -> thrust 
 
 mission:                              # paper path (design notes §8): take off to waypoints[0], fly, land
   waypoints_ned: [[0.0, 0.0, -2.0], [4.0, 0.0, -2.0], [4.0, 4.0, -2.0], [0.0, 4.0, -2.0], [0.0, 0.0, -2.0]]
-  takeoff_speed_mps: 0.4              # with these speeds/holds the flight lasts 91.9 s; the faults at
+  takeoff_speed_mps: 0.4              # with these speeds/holds the flight lasts 93.1 s; the faults at
   cruise_speed_mps: 0.5               # 35 s and 60 s fall mid-leg (docs/control.md "Mission")
   land_speed_mps: 0.5                 # peak descent speed down to the crawl height
   hold_s: 3.0
