@@ -203,8 +203,8 @@ def test_takeoff_is_vertical_from_home_then_flies_to_the_first_waypoint():
     assert (climb.hold, transit.hold) == (0.0, p.mission.hold_s)
     d = math.hypot(1.0 - first[0], -0.6 - first[1])
     assert m.duration_s == pytest.approx(base.duration_s + 1.875 * d / p.mission.cruise_speed_mps)
-    # landing ends at home's height below the last waypoint
-    assert m.segments[-1].end[2] == 0.0
+    # the landing's crawl ends land_below_home_m below home's height, under the last waypoint
+    assert m.segments[-1].end[2] == 0.0 + p.mission.land_below_home_m
 
 
 def test_start_on_the_first_waypoint_flies_the_nominal_mission():

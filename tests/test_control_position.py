@@ -71,7 +71,8 @@ def test_mission_paper_path_shape_and_timing():
     for seg, c in zip([s for s in m.segments if s.phase == "path"], corners):
         assert m.reference(seg.t0 + seg.duration + 0.01).pos_ned == pytest.approx(c)
     end = m.reference(m.duration_s + 1.0)
-    assert end.phase == "done" and end.pos_ned == pytest.approx((0, 0, 0))
+    # the landing crawls on to land_below_home_m under home (docs/landing.md)
+    assert end.phase == "done" and end.pos_ned == pytest.approx((0, 0, 0.5))
 
 
 def test_mission_reference_is_smooth_and_velocity_consistent():
@@ -99,7 +100,7 @@ def test_hover_step_is_short():
 def test_mission_accepts_mission_params():
     mp = dataclasses.replace(example_params().mission, waypoints_ned=((0, 0, -3),))
     m = Mission(mp)
-    assert [s.phase for s in m.segments] == ["takeoff", "land"]
+    assert [s.phase for s in m.segments] == ["takeoff", "land", "land"]     # to the crawl height, the crawl
     assert isinstance(mp, MissionParams)
 
 

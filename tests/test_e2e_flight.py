@@ -145,7 +145,7 @@ def test_log_reads_with_the_mcap_library_directly(flights):
         for _, channel, message in reader.iter_messages(topics=["/tick"]):
             assert last is None or message.log_time >= last
             last = message.log_time
-        assert last is not None and math.isclose(last / 1e9, 15.4, abs_tol=1.5)
+        assert last is not None and math.isclose(last / 1e9, 18.5, abs_tol=1.5)   # the hover-step mission, its crawl landing included
 
 
 def test_bad_scenario_exits_2_with_the_plants_message(tmp_path):
