@@ -122,3 +122,21 @@ def test_auto_land_on_the_faulted_scenario2_plant_touches_down_at_crawl_speed():
     assert r.v.landed and vz_last_airborne is not None
     assert vz_last_airborne <= 0.5
     assert r.fc.descent.last_speed_m_s == P.MPC_LAND_CRWL
+
+
+def test_auto_land_holds_the_position_where_it_began():
+    """Entered while moving at ~0.6 m/s: AUTO.LAND brakes and lands near the switch point (a level
+    descent would drift on at that speed for the whole landing, ~4 m from 2 m up)."""
+    rig = _Rig("hover")
+    r = rig.r
+    r.take_off_offboard(z_sp=-2.0, t_s=6.0)
+    while r.v.state.vel_ned[0] < 0.6 and r.v.t < 12.0:      # pitch forward to gain speed north
+        r.attitude_sp(pitch=-0.1, thrust=r.altitude_thrust(-2.0))
+        rig.step()
+    p0 = r.v.state.pos_ned
+    assert r.v.state.vel_ned[0] >= 0.6
+    assert r.fc.request_mode(modes.AUTO_LAND)[0] == modes.RESULT_ACCEPTED
+    while not r.v.landed and r.v.t < 40.0:
+        rig.step()
+    p1 = r.v.state.pos_ned
+    assert r.v.landed and math.hypot(p1[0] - p0[0], p1[1] - p0[1]) < 1.0
