@@ -292,7 +292,8 @@ def test_excitation_is_added_to_the_setpoint_in_the_path_phase_only():
                 want[i] = amp if 0.0 <= u < 0.4 else -amp if 0.4 <= u < 0.8 else 0.0
             seen.add(tuple(x != 0.0 for x in want))
         assert d == pytest.approx(tuple(want), abs=1e-12), (a.t_s, a.phase)
-    assert phases == {"takeoff", "path", "done"}                # no excitation outside the path
+    # no excitation outside the path; the landing from home's height is the crawl to 0.5 m below it
+    assert phases == {"takeoff", "path", "land"}
     assert {(True, False, False), (False, True, False), (False, False, True)} <= seen
 
 
