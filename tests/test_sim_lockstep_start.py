@@ -58,11 +58,12 @@ class Endpoint:
 class Vehicle:
     def __init__(self):
         self.t, self.landed, self.total_mass = 0.0, True, 1.0
+        self.height_above_ground_m = 0.0         # the distance sensor's reading (standing)
         self.faults = SimpleNamespace(history=[])
         self.ground_events = []
 
     def measure(self):
-        return SimpleNamespace(quat=None, rates_frd=None, pos_ned=None, vel_ned=None)
+        return SimpleNamespace(quat=None, rates_frd=None, pos_ned=None, vel_ned=None, accel_frd=None)
 
     def set_armed(self, armed):
         pass
@@ -77,7 +78,7 @@ class Vehicle:
 def fly(answer, ticks=3, lockstep_timeout_s=0.5, start_timeout_s=5.0):
     clock = Clock()
     ep = Endpoint(clock, answer)
-    fc = SimpleNamespace(step=lambda *a: None, armed=False)
+    fc = SimpleNamespace(step=lambda *a, **kw: None, armed=False, params=SimpleNamespace(SIM_RNG_EN=1))
     loop = SimLoop(Vehicle(), fc, ep, rate_hz=1000.0, lockstep=True, clock=clock,
                    lockstep_timeout_s=lockstep_timeout_s, start_timeout_s=start_timeout_s)
     stats = loop.run(duration_s=ticks / 1000.0)
