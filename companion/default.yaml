@@ -127,12 +127,15 @@ position:                             # NED position P -> velocity PI -> thrust 
 
 mission:                              # paper path (design notes §8): take off to waypoints[0], fly, land
   waypoints_ned: [[0.0, 0.0, -2.0], [4.0, 0.0, -2.0], [4.0, 4.0, -2.0], [0.0, 4.0, -2.0], [0.0, 0.0, -2.0]]
-  takeoff_speed_mps: 0.4              # with these speeds/holds the flight lasts 91.9 s; the faults at
+  takeoff_speed_mps: 0.4              # with these speeds/holds the flight lasts 93.1 s; the faults at
   cruise_speed_mps: 0.5               # 35 s and 60 s fall mid-leg (docs/control.md "Mission"); speeds: range
                                       # (0, position.vel_max_z_mps] up and down, (0, position.vel_max_xy_mps] across
-  land_speed_mps: 0.5                 # range (0, position.vel_max_z_mps]
+  land_speed_mps: 0.5                 # peak descent speed down to the crawl height; range (0, position.vel_max_z_mps]
   hold_s: 3.0
   yaw_rad: 0.0
+  land_crawl_speed_mps: 0.3           # below land_crawl_height_m, to touchdown (PX4's MPC_LAND_CRWL); (0, min(land_speed_mps, 0.5)]
+  land_crawl_height_m: 1.0            # above home (PX4's MPC_LAND_ALT3); > 0
+  land_below_home_m: 0.5              # the crawl continues this far below home (a ground lower than home); > 0
 
 excitation:                           # data collection (companion collect): attitude signal added to the setpoint in the path phase
   kind: none                          # none | doublet | chirp (companion/control/excitation.py)

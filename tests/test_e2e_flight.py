@@ -144,8 +144,9 @@ def test_log_reads_with_the_mcap_library_directly(flights):
         for _, channel, message in reader.iter_messages(topics=["/tick"]):
             assert last is None or message.log_time >= last
             last = message.log_time
-        # the 15.4 s mission, then the descent on to a detected touchdown (1.5 s measured)
-        assert last is not None and 15.4 <= last / 1e9 <= 15.4 + 3.0
+        # the 18.5 s hover-step mission (its crawl landing included), then the descent on to a
+        # detected touchdown
+        assert last is not None and 18.5 - 1.5 <= last / 1e9 <= 18.5 + 3.0
 
 
 def test_bad_scenario_exits_2_with_the_plants_message(tmp_path):
