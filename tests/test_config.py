@@ -512,7 +512,7 @@ def test_a_shell_section_that_does_not_match_default_yaml_is_named(monkeypatch):
 def test_the_landing_profile_keys_are_checked_naming_the_key():
     assert refused({"mission.land_crawl_speed_mps": 0.0})[0] == "mission.land_crawl_speed_mps"
     key, problem = refused({"mission.land_crawl_speed_mps": 0.6, "mission.land_speed_mps": 0.5})
-    assert key == "mission.land_crawl_speed_mps" and "<= land_speed_mps" in problem
+    assert key == "mission.land_crawl_speed_mps" and "<= mission.land_speed_mps" in problem
     key, problem = refused({"mission.land_crawl_speed_mps": 0.6, "mission.land_speed_mps": 1.0})
     assert key == "mission.land_crawl_speed_mps" and "<= 0.5" in problem
     assert refused({"mission.land_crawl_height_m": -1.0})[0] == "mission.land_crawl_height_m"

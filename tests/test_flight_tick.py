@@ -254,7 +254,10 @@ def test_lift_off_and_mission_end_are_said_at_their_vehicle_time():
     r = rig.records[-1]
     assert r.setpoint == Setpoint("torque", end_ms + 4, ZERO3, 0.0) and r.phase == "done"
     assert tuple(r.attitude_sp) == (0.0, 0.0, rig.tick.mission.reference(0.0)[2]) and r.thrust_n == 0.0
-    assert r.ref_pos_ned == rig.tick.mission.reference(1e9)[0] and r.ref_vel_ned == ZERO3 and r.diag is None
+    # horizontally the mission's end; vertically the descent on to touchdown that took over once the
+    # crawl's reference had reached its end (0.5 m below home) with the vehicle not yet down
+    assert r.ref_pos_ned[:2] == rig.tick.mission.reference(1e9)[0][:2]
+    assert r.ref_vel_ned == ZERO3 and r.diag is None
 
 
 def test_without_a_position_the_land_detectors_in_the_air_releases_the_ground():

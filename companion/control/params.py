@@ -256,7 +256,7 @@ class MissionParams:
         _finite("mission.yaw_rad", self.yaw_rad)
         _positive("mission.land_crawl_speed_mps", self.land_crawl_speed_mps)
         if self.land_crawl_speed_mps > self.land_speed_mps:
-            raise _bad("mission.land_crawl_speed_mps", f"must be <= land_speed_mps ({self.land_speed_mps!r}), "
+            raise _bad("mission.land_crawl_speed_mps", f"must be <= mission.land_speed_mps ({self.land_speed_mps!r}), "
                                                        f"got {self.land_crawl_speed_mps!r}")
         if self.land_crawl_speed_mps > 0.5:
             raise _bad("mission.land_crawl_speed_mps", f"must be <= 0.5 (the touchdown speed), "
