@@ -30,7 +30,7 @@ FLOORS = (
         "companion.vehicle_state", "companion.control", "companion.flightlog", "companion.settings",
         "companion.setpoint",
         "companion.mav", "companion.health", "companion.offboard_sequence", "companion.models",
-        "companion.status_line")),
+        "companion.status_line", "companion.flight_summary")),
     ("middle: the link, the loop and their configuration", (
         "companion.link*", "companion.loop*", "companion.flight_tick", "companion.*sequencer*",
         "companion.config", "companion.service")),

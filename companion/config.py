@@ -260,6 +260,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "flight.hover_step.speed_mps": _gt0,
     "log.dir": _nonempty,
     "log.flush_interval_s": _gt0,
+    "log.max_mb": _ge0,
     "log.rotation.max_total_mb": _ge0,
     "log.rotation.max_age_days": _ge0,
     "log.rotation.min_free_mb": _ge0,

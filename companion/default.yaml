@@ -138,6 +138,7 @@ excitation:                           # data collection (companion collect): att
 log:
   dir: logs                           # MCAP flight logs go here
   flush_interval_s: 1.0               # close an MCAP chunk at least this often (crash loses <= this)
+  max_mb: 0.0                         # one flight log at most this, MB (0 = no bound); beyond it logging stops as on a full disk, the flight goes on and reports from the loop's own record
   rotation:                           # `companion fly`, at start and after each flight: oldest flights deleted first (0 = bound off)
     max_total_mb: 8000.0              # all flight logs together at most this
     max_age_days: 180.0               # flights older than this are deleted (a season; bring them home before)

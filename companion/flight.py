@@ -31,6 +31,7 @@ from companion.control import Mission, PositionController, make_attitude_control
 from companion.control.attitude import AXES
 from companion.control.model_file import ModelFileError, model_bytes, resolve_model_file
 from companion.flightlog import FlightLogError, FlightLogWriter, log_path, run_metadata
+from companion.flight_summary import log_stopped_text, with_loop_record
 from companion.flightlog.events import NORMAL_ENDS
 from companion.link import CompanionLink, ConnectionSpec, LinkError, request_state_streams
 from companion.loop import FlightLoop, LockstepPacer, MonotonicPacer, RealtimeSampler
@@ -64,6 +65,7 @@ class FlightResult:
     wall_s: float = 0.0                  # wall time from arming to the end of the loop, s
     plant_died: bool = False
     takeover: str = ""                   # the autopilot took control: why
+    loop_record: dict = dataclasses.field(default_factory=dict)  # the loop's own (FlightSummary.result)
 
     @property
     def in_control(self) -> bool:
@@ -163,7 +165,7 @@ class Flight:
                 pass
         return FlightLogWriter(path, run_metadata(self.scenario, cfg.controller, cfg.to_yaml(), extra),
                                attachments, flush_interval_s=cfg.log.flush_interval_s,
-                               on_error=self._log_stopped)
+                               on_error=self._log_stopped, max_bytes=int(cfg.log.max_mb * 1e6))
 
     def _log_stopped(self, text: str) -> None:
         """The writer thread cannot write any more (disk full...): say so once; flying goes on."""
@@ -234,7 +236,7 @@ class Flight:
         r.log_path, r.wall_s, r.steps, r.vehicle_s = writer.path, wall, loop.steps, loop.streamed_s
         r.end_reason = loop.end_reason or "stopped"
         r.takeover = loop.takeover or ""
-        return self._report(loop, seq, writer.path, wall, interrupted)
+        return self._report(loop, seq, writer, wall, interrupted)
 
     def _connected(self) -> bool:
         """Wait for the autopilot and ask for the state streams; False (said why) if it is not there."""
@@ -350,18 +352,30 @@ class Flight:
             if tail:
                 print("plant output (last lines):\n  " + "\n  ".join(tail), file=self.err)
 
-    def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
+    def _report(self, loop, seq, writer, wall_s: float, interrupted: bool) -> int:
+        log_file = writer.path
+        log_metrics = None
         try:
-            metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
-            self.status.clear()
-            print(results_table([metrics]), file=self.out)
-            if not metrics.get("in_control", False):
-                for f in metrics.get("failed", []):
-                    print(f"  lost control: {f}", file=self.out)
-        except Exception as exc:  # a broken log must still leave a report
-            self.status.clear()
-            metrics = {"in_control": False}
+            log_metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
+        except Exception as exc:  # a broken log must still leave a report: the loop's record
             print(f"companion: could not evaluate the log: {exc}", file=self.err)
+        # a log that stopped (disk full, log.max_mb) or cannot be read: the loop's own record
+        stopped_t = writer.stopped_t_s if writer.failed else None
+        if writer.failed and stopped_t is None:
+            stopped_t = 0.0                               # the writer process ended unannounced
+        own = loop.own_record()
+        own.setdefault("scenario", self.scenario)
+        own.setdefault("controller", self.cfg.controller)
+        self.result.loop_record = own
+        metrics = with_loop_record(log_metrics, own, stopped_t)
+        self.status.clear()
+        print(results_table([metrics]), file=self.out)
+        note = log_stopped_text(metrics)
+        if note:
+            print(note, file=self.out)
+        if not metrics.get("in_control", False):
+            for f in metrics.get("failed", []):
+                print(f"  lost control: {f}", file=self.out)
         self.result.metrics = metrics
         print(f"flight log: {log_file}", file=self.out)
         print(f"network: {network_status(self.cfg)}", file=self.out)

@@ -18,10 +18,14 @@ import time
 
 from companion.config import build_control_params, build_loop_params
 from companion.flightlog.events import END_EVENT_PREFIX, NORMAL_ENDS
+from companion.flight_summary import FlightSummary
 from companion.flight_tick import EndReason, FlightTick, Land, MissionDone
 from companion.offboard_sequence import Log
 from companion.vehicle_state import StateSample
 from mavwire.spin_wait import SpinBudget
+
+
+_NAN3 = (math.nan, math.nan, math.nan)
 
 
 # ----------------------------------------------------------------------------- pacers
@@ -153,6 +157,9 @@ class FlightLoop:
         self._keep_compute = 200_000
         self.on_tick = None            # called with the loop once per run() iteration (service watchdog, health)
         self.sequencer = None          # OffboardSequencer / PilotSequencer: stepped once per sample (tick)
+        # the loop's own record of the flight (O(1) memory): the results when the log stops
+        self.summary = FlightSummary()
+        self._summary_lock = threading.Lock()   # events come from other threads too
 
     controller = _from_tick("controller", "the attitude controller (None: px4)")
     t0 = _from_tick("t0", "vehicle time the mission started, s (None before it, or while the pilot flies)")
@@ -207,6 +214,7 @@ class FlightLoop:
         self._last_step_ns = t0_ns
         if compute_s > self.deadline_s:
             self.missed += 1
+        self._summarise(out.record)
         if self.writer is not None:
             self._write(out.record, period_s, compute_s)
         self.steps += 1
@@ -225,6 +233,25 @@ class FlightLoop:
                     self.end_reason = e.reason
             elif isinstance(e, MissionDone):
                 (self.mission_done.set if e.done else self.mission_done.clear)()
+
+    def _summarise(self, r) -> None:
+        """The tick into the loop's own record: what the log's tick holds of state, setpoint and
+        motors (companion/flight_summary.py)."""
+        s, sp, ref = r.sample, r.attitude_sp, r.ref_pos_ned
+        ref = _NAN3 if ref is None else ref
+        q, e, p = s.quat_wxyz, s.euler, s.pos_ned
+        with self._summary_lock:
+            m = self.summary
+            m.state(r.t_s, e[0], e[1], q[1], q[2], p[0], p[1], p[2], s.vel_ned[2])
+            m.setpoint(r.t_s, sp[0], sp[1], ref[0], ref[1], ref[2], r.phase)
+            if s.motors is not None:       # as the log: no outputs yet, no motor sample
+                m.motors(r.t_s, s.motors)
+
+    def own_record(self) -> dict:
+        """The results row and in-control verdict from the loop's own record of every tick
+        (FlightSummary.result()), whatever became of the log."""
+        with self._summary_lock:
+            return self.summary.result("no vehicle state reached the loop")
 
     def _write(self, r, period_s: float, compute_s: float) -> None:
         """The tick's record into the flight log (O(1) calls onto the writer's queue)."""
@@ -276,6 +303,8 @@ class FlightLoop:
             self.link.send_setpoint(self._last_setpoint)
 
     def _event(self, t: float, level: str, text: str) -> None:
+        with self._summary_lock:
+            self.summary.event(t, level, text)
         if self.writer is not None:
             self.writer.event(t, level, text)
 

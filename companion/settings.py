@@ -94,6 +94,7 @@ class LogSettings:
     """log: where and how the MCAP flight logs are written."""
     dir: str
     flush_interval_s: float
+    max_mb: float                  # one flight log at most this, MB (0: no bound); then it stops
     rotation: RotationSettings
 
 

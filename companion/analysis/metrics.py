@@ -31,45 +31,16 @@ Definitions (docs/flightlog.md):
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 
+from companion.flight_summary import (  # noqa: F401 (the definitions live there)
+    CUT_SHORT, FAULT_MERGE_S, FAULT_MIN_LEVEL, FAULT_WINDOW_S, FAULT_WORDS, GROUND_BAND_M,
+    IGNORED_PHASES, MAX_POS_ERROR_M, MAX_TILT_DEG, MAX_TOUCHDOWN_SPEED_MPS, PATH_PHASES,
+    POS_CHECK_PHASES, SAT_EPS, STALE_EVENT_PREFIX, FlightSummary, is_fault_event, is_motor_fault,
+    starts_new_fault)
 from companion.flightlog import FlightLogError
-from companion.flightlog.events import END_EVENT_PREFIX, NORMAL_ENDS
 from companion.flightlog.reader import scan_log
-from companion.flightlog.schemas import LOG_LEVELS
-
-# Verdict thresholds and phase names (the mission's phases: companion/control/mission.py).
-MAX_TILT_DEG = 60.0
-MAX_TOUCHDOWN_SPEED_MPS = 1.0
-MAX_POS_ERROR_M = 3.0
-GROUND_BAND_M = 0.10
-PATH_PHASES = ("path",)
-POS_CHECK_PHASES = ("takeoff", "path")
-IGNORED_PHASES = ("idle", "done")  # idle: the pre-arm setpoint stream on the ground
-# A fault event: level WARNING or worse, and one of these as a whole word ("default" is not).
-FAULT_WORDS = ("fault", "failsafe", "failure")
-_FAULT_RE = re.compile(r"\b(?:%s)s?\b" % "|".join(FAULT_WORDS), re.IGNORECASE)
-FAULT_MIN_LEVEL = LOG_LEVELS["WARNING"]
-CUT_SHORT = "flight cut short: "     # the failed entry of a cut-short flight: CUT_SHORT + reason
-FAULT_WINDOW_S = 10.0                # angle errors after each fault, s
-FAULT_MERGE_S = 0.5                  # fault events closer than this are one fault (motors 2 and 3)
-_MOTOR_FAULT_RE = re.compile(r"\bmotor \d+ fault\b", re.IGNORECASE)
-_ABORT_LANDING_RE = re.compile(r": landing$")   # "flight duration 4 s reached: landing" (loop.py)
-STALE_EVENT_PREFIX = "state stale"   # "state stale (0.10 s without a sample): holding level ..."
-SAT_EPS = 1e-3                       # a motor output within this of 0 or 1 is saturated
-
-
-def is_fault_event(level, text: str) -> bool:
-    """True for an event that reports a fault: WARNING or worse and naming a fault, failure or
-    failsafe as a word (the plant's "SIM: motor 2 fault gain ...", the autopilot's "Failsafe: ...")."""
-    try:
-        level = int(level)
-    except (TypeError, ValueError):
-        return False
-    return level >= FAULT_MIN_LEVEL and _FAULT_RE.search(text or "") is not None
-
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap to [-pi, pi)."""
@@ -134,7 +105,6 @@ _MOTORS = "/motors"
 METRIC_TOPICS = (_STATE, _SETPOINT, _TIMING, _EVENTS, _MOTORS)
 _NAN = math.nan
 _R2D = 180.0 / math.pi
-_TWO_PI = 2.0 * math.pi
 
 
 def _num(v) -> float:
@@ -153,30 +123,6 @@ def _field(msg: dict, keys: tuple, where):
             raise FlightLogError(f"{path}: {topic} message at t={t:.3f} s has no field "
                                  f"{'.'.join(keys)!r}")
     return v
-
-
-class _Stat:
-    """Running RMS and max |x| over finite values (rms() / max_abs() without the array)."""
-    __slots__ = ("n", "sq", "mx")
-
-    def __init__(self):
-        self.n, self.sq, self.mx = 0, 0.0, -1.0
-
-    def add(self, x: float) -> None:
-        if math.isfinite(x):
-            self.n += 1
-            self.sq += x * x
-            a = abs(x)
-            if a > self.mx:
-                self.mx = a
-
-    @property
-    def rms(self) -> float:
-        return math.sqrt(self.sq / self.n) if self.n else _NAN
-
-    @property
-    def max(self) -> float:
-        return self.mx if self.n else _NAN
 
 
 class _Histogram:
@@ -211,40 +157,36 @@ class _Histogram:
         return (v_lo + frac * (v_hi - v_lo)) * 1e-7
 
 
-class _FlightMetrics:
+class _FlightMetrics(FlightSummary):
     """The metrics of the module docstring, from messages fed in log order (one pass, memory
-    independent of the flight's length; the events are kept, they are few)."""
+    independent of the flight's length; the events are kept, they are few). The results row is
+    the running FlightSummary's (flight_summary.py); the log adds timing, events and the
+    per-fault windows (from every angle-error pair: an event may be read after its pairs)."""
 
     def __init__(self, path):
+        super().__init__()
         self.path = path
-        self.n_state = 0
-        self.t_first = self.t_last = None
-        self.roll, self.pitch, self.pos, = _Stat(), _Stat(), _Stat()
-        self.tilt = _Stat()
-        self.failed_pos = self.failed_tilt = None
-        self.prev_state = None          # (t, roll, pitch, x, y, z) of the latest state sample
-        self.pending = []               # setpoints newer than the latest state: wait for the next
-        self.td_best = None             # (vz, t) of the touchdown candidate
-        self.prev_band = None           # (in band, vz, t) of the previous state sample
         self.events = []
         self.compute, self.period = _Histogram(), _Histogram()
         self.missed_max = None
         self.timing_samples = 0
         from array import array
         self.err = (array("d"), array("d"), array("d"))   # t, roll, pitch error (deg) per pair
-        self.ground_t = None            # first ground contact in the path phase, s
-        self.failed_ground = None
-        self.effort = _Stat()
-        self.sat_s = 0.0
-        self.prev_motor = None          # (t, saturated) of the previous airborne motor sample
         self.trace = None               # {channel: list} when asked (flight_trace)
 
     # ------------------------------------------------------------------ per message
     def feed(self, topic: str, t: float, m: dict) -> None:
         if topic == _STATE:
-            self._state(t, m)
+            w = (_STATE, t, self.path)
+            self.state(t, _num(_field(m, ("euler", "roll"), w)), _num(_field(m, ("euler", "pitch"), w)),
+                       _num(_field(m, ("quat", "x"), w)), _num(_field(m, ("quat", "y"), w)),
+                       *(_num(_field(m, ("pos_ned", a), w)) for a in "xyz"),
+                       _num(_field(m, ("vel_ned", "z"), w)))
         elif topic == _SETPOINT:
-            self._setpoint(t, m)
+            w = (_SETPOINT, t, self.path)
+            self.setpoint(t, _num(_field(m, ("roll_d",), w)), _num(_field(m, ("pitch_d",), w)),
+                          *(_num(_field(m, ("pos_ned_d", a), w)) for a in "xyz"),
+                          _field(m, ("phase",), w))
         elif topic == _TIMING:
             self.timing_samples += 1
             self.compute.add(_num(_field(m, ("compute_s",), (topic, t, self.path))))
@@ -255,93 +197,15 @@ class _FlightMetrics:
         elif topic == _EVENTS:
             self.events.append((t, m))
         elif topic == _MOTORS:
-            self._motors(t, m.get("outputs") if isinstance(m, dict) else None)
+            outputs = m.get("outputs") if isinstance(m, dict) else None
+            self.motors(t, outputs if isinstance(outputs, list) else None)
 
-    def _motors(self, t, outputs) -> None:
-        prev, self.prev_motor = self.prev_motor, None
-        st = self.prev_state
-        if (not isinstance(outputs, list) or not outputs or st is None
-                or not st[5] < -GROUND_BAND_M):
-            return                                        # on the ground or unknown: not flying
-        s = [_num(v) for v in outputs]
-        if not all(math.isfinite(v) for v in s):
-            return
-        mean = sum(s) / len(s)
-        self.effort.add(math.sqrt(sum((v - mean) ** 2 for v in s) / len(s)))
-        if prev is not None and prev[1] and t > prev[0]:
-            self.sat_s += t - prev[0]
-        self.prev_motor = (t, any(v <= SAT_EPS or v >= 1.0 - SAT_EPS for v in s))
-
-    def _state(self, t, m) -> None:
-        w = (_STATE, t, self.path)
-        roll, pitch = _num(_field(m, ("euler", "roll"), w)), _num(_field(m, ("euler", "pitch"), w))
-        qx, qy = _num(_field(m, ("quat", "x"), w)), _num(_field(m, ("quat", "y"), w))
-        x, y, z = (_num(_field(m, ("pos_ned", a), w)) for a in "xyz")
-        vz = _num(_field(m, ("vel_ned", "z"), w))
-        self.n_state += 1
-        if self.t_first is None:
-            self.t_first = t
-        self.t_last = t
-        state = (t, roll, pitch, x, y, z)
-        # setpoints waiting between the previous state and this one: the nearer wins (tie: earlier)
-        if self.pending:
-            prev = self.prev_state
-            for sp in self.pending:
-                near = prev if prev is not None and (sp[0] - prev[0]) <= (t - sp[0]) else state
-                self._pair(sp, near)
-            self.pending.clear()
-        self.prev_state = state
-        c = 1.0 - 2.0 * (qx * qx + qy * qy)
-        tilt = math.degrees(math.acos(-1.0 if c < -1.0 else 1.0 if c > 1.0 else c)) \
-            if math.isfinite(c) else _NAN
-        self.tilt.add(tilt)
-        if self.failed_tilt is None and tilt >= MAX_TILT_DEG:
-            self.failed_tilt = f"tilt {tilt:.1f} deg >= {MAX_TILT_DEG:g} deg at t={t:.2f} s"
-        in_band = z >= -GROUND_BAND_M
-        if in_band:
-            pb = self.prev_band
-            if pb is not None and not pb[0]:
-                self._touchdown(pb[1], pb[2])     # the sample before the entry into the band
-            self._touchdown(vz, t)
-        self.prev_band = (in_band, vz, t)
-
-    def _touchdown(self, vz: float, t: float) -> None:
-        v = vz if math.isfinite(vz) else -math.inf
-        if self.td_best is None or v > self.td_best[0]:
-            self.td_best = (v, t)
-
-    def _setpoint(self, t, m) -> None:
-        w = (_SETPOINT, t, self.path)
-        sp = (t, _num(_field(m, ("roll_d",), w)), _num(_field(m, ("pitch_d",), w)),
-              _num(_field(m, ("pos_ned_d", "x"), w)), _num(_field(m, ("pos_ned_d", "y"), w)),
-              _num(_field(m, ("pos_ned_d", "z"), w)), _field(m, ("phase",), w))
-        prev = self.prev_state
-        if prev is not None and prev[0] >= t:
-            self._pair(sp, prev)                  # its own tick's state (or an older setpoint)
-        else:
-            self.pending.append(sp)
-
-    def _pair(self, sp, st) -> None:
-        t, roll_d, pitch_d, xd, yd, zd, phase = sp
-        if phase not in IGNORED_PHASES:
-            er = ((roll_d - st[1] + math.pi) % _TWO_PI - math.pi) * _R2D
-            ep = ((pitch_d - st[2] + math.pi) % _TWO_PI - math.pi) * _R2D
-            self.roll.add(er)
-            self.pitch.add(ep)
-            self.err[0].append(t)
-            self.err[1].append(er)
-            self.err[2].append(ep)
-            if self.trace is not None:
-                self._trace(t, sp, st, er, ep)
-        e = math.sqrt((xd - st[3]) ** 2 + (yd - st[4]) ** 2 + (zd - st[5]) ** 2)
-        if phase in PATH_PHASES:
-            self.pos.add(e)
-            if self.ground_t is None and st[5] >= -GROUND_BAND_M:
-                self.ground_t = t
-        if (self.failed_pos is None and phase in POS_CHECK_PHASES and math.isfinite(e)
-                and e >= MAX_POS_ERROR_M):
-            self.failed_pos = (f"position error {e:.2f} m >= {MAX_POS_ERROR_M:g} m at "
-                               f"t={t:.2f} s ({phase})")
+    def _angle_pair(self, t, sp, st, er, ep) -> None:
+        self.err[0].append(t)
+        self.err[1].append(er)
+        self.err[2].append(ep)
+        if self.trace is not None:
+            self._trace(t, sp, st, er, ep)
 
     def _trace(self, t, sp, st, er, ep) -> None:
         tr = self.trace
@@ -358,8 +222,8 @@ class _FlightMetrics:
         out: list = []
         for t, e in sorted(self.events, key=lambda x: x[0]):
             msg = e.get("message", "") if isinstance(e, dict) else ""
-            if is_fault_event(e.get("level") if isinstance(e, dict) else None, msg) \
-                    and _MOTOR_FAULT_RE.search(msg) and (not out or t - out[-1] > FAULT_MERGE_S):
+            if is_motor_fault(e.get("level") if isinstance(e, dict) else None, msg) \
+                    and starts_new_fault(out[-1] if out else None, t):
                 out.append(t)
         return out
 
@@ -381,57 +245,14 @@ class _FlightMetrics:
 
     # ------------------------------------------------------------------ result
     def result(self, metadata: dict, path, complete: bool) -> dict:
-        prev = self.prev_state
-        for sp in self.pending:                   # newer than the last state: that state
-            if prev is not None:
-                self._pair(sp, prev)
-        self.pending.clear()
         run = metadata.get("run", {})
         m: dict = {"scenario": run.get("scenario", "?"), "controller": run.get("controller", "?"),
                    "path": str(path), "complete": complete}
-        n = self.n_state
-        m["duration_s"] = float(self.t_last - self.t_first) if n else 0.0
-        m.update(rms_roll_err_deg=self.roll.rms, rms_pitch_err_deg=self.pitch.rms,
-                 max_roll_err_deg=self.roll.max, max_pitch_err_deg=self.pitch.max,
-                 pos_rms_err_m=self.pos.rms, max_pos_err_m=self.pos.max)
-        failed: list[str] = []
-        end = None
-        self.events.sort(key=lambda e: e[0])   # log-time order: the last end event wins
-        for _, e in self.events:
-            msg = e.get("message", "") if isinstance(e, dict) else ""
-            if isinstance(msg, str) and msg.startswith(END_EVENT_PREFIX):
-                end = msg[len(END_EVENT_PREFIX):]
-        m["end_reason"] = end          # None: an older log, or one whose writer never got there
-        m["cut_short"] = end is not None and end not in NORMAL_ENDS
-        if m["cut_short"]:
-            failed.append(CUT_SHORT + end)
-        if self.failed_pos:
-            failed.append(self.failed_pos)
-        # the companion's own hand-over to AUTO.LAND (duration reached, Ctrl-C) keeps logging the
-        # mission phase it interrupted: a touchdown after it is that landing, not a loss
-        abort_t = min((t for t, e in self.events if isinstance(e, dict)
-                       and _ABORT_LANDING_RE.search(str(e.get("message", "")))), default=math.inf)
-        if self.ground_t is not None and self.ground_t < abort_t:
-            self.failed_ground = f"ground contact before landing at t={self.ground_t:.2f} s (path)"
-            failed.append(self.failed_ground)
-        if n:
-            m["max_tilt_deg"] = self.tilt.max
-            if self.failed_tilt:
-                failed.append(self.failed_tilt)
-            v, t = self.td_best if self.td_best is not None else (0.0, None)
-            v = max(0.0, v) if math.isfinite(v) else 0.0
-            m["touchdown_speed_mps"] = v
-            if v > MAX_TOUCHDOWN_SPEED_MPS:
-                failed.append(f"ground impact at {v:.2f} m/s > {MAX_TOUCHDOWN_SPEED_MPS:g} m/s at "
-                              f"t={t:.2f} s")
-        else:
-            m["max_tilt_deg"] = _NAN
-            m["touchdown_speed_mps"] = _NAN
-            failed.append("no vehicle state in the log")
-        m["in_control"] = not failed
-        m["failed"] = failed
         # events come from several threads (link events are forwarded in batches): log-time order
         self.events.sort(key=lambda e: e[0])
+        for t, e in self.events:
+            self.verdict_event(t, e.get("message", "") if isinstance(e, dict) else "")
+        m.update(self.verdict("no vehicle state in the log"))
         m["events"] = len(self.events)
         m["fault_events"] = [(t, e.get("message", "")) for t, e in self.events
                              if is_fault_event(e.get("level"), e.get("message", ""))]
@@ -444,23 +265,6 @@ class _FlightMetrics:
         m["fault_times_s"] = times
         m["fault_windows"], overall = self._fault_windows(times)
         m.update(overall)
-        m["control_effort"] = self.effort.rms
-        m["saturated_s"] = self.sat_s
-        loc = []
-        if self.failed_ground:
-            loc.append("ground contact before landing")
-        if self.failed_tilt:
-            loc.append("tilt")
-        if any(f.startswith("ground impact") for f in failed):
-            loc.append("ground impact")
-        if self.failed_pos:
-            loc.append("position error")
-        if end == "link lost":
-            loc.append("link loss")
-        m["loss_of_control"] = loc
-        # the companion's stale-state holds (wall-clock, loop.py): a loaded machine shows here
-        m["stale_holds"] = sum(1 for _, e in self.events if isinstance(e, dict)
-                               and str(e.get("message", "")).startswith(STALE_EVENT_PREFIX))
         return m
 
 

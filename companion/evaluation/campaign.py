@@ -155,6 +155,7 @@ def fly_flight(job: dict) -> dict:
     t0 = time.monotonic()
     try:
         log = job.get("log")
+        res = None
         if log is None:
             cfg = spec.config(log_dir=job["log_dir"])
             res = fly_sitl(cfg, spec.scenario, plant_args=list(spec.plant_args), out=out, err=err)
@@ -163,8 +164,12 @@ def fly_flight(job: dict) -> dict:
             log = res.log_path
             if log is None or not Path(log).exists():
                 rec["error"] = f"not flown: {res.end_reason}"
-        if rec["error"] is None:
+        if rec["error"] is None and res is not None and res.metrics.get("results_from") == "loop":
+            # the log stopped early (disk full, log.max_mb): the loop's own record, no trace
+            rec["metrics"], rec["trace"] = _clean(res.metrics), None
+        elif rec["error"] is None:
             rec["metrics"], rec["trace"] = evaluate_log(log, spec.trace_hz)
+        if rec["error"] is None:
             rec["log_path"] = str(log)
             rec.setdefault("end_reason", rec["metrics"].get("end_reason"))
             rec["in_control"] = bool(rec["metrics"].get("in_control"))

@@ -16,7 +16,7 @@ from pathlib import Path
 from .campaign import campaign_plan, run_campaign
 from .envelope import envelope_markdown, envelope_plan, envelope_rows, feasibility
 from .figures import campaign_figures
-from .results import aggregate, failures_text, markdown_table, per_flight
+from .results import aggregate, failures_text, logs_stopped_text, markdown_table, per_flight
 
 
 @dataclasses.dataclass
@@ -47,6 +47,7 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
     head = (f"{len(plan)} flights: {res.flown} flown now, {back}{res.resumed} from earlier runs, "
             f"{len(res.failures)} could not be flown; {res.wall_s:.0f} s wall")
     fails = failures_text(recs)
+    stopped = logs_stopped_text(recs)          # flights counted with the loop's own record
     if envelope:
         feas = {}
         for s in plan:
@@ -57,6 +58,7 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
         md = out_dir / "envelope.md"
         js = out_dir / "envelope.json"
         md.write_text(f"{table}\n\n{head}\n" + (f"\nNot flown:\n{fails}\n" if fails else "")
+                      + (f"\nLogs stopped early:\n{stopped}\n" if stopped else "")
                       + (f"\nCommand: `{command}`\n" if command else ""))
         js.write_text(json.dumps({"rows": rows, "feasibility": [
             {"motors": m, "alpha": a, "payload_kg": kg, **f} for (m, a, kg), f in feas.items()],
@@ -68,6 +70,7 @@ def evaluate(cfg, out_dir, *, config_file=None, overrides=None, scenarios=None, 
         md = out_dir / "results.md"
         js = out_dir / "results.json"
         md.write_text(f"{table}\n\n{head}\n" + (f"\nNot flown:\n{fails}\n" if fails else "")
+                      + (f"\nLogs stopped early:\n{stopped}\n" if stopped else "")
                       + (f"\nCommand: `{command}`\n" if command else ""))
         js.write_text(json.dumps({"rows": rows, "flights": per_flight(recs), "command": command},
                                  indent=1))

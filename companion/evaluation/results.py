@@ -3,11 +3,15 @@ and JSON. Pure: records in (companion.evaluation.campaign), text and dicts out.
 
 Only flights that were flown count (a record with `error` is listed under failures); a flight
 that lost control counts, and the `in control` column says how many of the seeds stayed in
-control. std is the sample standard deviation (ddof 1), 0 for a single seed.
+control. std is the sample standard deviation (ddof 1), 0 for a single seed. A flight whose log
+stopped early (disk full, log.max_mb) counts with the loop's own record (its metrics'
+``results_from: loop``): the `in control` cell says how many, `logs_stopped_text` lists them.
 """
 from __future__ import annotations
 
 import math
+
+from companion.flight_summary import log_stopped_text
 
 # (metric key, column heading, format) in table order
 COLUMNS = (
@@ -46,8 +50,10 @@ def aggregate(records: list, group: str = "campaign") -> list:
             continue
         row = rows.setdefault((r["scenario"], r["controller"]),
                               {"scenario": r["scenario"], "controller": r["controller"],
-                               "flights": 0, "in_control": 0, "seeds": [], "_m": []})
+                               "flights": 0, "in_control": 0, "loop_record": 0, "seeds": [],
+                               "_m": []})
         row["flights"] += 1
+        row["loop_record"] += (r.get("metrics") or {}).get("results_from") == "loop"
         row["in_control"] += bool(r.get("in_control"))
         row["seeds"].append(r["seed"])
         row["_m"].append(r.get("metrics", {}))
@@ -75,7 +81,9 @@ def markdown_table(rows: list, columns=COLUMNS) -> str:
     head = ["scenario", "controller", "in control"] + [c[1] for c in columns]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [r["scenario"], r["controller"], f"{r['in_control']}/{r['flights']}"]
+        k = r.get("loop_record", 0)
+        cells = [r["scenario"], r["controller"], f"{r['in_control']}/{r['flights']}"
+                 + (f" ({k} from the loop's own record: log stopped)" if k else "")]
         cells += [_cell(r["metrics"][k], fmt) for k, _, fmt in columns]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -87,6 +95,14 @@ def failures_text(records: list) -> str:
                      for r in records if r.get("error"))
 
 
+def logs_stopped_text(records: list) -> str:
+    """One line per flown flight whose log stopped early, and where ('' if none)."""
+    return "\n".join(f"- {r['scenario']} {r['controller']} seed {r['seed']}: "
+                     f"{log_stopped_text(r.get('metrics') or {})}"
+                     for r in records if not r.get("error")
+                     and (r.get("metrics") or {}).get("results_from") == "loop")
+
+
 def per_flight(records: list) -> list:
     """Scalar metrics of every flight (for results.json), without the traces."""
     out = []
@@ -96,6 +112,7 @@ def per_flight(records: list) -> list:
                     "controller": r["controller"], "seed": r["seed"], "case": r.get("case", []),
                     "error": r.get("error"), "in_control": r.get("in_control"),
                     "end_reason": r.get("end_reason"), "log_path": r.get("log_path"),
+                    "log_stopped": log_stopped_text(r.get("metrics") or {}) or None,
                     "wall_s": r.get("wall_s"),
                     "metrics": {k: v for k, v in m.items() if not isinstance(v, (list, dict))},
                     "loss_of_control": m.get("loss_of_control", []),

@@ -32,6 +32,16 @@ MESSAGE_ENCODING = "protobuf"
 # Foxglove level numbers (foxglove.Log / LogLevel enum).
 LOG_LEVELS = {"UNKNOWN": 0, "DEBUG": 1, "INFO": 2, "WARNING": 3, "ERROR": 4, "FATAL": 5}
 
+
+def level_number(level) -> int:
+    """An event level (a name, its usual aliases, or a number 0..5) as its foxglove.Log number;
+    anything else is 0 (UNKNOWN)."""
+    if isinstance(level, int):
+        return level if 0 <= level <= 5 else 0
+    s = str(level).upper()
+    s = {"WARN": "WARNING", "CRITICAL": "FATAL", "ERR": "ERROR"}.get(s, s)
+    return LOG_LEVELS.get(s, 0)
+
 WORLD_FRAME = "ned"
 BODY_FRAME = "base_link"
 ENU_FRAME = "enu"

@@ -13,11 +13,12 @@ every ``flush_interval_s`` wall seconds. If the control process dies, the writer
 pipe close, writes what the ring holds and finishes the file (footer, index). If both die, the
 file reads back (non-seeking pass, ``companion.flightlog.reader``) up to the last flushed chunk.
 
-Disk full (or any OSError writing the file) mid-flight: the writer process stops logging for
-good, tries once to leave an ERROR event in the file and tells the control process, which calls
-``on_error(text)`` once (from a small thread that waits on that pipe) and turns every later
-logging call into a no-op, so the control loop goes on. ``error`` holds the exception and
-``close()`` raises FlightLogError naming it.
+Disk full (or any OSError writing the file, or the file reaching ``max_bytes``) mid-flight: the
+writer process stops logging for good, tries once to leave an ERROR event in the file and tells
+the control process, which calls ``on_error(text)`` once (from a small thread that waits on that
+pipe) and turns every later logging call into a no-op, so the control loop goes on. ``error``
+holds the exception, ``stopped_t_s`` the vehicle time of the last tick written, and ``close()``
+raises FlightLogError naming it.
 
 Timestamps: MCAP log_time = publish_time = vehicle time since boot of the sample, in ns.
 Linux/POSIX only (``os.fork``, anonymous shared ``mmap``).
@@ -40,7 +41,7 @@ from typing import Mapping
 from mcap.writer import CompressionType, Writer
 
 from . import ring as _r
-from .schemas import LOG_LEVELS, MESSAGE_ENCODING, SCHEMA_ENCODING, topics
+from .schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, level_number, topics
 from .writer_process import _media as _media_type
 from .writer_process import child_main   # imported here: nothing is imported after the fork
 
@@ -104,12 +105,6 @@ def run_metadata(scenario: str, controller: str, config_yaml: str = "",
     return {"run": run, "config": {"yaml": config_yaml}}
 
 
-def _level_number(level) -> int:
-    if isinstance(level, int):
-        return level if 0 <= level <= 5 else 0
-    s = str(level).upper()
-    s = {"WARN": "WARNING", "CRITICAL": "FATAL", "ERR": "ERROR"}.get(s, s)
-    return LOG_LEVELS.get(s, 0)
 
 
 
@@ -153,6 +148,8 @@ class FlightLogWriter:
     on_error: called once, from a waiting thread, with a one-line text if writing fails.
     fileobj: write there instead of opening ``path`` (tests inject failing files; inherited by
     the forked writer process).
+    max_bytes: > 0, the file never grows beyond it: the writer process's RLIMIT_FSIZE (the kernel
+    refuses the write, EFBIG) stops logging as a full disk does (config log.max_mb).
     All ``t`` arguments are vehicle time since boot in seconds.
     """
 
@@ -161,7 +158,7 @@ class FlightLogWriter:
                  flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
                  queue_size: int = DEFAULT_QUEUE_SIZE, source_name: str = "companion",
                  on_error=None, fileobj=None, display_rate_hz: float = DISPLAY_RATE_HZ,
-                 compression: str = "small"):
+                 compression: str = "small", max_bytes: int = 0):
         if not flush_interval_s > 0:
             raise ValueError(f"flush_interval_s must be > 0, got {flush_interval_s!r}")
         if queue_size < 1:
@@ -170,7 +167,10 @@ class FlightLogWriter:
             raise ValueError(f"display_rate_hz must be > 0, got {display_rate_hz!r}")
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {COMPRESSIONS}, got {compression!r}")
+        if not max_bytes >= 0:
+            raise ValueError(f"max_bytes must be >= 0, got {max_bytes!r}")
         self.path = Path(path)
+        self.max_bytes = int(max_bytes)
         self.flush_interval_s = float(flush_interval_s)
         self._on_error = on_error
         if fileobj is not None:
@@ -192,6 +192,7 @@ class FlightLogWriter:
         self.encode_errors = 0     # calls whose values could not be logged (bad input)
         self.error: BaseException | None = None  # why logging stopped, if it did
         self.failed = False                        # logging stopped (error); calls are no-ops
+        self.stopped_t_s: float | None = None      # vehicle time of the last tick written then, s
         self._closed = False
         self._late_attachments: list[tuple[str, bytes]] = []
         self._n = queue_size
@@ -215,7 +216,8 @@ class FlightLogWriter:
         if pid == 0:  # the writer process: never returns
             child_main(self._buf, queue_size, mcap, file, channels, ctl_r, st_w,
                        self.flush_interval_s, source_name, 1.0 / display_rate_hz,
-                       keep_fds={ctl_r, st_w}, small=compression == "small")
+                       keep_fds={ctl_r, st_w}, small=compression == "small",
+                       max_bytes=self.max_bytes)
         os.close(ctl_r)
         os.close(st_w)
         self.pid = pid
@@ -376,7 +378,7 @@ class FlightLogWriter:
         if len(text) > _EVENT_TEXT_MAX:
             text = text[:_EVENT_TEXT_MAX] + " [...]"
         self._send(("event", t if isinstance(t, (int, float)) else math.nan,
-                    _level_number(level), text))
+                    level_number(level), text))
 
     def _send(self, msg) -> None:
         """One control frame to the writer process without ever blocking: what the pipe cannot
@@ -452,7 +454,7 @@ class FlightLogWriter:
                         self.failed = True
                     return
                 if msg[0] == "error":
-                    _, err_no, text = msg
+                    _, err_no, text, self.stopped_t_s = msg
                     self.error = (OSError(err_no, text.split(": ", 1)[-1]) if err_no
                                   else RuntimeError(text))
                     self.failed = True

@@ -7,13 +7,17 @@ It ends when the control process says ``close`` or when the control pipe reaches
 (the control process died): either way it first writes everything the ring still holds and then
 finishes the file. SIGINT is ignored (a Ctrl-C in the terminal reaches the whole process group;
 the control process decides how the flight ends). Reports go back over the status pipe:
-``("error", errno, text)`` once if the file cannot be written, ``("done", stats)`` at the end.
+``("error", errno, text, t)`` once if the file cannot be written (t: the vehicle time of the
+last tick written, s), ``("done", stats)`` at the end. With ``max_bytes`` the file size is
+bounded by the kernel (RLIMIT_FSIZE on this process, SIGXFSZ ignored): a write beyond it fails
+with EFBIG and logging stops exactly as on a full disk.
 """
 from __future__ import annotations
 
 import math
 import os
 import pickle
+import resource
 import select
 import signal
 import struct
@@ -63,11 +67,14 @@ def use_chunk_compressor() -> None:
 
 
 def child_main(buf, n_slots, mcap, file, channels, ctl_fd, status_fd, flush_interval_s,
-               source_name, display_period_s, keep_fds, small: bool = True) -> None:
-    """Entry point after the fork; never returns."""
+               source_name, display_period_s, keep_fds, small: bool = True,
+               max_bytes: int = 0) -> None:
+    """Entry point after the fork; never returns. max_bytes > 0: the file's size limit."""
     code = 0
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if max_bytes > 0:
+            limit_file_size(max_bytes)
         if small:
             use_chunk_compressor()
         keep = set(keep_fds) | {0, 1, 2}
@@ -82,6 +89,15 @@ def child_main(buf, n_slots, mcap, file, channels, ctl_fd, status_fd, flush_inte
         code = 1
     finally:
         os._exit(code)
+
+
+def limit_file_size(max_bytes: int) -> None:
+    """This process writes no file beyond max_bytes: the kernel's RLIMIT_FSIZE makes such a
+    write fail with EFBIG (SIGXFSZ, which would kill the process, ignored)."""
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    _, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    soft = max_bytes if hard == resource.RLIM_INFINITY else min(max_bytes, hard)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
 
 
 def _close_other_fds(keep: set[int]) -> None:
@@ -192,7 +208,7 @@ class _Writer:
             self.mcap.flush()
         except Exception:
             pass
-        self._report(("error", e.errno if isinstance(e, OSError) else 0, text))
+        self._report(("error", e.errno if isinstance(e, OSError) else 0, text, self.last_t))
 
     # ---- the control pipe -------------------------------------------------------------
     def _read_pipe(self, timeout: float) -> None:
