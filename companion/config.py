@@ -237,6 +237,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "link.offboard_prestream_s": _ge0,
     "link.stream_rate_hz": _ge0,
     "link.signing_key": _signing_key,
+    "link.signing_state": lambda v: None if v is None else _nonempty(v),
     "loop.rate_hz": _whole_ms_period,
     "loop.mode": _one_of(LOOP_MODES),
     "loop.spin_s": _between(0.0, 0.01),
@@ -359,6 +360,12 @@ class CompanionConfig:
             return parse_key(text)
         except SigningKeyError as exc:
             raise ConfigError("link.signing_key", str(exc)) from None
+
+    def signing_state_path(self) -> Path:
+        """The companion's signing state file: link.signing_state, or signing-state.json in
+        log.dir (mavwire/signing_state.py)."""
+        p = self.link.signing_state
+        return Path(p) if p else Path(self.log.dir) / "signing-state.json"
 
     @property
     def controller(self) -> str:

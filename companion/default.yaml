@@ -25,6 +25,7 @@ link:
   offboard_prestream_s: 0.5           # stream setpoints this long (vehicle time) before DO_SET_MODE OFFBOARD (PX4 needs >= 2 Hz)
   stream_rate_hz: 0.0                 # ATTITUDE_QUATERNION / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
   signing_key: null                   # MAVLink 2 signing: 64 hex digits or "@FILE" (quote it); null = unsigned (docs/companion.md "Signing")
+  signing_state: null                 # with a key: our and the autopilot's last signing timestamps, kept here (saved every second and at exit) so a replay after a restart is refused; null = signing-state.json in log.dir
 
 loop:
   rate_hz: 1000.0                     # control rate; the plant's --rate-hz in SITL

@@ -437,11 +437,14 @@ def stop_plant(plant) -> None:
 
 
 def make_link(cfg, connection):
-    """The CompanionLink the config describes (ids, heartbeat, signing key, inbound limits)."""
+    """The CompanionLink the config describes (ids, heartbeat, signing key and its state file,
+    inbound limits)."""
     c = cfg.link
+    key = cfg.signing_key()
     return CompanionLink(connection, c.system_id, c.component_id, c.target_system, c.target_component,
-                         c.heartbeat_hz, signing_key=cfg.signing_key(),
-                         input_limits=dataclasses.asdict(c.input_limits))
+                         c.heartbeat_hz, signing_key=key,
+                         input_limits=dataclasses.asdict(c.input_limits),
+                         signing_state=cfg.signing_state_path() if key is not None else None)
 
 
 def scenario_label(scenario: str) -> str:
@@ -498,6 +501,9 @@ def fly_sitl(cfg, scenario: str = "scenario3", *, plant_timeout_s: float = 30.0,
     # the plant's output sits beside its flight log while it runs; it ends up inside the log
     plant_log = log_file.with_suffix(".plant.txt")
     plant_out = open(plant_log, "w+b")
+    if key is not None:      # the plant keeps its own signing state beside ours
+        own = cfg.signing_state_path()
+        cmd += ["--signing-state", str(own.with_name(own.stem + "-plant" + own.suffix))]
     plant = _start_plant(cmd, key, plant_out)
     result = FlightResult(EXIT_FLIGHT_FAILED, "not flown")
     try:

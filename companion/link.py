@@ -22,6 +22,7 @@ import threading
 import time
 
 from mavwire import signing
+from mavwire.signing_state import SigningStateError, SigningStateFile, StateSaver
 from companion.config import defaults
 from companion.control.output import euler_to_quat as quat_from_euler
 from companion.link_commands import (MAV_RESULT_NAMES, CommandProtocol, CommandTimeout,  # noqa: F401
@@ -55,11 +56,14 @@ class CompanionLink:
     input_limits: the `link.input_limits` config section, as a mapping or an InputLimits (None:
     the shipped defaults); every inbound field is checked against it before use
     (docs/companion.md "Inbound validation").
+    signing_state: with a signing key, the file the signing timestamps (ours, the autopilot's)
+    are restored from and saved to every second and at close() (mavwire/signing_state.py), so
+    a packet captured before a restart is refused after it; None: not kept.
     """
 
     def __init__(self, connection: str | ConnectionSpec, system_id: int = 1, component_id: int = 191,
                  target_system: int = 1, target_component: int = 1, heartbeat_hz: float = 1.0,
-                 signing_key: bytes | None = None, input_limits=None):
+                 signing_key: bytes | None = None, input_limits=None, signing_state=None):
         self.spec = connection if isinstance(connection, ConnectionSpec) else parse_connection(connection)
         self.system_id = system_id
         self.component_id = component_id
@@ -87,8 +91,24 @@ class CompanionLink:
         self._dispatch.update(self._handlers())
         # MAVLink 2 signing: rejections counted by kind as counters["signing_rejected_<kind>"]
         self.signing = self.conn.signing_guard
+        self.signing_saver = None          # StateSaver of the signing state file, if any
         if self.signing is not None:
             self.signing.bind(self.counters, self._on_signing_reject)
+            if signing_state is not None:
+                self.signing_saver = self._restore_signing(signing_state)
+
+    def _restore_signing(self, path) -> StateSaver:
+        """The signing timestamps from the state file (before the first packet), and the saver
+        that keeps it current; LinkError (one line) for a file that cannot be used."""
+        state = SigningStateFile(path)
+        try:
+            saved = state.load(self.signing.fingerprint)
+        except SigningStateError as exc:
+            self._connection.close_socket()
+            raise LinkError(str(exc)) from None
+        self.signing.restore(saved)
+        return StateSaver(self.signing, state,
+                          on_error=lambda text: self._decoder.event("WARNING", text))
 
     def _handlers(self) -> dict:
         d = self._decoder
@@ -117,6 +137,8 @@ class CompanionLink:
             th = threading.Thread(target=target, name=name, daemon=True)
             th.start()
             self._threads.append(th)
+        if self.signing_saver is not None:
+            self.signing_saver.start()
         return self
 
     def close(self) -> None:
@@ -124,6 +146,8 @@ class CompanionLink:
         for th in self._threads:
             th.join(timeout=1.0)
         self._threads.clear()
+        if self.signing_saver is not None:
+            self.signing_saver.stop()     # the last timestamps, marked clean
         self._connection.close_socket()
         with self._cond:
             self._cond.notify_all()

@@ -40,6 +40,7 @@ class LinkSettings:
     offboard_prestream_s: float  # vehicle s
     stream_rate_hz: float        # 0: loop.rate_hz
     signing_key: Optional[str]   # 64 hex digits or @FILE (CompanionConfig.signing_key() resolves it)
+    signing_state: Optional[str]  # the signing state file (None: signing-state.json in log.dir)
 
 
 @dataclass(frozen=True)

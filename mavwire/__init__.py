@@ -4,6 +4,8 @@
 - `mavwire.signing`: MAVLink 2 signing on a pymavlink connection (key parsing, a guard that
   checks the HMAC before the timestamp, counts rejections by kind, keeps the outgoing
   timestamp on the wall clock);
+- `mavwire.signing_state`: the signing timestamps (ours and every stream's) kept in a file per
+  key, so a restarted program refuses a replay (saved every second and at exit);
 - `mavwire.datagram`: the per-tick stream decoded and encoded without pymavlink's generic
   per-message path (byte for byte what pymavlink packs and parses);
 - `mavwire.spin_wait`: how long a lockstep wait busy-polls before it blocks.

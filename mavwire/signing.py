@@ -20,6 +20,8 @@ signature"), which `robust_parsing` turns into a BAD_DATA message. `SigningGuard
 - messages of ids the dialect does not know skip pymavlink's signature check altogether: they
   are checked here and dropped unless correctly signed.
 Only RADIO_STATUS (109, injected by radio modems) is accepted unsigned, as in PX4.
+The state a restart needs (our timestamp, every stream's last one) is `snapshot()` /
+`restore()`, kept in a file by mavwire/signing_state.py.
 
 A key is 32 bytes, given as 64 hex digits or as @FILE (a file holding the 64 hex digits). No
 message of this module ever contains the key or any part of it.
@@ -33,6 +35,9 @@ import string
 import struct
 import time
 from pathlib import Path
+
+from .signing_state import SavedSigning, key_fingerprint
+from .signing_state import restore as restore_state
 
 KEY_BYTES = 32
 KINDS = ("unsigned", "bad_signature", "replay")
@@ -140,6 +145,7 @@ class SigningGuard:
         sig.timestamp = now_timestamp()
         mav.signing = sig
         self._key = bytes(key)
+        self.fingerprint = key_fingerprint(key)   # names this key's saved state (signing_state.py)
         self._parse_buffer = mav.parse_buffer
         # instance attributes shadow the class's methods: decode() calls self.check_signature,
         # the programs call mav.parse_buffer
@@ -160,6 +166,23 @@ class SigningGuard:
     def rejected(self) -> dict:
         """{kind: count} of rejected messages."""
         return {k: self.counters[COUNTER_PREFIX + k] for k in KINDS}
+
+    # ------------------------------------------------------------------ state across restarts
+    def snapshot(self, clean: bool) -> SavedSigning:
+        """What a restart needs (mavwire/signing_state.py): our timestamp, every stream's last
+        one. Safe from another thread (the dict is copied under the GIL)."""
+        sig = self.mav.signing
+        return SavedSigning(int(sig.timestamp), dict(sig.stream_timestamps), bool(clean))
+
+    def restore(self, saved: SavedSigning | None, now: int | None = None) -> None:
+        """Start from a saved state (before the first packet): our timestamp at least one save
+        period past the saved one, each stream refused what it had already sent."""
+        ts, streams = restore_state(saved, now_timestamp() if now is None else now)
+        sig = self.mav.signing
+        sig.timestamp = max(sig._ts, ts)
+        for stream, t in streams.items():
+            if t > sig.stream_timestamps.get(stream, -1):
+                sig.stream_timestamps[stream] = t
 
     # ------------------------------------------------------------------ pymavlink hooks
     def _check_signature(self, msgbuf, src_system: int, src_component: int) -> bool:

@@ -2,7 +2,8 @@
 
     sitl-plant run --scenario scenario3 [--lockstep|--realtime] [--rate-hz 1000]
                    [--connect udpout:127.0.0.1:14540] [--duration S] [--seed N] [--speed-report]
-                   [--parent-pid PID] [--signing-key HEX|@FILE] [--lockstep-spin-s S]
+                   [--parent-pid PID] [--signing-key HEX|@FILE [--signing-state FILE]]
+                   [--lockstep-spin-s S]
                    [--start-spread-m R] [--start-spread-yaw-deg D] [--sensor-noise CH=SIGMA,...]
                    [--esc-streams]
     sitl-plant params [--scenario S ...]
@@ -137,6 +138,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--signing-key", type=_signing_key, default=None, metavar="HEX|@FILE",
                    help="MAVLink 2 signing: 64 hex digits or @FILE holding them; sign everything "
                         "sent, refuse unsigned, badly signed and replayed input (default: unsigned)")
+    r.add_argument("--signing-state", default=None, metavar="FILE",
+                   help="with --signing-key: keep the signing timestamps (ours and each sender's) "
+                        "in FILE, saved every second and at exit, read at start, so a packet "
+                        "captured before a restart is refused as a replay after it (MAVLink 2 "
+                        "signing, Timestamp Handling; default: none kept)")
     r.add_argument("--verbose", action="store_true", help="full details of a config error")
     pr = sub.add_parser("params", help="print airframe numbers and per-scenario thrust margins")
     pr.add_argument("--verbose", action="store_true", help="full details of a config error")
@@ -190,6 +196,24 @@ def _watch_parent(pid: int, stop) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+def _signing_state(guard, path):
+    """--signing-state FILE: restore the guard from it, then save it every second (a
+    StateSaver, stopped at exit). ValueError (one line) for a bad file or no --signing-key."""
+    if path is None:
+        return None
+    if guard is None:
+        raise ValueError("--signing-state needs --signing-key")
+    from mavwire.signing_state import SigningStateFile, StateSaver
+    state = SigningStateFile(path)
+    saved = state.load(guard.fingerprint)      # SigningStateError is a ValueError
+    guard.restore(saved)
+    print(f"sitl-plant: signing state {path}: " + (
+        f"restored ({len(saved.streams)} streams, {'clean exit' if saved.clean else 'periodic save'})"
+        if saved is not None else "none yet"), flush=True)
+    return StateSaver(guard, state, on_error=lambda text: print(
+        f"sitl-plant: warning: {text}", file=sys.stderr, flush=True)).start()
+
+
 def cmd_run(args) -> int:
     from .autopilot.endpoint import MavlinkEndpoint
     from .autopilot.flight_controller import FlightController
@@ -213,6 +237,11 @@ def cmd_run(args) -> int:
         conn = mav.open_link(args.connect, signing_key=args.signing_key)
     except Exception as e:  # pymavlink raises many types for a bad connection string
         return _fail(f"--connect {args.connect!r}: {e}")
+    try:
+        saver = _signing_state(conn.signing_guard, args.signing_state)
+    except ValueError as e:
+        conn.close()
+        return _fail(str(e))
     vehicle = Vehicle(af, sc, seed=args.seed)
     fc = FlightController(af, ap_params)
     ep = MavlinkEndpoint(conn, fc, inject_fault=vehicle.inject_fault, tick_s=1.0 / args.rate_hz,
@@ -241,6 +270,8 @@ def cmd_run(args) -> int:
         def report(st):
             print(f"sitl-plant: t = {st.sim_s:.1f} s, speed {st.speed:.2f} sim s/wall s", flush=True)
     stats = loop.run(duration or None, report=report)
+    if saver is not None:
+        saver.stop()                      # the last timestamps, marked clean
     try:
         conn.close()
     except Exception:
