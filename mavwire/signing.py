@@ -146,6 +146,7 @@ class SigningGuard:
         mav.signing = sig
         self._key = bytes(key)
         self.fingerprint = key_fingerprint(key)   # names this key's saved state (signing_state.py)
+        self._accepted_at = {}        # stream -> our timestamp when its last packet was accepted
         self._parse_buffer = mav.parse_buffer
         # instance attributes shadow the class's methods: decode() calls self.check_signature,
         # the programs call mav.parse_buffer
@@ -172,17 +173,21 @@ class SigningGuard:
         """What a restart needs (mavwire/signing_state.py): our timestamp, every stream's last
         one. Safe from another thread (the dict is copied under the GIL)."""
         sig = self.mav.signing
-        return SavedSigning(int(sig.timestamp), dict(sig.stream_timestamps), bool(clean))
+        now = int(sig.timestamp)
+        streams, seen = dict(sig.stream_timestamps), dict(self._accepted_at)
+        return SavedSigning(now, {k: (v, seen.get(k, now)) for k, v in streams.items()},
+                            bool(clean))
 
     def restore(self, saved: SavedSigning | None, now: int | None = None) -> None:
         """Start from a saved state (before the first packet): our timestamp at least one save
         period past the saved one, each stream refused what it had already sent."""
-        ts, streams = restore_state(saved, now_timestamp() if now is None else now)
+        ts, floors = restore_state(saved, now_timestamp() if now is None else now)
         sig = self.mav.signing
         sig.timestamp = max(sig._ts, ts)
-        for stream, t in streams.items():
+        for stream, t in floors.items():
             if t > sig.stream_timestamps.get(stream, -1):
                 sig.stream_timestamps[stream] = t
+                self._accepted_at[stream] = sig._ts    # idle from now on, if it stays silent
 
     # ------------------------------------------------------------------ pymavlink hooks
     def _check_signature(self, msgbuf, src_system: int, src_component: int) -> bool:
@@ -214,6 +219,7 @@ class SigningGuard:
             return "replay"
         sig.stream_timestamps[stream] = stamp
         sig.timestamp = max(sig._ts, stamp)
+        self._accepted_at[stream] = sig.timestamp     # (the getter: never behind the clock)
         return None
 
     def _allow_unsigned(self, mav, msg_id: int) -> bool:

@@ -8,14 +8,18 @@ validly signed packet less than a minute old (the new-stream window) is obeyed a
 
 What is kept, per key (named by a fingerprint of the key, never the key):
 - ``timestamp``: our own, the last used or seen (10 us units since 2015-01-01 UTC);
-- ``streams``: the last accepted timestamp of every (link id, system, component) stream;
+- ``streams``: for every (link id, system, component) stream, its last accepted timestamp and
+  our timestamp when we accepted it (how long the stream has been idle at the save);
 - ``clean``: written at a clean exit (exact) or by the periodic save (up to SAVE_PERIOD_S old).
 
 On start (`restore`): our timestamp = max(saved + margin, now), margin = one save period, so
-nothing we sent after the last save is ever reused; each stream starts at its saved timestamp,
-plus the margin when the file was not written at a clean exit (what was accepted after the last
-periodic save is refused, at the price of a genuine sender's packets stamped within that margin
-after a crash). The pure part (fingerprint, restore, encode, decode) does no I/O;
+nothing we sent after the last save is ever reused. Each stream is refused what it had sent:
+after a clean exit, anything up to its saved timestamp; after a crash (a periodic save), up to
+where the sender's clock could have been at the crash — its saved timestamp + its idle time at
+the save + the margin — so a packet accepted after the last save is refused too, at the price
+of a genuine sender's packets stamped within that margin after the crash. A stream first seen
+after the last save and before a crash is not known: the spec's new-stream rule (a minute)
+applies to it. The pure part (fingerprint, restore, encode, decode) does no I/O;
 `SigningStateFile` reads and writes the file atomically (write, fsync, rename) and `StateSaver`
 saves at a bounded rate (every SAVE_PERIOD_S, not per packet) and once more at the end.
 Both programs use it (companion/link.py, sitl_plant/cli.py), each with its own file.
@@ -51,20 +55,24 @@ def key_fingerprint(key: bytes) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class SavedSigning:
-    """One key's signing state: our timestamp, {(link id, system, component): timestamp}, and
-    whether it was written at a clean exit."""
+    """One key's signing state: our timestamp; {(link id, system, component): (its last
+    timestamp, our timestamp when we accepted it)}; written at a clean exit or not."""
     timestamp: int
     streams: dict
     clean: bool
 
 
 def restore(saved: SavedSigning | None, now: int, margin: int = MARGIN) -> tuple:
-    """(our start timestamp, {stream: timestamp}) after a restart (see the module docstring)."""
+    """(our start timestamp, {stream: the newest timestamp refused}) after a restart (see the
+    module docstring)."""
     if saved is None:
         return now, {}
-    extra = 0 if saved.clean else margin
-    return (max(saved.timestamp + margin, now),
-            {s: min(ts + extra, MAX_TIMESTAMP) for s, ts in saved.streams.items()})
+    floors = {}
+    for stream, (ts, seen_at) in saved.streams.items():
+        if not saved.clean:               # where its clock could be at the crash
+            ts += max(0, saved.timestamp - seen_at) + margin
+        floors[stream] = min(ts, MAX_TIMESTAMP)
+    return max(saved.timestamp + margin, now), floors
 
 
 def encode(entries: dict) -> str:
@@ -72,7 +80,7 @@ def encode(entries: dict) -> str:
     keep = list(entries.items())[-MAX_KEYS:]
     return json.dumps({"format": FORMAT, "version": VERSION, "keys": {
         fp: {"timestamp": e.timestamp, "clean": e.clean,
-             "streams": [[*s, ts] for s, ts in sorted(e.streams.items())]}
+             "streams": [[*s, ts, seen] for s, (ts, seen) in sorted(e.streams.items())]}
         for fp, e in keep}}, indent=1) + "\n"
 
 
@@ -106,11 +114,12 @@ def decode(text: str) -> dict:
             raise SigningStateError(f"entry {fp}: streams must be a list of at most {MAX_STREAMS}")
         st = {}
         for s in streams:
-            if not isinstance(s, list) or len(s) != 4:
+            if not isinstance(s, list) or len(s) != 5:
                 raise SigningStateError(f"entry {fp}: a stream is [link id, system, component, "
-                                        f"timestamp]")
+                                        f"timestamp, accepted at]")
             link, sysid, comp = (_int(v, 0, 255, f"entry {fp}: a stream's ids") for v in s[:3])
-            st[(link, sysid, comp)] = _int(s[3], 0, MAX_TIMESTAMP, f"entry {fp}: a timestamp")
+            st[(link, sysid, comp)] = tuple(_int(v, 0, MAX_TIMESTAMP, f"entry {fp}: a timestamp")
+                                            for v in s[3:])
         out[fp] = SavedSigning(_int(e.get("timestamp"), 0, MAX_TIMESTAMP, f"entry {fp}: timestamp"),
                                st, e["clean"])
     return out

@@ -1,6 +1,7 @@
 """The signing state that survives a restart (mavwire/signing_state.py): restore's numbers by
 hand, the file's round trip and its refusals, the guard restored from it (a replayed packet
 refused, the genuine sender not locked out), the saver's bounded rate and clean final save."""
+import dataclasses
 import json
 import os
 import time
@@ -18,23 +19,26 @@ KEY = bytes(range(1, 33))
 OTHER = bytes(range(2, 34))
 
 
-def test_restore_starts_past_the_saved_timestamp_and_keeps_every_stream():
-    saved = SavedSigning(1_000_000, {(0, 1, 191): 990_000, (1, 255, 190): 400}, clean=True)
+def test_restore_starts_past_the_saved_timestamp_and_refuses_what_each_stream_sent():
+    # stream A sent at 990_000 (accepted when we were at 995_000); B idle since 400_000
+    saved = SavedSigning(1_000_000, {(0, 1, 191): (990_000, 995_000), (1, 255, 190): (400, 400_000)},
+                         clean=True)
     # the clock behind the saved value (a restart 0.7 s later, or a clock that went back)
-    ts, streams = restore(saved, now=1_000_000 + 70_000)
+    ts, floors = restore(saved, now=1_000_000 + 70_000)
     assert ts == 1_000_000 + MARGIN == 1_100_000
-    assert streams == {(0, 1, 191): 990_000, (1, 255, 190): 400}          # exact after a clean exit
+    assert floors == {(0, 1, 191): 990_000, (1, 255, 190): 400}           # exact after a clean exit
     assert restore(saved, now=5_000_000)[0] == 5_000_000                 # the clock ahead: the clock
-    # a periodic save (no clean exit): each stream a save period further
-    ts, streams = restore(SavedSigning(1_000_000, {(0, 1, 191): 990_000}, clean=False), 0)
-    assert streams == {(0, 1, 191): 990_000 + MARGIN}
+    # a periodic save (no clean exit): where each sender's clock could be at the crash, at most
+    # a save period after the save: + its idle time at the save + the margin
+    _, floors = restore(dataclasses.replace(saved, clean=False), 0)
+    assert floors == {(0, 1, 191): 990_000 + 5_000 + MARGIN, (1, 255, 190): 400 + 600_000 + MARGIN}
     assert restore(None, now=123) == (123, {})                           # first start
 
 
 def test_the_file_round_trips_and_names_keys_by_fingerprint_only(tmp_path):
     f = SigningStateFile(tmp_path / "state.json")
     assert f.load(key_fingerprint(KEY)) is None                           # no file yet: first start
-    a = SavedSigning(7, {(0, 1, 191): 5, (2, 3, 4): 6}, clean=False)
+    a = SavedSigning(7, {(0, 1, 191): (5, 6), (2, 3, 4): (6, 7)}, clean=False)
     b = SavedSigning(9, {}, clean=True)
     f.save(key_fingerprint(KEY), a)
     f.save(key_fingerprint(OTHER), b)
@@ -57,7 +61,7 @@ def test_a_file_keeps_the_most_recent_keys_only(tmp_path):
     assert f.load(key_fingerprint(keys[-1])) is not None
 
 
-GOOD = json.loads(encode({"0123456789abcdef": SavedSigning(5, {(0, 1, 1): 4}, True)}))
+GOOD = json.loads(encode({"0123456789abcdef": SavedSigning(5, {(0, 1, 1): (4, 5)}, True)}))
 
 
 @pytest.mark.parametrize("text, problem", [
@@ -68,7 +72,9 @@ GOOD = json.loads(encode({"0123456789abcdef": SavedSigning(5, {(0, 1, 1): 4}, Tr
     (json.dumps({**GOOD, "keys": {"0123456789abcdef": {"timestamp": -1, "clean": True,
                                                        "streams": []}}}), "timestamp must be"),
     (json.dumps({**GOOD, "keys": {"0123456789abcdef": {"timestamp": 1, "clean": True,
-                                                       "streams": [[0, 256, 1, 5]]}}}), "ids must be"),
+                                                       "streams": [[0, 256, 1, 5, 5]]}}}), "ids must be"),
+    (json.dumps({**GOOD, "keys": {"0123456789abcdef": {"timestamp": 1, "clean": True,
+                                                       "streams": [[0, 1, 1, 5]]}}}), "a stream is"),
     (json.dumps({**GOOD, "keys": {"0123456789abcdef": {"timestamp": 1, "clean": "yes",
                                                        "streams": []}}}), "expected timestamp, clean"),
     (json.dumps({**GOOD, "keys": {"0123456789abcdef": {"timestamp": 2 ** 48, "clean": True,
@@ -122,11 +128,15 @@ def test_after_a_crash_a_packet_accepted_since_the_last_periodic_save_is_refused
     rx, guard = _receiver()
     rx.parse_buffer(_arm(companion))
     periodic = guard.snapshot(clean=False)               # the last save before the crash
-    late = _arm(companion)                               # accepted after it, then the crash
+    late = _arm(companion)                               # accepted after the save, then the crash
     assert [m.get_type() for m in rx.parse_buffer(late)] == ["COMMAND_LONG"]
     again, again_guard = _receiver()
     again_guard.restore(periodic)
     assert again.parse_buffer(late) in ([], None) and again_guard.rejected["replay"] == 1
+    # a clean save instead would not cover it: that is what the margin is for
+    clean, clean_guard = _receiver()
+    clean_guard.restore(dataclasses.replace(periodic, clean=True))
+    assert [m.get_type() for m in clean.parse_buffer(late)] == ["COMMAND_LONG"]
 
 
 def test_the_saver_saves_periodically_and_cleanly_at_stop(tmp_path):
