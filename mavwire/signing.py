@@ -184,10 +184,10 @@ class SigningGuard:
         ts, floors = restore_state(saved, now_timestamp() if now is None else now)
         sig = self.mav.signing
         sig.timestamp = max(sig._ts, ts)
-        for stream, t in floors.items():
+        for stream, (t, at) in floors.items():
             if t > sig.stream_timestamps.get(stream, -1):
                 sig.stream_timestamps[stream] = t
-                self._accepted_at[stream] = sig._ts    # idle from now on, if it stays silent
+                self._accepted_at[stream] = at         # when it sent that, on our clock
 
     # ------------------------------------------------------------------ pymavlink hooks
     def _check_signature(self, msgbuf, src_system: int, src_component: int) -> bool:

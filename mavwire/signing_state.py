@@ -63,15 +63,16 @@ class SavedSigning:
 
 
 def restore(saved: SavedSigning | None, now: int, margin: int = MARGIN) -> tuple:
-    """(our start timestamp, {stream: the newest timestamp refused}) after a restart (see the
-    module docstring)."""
+    """(our start timestamp, {stream: (the newest timestamp refused, our timestamp it stands
+    for)}) after a restart (see the module docstring). The second keeps the sender's clock
+    offset, so a stream still silent at the next save is judged from when it really sent."""
     if saved is None:
         return now, {}
     floors = {}
     for stream, (ts, seen_at) in saved.streams.items():
-        if not saved.clean:               # where its clock could be at the crash
-            ts += max(0, saved.timestamp - seen_at) + margin
-        floors[stream] = min(ts, MAX_TIMESTAMP)
+        extra = 0 if saved.clean else max(0, saved.timestamp - seen_at) + margin
+        floor = min(ts + extra, MAX_TIMESTAMP)   # after a crash: its clock then, at most
+        floors[stream] = (floor, seen_at + (floor - ts))
     return max(saved.timestamp + margin, now), floors
 
 

@@ -4,7 +4,9 @@
 - with a known key (`--signing-key HEX`), the key appears nowhere in the MCAP (raw file, every
   decoded message, metadata, attachments) nor in the output;
 - a third process without the key, with a wrong key, or replaying a captured genuine packet
-  cannot arm, change mode or send setpoints: counted by kind, said in STATUSTEXT.
+  cannot arm, change mode or send setpoints: counted by kind, said in STATUSTEXT;
+- a captured ARM replayed to a plant restarted with its --signing-state file (after a clean
+  stop, after a SIGKILL) is refused and counted; without the file it is obeyed.
 """
 import json
 import re
@@ -72,6 +74,12 @@ def test_the_key_appears_nowhere_in_the_log_or_the_output(tmp_path):
         assert not any(n in b for b in blobs)
         assert n.decode(errors="replace") not in p.stdout + p.stderr
     assert not list(tmp_path.glob("*.plant.txt"))        # nothing left beside the log
+    # but the signing state of each program (mavwire/signing_state.py), without the key
+    states = sorted(tmp_path.glob("signing-state*.json"))
+    assert [f.name for f in states] == ["signing-state-plant.json", "signing-state.json"]
+    for f in states:
+        assert not any(n in f.read_bytes() for n in needles)
+        assert json.loads(f.read_text())["keys"]             # one entry: this key's
 
 
 ATTACKER = r"""
@@ -134,11 +142,11 @@ print(json.dumps(seen))
 class Signer:
     """The genuine companion: signs with the key, talks to the plant's udpin port."""
 
-    def __init__(self, port):
+    def __init__(self, port, component=191):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.dest = ("127.0.0.1", port)
-        self.mav = mavlink.MAVLink(None, 1, 191)
+        self.mav = mavlink.MAVLink(None, 1, component)
         self.mav.robust_parsing = True
         enable(self.mav, KEY)
         self.texts = []
@@ -215,3 +223,93 @@ def test_a_third_process_without_the_key_cannot_arm_set_mode_or_send_setpoints(t
                    "signing: replayed COMMAND_LONG refused (1)"):
         assert needle in texts, (texts, seen)
     assert not [t for t in texts if "SET_ACTUATOR" in t]     # rate-limited: one text per burst
+
+
+# ----------------------------------------------------------------- replay after a restart
+def _plant(port, keyfile, state=None):
+    return subprocess.Popen([sys.executable, "-m", "sitl_plant", "run", "--scenario", "hover", "--realtime",
+                             "--rate-hz", "250", "--connect", f"udpin:127.0.0.1:{port}",
+                             "--signing-key", f"@{keyfile}"]
+                            + (["--signing-state", str(state)] if state is not None else []),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _up(port):
+    """A genuine sender of another component (a stream of its own, so the captured one stays
+    untouched) once the plant answers it."""
+    s = Signer(port, component=192)
+    for _ in range(100):
+        s.send(s.mav.heartbeat_encode(18, 8, 0, 0, 4))
+        try:
+            s.wait(lambda m: m.get_type() == "HEARTBEAT", 0.2)
+            return s
+        except AssertionError:
+            continue
+    raise AssertionError("the plant never answered")
+
+
+def _obeyed(s, packet) -> bool:
+    """Send the captured packet, then a genuine marker command; True if the plant answered the
+    capture (it handles datagrams in order: the marker's ACK comes after any answer to it)."""
+    s.sock.sendto(packet, s.dest)
+    s.send(s.mav.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0))   # REQUEST_MESSAGE
+    acks = []
+    s.wait(lambda m: m.get_type() == "COMMAND_ACK" and (acks.append(m.command) or m.command == 512))
+    return 400 in acks
+
+
+def _counters(plant):
+    stop_process(plant)
+    out = plant.stdout.read()
+    return out, dict(kv.split("=") for kv in re.search(r"counters (.*)$", out, re.M).group(1).split())
+
+
+def test_a_captured_arm_replayed_to_a_restarted_plant_is_refused_with_its_signing_state(tmp_path):
+    keyfile = tmp_path / "key"
+    keyfile.write_text(KEY_HEX)
+    keyfile.chmod(0o600)
+    state = tmp_path / "signing-state.json"
+    port = free_port()
+    # 1. a genuine, signed force-arm is obeyed: captured; disarmed; a clean stop saves the state
+    plant = _plant(port, keyfile, state)
+    try:
+        _up(port)
+        genuine = Signer(port)
+        result, captured = genuine.command(400, 1, 21196)
+        assert result == mavlink.MAV_RESULT_ACCEPTED
+        assert genuine.command(400, 0, 21196)[0] == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        out, _ = _counters(plant)
+    assert f"signing state {state}: none yet" in out
+    assert KEY_HEX.encode() not in state.read_bytes() and KEY not in state.read_bytes()
+    # 2. restarted from the state: the capture is refused and counted; the genuine sender is
+    #    not locked out. A second capture, then SIGKILL: only the periodic save is left
+    plant = _plant(port, keyfile, state)
+    try:
+        marker = _up(port)
+        assert not _obeyed(marker, captured)
+        genuine = Signer(port)
+        result, captured2 = genuine.command(400, 1, 21196)
+        assert result == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        plant.kill()
+        plant.wait()
+    out2 = plant.stdout.read()
+    assert f"signing state {state}: restored (" in out2 and "clean exit" in out2, out2
+    # 3. restarted after the crash: the capture made after the last periodic save is refused
+    plant = _plant(port, keyfile, state)
+    try:
+        marker = _up(port)
+        assert not _obeyed(marker, captured2)
+        assert not _obeyed(marker, captured)
+    finally:
+        out3, counters = _counters(plant)
+    assert "periodic save" in out3, out3
+    assert counters["signing_rejected_replay"] == "2" and counters["commands_received"] == "2", out3
+    # 4. the same replay to a plant without the state file is obeyed (what the state prevents)
+    plant = _plant(port, keyfile)
+    try:
+        assert _obeyed(_up(port), captured2)
+    finally:
+        out4, counters = _counters(plant)
+    assert counters["signing_rejected_replay"] == "0", out4

@@ -26,12 +26,13 @@ def test_restore_starts_past_the_saved_timestamp_and_refuses_what_each_stream_se
     # the clock behind the saved value (a restart 0.7 s later, or a clock that went back)
     ts, floors = restore(saved, now=1_000_000 + 70_000)
     assert ts == 1_000_000 + MARGIN == 1_100_000
-    assert floors == {(0, 1, 191): 990_000, (1, 255, 190): 400}           # exact after a clean exit
+    assert floors == {(0, 1, 191): (990_000, 995_000), (1, 255, 190): (400, 400_000)}  # exact
     assert restore(saved, now=5_000_000)[0] == 5_000_000                 # the clock ahead: the clock
     # a periodic save (no clean exit): where each sender's clock could be at the crash, at most
     # a save period after the save: + its idle time at the save + the margin
     _, floors = restore(dataclasses.replace(saved, clean=False), 0)
-    assert floors == {(0, 1, 191): 990_000 + 5_000 + MARGIN, (1, 255, 190): 400 + 600_000 + MARGIN}
+    assert floors == {(0, 1, 191): (990_000 + 5_000 + MARGIN, 1_000_000 + MARGIN),
+                      (1, 255, 190): (400 + 600_000 + MARGIN, 1_000_000 + MARGIN)}
     assert restore(None, now=123) == (123, {})                           # first start
 
 
@@ -139,6 +140,24 @@ def test_after_a_crash_a_packet_accepted_since_the_last_periodic_save_is_refused
     assert [m.get_type() for m in clean.parse_buffer(late)] == ["COMMAND_LONG"]
 
 
+def test_a_stream_silent_since_before_a_restart_keeps_its_clock_across_a_crash():
+    companion = _sender()
+    rx, guard = _receiver()
+    rx.parse_buffer(_arm(companion))
+    first = guard.snapshot(clean=True)
+    # restarted 5 s later (our clock); the stream stays silent; a periodic save; then a packet
+    # and a crash before the next save
+    later, later_guard = _receiver()
+    later_guard.restore(first, now=first.timestamp + 5 * 100_000)
+    periodic = later_guard.snapshot(clean=False)
+    companion.signing.timestamp = first.timestamp + 5 * 100_000      # its clock, 5 s on too
+    late = _arm(companion)
+    assert [m.get_type() for m in later.parse_buffer(late)] == ["COMMAND_LONG"]
+    again, again_guard = _receiver()
+    again_guard.restore(periodic)
+    assert again.parse_buffer(late) in ([], None) and again_guard.rejected["replay"] == 1
+
+
 def test_the_saver_saves_periodically_and_cleanly_at_stop(tmp_path):
     _, guard = _receiver()
     f = SigningStateFile(tmp_path / "s.json")
@@ -162,3 +181,44 @@ def test_a_failing_save_is_reported_once_and_never_raises(tmp_path):
                        on_error=errors.append)
     assert saver.save(clean=False) is False and saver.save(clean=False) is False
     assert len(errors) == 1 and "not saved" in errors[0] and KEY.hex() not in errors[0]
+
+
+def test_the_companion_link_keeps_its_state_and_refuses_a_replay_after_a_restart(tmp_path):
+    import socket
+
+    from companion.link import CompanionLink, LinkError
+    from netutil import free_port
+    path = tmp_path / "signing-state.json"
+    port = free_port()
+    ap = mavlink.MAVLink(None, 1, 1)
+    S.enable(ap, KEY)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    dest = ("127.0.0.1", port)
+    hb = lambda: ap.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 0).pack(ap)
+    try:
+        link = CompanionLink(f"udpin:127.0.0.1:{port}", signing_key=KEY, signing_state=path).start()
+        try:
+            captured = hb()
+            sock.sendto(captured, dest)
+            assert link.wait_heartbeat(5.0), link.counters
+        finally:
+            link.close()                                     # the clean save
+        saved = SigningStateFile(path).load(key_fingerprint(KEY))
+        assert saved.clean and (0, 1, 1) in saved.streams
+        link = CompanionLink(f"udpin:127.0.0.1:{port}", signing_key=KEY, signing_state=path).start()
+        try:
+            sock.sendto(captured, dest)
+            for _ in range(500):                             # until the reader thread judged it
+                if link.counters["signing_rejected_replay"]:
+                    break
+                time.sleep(0.01)
+            assert link.counters["signing_rejected_replay"] == 1 and not link.wait_heartbeat(0.0)
+            sock.sendto(hb(), dest)                          # the genuine autopilot goes on
+            assert link.wait_heartbeat(5.0), link.counters
+        finally:
+            link.close()
+        path.write_text("{")
+        with pytest.raises(LinkError, match=f"signing state {path}: not JSON"):
+            CompanionLink(f"udpin:127.0.0.1:{port}", signing_key=KEY, signing_state=path)
+    finally:
+        sock.close()
