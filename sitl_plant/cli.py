@@ -196,6 +196,13 @@ def _watch_parent(pid: int, stop) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+def _close(conn) -> None:
+    try:
+        conn.close()
+    except Exception:   # pymavlink's close of a closed link
+        pass
+
+
 def _signing_state(guard, path):
     """--signing-state FILE: restore the guard from it, then save it every second (a
     StateSaver, stopped at exit). ValueError (one line) for a bad file or no --signing-key."""
@@ -238,9 +245,9 @@ def cmd_run(args) -> int:
     except Exception as e:  # pymavlink raises many types for a bad connection string
         return _fail(f"--connect {args.connect!r}: {e}")
     try:
-        saver = _signing_state(conn.signing_guard, args.signing_state)
+        saver = _signing_state(getattr(conn, "signing_guard", None), args.signing_state)
     except ValueError as e:
-        conn.close()
+        _close(conn)
         return _fail(str(e))
     vehicle = Vehicle(af, sc, seed=args.seed)
     fc = FlightController(af, ap_params)
@@ -272,10 +279,7 @@ def cmd_run(args) -> int:
     stats = loop.run(duration or None, report=report)
     if saver is not None:
         saver.stop()                      # the last timestamps, marked clean
-    try:
-        conn.close()
-    except Exception:
-        pass
+    _close(conn)
     print(f"sitl-plant: simulated {stats.sim_s:.3f} s in {stats.wall_s:.3f} s wall "
           f"(speed {stats.speed:.2f} sim s/wall s, {stats.exchanges} lockstep exchanges)")
     if args.lockstep:

@@ -277,6 +277,35 @@ def test_run_until_stopped_realtime_signed_with_speed_reports(wired):
         "sitl-plant: t = 1.5 s, speed 3.00 sim s/wall s"]
 
 
+def test_signing_state_needs_a_signing_key(wired, tmp_path):
+    code, out, err = run(["run", "--signing-state", str(tmp_path / "s.json")])
+    assert code == 2 and err == "sitl-plant: error: --signing-state needs --signing-key\n"
+    assert wired.conn.closed and "loop" not in wired.calls
+
+
+def test_a_bad_signing_state_file_is_refused_in_one_line_naming_it(tmp_path, monkeypatch):
+    import os
+    os.environ.setdefault("MAVLINK20", "1")
+    from companion.mav import mavlink
+    from mavwire import signing
+
+    class Conn:
+        def __init__(self):
+            self.signing_guard = signing.enable(mavlink.MAVLink(None, 1, 1), bytes.fromhex(KEY_HEX))
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(cli.mav, "open_link", lambda connect, signing_key=None: Conn())
+    bad = tmp_path / "s.json"
+    bad.write_text("[1, 2]")
+    code, out, err = run(["run", "--signing-key", KEY_HEX, "--signing-state", str(bad)])
+    assert code == 2 and out == ""
+    assert err == (f"sitl-plant: error: signing state {bad}: not a mavlink-signing-state file "
+                   f"(delete it to start afresh: replays of the last minute are then accepted)\n")
+    assert KEY_HEX not in err
+
+
 def test_run_with_a_start_spread_prints_the_drawn_start(wired):
     code, out, _ = run(["run", "--start-spread-m", "2", "--seed", "3", "--duration", "1"])
     assert code == 0
