@@ -360,14 +360,14 @@ class Flight:
         except Exception as exc:  # a broken log must still leave a report: the loop's record
             print(f"companion: could not evaluate the log: {exc}", file=self.err)
         # a log that stopped (disk full, log.max_mb) or cannot be read: the loop's own record
-        stopped_t = writer.stopped_t_s if writer.failed else None
-        if writer.failed and stopped_t is None:
-            stopped_t = 0.0                               # the writer process ended unannounced
         own = loop.own_record()
         own.setdefault("scenario", self.scenario)
         own.setdefault("controller", self.cfg.controller)
         self.result.loop_record = own
-        metrics = with_loop_record(log_metrics, own, stopped_t)
+        stopped_t = None             # where the log's ticks end: as read back, else the writer's
+        if writer.failed:
+            stopped_t = (log_metrics or {}).get("t_last_s") or writer.stopped_t_s
+        metrics = with_loop_record(log_metrics, own, writer.failed, stopped_t)
         self.status.clear()
         print(results_table([metrics]), file=self.out)
         note = log_stopped_text(metrics)

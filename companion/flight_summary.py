@@ -248,6 +248,7 @@ class FlightSummary:
         n = self.n_state
         end = self.end_reason
         m = {"duration_s": float(self.t_last - self.t_first) if n else 0.0,
+             "t_last_s": self.t_last,   # the last state sample's time, s (None: none)
              "rms_roll_err_deg": self.roll.rms, "rms_pitch_err_deg": self.pitch.rms,
              "max_roll_err_deg": self.roll.max, "max_pitch_err_deg": self.pitch.max,
              "pos_rms_err_m": self.pos.rms, "max_pos_err_m": self.pos.max,
@@ -313,22 +314,26 @@ class FlightSummary:
 LOOP_RECORD_NOTE = "results from the loop's own record"
 
 
-def with_loop_record(log_metrics: dict | None, own: dict, log_stopped_t_s: float | None) -> dict:
+def with_loop_record(log_metrics: dict | None, own: dict, log_stopped: bool,
+                     log_stopped_t_s: float | None = None) -> dict:
     """The flight's results row from the log's metrics (None: the log could not be read) and
     the loop's own record `own` (FlightSummary.result()).
 
-    The log stopped (log_stopped_t_s: the vehicle time of its last tick) or cannot be read: the
-    loop's numbers and verdict replace the log's (its other figures stay, for what they cover);
-    ``log_stopped_t_s`` and ``results_from: "loop"`` say so. Otherwise the log's row, and in
-    control only if both records say so (the loop's failures added when only it saw them)."""
+    The log stopped (log_stopped_t_s: the vehicle time of the last tick it holds, None if it
+    holds none) or cannot be read: the loop's numbers and verdict replace the log's (its other
+    figures stay, for what they cover); ``results_from: "loop"``, ``log_stopped`` and
+    ``log_stopped_t_s`` say so. Otherwise the log's row, and in control only if both records say
+    so (the loop's failures added when only it saw them)."""
     m = dict(log_metrics or {})
-    if log_metrics is None or log_stopped_t_s is not None:
+    if log_metrics is None or log_stopped:
         m.update(own)
         m["failed"] = list(own["failed"])
         m["results_from"] = "loop"
+        m["log_stopped"] = bool(log_stopped)
         m["log_stopped_t_s"] = log_stopped_t_s
         return m
     m["results_from"] = "log"
+    m["log_stopped"] = False
     m["log_stopped_t_s"] = None
     if m.get("in_control") and not own["in_control"]:
         m["in_control"] = False
@@ -342,5 +347,10 @@ def log_stopped_text(m: dict) -> str:
     if m.get("results_from") != "loop":
         return ""
     t = m.get("log_stopped_t_s")
-    where = f"log stopped at t={t:.3f} s" if t is not None else "log unreadable"
+    if not m.get("log_stopped"):
+        where = "log unreadable"
+    elif t is None:
+        where = "log stopped before its first tick"
+    else:
+        where = f"log stopped at t={t:.3f} s"
     return f"{where}: {LOOP_RECORD_NOTE}"

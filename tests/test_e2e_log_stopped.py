@@ -14,6 +14,7 @@ from companion.analysis import flight_metrics
 from companion.config import load_config
 from companion.flight import EXIT_OK, fly_sitl
 from companion.flight_summary import LOOP_RECORD_NOTE
+from companion.flightlog import open_log
 
 # the numbers the results row and the verdict are made of
 ROW_KEYS = ("duration_s", "rms_roll_err_deg", "rms_pitch_err_deg", "max_roll_err_deg",
@@ -63,7 +64,7 @@ def test_the_loops_record_of_a_faulted_flight_equals_the_logs_metrics(tmp_path):
     assert diff == {}
     for k in ("in_control", "failed", "loss_of_control", "end_reason", "cut_short"):
         assert own[k] == log[k], k
-    assert r.metrics["results_from"] == "log" and r.metrics["log_stopped_t_s"] is None
+    assert r.metrics["results_from"] == "log" and not r.metrics["log_stopped"]
     assert LOOP_RECORD_NOTE not in out
 
 
@@ -78,8 +79,9 @@ def test_a_log_that_stops_mid_flight_reports_the_loops_record_and_says_where(tmp
     assert f"log stopped at t={stopped:.3f} s: {LOOP_RECORD_NOTE}" in out
     assert "flight log stopped at t" in err                     # the warning when it happened
     # what the loop measured: the whole flight, not the part the log holds
+    held = [t for t, _ in open_log(r.log_path).messages("/vehicle/state")]
+    assert held and max(held) == pytest.approx(stopped, abs=1e-6)   # where the file's ticks end
     partial = flight_metrics(r.log_path)
-    assert partial["duration_s"] < stopped + 0.1
     assert m["duration_s"] == pytest.approx(r.vehicle_s, abs=0.05)
     assert m["duration_s"] > partial["duration_s"] + 1.0
     assert m["touchdown_speed_mps"] > 0.0 and m["max_pos_err_m"] > 0.0
@@ -93,6 +95,7 @@ def test_a_log_that_cannot_take_a_tick_from_the_start_still_reports_the_flight(t
     r, out, err = _fly(tmp_path, **{"log.max_mb": 0.001})
     m = r.metrics
     assert "no vehicle state in the log" not in out + err
-    assert m["results_from"] == "loop" and f"log stopped at t=" in out
+    assert m["results_from"] == "loop" and m["log_stopped"] and m["log_stopped_t_s"] is None
+    assert "log stopped before its first tick: results from the loop's own record" in out
     assert m["in_control"] and r.exit_code == EXIT_OK, out + err
     assert m["duration_s"] == pytest.approx(r.vehicle_s, abs=0.05)

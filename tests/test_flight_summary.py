@@ -139,13 +139,15 @@ def test_with_loop_record_takes_the_loops_row_when_the_log_stopped():
     own = own.result()
     log = {"in_control": False, "failed": ["no vehicle state in the log"], "duration_s": 0.0,
            "compute_median_ms": 0.1}
-    m = with_loop_record(log, own, 3.25)
+    m = with_loop_record(log, own, True, 3.25)
     assert m["in_control"] and m["failed"] == [] and m["compute_median_ms"] == 0.1
     assert log_stopped_text(m) == "log stopped at t=3.250 s: results from the loop's own record"
-    unreadable = with_loop_record(None, own, None)
+    unreadable = with_loop_record(None, own, False)
     assert unreadable["results_from"] == "loop" and log_stopped_text(unreadable).startswith(
         "log unreadable")
+    assert log_stopped_text(with_loop_record(log, own, True, None)) == (
+        "log stopped before its first tick: results from the loop's own record")
     whole = with_loop_record({"in_control": True, "failed": []}, {**own, "in_control": False,
-                             "failed": ["tilt 61.0 deg"], "loss_of_control": ["tilt"]}, None)
+                             "failed": ["tilt 61.0 deg"], "loss_of_control": ["tilt"]}, False)
     assert not whole["in_control"] and whole["failed"] == ["tilt 61.0 deg"]  # both must agree
     assert log_stopped_text(whole) == ""

@@ -399,3 +399,31 @@ def test_a_bad_command_is_reported_with_its_exception(tmp_path):
     w.close()
     (_, e), = open_log(p).messages("/events")
     assert e["message"].startswith("flight log: cannot encode command sample: TypeError(")
+
+
+def test_max_bytes_stops_the_log_as_a_full_disk_does_and_says_where_it_ends(tmp_path):
+    import time
+    path = tmp_path / "capped.mcap"
+    errors = []
+    w = FlightLogWriter(path, run_metadata("s", "c"), max_bytes=60_000, flush_interval_s=0.02,
+                        on_error=errors.append)
+    for i in range(200_000):                 # until the kernel refuses a write (EFBIG)
+        t = 1.0 + i / 250.0
+        w.vehicle_state(t, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (i * 1e-3, 0.0, -1.0),
+                        (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        w.setpoint(t, 0.0, 0.0, 0.0, 10.0, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0), "path")
+        if i % 50 == 0:
+            time.sleep(0.005)                # let the flush deadlines pass
+        if w.failed:
+            break
+    assert w.failed and errors and "File too large" in errors[0]
+    with pytest.raises(FlightLogError, match="File too large"):
+        w.close()
+    assert path.stat().st_size <= 60_000
+    held = [t for t, _ in open_log(path).messages("/vehicle/state")]
+    assert held and max(held) >= w.stopped_t_s       # the file holds at least up to it
+
+
+def test_max_bytes_must_not_be_negative(tmp_path):
+    with pytest.raises(ValueError, match="max_bytes must be >= 0"):
+        FlightLogWriter(tmp_path / "x.mcap", run_metadata("s", "c"), max_bytes=-1)

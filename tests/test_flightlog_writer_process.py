@@ -448,7 +448,7 @@ def test_a_full_disk_at_the_end_stops_the_log_once_and_says_so(tmp_path):
     reports = g.run()
     text = ("flight log stopped at t = 1.609 s: No space left on device (51 messages written); "
             "control continues")
-    assert reports == [("error", errno.ENOSPC, text, 1.0 + 39 / 64),   # the last tick written
+    assert reports == [("error", errno.ENOSPC, text, None),    # no tick ever reached the file
                        ("done", {"messages_written": 52, "encode_errors": 0, "failed": True})]
     assert g.w.failed and f.closed_by_writer and f.failures >= 1
     log = open_log(g.path)                           # what was flushed before the failure reads
@@ -472,7 +472,7 @@ def test_a_failure_mid_flight_stops_logging_and_the_loop_ends_at_close(tmp_path,
     reports = g.loop()
     text = ("flight log stopped at t = 1.000 s: RuntimeError('the disk went away') "
             "(2 messages written); control continues")
-    assert reports == [("error", 0, text, 1.0),
+    assert reports == [("error", 0, text, None),
                        ("done", {"messages_written": 3, "encode_errors": 0, "failed": True})]
     assert calls[-1] == (1.0, 4, text)               # the attempt at an ERROR event
     assert g.w.ring.pending() == 0
@@ -488,7 +488,7 @@ def test_events_and_ticks_after_a_failure_are_not_written(tmp_path):
     assert g.w.messages_written == 1                 # only the ERROR event of the failure
     assert g.w.ring.pending() == 1                   # the tick was never taken
     assert reports == [("error", errno.EIO, "flight log stopped at t = 0.000 s: Input/output error "
-                                            "(0 messages written); control continues", 0.0),
+                                            "(0 messages written); control continues", None),
                        ("done", {"messages_written": 1, "encode_errors": 0, "failed": True})]
 
 
@@ -496,7 +496,7 @@ def test_an_oserror_without_strerror_is_named_by_its_text(tmp_path):
     g = Rig(tmp_path)
     g.w._stop_logging(OSError("plain"))
     assert g.run()[0] == ("error", None, "flight log stopped at t = 0.000 s: plain "
-                                         "(0 messages written); control continues", 0.0)
+                                         "(0 messages written); control continues", None)
 
 
 def test_the_file_is_flushed_every_flush_interval_when_there_is_something_new(tmp_path, monkeypatch):

@@ -296,7 +296,8 @@ def flight_metrics(log) -> dict:
     """Metrics of one flight log — a path (read streaming, memory bounded whatever the log's
     size) or a ``companion.flightlog.FlightLog`` already in memory; see the module docstring.
 
-    Keys: scenario, controller, path, complete, duration_s, rms_roll_err_deg,
+    Keys: scenario, controller, path, complete, duration_s, t_last_s (the last state
+    sample's time, None without one), rms_roll_err_deg,
     rms_pitch_err_deg, max_roll_err_deg, max_pitch_err_deg, pos_rms_err_m, max_pos_err_m,
     max_tilt_deg, touchdown_speed_mps, in_control (bool), failed (list of str),
     fault_events (list of (t_s, text)), events (int), compute_median_ms (0.1 us resolution),

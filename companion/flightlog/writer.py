@@ -17,8 +17,9 @@ Disk full (or any OSError writing the file, or the file reaching ``max_bytes``) 
 writer process stops logging for good, tries once to leave an ERROR event in the file and tells
 the control process, which calls ``on_error(text)`` once (from a small thread that waits on that
 pipe) and turns every later logging call into a no-op, so the control loop goes on. ``error``
-holds the exception, ``stopped_t_s`` the vehicle time of the last tick written, and ``close()``
-raises FlightLogError naming it.
+holds the exception, ``stopped_t_s`` the last tick's vehicle time at the last successful flush
+(the file holds at least that much; None: no flush succeeded), and ``close()`` raises
+FlightLogError naming it.
 
 Timestamps: MCAP log_time = publish_time = vehicle time since boot of the sample, in ns.
 Linux/POSIX only (``os.fork``, anonymous shared ``mmap``).
@@ -192,7 +193,7 @@ class FlightLogWriter:
         self.encode_errors = 0     # calls whose values could not be logged (bad input)
         self.error: BaseException | None = None  # why logging stopped, if it did
         self.failed = False                        # logging stopped (error); calls are no-ops
-        self.stopped_t_s: float | None = None      # vehicle time of the last tick written then, s
+        self.stopped_t_s: float | None = None      # failed: the file holds ticks at least to this, s
         self._closed = False
         self._late_attachments: list[tuple[str, bytes]] = []
         self._n = queue_size

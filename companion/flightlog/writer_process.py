@@ -8,7 +8,7 @@ It ends when the control process says ``close`` or when the control pipe reaches
 finishes the file. SIGINT is ignored (a Ctrl-C in the terminal reaches the whole process group;
 the control process decides how the flight ends). Reports go back over the status pipe:
 ``("error", errno, text, t)`` once if the file cannot be written (t: the vehicle time of the
-last tick written, s), ``("done", stats)`` at the end. With ``max_bytes`` the file size is
+last tick in the file when a flush last succeeded, s; None if none did), ``("done", stats)`` at the end. With ``max_bytes`` the file size is
 bounded by the kernel (RLIMIT_FSIZE on this process, SIGXFSZ ignored): a write beyond it fails
 with EFBIG and logging stops exactly as on a full disk.
 """
@@ -143,6 +143,7 @@ class _Writer:
         self.encode_errors = 0
         self.dropped_reported = 0
         self.last_t = 0.0
+        self.flushed_t = None      # the last tick's time when a flush last succeeded
         self.next_display_t = -math.inf
         self.next_enu_t = -math.inf
         self.dirty = False
@@ -159,6 +160,7 @@ class _Writer:
                     if self.dirty and not self.failed:
                         self.mcap.flush()      # finalises the chunk in progress + file flush
                         self.dirty = False
+                        self.flushed_t = self.last_t
                     next_flush = now + self.flush_interval_s
                 if self.closing and (self.failed or not self.ring.pending()):
                     break
@@ -208,7 +210,7 @@ class _Writer:
             self.mcap.flush()
         except Exception:
             pass
-        self._report(("error", e.errno if isinstance(e, OSError) else 0, text, self.last_t))
+        self._report(("error", e.errno if isinstance(e, OSError) else 0, text, self.flushed_t))
 
     # ---- the control pipe -------------------------------------------------------------
     def _read_pipe(self, timeout: float) -> None:
