@@ -7,7 +7,8 @@ import pytest
 from companion.config import load_config
 from companion.evaluation import envelope as env
 from companion.evaluation.campaign import FlightSpec, campaign_plan, flight_hash, plant_args_for
-from companion.evaluation.results import aggregate, markdown_table, mean_std
+from companion.evaluation.results import (aggregate, logs_stopped_text, markdown_table, mean_std,
+                                          per_flight)
 
 
 def _rec(scenario, controller, seed, error=None, in_control=True, **metrics):
@@ -40,6 +41,19 @@ def test_aggregate_groups_by_scenario_and_controller_and_leaves_out_unflown_flig
     assert "| s1 | adrc | 2/2 | 2.000 ± 1.414 |" in md and "| s1 | px4 | 0/1 | 10.000 ± 0.000 |" in md
     assert " – " in md                       # a metric no flight has
     json.dumps(rows)                         # JSON-ready
+
+
+def test_a_flight_whose_log_stopped_is_counted_from_the_loops_record_and_listed():
+    stopped = _rec("s1", "adrc", 1, rms_roll_err_deg=3.0, results_from="loop", log_stopped=True,
+                   log_stopped_t_s=12.5)
+    recs = [_rec("s1", "adrc", 0, rms_roll_err_deg=1.0, results_from="log"), stopped]
+    md = markdown_table(aggregate(recs))
+    assert "| s1 | adrc | 2/2 (1 from the loop's own record: log stopped) | 2.000 ± 1.414 |" in md
+    assert logs_stopped_text(recs) == ("- s1 adrc seed 1: log stopped at t=12.500 s: results from "
+                                       "the loop's own record")
+    rows = per_flight([dict(r, wall_s=1.0) for r in recs])
+    assert [r["log_stopped"] for r in rows] == [None, "log stopped at t=12.500 s: results from "
+                                                      "the loop's own record"]
 
 
 def test_flight_hash_is_stable_and_changes_with_what_decides_the_flight(tmp_path):
