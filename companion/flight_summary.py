@@ -197,14 +197,19 @@ class FlightSummary:
         if (not isinstance(outputs, (list, tuple)) or not outputs or st is None
                 or not st[5] < -GROUND_BAND_M):
             return                                        # on the ground or unknown: not flying
-        s = [_NAN if v is None else float(v) for v in outputs]
-        if not all(math.isfinite(v) for v in s):
+        try:
+            s = [float(v) for v in outputs]
+        except TypeError:                                 # a None among them
             return
-        mean = sum(s) / len(s)
-        self.effort.add(math.sqrt(sum((v - mean) ** 2 for v in s) / len(s)))
+        total = sum(s)
+        if not math.isfinite(total):                      # a NaN or inf among them
+            return
+        n = len(s)
+        mean = total / n
+        self.effort.add(math.sqrt(sum([(v - mean) * (v - mean) for v in s]) / n))
         if prev is not None and prev[1] and t > prev[0]:
             self.sat_s += t - prev[0]
-        self.prev_motor = (t, any(v <= SAT_EPS or v >= 1.0 - SAT_EPS for v in s))
+        self.prev_motor = (t, min(s) <= SAT_EPS or max(s) >= 1.0 - SAT_EPS)
 
     # ------------------------------------------------------------------ events
     def event(self, t: float, level, text) -> None:
