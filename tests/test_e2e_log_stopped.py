@@ -69,8 +69,9 @@ def test_the_loops_record_of_a_faulted_flight_equals_the_logs_metrics(tmp_path):
 
 
 def test_a_log_that_stops_mid_flight_reports_the_loops_record_and_says_where(tmp_path):
-    # ~45 kB/s at 250 Hz: 0.15 MB stops the log a few seconds into an ~8 s flight
-    r, out, err = _fly(tmp_path, **{"log.max_mb": 0.15})
+    # ~45 kB a vehicle second at 250 Hz: 0.15 MB stops the log a few seconds into an ~8 s
+    # flight; chunks of 0.05 wall s keep each write small whatever the lockstep speed
+    r, out, err = _fly(tmp_path, **{"log.max_mb": 0.15, "log.flush_interval_s": 0.05})
     assert r.log_path.stat().st_size <= 150_000
     m = r.metrics
     assert m["results_from"] == "loop"
