@@ -234,10 +234,10 @@ def _plant(port, keyfile, state=None):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def _up(port):
+def _up(port, component=192):
     """A genuine sender of another component (a stream of its own, so the captured one stays
     untouched) once the plant answers it."""
-    s = Signer(port, component=192)
+    s = Signer(port, component=component)
     for _ in range(100):
         s.send(s.mav.heartbeat_encode(18, 8, 0, 0, 4))
         try:
@@ -297,9 +297,10 @@ def test_a_captured_arm_replayed_to_a_restarted_plant_is_refused_with_its_signin
     out2 = plant.stdout.read()
     assert f"signing state {state}: restored (" in out2 and "clean exit" in out2, out2
     # 3. restarted after the crash: the capture made after the last periodic save is refused
+    #    (a marker of a stream never seen: 192's packets within the crash margin are refused too)
     plant = _plant(port, keyfile, state)
     try:
-        marker = _up(port)
+        marker = _up(port, component=193)
         assert not _obeyed(marker, captured2)
         assert not _obeyed(marker, captured)
     finally:
