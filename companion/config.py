@@ -7,7 +7,9 @@ overlays the user's YAML and dotted-key overrides (from the CLI), and validates:
 - ranges and choices of the shell's own sections (link, loop, output, controller, flight, log, health)
   by the RULES table below;
 - the control core's sections (vehicle, attitude, network, position, mission) by building
-  C's dataclasses (companion/control/params.py), whose own checks name the key.
+  C's dataclasses (companion/control/params.py), whose own checks name the key;
+- then physical plausibility (mass, thrust-to-weight, inertia, gains, speeds, timings) by the
+  BOUNDS table of companion/config_bounds.py.
 Every problem is a ConfigError "key.path: problem".
 """
 from __future__ import annotations
@@ -27,6 +29,7 @@ import yaml
 
 from companion import settings as S
 from companion.control import params as P
+from companion.config_bounds import out_of_bounds
 from companion.control.excitation import ExcitationParams, excitation_from_config
 from companion.flight_tick import TickParams
 from companion.link_connection import LinkError, parse_connection
@@ -37,6 +40,7 @@ LOOP_MODES = ("lockstep", "realtime")
 OUTPUT_MODES = ("torque", "attitude", "rates")
 AUTONOMY = ("always", "sitl", "never")
 MISSIONS = ("paper", "hover-step")
+ON_START_IN_AIR = ("land", "hold")
 CORE_SECTIONS = ("vehicle", "attitude", "network", "position", "mission")
 SECRET_KEYS = ("link.signing_key",)     # never echoed in an error, redacted in to_yaml()
 # string settings whose default is a string but that also take null (network.model_file: null
@@ -79,6 +83,22 @@ def yaml_location(text: str, key_path: str) -> tuple | None:
     return (mark.line + 1, mark.column + 1) if mark is not None else None
 
 
+# ----------------------------------------------------------------------------- YAML
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that also reads a float without a dot, `1e12`, `5E-3`, as a number, as YAML 1.2
+    does (PyYAML's YAML 1.1 resolver takes it for a string: `mass_kg: 1e12` was "must be a number")."""
+
+
+_Yaml12Loader.add_implicit_resolver("tag:yaml.org,2002:float",
+                                    re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+                                    list("-+0123456789"))
+
+
+def parse_yaml(text: str):
+    """YAML text as Python data (safe: plain types only); raises yaml.YAMLError."""
+    return yaml.load(text, Loader=_Yaml12Loader)
+
+
 # ----------------------------------------------------------------------------- defaults
 def default_text() -> str:
     """The shipped default.yaml, verbatim."""
@@ -87,7 +107,7 @@ def default_text() -> str:
 
 def defaults() -> dict:
     """default.yaml parsed (a fresh copy each call)."""
-    return yaml.safe_load(default_text())
+    return parse_yaml(default_text())
 
 
 # ----------------------------------------------------------------------------- structure/type checks
@@ -256,6 +276,7 @@ RULES: dict[str, Callable[[Any], str | None]] = {
     "flight.autonomous": _one_of(AUTONOMY),
     "flight.duration_s": _ge0,
     "flight.disarm_timeout_s": _gt0,
+    "flight.on_start_in_air": _one_of(ON_START_IN_AIR),
     "flight.hover_step.altitude_m": _gt0,
     "flight.hover_step.hold_s": _ge0,
     "flight.hover_step.speed_mps": _gt0,
@@ -329,6 +350,9 @@ class CompanionConfig:
             raise _as_config_error(exc, "excitation") from None
         for name, value in typed.items():
             object.__setattr__(self, name, value)      # frozen: set once, here
+        bad = out_of_bounds(self.get)                  # plausibility, after types and signs
+        if bad is not None:
+            raise ConfigError(*bad)
 
     def get(self, dotted: str):
         """A value by dotted key, e.g. cfg.get('loop.rate_hz')."""
@@ -458,7 +482,7 @@ def load_config(path: str | Path | None = None,
         except OSError as exc:
             raise ConfigError("", f"cannot read config file {p}: {exc.strerror or exc}") from None
         try:
-            user = yaml.safe_load(text)
+            user = parse_yaml(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             err = ConfigError("", f"{p} is not valid YAML: {str(exc).splitlines()[0]}")
@@ -571,7 +595,8 @@ def build_loop_params(cfg: CompanionConfig) -> LoopParams:
     link, loop, flight = cfg.link, cfg.loop, cfg.flight
     tick = TickParams(rate_hz=float(loop.rate_hz), max_sample_age_s=float(link.max_sample_age_s),
                       duration_s=float(flight.duration_s), output_mode=cfg.output.mode,
-                      observer_input=cfg.control.attitude.observer_input, excitation=cfg.excitation)
+                      observer_input=cfg.control.attitude.observer_input, excitation=cfg.excitation,
+                      on_start_in_air=flight.on_start_in_air)
     return LoopParams(
         tick=tick, lockstep=loop.mode == "lockstep",
         deadline_fraction=float(loop.deadline_fraction),

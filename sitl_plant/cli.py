@@ -18,7 +18,10 @@ import math
 import signal
 import sys
 
+from mavwire.pipe_guard import guard_console
+
 from .autopilot import mav  # noqa: F401  (first: forces MAVLink 2 before pymavlink loads)
+from .scenario import scenario_names
 
 EXIT_USAGE = 2
 # --lockstep-spin-s: the longest busy-poll of a lockstep wait (the companion's loop.lockstep_spin_s)
@@ -97,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sitl-plant", description="PX4-compatible SITL quadrotor plant")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run the plant and its MAVLink endpoint")
-    r.add_argument("--scenario", default="hover", help="scenario name or YAML path (default hover)")
+    r.add_argument("--scenario", default="hover",
+                   help=f"a shipped scenario ({', '.join(scenario_names())}) or a YAML file (default hover)")
     clock = r.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=True,
                        help="wait for the companion's setpoint at every state sample (default)")
@@ -285,6 +289,7 @@ def cmd_run(args) -> int:
     if args.lockstep:
         print(f"sitl-plant: lockstep waits: {loop.spin.summary()}", flush=True)
     print(f"sitl-plant: ground: {ground_summary(vehicle.ground_events)}")
+    print(f"sitl-plant: airborne: {loop.airborne.summary()}")
     print("sitl-plant: counters " + " ".join(f"{k}={v}" for k, v in ep.counters.items()), flush=True)
     return 0
 
@@ -301,6 +306,8 @@ def ground_summary(events) -> str:
 
 
 def main(argv=None) -> int:
+    if argv is None:             # a process of its own: a closed console pipe drops output, not the plant
+        guard_console()
     parser = build_parser()
     args = parser.parse_args(argv)   # argparse exits with code 2 on bad arguments
     if args.command == "params":

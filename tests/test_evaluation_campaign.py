@@ -38,7 +38,7 @@ def test_aggregate_groups_by_scenario_and_controller_and_leaves_out_unflown_flig
     assert a["metrics"]["max_tilt_deg"] == {"mean": None, "std": None, "n": 0}
     assert rows[1]["in_control"] == 0 and rows[1]["flights"] == 1      # lost control still counts
     md = markdown_table(rows)
-    assert "| s1 | adrc | 2/2 | 2.000 ± 1.414 |" in md and "| s1 | px4 | 0/1 | 10.000 ± 0.000 |" in md
+    assert "| s1 | adrc | 2/2 | 2.000 ± 1.414 |" in md and "| s1 | px4 | 0/1 | 10.000 |" in md  # one flight: no "± 0"
     assert " – " in md                       # a metric no flight has
     json.dumps(rows)                         # JSON-ready
 
@@ -164,3 +164,40 @@ def test_envelope_case_file_and_feasibility_from_the_plants_report(tmp_path):
                  "allocation_margin_n": pytest.approx(-101.04), "mixer_margin_n": pytest.approx(-41.04)}
     healthy = env.feasibility(env.write_case(tmp_path, (2, 3), 1.0, 0.0, 6.0))
     assert healthy["balanced_margin_n"] > 0 and healthy["rp_only_margin_n"] is None
+
+
+def test_a_scenario_the_plant_refuses_stops_the_campaign_before_anything_flies(tmp_path):
+    """A typo (`--scenarios scenaro3`) used to fly, and fail, every flight of the campaign."""
+    from cli_table import run_main
+
+    from companion.cli import main
+    out = tmp_path / "ev"
+    code, stdout, err = run_main(main, ["evaluate", "--scenarios", "scenario3", "scenaro3",
+                                        "--controllers", "adrc", "--seeds", "1", "--out", str(out)])
+    assert code == 2 and stdout == ""
+    assert err.startswith("companion: error: scenario 'scenaro3': sitl-plant: error: scenaro3: no "
+                          "such scenario file (shipped: "), err
+    assert err.rstrip().endswith("; nothing was flown") and len(err.strip().splitlines()) == 1
+    assert not list(out.glob("flights/*"))
+    assert env.scenario_problem("scenario3") is None
+
+
+def test_a_ray_address_with_nothing_listening_is_refused_at_once_naming_the_fix():
+    """`--ray 127.0.0.1:6379` with no cluster used to hang in ray.init for minutes."""
+    import socket
+
+    from companion.evaluation.campaign import ray_unreachable
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    assert ray_unreachable(f"127.0.0.1:{port}") == (
+        f"no Ray cluster at 127.0.0.1:{port} (Connection refused): start one with `ray start --head` "
+        f"or use --ray local")                                  # bound, not listening
+    s.listen()
+    try:
+        assert ray_unreachable(f"127.0.0.1:{port}") is None     # something answers
+        assert ray_unreachable(f"ray://127.0.0.1:{port}") is None
+    finally:
+        s.close()
+    assert ray_unreachable("local") is None and ray_unreachable("auto") is None
+    assert ray_unreachable("nohost") == "--ray 'nohost': expected HOST:PORT, ray://HOST:PORT, local or auto"

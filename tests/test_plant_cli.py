@@ -19,6 +19,8 @@ from cli_table import run_main
 import sitl_plant.autopilot.endpoint as endpoint_mod
 import sitl_plant.cli as cli
 import sitl_plant.sim as sim_mod
+from sitl_plant.autopilot import mav
+from sitl_plant.sim import AirborneRecord
 
 KEY_HEX = "00112233445566778899aabbccddeeff" * 2
 
@@ -223,6 +225,7 @@ def wired(monkeypatch):
                                      lockstep_timeout_s=lockstep_timeout_s, spin_s=spin_s, pilot=pilot,
                                      start_timeout_s=start_timeout_s)
             self.spin = SimpleNamespace(summary=lambda: "SPIN")
+            self.airborne = AirborneRecord()
 
         def request_stop(self, *a):
             rec.calls["stopped"] = True
@@ -263,6 +266,7 @@ def test_run_wires_the_parsed_options_and_prints_how_it_ended(wired):
         "sitl-plant: simulated 1.500 s in 0.500 s wall (speed 3.00 sim s/wall s, 7 lockstep exchanges)",
         "sitl-plant: lockstep waits: SPIN",
         "sitl-plant: ground: no touchdown",
+        "sitl-plant: airborne: highest disarm off the ground none, 0 ticks armed in the air at zero thrust",
         "sitl-plant: counters rx=3 bad=1"]
 
 
@@ -356,6 +360,21 @@ def test_run_a_bad_connection_is_one_line_naming_it(monkeypatch):
     code, out, err = run(["run", "--connect", "bogus:1"])
     assert (code, out) == (2, "")
     assert err == "sitl-plant: error: --connect 'bogus:1': unknown scheme\n"
+
+
+@pytest.mark.parametrize("text", ["bogus://x", "udpin:127.0.0.1", "udpout:127.0.0.1:port", "udpin::14540",
+                                  "udpin:127.0.0.1:70000", "", "tcp:"])
+def test_run_a_malformed_connection_string_names_the_forms_expected(text):
+    code, out, err = run(["run", "--connect", text])
+    assert (code, out) == (2, "")
+    assert err == (f"sitl-plant: error: --connect {text!r}: expected one of udpin:HOST:PORT, "
+                   f"udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or /dev/DEVICE[,BAUD]\n")
+
+
+@pytest.mark.parametrize("text", ["udpin:0.0.0.0:14540", "udpout:127.0.0.1:14540", "tcp:localhost:5760",
+                                  "tcpin:0.0.0.0:5760", "udp:127.0.0.1:14550", "/dev/ttyUSB0,57600"])
+def test_the_connection_forms_expected_pass_the_check(text):
+    mav.check_connection(text)
 
 
 def test_parent_watch_stops_once_the_parent_is_gone(monkeypatch, capsys):

@@ -77,7 +77,7 @@ class Vehicle:
 def fly(answer, ticks=3, lockstep_timeout_s=0.5, start_timeout_s=5.0):
     clock = Clock()
     ep = Endpoint(clock, answer)
-    fc = SimpleNamespace(step=lambda *a: None, armed=False)
+    fc = SimpleNamespace(step=lambda *a: None, armed=False, out_controls=(0.0, 0.0, 0.0, 0.0))
     loop = SimLoop(Vehicle(), fc, ep, rate_hz=1000.0, lockstep=True, clock=clock,
                    lockstep_timeout_s=lockstep_timeout_s, start_timeout_s=start_timeout_s)
     stats = loop.run(duration_s=ticks / 1000.0)
@@ -105,7 +105,7 @@ def test_a_partner_answering_after_the_lockstep_timeout_still_starts_the_flight_
 
 def test_once_the_partner_has_answered_a_missing_setpoint_free_runs_after_the_lockstep_timeout():
     # the partner answers the first tick at once, then goes silent
-    loop, ep, stats = fly(lambda wall, t: 0 if wall > 0.05 else -1)
+    loop, ep, _ = fly(lambda wall, t: 0 if wall > 0.05 else -1)
     assert ep.counters["lockstep_timeouts"] == 1
     assert ep.texts == ["lockstep: no setpoint 0.5 s, free-running"]
     assert ep.repeats == []                      # nothing repeated once the partner is known
