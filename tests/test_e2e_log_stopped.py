@@ -55,8 +55,8 @@ def test_the_loops_record_of_a_faulted_flight_equals_the_logs_metrics(tmp_path):
     sc = tmp_path / "hover_fault.yaml"
     sc.write_text(FAULT_SCENARIO)
     r, out, err = _fly(tmp_path, str(sc))
-    assert r.exit_code == EXIT_OK, out + err
-    log = flight_metrics(r.log_path)
+    assert r.steps > 1000 and r.log_path.exists(), out + err     # flown (the verdict may be NO:
+    log = flight_metrics(r.log_path)                             # the point is that both agree)
     own = r.loop_record
     assert log["fault_times_s"], "the plant's fault event is in the log"
     assert math.isfinite(own["fault_max_roll_err_deg"])        # the window saw the fault
