@@ -25,6 +25,7 @@ link:
   offboard_prestream_s: 0.5           # stream setpoints this long (vehicle time) before DO_SET_MODE OFFBOARD (PX4 needs >= 2 Hz)
   stream_rate_hz: 0.0                 # ATTITUDE_QUATERNION / LOCAL_POSITION_NED / ACTUATOR_OUTPUT_STATUS rate; 0 = loop.rate_hz
   signing_key: null                   # MAVLink 2 signing: 64 hex digits or "@FILE" (quote it); null = unsigned (docs/companion.md "Signing")
+  signing_state: null                 # with a key: our and the autopilot's last signing timestamps, kept here (saved every second and at exit) so a replay after a restart is refused; null = signing-state.json in log.dir
 
 loop:
   rate_hz: 1000.0                     # control rate; the plant's --rate-hz in SITL
@@ -150,6 +151,7 @@ excitation:                           # data collection (companion collect): att
 log:
   dir: logs                           # MCAP flight logs go here
   flush_interval_s: 1.0               # close an MCAP chunk at least this often (crash loses <= this)
+  max_mb: 0.0                         # one flight log at most this, MB (0 = no bound); beyond it logging stops as on a full disk, the flight goes on and reports from the loop's own record
   rotation:                           # `companion fly`, at start and after each flight: oldest flights deleted first (0 = bound off)
     max_total_mb: 8000.0              # all flight logs together at most this
     max_age_days: 180.0               # flights older than this are deleted (a season; bring them home before)

@@ -31,6 +31,7 @@ from companion.control import Mission, PositionController, make_attitude_control
 from companion.control.attitude import AXES
 from companion.control.model_file import ModelFileError, model_bytes, resolve_model_file
 from companion.flightlog import FlightLogError, FlightLogWriter, log_path, run_metadata
+from companion.flight_summary import log_stopped_text, with_loop_record
 from companion.flightlog.events import NORMAL_ENDS
 from companion.link import CompanionLink, ConnectionSpec, LinkError, request_state_streams
 from companion.loop import FlightLoop, LockstepPacer, MonotonicPacer, RealtimeSampler
@@ -67,6 +68,7 @@ class FlightResult:
     wall_s: float = 0.0                  # wall time from arming to the end of the loop, s
     plant_died: bool = False
     takeover: str = ""                   # the autopilot took control: why
+    loop_record: dict = dataclasses.field(default_factory=dict)  # the loop's own (FlightSummary.result)
 
     @property
     def in_control(self) -> bool:
@@ -166,7 +168,7 @@ class Flight:
                 pass
         return FlightLogWriter(path, run_metadata(self.scenario, cfg.controller, cfg.to_yaml(), extra),
                                attachments, flush_interval_s=cfg.log.flush_interval_s,
-                               on_error=self._log_stopped,
+                               on_error=self._log_stopped, max_bytes=int(cfg.log.max_mb * 1e6),
                                # lockstep: the plant waits for us, so the loop waits for the log
                                full_wait_s=LOCKSTEP_LOG_WAIT_S if cfg.loop.mode == "lockstep" else 0.0)
 
@@ -242,7 +244,7 @@ class Flight:
         r.log_path, r.wall_s, r.steps, r.vehicle_s = writer.path, wall, loop.steps, loop.streamed_s
         r.end_reason = loop.end_reason or "stopped"
         r.takeover = loop.takeover or ""
-        return self._report(loop, seq, writer.path, wall, interrupted)
+        return self._report(loop, seq, writer, wall, interrupted)
 
     def _connected(self) -> bool:
         """Wait for the autopilot and ask for the state streams; False (said why) if it is not there."""
@@ -361,18 +363,30 @@ class Flight:
             if tail:
                 print("plant output (last lines):\n  " + "\n  ".join(tail), file=self.err)
 
-    def _report(self, loop, seq, log_file, wall_s: float, interrupted: bool) -> int:
+    def _report(self, loop, seq, writer, wall_s: float, interrupted: bool) -> int:
+        log_file = writer.path
+        log_metrics = None
         try:
-            metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
-            self.status.clear()
-            print(results_table([metrics]), file=self.out)
-            if not metrics.get("in_control", False):
-                for f in metrics.get("failed", []):
-                    print(f"  lost control: {f}", file=self.out)
-        except Exception as exc:  # a broken log must still leave a report
-            self.status.clear()
-            metrics = {"in_control": False}
+            log_metrics = flight_metrics(log_file)      # streaming: ~3 s for a 92 s, 70 MB log
+        except Exception as exc:  # a broken log must still leave a report: the loop's record
             print(f"companion: could not evaluate the log: {exc}", file=self.err)
+        # a log that stopped (disk full, log.max_mb) or cannot be read: the loop's own record
+        own = loop.own_record()
+        own.setdefault("scenario", self.scenario)
+        own.setdefault("controller", self.cfg.controller)
+        self.result.loop_record = own
+        stopped_t = None             # where the log's ticks end: as read back, else the writer's
+        if writer.failed:
+            stopped_t = (log_metrics or {}).get("t_last_s") or writer.stopped_t_s
+        metrics = with_loop_record(log_metrics, own, writer.failed, stopped_t)
+        self.status.clear()
+        print(results_table([metrics]), file=self.out)
+        note = log_stopped_text(metrics)
+        if note:
+            print(note, file=self.out)
+        if not metrics.get("in_control", False):
+            for f in metrics.get("failed", []):
+                print(f"  lost control: {f}", file=self.out)
         self.result.metrics = metrics
         print(f"flight log: {log_file}", file=self.out)
         print(f"network: {network_status(self.cfg)}", file=self.out)
@@ -434,11 +448,14 @@ def stop_plant(plant) -> None:
 
 
 def make_link(cfg, connection):
-    """The CompanionLink the config describes (ids, heartbeat, signing key, inbound limits)."""
+    """The CompanionLink the config describes (ids, heartbeat, signing key and its state file,
+    inbound limits)."""
     c = cfg.link
+    key = cfg.signing_key()
     return CompanionLink(connection, c.system_id, c.component_id, c.target_system, c.target_component,
-                         c.heartbeat_hz, signing_key=cfg.signing_key(),
-                         input_limits=dataclasses.asdict(c.input_limits))
+                         c.heartbeat_hz, signing_key=key,
+                         input_limits=dataclasses.asdict(c.input_limits),
+                         signing_state=cfg.signing_state_path() if key is not None else None)
 
 
 def scenario_label(scenario: str) -> str:
@@ -495,6 +512,9 @@ def fly_sitl(cfg, scenario: str = "scenario3", *, plant_timeout_s: float = 30.0,
     # the plant's output sits beside its flight log while it runs; it ends up inside the log
     plant_log = log_file.with_suffix(".plant.txt")
     plant_out = open(plant_log, "w+b")
+    if key is not None:      # the plant keeps its own signing state beside ours
+        own = cfg.signing_state_path()
+        cmd += ["--signing-state", str(own.with_name(own.stem + "-plant" + own.suffix))]
     plant = _start_plant(cmd, key, plant_out)
     result = FlightResult(EXIT_FLIGHT_FAILED, "not flown")
     try:

@@ -40,6 +40,7 @@ class LinkSettings:
     offboard_prestream_s: float  # vehicle s
     stream_rate_hz: float        # 0: loop.rate_hz
     signing_key: Optional[str]   # 64 hex digits or @FILE (CompanionConfig.signing_key() resolves it)
+    signing_state: Optional[str]  # the signing state file (None: signing-state.json in log.dir)
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,7 @@ class LogSettings:
     """log: where and how the MCAP flight logs are written."""
     dir: str
     flush_interval_s: float
+    max_mb: float                  # one flight log at most this, MB (0: no bound); then it stops
     rotation: RotationSettings
 
 
