@@ -17,8 +17,7 @@ and the autopilot's disarm race, and under load a flight has been seen to log on
 
 The flights are cut with --duration so that the suite stays short: scenario 1 (8 kg sloshing, no
 fault) 12 s of mission; scenarios 2 and 3 36 s, past the gain faults at 35 s; all then land (the
-cut hands the vehicle to AUTO.LAND mid-square, so these flights end "NO (position)": what is pinned
-is the stream, not the verdict). The rates flight is the whole hover-step mission."""
+cut hands the vehicle to AUTO.LAND mid-square: what is pinned is the stream, not the verdict). The rates flight is the whole hover-step mission."""
 from __future__ import annotations
 
 import subprocess
@@ -39,23 +38,23 @@ CHECK_EVERY = 4000      # a failure names the first stretch of this many ticks t
 
 # (scenario, controller, output, mission, duration_s) -> (ticks, digest of all but the last TAIL_TICKS)
 PINNED = {
-    ("scenario1", "frbfnn-adrc", "torque", "paper", 12.0): (15502, "8476e2baa9f22d1b"),
-    ("scenario1", "adrc", "torque", "paper", 12.0): (15502, "2761210dc2c9f997"),
-    ("scenario2", "frbfnn-adrc", "torque", "paper", 36.0): (38102, "d2f07e4b3cf603d1"),
-    ("scenario2", "adrc", "torque", "paper", 36.0): (38102, "91cef8292d3e3f2f"),
-    ("scenario3", "frbfnn-adrc", "torque", "paper", 36.0): (37902, "b61ab733600966bf"),
-    ("scenario3", "adrc", "torque", "paper", 36.0): (37902, "f7ec931509dcbffd"),
-    ("hover", "frbfnn-adrc", "rates", "hover-step", 0.0): (15880, "a7b334511384902b"),
+    ('scenario1', 'frbfnn-adrc', 'torque', 'paper', 12.0): (19001, 'f35a460dd8394fa6'),
+    ('scenario1', 'adrc', 'torque', 'paper', 12.0): (19001, '030917a666ec86dd'),
+    ('scenario2', 'frbfnn-adrc', 'torque', 'paper', 36.0): (41001, '15b172d9c6c1b5e0'),
+    ('scenario2', 'adrc', 'torque', 'paper', 36.0): (41001, 'c5f95960bdb30ff4'),
+    ('scenario3', 'frbfnn-adrc', 'torque', 'paper', 36.0): (42514, 'cdc62a622f4277fc'),
+    ('scenario3', 'adrc', 'torque', 'paper', 36.0): (42515, 'a96208cdb7525d74'),
+    ('hover', 'frbfnn-adrc', 'rates', 'hover-step', 0.0): (19537, '396bc51b7671703d'),
 }
 # the same flights' running digest every CHECK_EVERY ticks (bench/tick_digest.py prints both)
 CHECKPOINTS = {
-    ('scenario1', 'frbfnn-adrc', 'torque', 'paper', 12.0): ('907b6681', '67793b93', '817da6cd'),
-    ('scenario1', 'adrc', 'torque', 'paper', 12.0): ('907b6681', 'a6034699', '35e2ef19'),
-    ('scenario2', 'frbfnn-adrc', 'torque', 'paper', 36.0): ('5319e89a', '63182f3f', 'a8c93b43', 'c21fb47c', 'a4178836', 'aaebcfe0', '4d18b74f', 'c489b2ec', 'e8aeeec0'),
-    ('scenario2', 'adrc', 'torque', 'paper', 36.0): ('18a89190', '012db09f', '24afc0ed', '728a0d21', '02db0137', 'ceb7bfb9', '8b7de3b2', '96b2d3a5', '1dab2289'),
-    ('scenario3', 'frbfnn-adrc', 'torque', 'paper', 36.0): ('2e7cda0c', '39fdefb2', 'bb0f2678', '924eb8b6', 'a1a2865e', 'fe4179cc', 'fc804c2a', '8622365a', '157ae517'),
-    ('scenario3', 'adrc', 'torque', 'paper', 36.0): ('2e7cda0c', 'efc4e36d', '80d06d43', '864af88e', '17338a65', '1c59c90a', '0eaa9bb0', '645393d2', '7ce822f9'),
-    ('hover', 'frbfnn-adrc', 'rates', 'hover-step', 0.0): ('6be07b6a', 'c1575660', 'd5b7aecd'),
+    ('scenario1', 'frbfnn-adrc', 'torque', 'paper', 12.0): ('907b6681', '67793b93', '817da6cd', '6fe4ddd5'),
+    ('scenario1', 'adrc', 'torque', 'paper', 12.0): ('907b6681', 'a6034699', '35e2ef19', '496f033f'),
+    ('scenario2', 'frbfnn-adrc', 'torque', 'paper', 36.0): ('5319e89a', '63182f3f', 'a8c93b43', 'c21fb47c', 'a4178836', 'aaebcfe0', '4d18b74f', 'c489b2ec', 'e8aeeec0', 'c1353079'),
+    ('scenario2', 'adrc', 'torque', 'paper', 36.0): ('18a89190', '012db09f', '24afc0ed', '728a0d21', '02db0137', 'ceb7bfb9', '8b7de3b2', '96b2d3a5', '1dab2289', '90253ff9'),
+    ('scenario3', 'frbfnn-adrc', 'torque', 'paper', 36.0): ('2e7cda0c', '39fdefb2', 'bb0f2678', '924eb8b6', 'a1a2865e', 'fe4179cc', 'fc804c2a', '8622365a', '157ae517', 'a5c7c7ac'),
+    ('scenario3', 'adrc', 'torque', 'paper', 36.0): ('2e7cda0c', 'efc4e36d', '80d06d43', '864af88e', '17338a65', '1c59c90a', '0eaa9bb0', '645393d2', '7ce822f9', '18c301e6'),
+    ('hover', 'frbfnn-adrc', 'rates', 'hover-step', 0.0): ('6be07b6a', 'c1575660', 'd5b7aecd', 'be30f619'),
 }
 
 
