@@ -94,10 +94,6 @@ def _max_pole_rad_s(get: Get) -> float:
     return 2.0 * math.pi * get("loop.rate_hz") / SAMPLES_PER_PERIOD
 
 
-def _min_vel_max(get: Get) -> float:
-    return min(get("position.vel_max_xy_mps"), get("position.vel_max_z_mps"))
-
-
 _VEL_Z = "at most position.vel_max_z_mps: a faster reference than the position loop allows is not followed"
 _VEL_XY = "at most position.vel_max_xy_mps: a faster reference than the position loop allows is not followed"
 
@@ -168,8 +164,9 @@ BOUNDS: tuple = (
     Bound("mission.takeoff_speed_mps", 0.0, lambda g: g("position.vel_max_z_mps"), "m/s", _VEL_Z, open_lo=True),
     Bound("mission.land_speed_mps", 0.0, lambda g: g("position.vel_max_z_mps"), "m/s", _VEL_Z, open_lo=True),
     Bound("mission.cruise_speed_mps", 0.0, lambda g: g("position.vel_max_xy_mps"), "m/s", _VEL_XY, open_lo=True),
-    Bound("flight.hover_step.speed_mps", 0.0, _min_vel_max, "m/s", open_lo=True,
-          why="at most position.vel_max_xy_mps and position.vel_max_z_mps: it flies up, across and down"),
+    Bound("flight.hover_step.speed_mps", 0.0, 20.0, "m/s", open_lo=True,
+          why="PX4's MPC_XY_VEL_MAX range ends at 20 m/s; a faster reference than position.vel_max_* "
+              "is flown at that limit, and a step that ends in the air lands on to touchdown"),
     Bound("flight.hover_step.altitude_m", 0.5, 120.0, "m",
           "clear of the ground; 120 m (400 ft) is the usual legal ceiling"),
     # ---- timing (link:)

@@ -59,7 +59,7 @@ flight:
     altitude_m: 2.0                   # take-off height above home; range 0.5..120
     step_ned: [1.0, 0.0, 0.0]         # position step flown after the first hover, m
     hold_s: 3.0                       # hover after take-off and after the step
-    speed_mps: 1.0                    # peak speed of each segment; range (0, min(position.vel_max_xy_mps, vel_max_z_mps)]
+    speed_mps: 1.0                    # peak speed of each segment; range (0, 20]
 
 # ---- control core (companion/control/params.py: one YAML section per dataclass, same key names)
 vehicle:                              # the airframe as the companion knows it (docs/architecture.md, Table 1)

@@ -102,7 +102,7 @@ EDGES = [
     ("mission.takeoff_speed_mps", "m/s", (1.0,), (1.01,)),
     ("mission.land_speed_mps", "m/s", (1.0,), (1.01,)),
     ("mission.cruise_speed_mps", "m/s", (2.0,), (2.01,)),
-    ("flight.hover_step.speed_mps", "m/s", (1.0,), (1.01, 100.0)),
+    ("flight.hover_step.speed_mps", "m/s", (1.0, 3.0, 20.0), (20.01, 100.0)),
     ("flight.hover_step.altitude_m", "m", (0.5, 120.0), (0.49, 121.0)),
     ("link.max_sample_age_s", "s", (0.002, 1.0), (0.0019, 1.01)),
 ]
@@ -182,7 +182,7 @@ def test_the_issues_absurd_values_are_refused_in_one_line():
     assert message({"position.kp_vel": [0.0, 0.0]}).startswith(
         "position.kp_vel[0]: must be in [1.2, 5] 1/s")
     assert message({"flight.hover_step.speed_mps": 100.0}).startswith(
-        "flight.hover_step.speed_mps: must be in (0, 1] m/s")
+        "flight.hover_step.speed_mps: must be in (0, 20] m/s")
     assert message({"attitude.ladrc.settle_time_s": [1e-6, 0.5, 2.0]}).startswith(
         "attitude.ladrc.settle_time_s[0]: must be in [0.05, 20] s")
     # a payload the thrust cannot carry: 480/((26.8 + 20) 9.8) = 1.047

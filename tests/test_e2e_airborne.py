@@ -9,8 +9,8 @@ thrust` (sitl_plant/sim.py AirborneRecord, kept from the truth every tick): no d
   fly` against the same plant finds the vehicle airborne and lands it (flight.on_start_in_air
   land) instead of taking that height as home and dropping it at the mission's end;
 - SIGTERM in the air: AUTO.LAND to touchdown, then the disarm;
-- a mission ending in the air (hover-step at 3 m/s: the reference is home while the vehicle,
-  held to 1 m/s, is still high): the landing goes on down to touchdown before thrust goes to 0.
+- a mission ending in the air (hover-step at 3 m/s: the reference has landed while the vehicle,
+  held to 0.5 m/s down, is still high): the landing goes on down to touchdown before thrust goes to 0.
 """
 import re
 import signal
@@ -28,10 +28,12 @@ PLANT_RECORD = re.compile(r"^sitl-plant: airborne: highest disarm off the ground
                           r"(\d+) ticks armed in the air at zero thrust$", re.M)
 
 
-def _config(tmp_path, **hover_step):
+def _config(tmp_path, position=None, **hover_step):
     path = tmp_path / "flight.yaml"
-    path.write_text(yaml.safe_dump({"flight": {"mission": "hover-step", "autonomous": "always",
-                                               "hover_step": hover_step}}))
+    body = {"flight": {"mission": "hover-step", "autonomous": "always", "hover_step": hover_step}}
+    if position:
+        body["position"] = position
+    path.write_text(yaml.safe_dump(body))
     return str(path)
 
 
@@ -147,11 +149,15 @@ def test_sigterm_in_the_air_lands_to_touchdown_before_the_disarm(tmp_path):
 
 
 def test_a_mission_ending_in_the_air_descends_to_touchdown_before_zero_thrust(tmp_path):
-    config = _config(tmp_path, altitude_m=3.0, hold_s=1.0, speed_mps=3.0)
+    # the reference lands at 3 m/s and crawls the last metre; the vehicle, held to 0.5 m/s down,
+    # is still high when it has ended
+    config = _config(tmp_path, altitude_m=8.0, hold_s=20.0, speed_mps=3.0, position={"vel_max_z_mps": 0.5})
     p = subprocess.run([sys.executable, "-m", "companion", "sitl", "--scenario", "hover", "--controller", "adrc",
                         "--rate-hz", "250", "--config", config, "--log-dir", str(tmp_path)],
                        capture_output=True, text=True, timeout=180)
-    assert p.returncode == 0, p.stdout + p.stderr
+    # the reference runs more than 3 m ahead of the vehicle by design: the verdict is "NO
+    # (position)"; what is tested is how the flight ends
+    assert p.returncode in (0, 1) and "Traceback" not in p.stderr, p.stdout + p.stderr
     path = re.search(r"^flight log: (.+\.mcap)$", p.stdout, re.M).group(1)
     log = open_log(path)
     plant_out = log.attachments["plant_output.txt"].decode()
