@@ -188,7 +188,7 @@ def test_with_full_wait_a_full_ring_waits_for_the_writer_and_drops_nothing(tmp_p
     """Lockstep (companion/flight.py): the loop waits for room instead of dropping a tick."""
     p = tmp_path / "f.mcap"
     w = FlightLogWriter(p, {}, queue_size=1, full_wait_s=5.0)
-    n = 3000
+    n = 200                    # each waits for the writer process's next pass (~15 ms): keep it short
     for i in range(n):
         w.timing(i * 1e-3, 1e-3, 1e-4, 0)
     w.close()
