@@ -84,7 +84,9 @@ def test_a_log_that_stops_mid_flight_reports_the_loops_record_and_says_where(tmp
     assert held and max(held) == pytest.approx(stopped, abs=1e-6)   # where the file's ticks end
     partial = flight_metrics(r.log_path)
     assert m["duration_s"] == pytest.approx(r.vehicle_s, abs=0.05)
-    assert m["duration_s"] > partial["duration_s"] + 1.0
+    # vehicle time (the samples' stamps), not the wall clock: the loop's record runs on past
+    # the last sample the file holds
+    assert m["t_last_s"] > partial["t_last_s"] + 1.0
     assert m["touchdown_speed_mps"] > 0.0 and m["max_pos_err_m"] > 0.0
     assert m == {**m, **r.loop_record}                          # every row number is the loop's
     assert m["in_control"] and r.exit_code == EXIT_OK, out + err
