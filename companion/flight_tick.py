@@ -141,6 +141,7 @@ class FlightTick:
         self._touched = False          # touchdown detected in the landing: zero thrust from now
         self._ramp = ContactRamp(self.thrust_min_n)   # the landing's thrust in ground contact
         self._armed_first = None       # armed at the first sample: armed before us
+        self._thrusts = None           # this tick's four motor thrusts (N), None when stale
         self.t0 = None                 # vehicle time the mission (engagement) started, s
         self.first_t = None            # vehicle time of the first step, s
         self.last_t = None
@@ -361,9 +362,11 @@ class FlightTick:
         return None if self.ground_down_m is None else self.ground_down_m - s.pos_ned[2]
 
     def _update_touchdown(self, s: StateSample, t: float) -> None:
-        """Down or not this tick (control/touchdown.py), on the measured collective thrust (the
-        motor outputs; our last command where they are stale)."""
-        f = self.outputs.thrusts(s.motors) if is_fresh(s.motors_t_s, s.t_s, self.nominal_dt) else None
+        """This tick's motor thrusts (`_thrusts`: read once, used by every part of the tick), and
+        down or not (control/touchdown.py) on the measured collective thrust (the motor outputs;
+        our last command where they are stale)."""
+        f = self._thrusts = (self.outputs.thrusts(s.motors)
+                             if is_fresh(s.motors_t_s, s.t_s, self.nominal_dt) else None)
         thrust_n = self.last_thrust_n if f is None else f[0] + f[1] + f[2] + f[3]
         self.touchdown.update(t, s.landed_flag, self._height_m(s), s.vel_ned[2], thrust_n)
 
@@ -386,24 +389,22 @@ class FlightTick:
         """Observer input (control/applied_torque.py): the torque the mixer applied over the last
         period, from this tick's motor outputs; the controller's own command if they are stale
         or not throttles."""
-        tau = None
-        if is_fresh(s.motors_t_s, s.t_s, self.nominal_dt):
-            tau = self.outputs.torque(s.motors)
-        if tau is None:
+        f = self._thrusts
+        if f is None:
             self.observer_input_counts["command"] += 1
         else:
-            self.controller.set_applied_torque(tau)
+            self.controller.set_applied_torque(self.outputs.torque_of(f))
             self.observer_input_counts["motors"] += 1
 
     # --------------------------------------------------------------- the pilot's flight
     def _measured_outputs(self, s: StateSample) -> tuple:
         """(collective thrust N, applied torque N m) from this tick's motor outputs; the last
         thrust estimate and zero torque when they are stale or not throttles."""
-        f = self.outputs.thrusts(s.motors) if is_fresh(s.motors_t_s, s.t_s, self.nominal_dt) else None
+        f = self._thrusts
         if f is None:
             return self.last_thrust_n, _ZERO3
         self.last_thrust_n = f[0] + f[1] + f[2] + f[3]
-        return self.last_thrust_n, self.outputs.torque(s.motors)
+        return self.last_thrust_n, self.outputs.torque_of(f)
 
     def _pilot_watch(self, s: StateSample, t: float, stopping: bool) -> None:
         """flight.autonomous off: in control exactly while the autopilot is armed in OFFBOARD (the

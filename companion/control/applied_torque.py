@@ -54,8 +54,10 @@ class MotorOutputModel:
     def torque(self, outputs: Sequence[float]) -> Optional[tuple]:
         """Four raw motor outputs -> applied (roll, pitch, yaw) torque (N m), or None."""
         f = self.thrusts(outputs)
-        if f is None:
-            return None
+        return None if f is None else self.torque_of(f)
+
+    def torque_of(self, f: Sequence[float]) -> tuple:
+        """Four motor thrusts (N) -> applied (roll, pitch, yaw) torque (N m)."""
         f1, f2, f3, f4 = f
         return (self.arm * (f2 + f3 - f1 - f4), self.arm * (f1 + f3 - f2 - f4),
                 self.k * (f1 + f2 - f3 - f4))
