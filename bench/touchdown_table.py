@@ -15,11 +15,16 @@ import sys
 from pathlib import Path
 
 
-def final_descent_peak_mps(log_path) -> float:
-    """Largest down speed (m/s) from the last state above 1 m to the entry into the ground band."""
+def final_descent_peak_mps(log_path):
+    """Largest down speed (m/s) from the last state above 1 m to the entry into the ground band;
+    None when the log is not there (a campaign shipped without its logs)."""
     from companion.analysis.metrics import GROUND_BAND_M
     from companion.flightlog.reader import open_log
-    st = [(m["pos_ned"]["z"], m["vel_ned"]["z"]) for _, m in open_log(log_path).messages("/vehicle/state")]
+    from companion.flightlog.writer import FlightLogError
+    try:
+        st = [(m["pos_ned"]["z"], m["vel_ned"]["z"]) for _, m in open_log(log_path).messages("/vehicle/state")]
+    except FlightLogError:
+        return None
     above = [i for i, (z, _) in enumerate(st) if z < -1.0]
     peak = 0.0
     for z, vz in st[above[-1] if above else 0:]:
@@ -41,18 +46,27 @@ def touchdowns(out_dir) -> dict:
         k = (f["scenario"], f["controller"])
         best, dbest, ok, n = rows.get(k, (None, None, 0, 0))
         rows[k] = (v if best is None or (v is not None and v > best) else best,
-                   d if dbest is None or d > dbest else dbest, ok + bool(f.get("in_control")), n + 1)
+                   d if dbest is None or (d is not None and d > dbest) else dbest,
+                   ok + bool(f.get("in_control")), n + 1)
     return rows
 
 
 def _cell(r) -> str:
-    return "–" if r is None or r[0] is None else f"{r[0]:.2f} / {r[1]:.2f} ({r[2]}/{r[3]})"
+    if r is None or r[0] is None:
+        return "–"
+    below = "–" if r[1] is None else f"{r[1]:.2f}"
+    return f"{r[0]:.2f} / {below} ({r[2]}/{r[3]})"
 
 
 def main(argv) -> int:
-    if not 1 <= len(argv) <= 2:
+    if not 1 <= len(argv) <= 2 or any(a.startswith("-") for a in argv):
         print(__doc__, file=sys.stderr)
         return 2
+    for d in argv:
+        if not (Path(d) / "results.json").is_file():
+            print(f"touchdown_table: {d}: no results.json (a `companion evaluate --out` directory)",
+                  file=sys.stderr)
+            return 2
     tables = [touchdowns(d) for d in argv]
     keys = list(dict.fromkeys(k for t in tables for k in t))
     head = "| scenario | controller | " + (
